@@ -1,0 +1,25 @@
+// Strict BVH reader: any hierarchy, any channel order, 3 or 6 channels per
+// joint (position channels add to the joint's offset), End Sites, LF/CRLF and
+// tabs, one pass over the text. Every problem is an InvalidArgument naming
+// file, line and what was expected. Thread-safe (no shared state).
+#ifndef MOTIONSEARCH_COMMON_IMPORT_BVH_READER_H_
+#define MOTIONSEARCH_COMMON_IMPORT_BVH_READER_H_
+
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "common/import/limits.h"
+#include "common/motion/motion.h"
+
+namespace motionsearch {
+
+// `file` names the text in errors and becomes Motion::source_path; the id is
+// the file name's stem.
+absl::StatusOr<Motion> ParseBvh(absl::string_view text, absl::string_view file,
+                                const ImportLimits& limits = {});
+absl::StatusOr<Motion> ReadBvhFile(const std::string& path, const ImportLimits& limits = {});
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_IMPORT_BVH_READER_H_

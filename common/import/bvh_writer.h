@@ -1,0 +1,22 @@
+// Writes a Motion as BVH text that ParseBvh reads back to the same joints,
+// channels and (to the printed precision) the same rotations. Channels are
+// written in each joint's own channel order; joints without channels get
+// "CHANNELS 3 Zrotation Yrotation Xrotation". Thread-safe.
+#ifndef MOTIONSEARCH_COMMON_IMPORT_BVH_WRITER_H_
+#define MOTIONSEARCH_COMMON_IMPORT_BVH_WRITER_H_
+
+#include <string>
+
+#include "absl/status/status.h"
+#include "common/motion/motion.h"
+
+namespace motionsearch {
+
+// `decimals` digits after the point for every number.
+std::string WriteBvh(const Motion& motion, int decimals = 5);
+// Writes atomically (temporary file, then rename).
+absl::Status WriteBvhFile(const Motion& motion, const std::string& path, int decimals = 5);
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_IMPORT_BVH_WRITER_H_

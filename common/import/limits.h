@@ -1,0 +1,21 @@
+// Bounds every reader enforces, so that a hostile or broken file gets a clear
+// error instead of exhausting memory or time. Documented in docs/import.md.
+#ifndef MOTIONSEARCH_COMMON_IMPORT_LIMITS_H_
+#define MOTIONSEARCH_COMMON_IMPORT_LIMITS_H_
+
+#include <cstdint>
+
+namespace motionsearch {
+
+struct ImportLimits {
+  int64_t max_file_bytes = int64_t{1} << 30;  // 1 GiB of text
+  int max_frames = 2'000'000;                  // 4.6 hours at 120 fps
+  int max_joints = 1024;
+  // Frame Time bounds, seconds: 1000 fps down to 1 fps.
+  double min_frame_time = 0.001;
+  double max_frame_time = 1.0;
+};
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_IMPORT_LIMITS_H_

@@ -1,0 +1,40 @@
+#include "tests/support/test_support.h"
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+namespace motionsearch::testing {
+
+std::optional<std::string> CmuDataDir() {
+  std::string dir;
+  if (const char* env = std::getenv("MS_CMU_DATA"); env != nullptr && *env != '\0') {
+    dir = env;
+  } else {
+    dir = std::string(MS_SOURCE_DIR) + "/../shared/data/cmu";
+  }
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) return std::nullopt;
+  return std::filesystem::weakly_canonical(dir, ec).string();
+}
+
+TempDir::TempDir() {
+  const char* tmp = std::getenv("TMPDIR");
+  std::string pattern = std::string(tmp != nullptr && *tmp ? tmp : "/tmp") + "/motionsearch-test-XXXXXX";
+  if (mkdtemp(pattern.data()) == nullptr) std::abort();
+  path_ = pattern;
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+}
+
+void WriteFileOrDie(const std::string& path, const std::string& content) {
+  std::filesystem::create_directories(std::filesystem::path(path).parent_path());
+  std::ofstream out(path, std::ios::binary);
+  out << content;
+  ASSERT_TRUE(out.good()) << "cannot write " << path;
+}
+
+}  // namespace motionsearch::testing
