@@ -1,1 +1,5 @@
-# benchmarks
+# Google Benchmark programs; run them from the build folder, e.g. bench/import_bench.
+add_executable(import_bench import_bench.cc)
+target_link_libraries(import_bench PRIVATE motionsearch_common benchmark::benchmark)
+# Where the real CMU data sits when $MS_CMU_DATA is not set.
+target_compile_definitions(import_bench PRIVATE MS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,2 +1,8 @@
 # Cross-stage tests and tests on the real data (which skip when it is absent).
 ms_add_test(data_test cmu_data_test.cc cross_format_test.cc)
+
+# The inspect command against the manifest of the real data (skips when absent).
+add_test(NAME inspect_manifest
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/inspect_manifest_test.py
+                 $<TARGET_FILE:motionsearch> ${PROJECT_SOURCE_DIR})
+set_tests_properties(inspect_manifest PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")

@@ -1,1 +1,14 @@
-# tools
+# Developer tools.
+
+# Labeled synthetic takes on the CMU31 skeleton, for tests and experiments.
+add_library(ms_synth STATIC synth/synthetic_takes.cc)
+target_include_directories(ms_synth PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(ms_synth PUBLIC motionsearch_common absl::flat_hash_set)
+
+add_executable(motionsearch-synth synth/synth_main.cc)
+target_link_libraries(motionsearch-synth PRIVATE ms_synth)
+
+ms_add_test(synth_test synth/synthetic_takes_test.cc)
+if(TARGET synth_test)
+  target_link_libraries(synth_test PRIVATE ms_synth)
+endif()

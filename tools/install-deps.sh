@@ -1,16 +1,11 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages motion-search needs to build, test and fuzz.
+# Installs the Debian 12 packages listed in debian-packages.txt.
 # Safe to run again; needs root (or sudo).
 set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 export DEBIAN_FRONTEND=noninteractive
+mapfile -t packages < <(grep -Ev '^\s*(#|$)' "$here/debian-packages.txt")
 $SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends \
-  build-essential cmake ninja-build ccache pkg-config git \
-  clang libclang-rt-14-dev \
-  libabsl-dev libeigen3-dev libflann-dev liblz4-dev \
-  libgtest-dev libgmock-dev libbenchmark-dev \
-  libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc grpc-proto \
-  python3-grpcio python3-grpc-tools \
-  >/dev/null
+$SUDO apt-get install -y -qq --no-install-recommends "${packages[@]}" >/dev/null

@@ -1,5 +1,5 @@
-// Strict BVH reader: any hierarchy, any channel order, 3 or 6 channels per
-// joint (position channels add to the joint's offset), End Sites, LF/CRLF and
+// Strict BVH reader: any hierarchy, any channel order, any distinct set of 0 to 6
+// channels per joint (position channels add to the joint's offset), End Sites, LF/CRLF and
 // tabs, one pass over the text. Every problem is an InvalidArgument naming
 // file, line and what was expected. Thread-safe (no shared state).
 #ifndef MOTIONSEARCH_COMMON_IMPORT_BVH_READER_H_

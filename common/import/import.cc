@@ -1,1 +1,149 @@
-// (being written)
+#include "common/import/import.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <system_error>
+
+#include "absl/status/status.h"
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "common/import/asf_amc_reader.h"
+#include "common/import/bvh_reader.h"
+
+namespace motionsearch {
+namespace {
+
+namespace fs = std::filesystem;
+
+absl::Status ErrnoError(int error, const std::string& path, absl::string_view doing) {
+  const std::string message = absl::StrCat(path, ": cannot ", doing, ": ", std::strerror(error));
+  switch (error) {
+    case ENOENT:
+    case ENOTDIR: return absl::NotFoundError(message);
+    case EACCES:
+    case EPERM: return absl::PermissionDeniedError(message);
+    default: return absl::InvalidArgumentError(message);
+  }
+}
+
+// Closes the descriptor on every return path.
+class FileDescriptor {
+ public:
+  explicit FileDescriptor(int fd) : fd_(fd) {}
+  ~FileDescriptor() {
+    if (fd_ >= 0) close(fd_);
+  }
+  FileDescriptor(const FileDescriptor&) = delete;
+  FileDescriptor& operator=(const FileDescriptor&) = delete;
+  int get() const { return fd_; }
+
+ private:
+  int fd_;
+};
+
+std::string LowerExtension(const fs::path& path) { return absl::AsciiStrToLower(path.extension().string()); }
+
+bool IsMotionFile(const fs::path& path) {
+  const std::string ext = LowerExtension(path);
+  return ext == ".bvh" || ext == ".amc";
+}
+
+// Adds the motion files under `folder`, at any depth.
+absl::Status AddFolder(const fs::path& folder, std::vector<std::string>* files) {
+  std::error_code ec;
+  fs::recursive_directory_iterator it(folder, ec), end;
+  for (; !ec && it != end; it.increment(ec)) {
+    // Its own error code: a dangling link is skipped, it does not end the listing.
+    std::error_code entry_ec;
+    if (it->is_regular_file(entry_ec) && IsMotionFile(it->path())) {
+      files->push_back(it->path().lexically_normal().string());
+    }
+  }
+  if (ec) return absl::InvalidArgumentError(absl::StrCat(folder.string(), ": cannot list folder: ", ec.message()));
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<std::string> ReadFileToString(const std::string& path, int64_t max_bytes) {
+  FileDescriptor fd(open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (fd.get() < 0) return ErrnoError(errno, path, "open");
+  struct stat st;
+  if (fstat(fd.get(), &st) != 0) return ErrnoError(errno, path, "stat");
+  if (!S_ISREG(st.st_mode)) return absl::InvalidArgumentError(absl::StrCat(path, ": not a regular file"));
+  // Checked before reading, so an oversized file costs nothing.
+  if (st.st_size > max_bytes) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": file is ", st.st_size, " bytes, more than the limit of ",
+                                                   max_bytes, " bytes (ImportLimits::max_file_bytes)"));
+  }
+  std::string text(static_cast<size_t>(st.st_size), '\0');
+  size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = read(fd.get(), text.data() + done, text.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return ErrnoError(errno, path, "read");
+    if (n == 0) break;  // the file shrank while being read: keep what is there
+    done += static_cast<size_t>(n);
+  }
+  text.resize(done);
+  return text;
+}
+
+absl::StatusOr<std::string> FindAsfForAmc(const std::string& amc_path) {
+  const fs::path amc(amc_path);
+  const fs::path folder = amc.parent_path().empty() ? fs::path(".") : amc.parent_path();
+  // CMU names trials "SS_TT.amc" after subject SS, whose skeleton is "SS.asf".
+  const std::string stem = amc.stem().string();
+  const std::string subject = stem.substr(0, stem.find('_'));
+  const fs::path named = amc.parent_path() / (subject + ".asf");
+  std::error_code ec;
+  if (fs::is_regular_file(named, ec)) return named.string();
+
+  std::vector<std::string> asfs;
+  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code entry_ec;  // a dangling link is skipped, it does not end the listing
+    if (it->is_regular_file(entry_ec) && LowerExtension(it->path()) == ".asf") asfs.push_back(it->path().string());
+  }
+  if (ec) return absl::NotFoundError(absl::StrCat(amc_path, ": cannot list its folder for an ASF: ", ec.message()));
+  if (asfs.size() == 1) return asfs[0];
+  return absl::NotFoundError(absl::StrCat(amc_path, ": expected ", named.string(),
+                                          " or exactly one .asf file in its folder, found ", asfs.size()));
+}
+
+absl::StatusOr<Motion> LoadMotion(const std::string& path, const ImportLimits& limits) {
+  const std::string ext = LowerExtension(path);
+  if (ext == ".bvh") return ReadBvhFile(path, limits);
+  if (ext == ".amc") {
+    absl::StatusOr<std::string> asf = FindAsfForAmc(path);
+    if (!asf.ok()) return asf.status();
+    return ReadAsfAmcFiles(*asf, path, kCmuAmcFps, limits);
+  }
+  return absl::InvalidArgumentError(absl::StrCat(path, ": expected a .bvh or .amc file"));
+}
+
+absl::StatusOr<std::vector<std::string>> FindMotionFiles(const std::vector<std::string>& inputs) {
+  std::vector<std::string> files;
+  for (const std::string& input : inputs) {
+    std::error_code ec;
+    const fs::file_status status = fs::status(input, ec);
+    if (!fs::exists(status)) return absl::NotFoundError(absl::StrCat(input, ": no such file or folder"));
+    if (fs::is_directory(status)) {
+      if (absl::Status s = AddFolder(input, &files); !s.ok()) return s;
+    } else if (IsMotionFile(input)) {
+      files.push_back(fs::path(input).lexically_normal().string());
+    } else {
+      return absl::InvalidArgumentError(absl::StrCat(input, ": expected a .bvh or .amc file, or a folder"));
+    }
+  }
+  std::sort(files.begin(), files.end());
+  files.erase(std::unique(files.begin(), files.end()), files.end());
+  return files;
+}
+
+}  // namespace motionsearch

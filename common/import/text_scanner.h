@@ -10,6 +10,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "absl/types/span.h"
 
 namespace motionsearch {
 
@@ -41,6 +42,10 @@ class TextScanner {
   absl::StatusOr<double> NextDoubleOnLine(absl::string_view what);
   // Fast path for bulk numbers: false (with *error set) on failure.
   bool ReadDoubleOnLine(double* value, absl::Status* error, absl::string_view what);
+  // Bulk path for frame lines: reads finite numbers from this line into `out`
+  // until it is full, the line ends, or a token is not a finite number (the
+  // cursor then stays at that token). Returns how many were read.
+  size_t ReadDoublesOnLine(absl::Span<double> out);
 
   // "file:line: message", as InvalidArgument.
   absl::Status Error(absl::string_view message) const;

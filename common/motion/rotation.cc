@@ -47,8 +47,10 @@ Eigen::Quaterniond RemoveHeading(const Eigen::Quaterniond& q) {
 }
 
 double AngleBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
-  const double d = std::min(1.0, std::abs(a.normalized().dot(b.normalized())));
-  return 2.0 * std::acos(d);
+  // atan2 of the relative rotation's parts stays accurate for tiny angles,
+  // where acos of the dot product loses half the digits.
+  const Eigen::Quaterniond r = a.normalized().conjugate() * b.normalized();
+  return 2.0 * std::atan2(r.vec().norm(), std::abs(r.w()));
 }
 
 }  // namespace motionsearch

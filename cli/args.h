@@ -1,0 +1,52 @@
+// A small, strict command-line parser for the verbs of `motionsearch`:
+// "--name value", "--name=value", boolean "--name", repeatable flags, and
+// positional arguments. Unknown flags and missing values are errors.
+#ifndef MOTIONSEARCH_CLI_ARGS_H_
+#define MOTIONSEARCH_CLI_ARGS_H_
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace motionsearch::cli {
+
+struct FlagSpec {
+  std::string name;  // without the dashes
+  std::string value_name;  // "" for a boolean flag
+  std::string help;
+};
+
+struct VerbSpec {
+  std::string name;
+  std::string usage;    // after "motionsearch VERB"
+  std::string summary;  // one paragraph
+  std::vector<FlagSpec> flags;
+};
+
+class Args {
+ public:
+  // argv excludes the program and verb. "--help" anywhere sets help().
+  static absl::StatusOr<Args> Parse(const VerbSpec& spec, const std::vector<std::string>& argv);
+
+  bool help() const { return help_; }
+  bool Has(const std::string& name) const { return values_.count(name) > 0; }
+  // The last value given, or nullopt.
+  std::optional<std::string> Get(const std::string& name) const;
+  const std::vector<std::string>& GetAll(const std::string& name) const;
+  const std::vector<std::string>& positional() const { return positional_; }
+
+ private:
+  bool help_ = false;
+  std::map<std::string, std::vector<std::string>> values_;
+  std::vector<std::string> positional_;
+};
+
+// The verb's --help text.
+std::string HelpText(const VerbSpec& spec);
+
+}  // namespace motionsearch::cli
+
+#endif  // MOTIONSEARCH_CLI_ARGS_H_

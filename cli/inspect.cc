@@ -1,0 +1,142 @@
+// motionsearch inspect: what a motion file holds and how its joints map onto
+// the body hierarchy.
+#include <cstdio>
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "cli/args.h"
+#include "cli/verbs.h"
+#include "common/body/rig_map.h"
+#include "common/import/import.h"
+
+namespace motionsearch::cli {
+namespace {
+
+const VerbSpec kSpec = {
+    "inspect",
+    "FILE... [--rig-map MAP]... [--json]",
+    "Reads each BVH or ASF/AMC file strictly and prints its format, joints, channels, frames,\n"
+    "fps and duration, and the joint -> body part map used for it (a built-in CMU map, or the\n"
+    "first --rig-map that fits). Exit status 1 if any file fails to read or to map.",
+    {{"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
+     {"json", "", "one JSON object per file, one per line"}}};
+
+std::string ChannelList(const Joint& j) {
+  std::vector<std::string> names;
+  for (Channel c : j.channels) names.emplace_back(ChannelName(c));
+  return absl::StrJoin(names, " ");
+}
+
+// The slot a joint feeds, or "" when the rig map ignores it.
+std::string SlotOf(const absl::StatusOr<ResolvedRig>& rig, int joint) {
+  if (!rig.ok() || rig->joint_slot[joint] < 0) return "";
+  return std::string(SlotName(rig->joint_slot[joint]));
+}
+
+nlohmann::json ToJson(const std::string& path, const Motion& m, const absl::StatusOr<ResolvedRig>& rig) {
+  nlohmann::json joints = nlohmann::json::array();
+  for (int j = 0; j < m.skeleton.num_joints(); ++j) {
+    const Joint& joint = m.skeleton.joint(j);
+    std::vector<std::string> channels;
+    for (Channel c : joint.channels) channels.emplace_back(ChannelName(c));
+    nlohmann::json o = {{"name", joint.name},
+                        {"parent", joint.parent < 0 ? nlohmann::json(nullptr) : nlohmann::json(m.skeleton.joint(joint.parent).name)},
+                        {"offset", {joint.offset.x(), joint.offset.y(), joint.offset.z()}},
+                        {"channels", channels}};
+    const std::string slot = SlotOf(rig, j);
+    o["slot"] = slot.empty() ? nlohmann::json(nullptr) : nlohmann::json(slot);
+    o["body_part"] = slot.empty() ? nlohmann::json(nullptr)
+                                  : nlohmann::json(std::string(NodeName(SlotLeaf(*SlotFromName(slot)))));
+    joints.push_back(std::move(o));
+  }
+  nlohmann::json out = {{"file", path},          {"id", m.id},
+                        {"format", m.format},    {"frames", m.num_frames},
+                        {"fps", m.fps},          {"duration_seconds", m.duration_seconds()},
+                        {"num_joints", m.skeleton.num_joints()}, {"num_channels", m.skeleton.num_channels()},
+                        {"joints", joints}};
+  if (rig.ok()) {
+    std::vector<std::string> empty;
+    for (int s : rig->empty_slots) empty.emplace_back(SlotName(s));
+    out["rig_map"] = {{"name", rig->map_name}, {"missing_joints", rig->missing_joints}, {"empty_slots", empty}};
+  } else {
+    out["rig_map"] = {{"error", std::string(rig.status().message())}};
+  }
+  return out;
+}
+
+void PrintText(const std::string& path, const Motion& m, const absl::StatusOr<ResolvedRig>& rig) {
+  absl::PrintF("file      %s\nformat    %s\nmotion    %s\n", path, m.format, m.id);
+  absl::PrintF("joints    %d (%d channels)\nframes    %d\nfps       %g\nduration  %.3f s\n", m.skeleton.num_joints(),
+               m.skeleton.num_channels(), m.num_frames, m.fps, m.duration_seconds());
+  if (rig.ok()) {
+    absl::PrintF("rig map   %s\n", rig->map_name);
+    if (!rig->missing_joints.empty()) absl::PrintF("missing   %s\n", absl::StrJoin(rig->missing_joints, ", "));
+    for (int s : rig->empty_slots) absl::PrintF("empty     slot %s has no joint in this rig\n", SlotName(s));
+  } else {
+    absl::PrintF("rig map   none: %s\n", rig.status().message());
+  }
+  absl::PrintF("\n%-26s %-26s %-14s %-16s %s\n", "joint", "parent", "body part", "slot", "channels");
+  for (int j = 0; j < m.skeleton.num_joints(); ++j) {
+    const Joint& joint = m.skeleton.joint(j);
+    const std::string slot = SlotOf(rig, j);
+    const std::string part = slot.empty() ? (rig.ok() ? "(ignored)" : "-") : std::string(NodeName(SlotLeaf(*SlotFromName(slot))));
+    absl::PrintF("%-26s %-26s %-14s %-16s %s\n", joint.name,
+                 joint.parent < 0 ? "-" : m.skeleton.joint(joint.parent).name, part, slot.empty() ? "-" : slot,
+                 ChannelList(joint));
+  }
+}
+
+}  // namespace
+
+int RunInspect(const std::vector<std::string>& argv) {
+  absl::StatusOr<Args> args = Args::Parse(kSpec, argv);
+  if (!args.ok()) {
+    absl::FPrintF(stderr, "motionsearch inspect: %s\n", args.status().message());
+    return 2;
+  }
+  if (args->help()) {
+    std::cout << HelpText(kSpec);
+    return 0;
+  }
+  if (args->positional().empty()) {
+    absl::FPrintF(stderr, "motionsearch inspect: name at least one FILE\n\n%s", HelpText(kSpec));
+    return 2;
+  }
+  std::vector<RigMap> maps;
+  for (const std::string& path : args->GetAll("rig-map")) {
+    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
+    if (!map.ok()) {
+      absl::FPrintF(stderr, "motionsearch inspect: %s\n", map.status().message());
+      return 1;
+    }
+    maps.push_back(*std::move(map));
+  }
+  const bool json = args->Has("json");
+  int status = 0;
+  bool first = true;
+  for (const std::string& path : args->positional()) {
+    absl::StatusOr<Motion> motion = LoadMotion(path);
+    if (!motion.ok()) {
+      absl::FPrintF(stderr, "motionsearch inspect: %s\n", motion.status().message());
+      if (json) std::cout << nlohmann::json{{"file", path}, {"error", std::string(motion.status().message())}} << "\n";
+      status = 1;
+      continue;
+    }
+    const absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, maps);
+    if (!rig.ok()) status = 1;
+    if (json) {
+      std::cout << ToJson(path, *motion, rig).dump() << "\n";
+    } else {
+      if (!first) std::cout << "\n";
+      PrintText(path, *motion, rig);
+    }
+    first = false;
+  }
+  return status;
+}
+
+}  // namespace motionsearch::cli

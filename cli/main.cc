@@ -1,0 +1,37 @@
+// motionsearch: find human motions in a motion-capture repository by example.
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "cli/verbs.h"
+
+namespace {
+
+constexpr char kUsage[] =
+    "usage: motionsearch VERB [flags]\n"
+    "\n"
+    "verbs:\n"
+    "  inspect FILE...   skeleton, channels, frames, fps, duration and the joint -> body part map\n"
+    "\n"
+    "Every verb takes --help and --json.\n";
+
+struct Verb {
+  const char* name;
+  int (*run)(const std::vector<std::string>&);
+};
+constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "help") {
+    std::fputs(kUsage, argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string verb = argv[1];
+  for (const Verb& v : kVerbs) {
+    if (verb == v.name) return v.run(std::vector<std::string>(argv + 2, argv + argc));
+  }
+  std::fprintf(stderr, "motionsearch: unknown verb '%s'\n\n%s", verb.c_str(), kUsage);
+  return 2;
+}

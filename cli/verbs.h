@@ -1,0 +1,15 @@
+// The verbs of the `motionsearch` command. Each takes the arguments after the
+// verb and returns the process exit code: 0 success, 1 failure, 2 bad usage.
+#ifndef MOTIONSEARCH_CLI_VERBS_H_
+#define MOTIONSEARCH_CLI_VERBS_H_
+
+#include <string>
+#include <vector>
+
+namespace motionsearch::cli {
+
+int RunInspect(const std::vector<std::string>& argv);
+
+}  // namespace motionsearch::cli
+
+#endif  // MOTIONSEARCH_CLI_VERBS_H_
