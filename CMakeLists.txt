@@ -31,6 +31,9 @@ add_compile_options(-Wall -Wextra -Wno-sign-compare)
 
 find_package(absl CONFIG REQUIRED)
 find_package(Eigen3 3.4 CONFIG REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+find_package(flann CONFIG REQUIRED)
+find_package(nlohmann_json 3 CONFIG REQUIRED)
 
 if(MS_BUILD_TESTS AND NOT MS_FUZZ)
   find_package(GTest CONFIG REQUIRED)

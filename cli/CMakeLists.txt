@@ -1,6 +1,5 @@
-find_package(nlohmann_json 3 CONFIG REQUIRED)
 
-add_executable(motionsearch main.cc args.cc inspect.cc)
+add_executable(motionsearch main.cc args.cc progress.cc inspect.cc index.cc)
 target_link_libraries(motionsearch PRIVATE motionsearch_common nlohmann_json::nlohmann_json)
 
 ms_add_test(cli_test args_test.cc args.cc)

@@ -12,6 +12,7 @@ constexpr char kUsage[] =
     "\n"
     "verbs:\n"
     "  inspect FILE...   skeleton, channels, frames, fps, duration and the joint -> body part map\n"
+    "  index             build a pattern library and shard indexes from motion files\n"
     "\n"
     "Every verb takes --help and --json.\n";
 
@@ -19,7 +20,7 @@ struct Verb {
   const char* name;
   int (*run)(const std::vector<std::string>&);
 };
-constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}};
+constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex}};
 
 }  // namespace
 

@@ -4,6 +4,7 @@ add_library(motionsearch_common STATIC
   motion/motion.cc
   motion/rotation.cc
   motion/resample.cc
+  util/files.cc
   import/text_scanner.cc
   import/bvh_reader.cc
   import/bvh_writer.cc
@@ -12,12 +13,31 @@ add_library(motionsearch_common STATIC
   body/hierarchy.cc
   body/rig_map.cc
   body/features.cc
+  segment/ppca_segmenter.cc
+  segment/spline.cc
+  cluster/pca.cc
+  cluster/kmeans.cc
+  index/record_file.cc
+  library/params.cc
+  library/segment_vectors.cc
+  library/pattern_library.cc
+  library/library_builder.cc
+  index/encoded_motion.cc
+  index/shard_index.cc
+  index/index_builder.cc
 )
 target_include_directories(motionsearch_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_common PUBLIC
-  Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format absl::flat_hash_map absl::span)
+  Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format absl::flat_hash_map absl::span xxhash lz4 Threads::Threads
+  PRIVATE nlohmann_json::nlohmann_json)
+# FLANN's kd-tree is header-only; its headers need liblz4 at link time.
+target_include_directories(motionsearch_common PRIVATE $<TARGET_PROPERTY:flann::flann_cpp,INTERFACE_INCLUDE_DIRECTORIES>)
 
 ms_add_test(motion_test motion/motion_test.cc motion/resample_test.cc motion/rotation_test.cc)
 ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
   import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc)
 ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/features_test.cc)
+ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
+ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
+ms_add_test(index_test index/record_file_test.cc)
+ms_add_test(util_test util/files_test.cc)

@@ -6,3 +6,8 @@ add_test(NAME inspect_manifest
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/inspect_manifest_test.py
                  $<TARGET_FILE:motionsearch> ${PROJECT_SOURCE_DIR})
 set_tests_properties(inspect_manifest PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")
+
+ms_add_test(index_build_test index_build_test.cc)
+if(TARGET index_build_test)
+  target_link_libraries(index_build_test PRIVATE ms_synth)
+endif()

@@ -12,3 +12,16 @@ ms_add_test(synth_test synth/synthetic_takes_test.cc)
 if(TARGET synth_test)
   target_link_libraries(synth_test PRIVATE ms_synth)
 endif()
+
+# Benchmark sets grown from real takes by time warp, mirror and small noise.
+add_library(ms_grow STATIC grow/variation.cc grow/grow_set.cc)
+target_include_directories(ms_grow PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(ms_grow PUBLIC motionsearch_common)
+
+add_executable(motionsearch-grow grow/grow_main.cc)
+target_link_libraries(motionsearch-grow PRIVATE ms_grow)
+
+ms_add_test(grow_test grow/variation_test.cc)
+if(TARGET grow_test)
+  target_link_libraries(grow_test PRIVATE ms_grow)
+endif()

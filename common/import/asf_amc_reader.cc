@@ -39,9 +39,9 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
 #include "absl/types/span.h"
-#include "common/import/import.h"
 #include "common/import/text_scanner.h"
 #include "common/motion/rotation.h"
+#include "common/util/files.h"
 
 namespace motionsearch {
 namespace {
@@ -50,9 +50,10 @@ constexpr double kDegToRad = std::numbers::pi / 180.0;
 
 // Each stored joint-frame sample (a quaternion and a vector, 56 bytes) must be
 // backed by this many bytes of AMC text. Bones without dofs have no AMC line,
-// so without this bound a skeleton of many such bones would turn a few bytes
-// per frame into kilobytes of memory. A bone with one dof takes at least 4
-// bytes ("b 0\n"), so only skeletons made mostly of dofless bones hit it.
+// so a skeleton of many such bones turns a few bytes per frame into kilobytes
+// of memory: ImportLimits::max_joint_frames caps the total, this keeps it in
+// proportion to the input. A bone with one dof takes at least 4 bytes
+// ("b 0\n"), so only skeletons made mostly of dofless bones hit it.
 constexpr size_t kMinAmcBytesPerSample = 4;
 
 constexpr char kBlanks[] = " \t\r\v\f";
@@ -676,16 +677,27 @@ class AmcReader {
       return r_.Error(absl::StrCat("expected at most ", limits_.max_frames,
                                    " frames (ImportLimits::max_frames), found more"));
     }
-    const size_t samples = (static_cast<size_t>(motion_->num_frames) + 1) * plans_.size();
-    if (samples > amc_bytes_ / kMinAmcBytesPerSample) {
-      return r_.Error(absl::StrCat("expected at least ", kMinAmcBytesPerSample,
-                                   " bytes of AMC text per joint and frame, found ", amc_bytes_,
-                                   " bytes for ", samples, " (too many bones without dofs)"));
-    }
+    if (absl::Status s = CheckSampleBudget(); !s.ok()) return s;
     in_frame_ = true;
     frame_number_ = number;
     frame_line_ = r_.line().number;
     std::fill(seen_line_.begin(), seen_line_.end(), 0);
+    return absl::OkStatus();
+  }
+
+  // Called as a frame starts: the motion will hold one more frame.
+  absl::Status CheckSampleBudget() const {
+    const int64_t samples = (static_cast<int64_t>(motion_->num_frames) + 1) * static_cast<int64_t>(plans_.size());
+    if (samples > limits_.max_joint_frames) {
+      return r_.Error(absl::StrCat("expected at most ", limits_.max_joint_frames,
+                                   " joint-frames (ImportLimits::max_joint_frames), found ", motion_->num_frames + 1,
+                                   " frames of ", plans_.size(), " joints"));
+    }
+    if (static_cast<size_t>(samples) > amc_bytes_ / kMinAmcBytesPerSample) {
+      return r_.Error(absl::StrCat("expected at least ", kMinAmcBytesPerSample,
+                                   " bytes of AMC text per joint-frame, found ", amc_bytes_, " bytes for ",
+                                   samples, " joint-frames (too many bones without dofs)"));
+    }
     return absl::OkStatus();
   }
 
@@ -759,7 +771,7 @@ class AmcReader {
       if (IsRotation(dofs[k])) {
         m = AxisRotation(ChannelAxis(dofs[k]), v * angle_to_radians_) * m;
       } else {
-        t[ChannelAxis(dofs[k])] += v;
+        t[ChannelAxis(dofs[k])] = v;
       }
     }
     const Eigen::Vector3d translation = plan.offset + (plan.root ? t : plan.axis * t);
@@ -770,7 +782,9 @@ class AmcReader {
   }
 
   static std::string DofName(Channel dof) {
-    return absl::StrCat(IsRotation(dof) ? "r" : "t", std::string(1, static_cast<char>('x' + ChannelAxis(dof))));
+    std::string name = IsRotation(dof) ? "r" : "t";
+    name += static_cast<char>('x' + ChannelAxis(dof));
+    return name;
   }
   static std::string DofNames(const std::vector<Channel>& dofs) {
     return absl::StrJoin(dofs, " ", [](std::string* out, Channel c) { out->append(DofName(c)); });
@@ -845,9 +859,10 @@ absl::StatusOr<Motion> ParseAsfAmc(absl::string_view asf_text, absl::string_view
 
 absl::StatusOr<Motion> ReadAsfAmcFiles(const std::string& asf_path, const std::string& amc_path, double fps,
                                        const ImportLimits& limits) {
-  absl::StatusOr<std::string> asf = ReadFileToString(asf_path, limits.max_file_bytes);
+  constexpr absl::string_view kLimitName = "ImportLimits::max_file_bytes";
+  absl::StatusOr<std::string> asf = ReadFileToString(asf_path, limits.max_file_bytes, kLimitName);
   if (!asf.ok()) return asf.status();
-  absl::StatusOr<std::string> amc = ReadFileToString(amc_path, limits.max_file_bytes);
+  absl::StatusOr<std::string> amc = ReadFileToString(amc_path, limits.max_file_bytes, kLimitName);
   if (!amc.ok()) return amc.status();
   return ParseAsfAmc(*asf, asf_path, *amc, amc_path, fps, limits);
 }

@@ -459,6 +459,15 @@ TEST(AsfAmcReaderTest, RejectsMoreFramesThanLimit) {
                         "expected at most 1 frames (ImportLimits::max_frames), found more"));
 }
 
+TEST(AsfAmcReaderTest, RejectsMoreJointFramesThanLimit) {
+  ImportLimits limits;
+  limits.max_joint_frames = 9;  // 5 joints: one frame fits, two do not
+  EXPECT_THAT(ErrorOf(kAsf, kAmc, limits),
+              HasSubstr(At("dir/test.amc", LineOf(kAmc, "2\n")) +
+                        "expected at most 9 joint-frames (ImportLimits::max_joint_frames), found 2 frames of 5 "
+                        "joints"));
+}
+
 TEST(AsfAmcReaderTest, RejectsMoreJointsThanLimit) {
   ImportLimits limits;
   limits.max_joints = 3;  // root, hip, thigh
@@ -497,7 +506,9 @@ TEST(AsfAmcReaderTest, RejectsManyDoflessBonesPerAmcByte) {
   }
   asf += bones + hierarchy + "\nend\n";
   const std::string amc = "1\nroot 0 0 0 0 0 0\n2\nroot 0 0 0 0 0 0\n";
-  EXPECT_THAT(ErrorOf(asf, amc), HasSubstr(At("dir/test.amc", 1) + "expected at least 4 bytes of AMC text per joint"));
+  EXPECT_THAT(ErrorOf(asf, amc),
+              HasSubstr(At("dir/test.amc", 1) + absl::StrCat("expected at least 4 bytes of AMC text per joint-frame, ",
+                                                             "found ", amc.size(), " bytes for 201 joint-frames")));
 }
 
 TEST(AsfAmcReaderTest, RejectsBadFps) {

@@ -16,8 +16,8 @@
 #include "absl/strings/escaping.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "common/import/import.h"
 #include "common/import/text_scanner.h"
+#include "common/util/files.h"
 
 namespace motionsearch {
 namespace {
@@ -312,6 +312,11 @@ absl::Status BvhParser::ParseMotionHeader(int* num_frames, double* frame_time) {
     return scanner_.Error(absl::StrCat("expected at most ", limits_.max_frames,
                                        " frames (ImportLimits::max_frames), found Frames: ", count));
   }
+  if (count * static_cast<long long>(joints_.size()) > limits_.max_joint_frames) {
+    return scanner_.Error(absl::StrCat("expected at most ", limits_.max_joint_frames,
+                                       " joint-frames (ImportLimits::max_joint_frames), found ", count,
+                                       " frames of ", joints_.size(), " joints"));
+  }
   if (absl::Status s = ExpectEndOfLine("after the frame count"); !s.ok()) return s;
 
   const absl::string_view frame = scanner_.NextToken();
@@ -403,7 +408,7 @@ absl::StatusOr<Motion> ParseBvh(absl::string_view text, absl::string_view file, 
 }
 
 absl::StatusOr<Motion> ReadBvhFile(const std::string& path, const ImportLimits& limits) {
-  absl::StatusOr<std::string> text = ReadFileToString(path, limits.max_file_bytes);
+  absl::StatusOr<std::string> text = ReadFileToString(path, limits.max_file_bytes, "ImportLimits::max_file_bytes");
   if (!text.ok()) return text.status();
   return ParseBvh(*text, path, limits);
 }

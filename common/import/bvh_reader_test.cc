@@ -386,6 +386,13 @@ TEST(BvhReaderErrorTest, FramesAboveLimit) {
   ExpectError(kBvh, "t.bvh:17: expected at most 1 frames (ImportLimits::max_frames), found Frames: 2", limits);
 }
 
+TEST(BvhReaderErrorTest, JointFramesAboveLimit) {
+  ImportLimits limits;
+  limits.max_joint_frames = 3;
+  ExpectError(kBvh, "t.bvh:17: expected at most 3 joint-frames (ImportLimits::max_joint_frames), found 2 frames of",
+              limits);
+}
+
 TEST(BvhReaderErrorTest, LyingFramesCountFailsWithoutHugeAllocation) {
   // 2 million frames claimed, two present: the reservation is capped by the text size.
   ExpectError(Edit("Frames: 2", "Frames: 2000000"),
@@ -455,7 +462,8 @@ TEST(BvhReaderErrorTest, FileLargerThanLimitIsRefusedBeforeReading) {
   EXPECT_EQ(m.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(m.status().message(), HasSubstr(dir.File("big.bvh")));
   EXPECT_THAT(m.status().message(),
-              HasSubstr(absl::StrCat("file is ", kBvh.size(), " bytes, more than the limit of 100")));
+              HasSubstr(absl::StrCat("file is ", kBvh.size(),
+                                     " bytes, more than the limit of 100 bytes (ImportLimits::max_file_bytes)")));
 }
 
 TEST(BvhReaderErrorTest, ExtraLinesAfterLastFrame) {

@@ -1,19 +1,14 @@
 #include "common/import/bvh_writer.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <array>
-#include <atomic>
-#include <cerrno>
 #include <charconv>
-#include <filesystem>
 #include <system_error>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "common/motion/rotation.h"
+#include "common/util/files.h"
 
 namespace motionsearch {
 namespace {
@@ -163,56 +158,6 @@ std::string FrameTimeText(double fps) {
   char buf[64];
   const auto [end, ec] = std::to_chars(buf, buf + sizeof(buf), fps > 0 ? 1.0 / fps : 0.0);
   return ec == std::errc() ? std::string(buf, end) : "0";
-}
-
-// Writes all of `content` to `fd`, retrying short writes and interrupts.
-bool WriteAll(int fd, const std::string& content) {
-  size_t done = 0;
-  while (done < content.size()) {
-    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return false;
-    done += static_cast<size_t>(n);
-  }
-  return true;
-}
-
-// A temporary name beside `path`, unique across threads and processes, so the
-// final rename stays within one file system.
-std::string TemporaryPathFor(const std::string& path) {
-  static std::atomic<unsigned> counter{0};
-  return absl::StrCat(path, ".tmp-", ::getpid(), "-", counter.fetch_add(1));
-}
-
-absl::Status WriteFileAtomically(const std::string& path, const std::string& content) {
-  const std::string temp = TemporaryPathFor(path);
-  const auto fail = [&](absl::string_view what) {
-    const int error = errno;
-    ::unlink(temp.c_str());
-    return absl::ErrnoToStatus(error, absl::StrCat("cannot write BVH file '", path, "': ", what));
-  };
-  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-  if (fd < 0) {
-    return absl::ErrnoToStatus(errno, absl::StrCat("cannot write BVH file '", path,
-                                                   "': cannot create temporary file '", temp, "'"));
-  }
-  if (!WriteAll(fd, content) || ::fsync(fd) != 0) {
-    const int error = errno;
-    ::close(fd);
-    errno = error;
-    return fail("writing the temporary file failed");
-  }
-  if (::close(fd) != 0) return fail("closing the temporary file failed");
-  if (::rename(temp.c_str(), path.c_str()) != 0) return fail("renaming the temporary file failed");
-  // Make the rename itself durable. The file is complete and in place by now,
-  // so a failure here is not worth reporting.
-  std::string dir = std::filesystem::path(path).parent_path().string();
-  if (dir.empty()) dir = ".";
-  if (const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dir_fd >= 0) {
-    ::fsync(dir_fd);
-    ::close(dir_fd);
-  }
-  return absl::OkStatus();
 }
 
 }  // namespace

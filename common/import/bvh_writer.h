@@ -14,7 +14,8 @@ namespace motionsearch {
 
 // `decimals` digits after the point for every number.
 std::string WriteBvh(const Motion& motion, int decimals = 5);
-// Writes atomically (temporary file, then rename).
+// Writes with WriteFileAtomically (common/util/files.h): a crash never leaves
+// a half-written file under `path`. Errors start with `path`.
 absl::Status WriteBvhFile(const Motion& motion, const std::string& path, int decimals = 5);
 
 }  // namespace motionsearch

@@ -217,7 +217,7 @@ TEST(BvhWriterFileTest, FailedRenameLeavesNoTemporaryFile) {
   std::filesystem::create_directories(path + "/child");  // a non-empty folder cannot be replaced by a file
   const absl::Status s = WriteBvhFile(RandomMotion(TestSkeleton(), 1, 60, 6), path);
   EXPECT_FALSE(s.ok());
-  EXPECT_THAT(s.message(), HasSubstr("renaming"));
+  EXPECT_THAT(s.message(), HasSubstr(path + ": cannot rename the temporary file"));
   int files = 0;
   for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator(dir.path())) ++files;
   EXPECT_EQ(files, 1);

@@ -1,12 +1,6 @@
 #include "common/import/import.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
 #include <filesystem>
 #include <system_error>
 
@@ -20,32 +14,6 @@ namespace motionsearch {
 namespace {
 
 namespace fs = std::filesystem;
-
-absl::Status ErrnoError(int error, const std::string& path, absl::string_view doing) {
-  const std::string message = absl::StrCat(path, ": cannot ", doing, ": ", std::strerror(error));
-  switch (error) {
-    case ENOENT:
-    case ENOTDIR: return absl::NotFoundError(message);
-    case EACCES:
-    case EPERM: return absl::PermissionDeniedError(message);
-    default: return absl::InvalidArgumentError(message);
-  }
-}
-
-// Closes the descriptor on every return path.
-class FileDescriptor {
- public:
-  explicit FileDescriptor(int fd) : fd_(fd) {}
-  ~FileDescriptor() {
-    if (fd_ >= 0) close(fd_);
-  }
-  FileDescriptor(const FileDescriptor&) = delete;
-  FileDescriptor& operator=(const FileDescriptor&) = delete;
-  int get() const { return fd_; }
-
- private:
-  int fd_;
-};
 
 std::string LowerExtension(const fs::path& path) { return absl::AsciiStrToLower(path.extension().string()); }
 
@@ -70,30 +38,6 @@ absl::Status AddFolder(const fs::path& folder, std::vector<std::string>* files) 
 }
 
 }  // namespace
-
-absl::StatusOr<std::string> ReadFileToString(const std::string& path, int64_t max_bytes) {
-  FileDescriptor fd(open(path.c_str(), O_RDONLY | O_CLOEXEC));
-  if (fd.get() < 0) return ErrnoError(errno, path, "open");
-  struct stat st;
-  if (fstat(fd.get(), &st) != 0) return ErrnoError(errno, path, "stat");
-  if (!S_ISREG(st.st_mode)) return absl::InvalidArgumentError(absl::StrCat(path, ": not a regular file"));
-  // Checked before reading, so an oversized file costs nothing.
-  if (st.st_size > max_bytes) {
-    return absl::InvalidArgumentError(absl::StrCat(path, ": file is ", st.st_size, " bytes, more than the limit of ",
-                                                   max_bytes, " bytes (ImportLimits::max_file_bytes)"));
-  }
-  std::string text(static_cast<size_t>(st.st_size), '\0');
-  size_t done = 0;
-  while (done < text.size()) {
-    const ssize_t n = read(fd.get(), text.data() + done, text.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) return ErrnoError(errno, path, "read");
-    if (n == 0) break;  // the file shrank while being read: keep what is there
-    done += static_cast<size_t>(n);
-  }
-  text.resize(done);
-  return text;
-}
 
 absl::StatusOr<std::string> FindAsfForAmc(const std::string& amc_path) {
   const fs::path amc(amc_path);

@@ -9,11 +9,10 @@
 #include "absl/status/statusor.h"
 #include "common/import/limits.h"
 #include "common/motion/motion.h"
+// ReadFileToString, for the readers of every format and the callers that used to find it here.
+#include "common/util/files.h"  // IWYU pragma: export
 
 namespace motionsearch {
-
-// Reads a whole file, refusing one larger than `max_bytes` (error names the file).
-absl::StatusOr<std::string> ReadFileToString(const std::string& path, int64_t max_bytes);
 
 // The ASF that goes with an AMC file: "NN.asf" for "NN_TT.amc" in the same
 // folder, else the only .asf there, else an error naming what was looked for.

@@ -1,6 +1,5 @@
 #include "common/import/import.h"
 
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <string>
@@ -79,48 +78,6 @@ TEST(FindMotionFilesTest, NamedFileOfAnotherTypeIsAnError) {
   ASSERT_FALSE(files.ok());
   EXPECT_EQ(files.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(files.status().message(), HasSubstr(dir.File("notes.txt") + ": expected a .bvh or .amc file"));
-}
-
-TEST(ReadFileToStringTest, ReadsBytesExactly) {
-  testing::TempDir dir;
-  const std::string content("a\r\nb\0c", 6);
-  testing::WriteFileOrDie(dir.File("f"), content);
-  absl::StatusOr<std::string> text = ReadFileToString(dir.File("f"), 6);
-  ASSERT_TRUE(text.ok()) << text.status();
-  EXPECT_EQ(*text, content);
-}
-
-TEST(ReadFileToStringTest, RefusesFileAboveLimit) {
-  testing::TempDir dir;
-  testing::WriteFileOrDie(dir.File("f"), std::string(101, 'x'));
-  absl::StatusOr<std::string> text = ReadFileToString(dir.File("f"), 100);
-  ASSERT_FALSE(text.ok());
-  EXPECT_EQ(text.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(text.status().message(), HasSubstr(dir.File("f") + ": file is 101 bytes, more than the limit of 100"));
-}
-
-TEST(ReadFileToStringTest, MissingFileIsNotFound) {
-  testing::TempDir dir;
-  absl::StatusOr<std::string> text = ReadFileToString(dir.File("missing.bvh"), 100);
-  ASSERT_FALSE(text.ok());
-  EXPECT_EQ(text.status().code(), absl::StatusCode::kNotFound);
-  EXPECT_THAT(text.status().message(), HasSubstr(dir.File("missing.bvh") + ": cannot open"));
-}
-
-TEST(ReadFileToStringTest, FolderIsRefused) {
-  testing::TempDir dir;
-  absl::StatusOr<std::string> text = ReadFileToString(dir.path(), 100);
-  ASSERT_FALSE(text.ok());
-  EXPECT_THAT(text.status().message(), HasSubstr(dir.path() + ": not a regular file"));
-}
-
-TEST(ReadFileToStringTest, UnreadableFileIsPermissionDenied) {
-  if (geteuid() == 0) GTEST_SKIP() << "root can read any file";
-  testing::TempDir dir;
-  testing::WriteFileOrDie(dir.File("secret"), "x");
-  ASSERT_EQ(chmod(dir.File("secret").c_str(), 0), 0);
-  absl::StatusOr<std::string> text = ReadFileToString(dir.File("secret"), 100);
-  EXPECT_EQ(text.status().code(), absl::StatusCode::kPermissionDenied);
 }
 
 TEST(FindAsfForAmcTest, PrefersTheSubjectsAsf) {

@@ -11,6 +11,10 @@ struct ImportLimits {
   int64_t max_file_bytes = int64_t{1} << 30;  // 1 GiB of text
   int max_frames = 2'000'000;                  // 4.6 hours at 120 fps
   int max_joints = 1024;
+  // frames x joints: the motion model keeps 56 bytes per joint per frame, so
+  // this caps one motion at about 2.8 GB even where frames and joints are
+  // each within their own limits.
+  int64_t max_joint_frames = 50'000'000;
   // Frame Time bounds, seconds: 1000 fps down to 1 fps.
   double min_frame_time = 0.001;
   double max_frame_time = 1.0;

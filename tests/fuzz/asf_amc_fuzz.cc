@@ -33,6 +33,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   limits.max_file_bytes = 1 << 16;
   limits.max_frames = 1000;
   limits.max_joints = 64;
+  limits.max_joint_frames = 20'000;
   const absl::string_view input(reinterpret_cast<const char*>(data), size);
   constexpr absl::string_view kSeparator = "\n#AMC\n";
   const size_t split = input.find(kSeparator);

@@ -13,10 +13,12 @@
 #include <utility>
 
 #include "absl/container/flat_hash_set.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/strip.h"
+#include "absl/types/span.h"
 #include "common/import/bvh_writer.h"
 #include "common/motion/rotation.h"
 
@@ -77,42 +79,45 @@ std::string MirrorName(absl::string_view name) {
 
 struct Bone {
   const char* name;
-  const char* parent;  // nullptr for the root
-  Eigen::Vector3d offset;
-  std::optional<Eigen::Vector3d> end_site = std::nullopt;
+  const char* parent;  // listed earlier
+  std::array<double, 3> offset;
+  std::optional<std::array<double, 3>> end_site = std::nullopt;
 };
 
-// Hand-made proportions for an adult of about 1.7 m, in ASF units of
+// Hand-made proportions for an adult of about 1.65 m, in ASF units of
 // 0.45 inch (1 unit ~ 0.056 m), in the world-aligned rest frame: Y up, the
 // character faces +Z, its left is +X. Arms straight out (T-pose); legs 10°
 // apart. Each joint sits where its parent's bone ends, as in the CMU files.
-const std::vector<Bone> kLeftLeg = {
+constexpr Bone kLeftLeg[] = {
     {"LHipJoint", "Hips", {0, 0, 0}},
     {"LeftUpLeg", "LHipJoint", {1.6, -1.7, 0.6}},
     {"LeftLeg", "LeftUpLeg", {1.27, -7.19, 0}},  // thigh 7.3 units, 10° out
     {"LeftFoot", "LeftLeg", {1.29, -7.29, 0}},   // shin 7.4
-    {"LeftToeBase", "LeftFoot", {0.2, -1.1, 2.4}, Eigen::Vector3d(0, 0, 1.2)},
+    {"LeftToeBase", "LeftFoot", {0.2, -1.1, 2.4}, std::array<double, 3>{0, 0, 1.2}},
 };
-const std::vector<Bone> kSpine = {
+constexpr Bone kSpine[] = {
     {"LowerBack", "Hips", {0, 0, 0}},
     {"Spine", "LowerBack", {0, 2.1, -0.15}},
     {"Spine1", "Spine", {0, 2.3, 0}},
     {"Neck", "Spine1", {0, 2.3, 0.1}},
     {"Neck1", "Neck", {0, 1.6, 0.2}},
-    {"Head", "Neck1", {0, 1.6, 0.05}, Eigen::Vector3d(0, 1.9, 0)},
+    {"Head", "Neck1", {0, 1.6, 0.05}, std::array<double, 3>{0, 1.9, 0}},
 };
-const std::vector<Bone> kLeftArm = {
+constexpr Bone kLeftArm[] = {
     {"LeftShoulder", "Spine1", {0, 2.3, 0.1}},  // the clavicle starts at the top of the thorax
     {"LeftArm", "LeftShoulder", {3.1, 0.9, -0.3}},
     {"LeftForeArm", "LeftArm", {5.2, 0, 0}},
     {"LeftHand", "LeftForeArm", {4.2, 0, 0}},
     {"LeftFingerBase", "LeftHand", {1.3, 0, 0}},
-    {"LeftHandIndex1", "LeftFingerBase", {0.7, 0, 0}, Eigen::Vector3d(0.6, 0, 0)},
-    {"LThumb", "LeftHand", {0.9, -0.1, 0.35}, Eigen::Vector3d(0.5, 0, 0.5)},
+    {"LeftHandIndex1", "LeftFingerBase", {0.7, 0, 0}, std::array<double, 3>{0.6, 0, 0}},
+    {"LThumb", "LeftHand", {0.9, -0.1, 0.35}, std::array<double, 3>{0.5, 0, 0.5}},
 };
 
-void AddBones(const std::vector<Bone>& bones, bool mirror, std::vector<Joint>* joints) {
-  const Eigen::Vector3d flip_x(mirror ? -1 : 1, 1, 1);
+// Appends the bones as joints, mirrored to the right side (x negated) if asked.
+void AddBones(absl::Span<const Bone> bones, bool mirror, std::vector<Joint>* joints) {
+  const auto vector = [mirror](const std::array<double, 3>& v) {
+    return Eigen::Vector3d(mirror ? -v[0] : v[0], v[1], v[2]);
+  };
   for (const Bone& b : bones) {
     Joint j;
     j.name = mirror ? MirrorName(b.name) : b.name;
@@ -120,8 +125,8 @@ void AddBones(const std::vector<Bone>& bones, bool mirror, std::vector<Joint>* j
     for (int i = 0; i < static_cast<int>(joints->size()); ++i) {
       if ((*joints)[i].name == parent) j.parent = i;
     }
-    j.offset = b.offset.cwiseProduct(flip_x);
-    if (b.end_site) j.end_site = b.end_site->cwiseProduct(flip_x);
+    j.offset = vector(b.offset);
+    if (b.end_site) j.end_site = vector(*b.end_site);
     j.channels = {Channel::kZrotation, Channel::kYrotation, Channel::kXrotation};
     joints->push_back(std::move(j));
   }
@@ -137,7 +142,7 @@ void AddBones(const std::vector<Bone>& bones, bool mirror, std::vector<Joint>* j
 //   x:     negative swings a hanging limb forward (hip flexion, forward arm
 //          swing); positive bends the knee, points the foot (plantarflexion)
 //          and bends the spine, neck or pelvis forward.
-//   z:     positive raises the left arm (it hangs at -72), abducts the leg,
+//   z:     positive raises the left arm (it hangs at -78), abducts the leg,
 //          and side-bends the spine toward the right.
 //   y:     turns about the vertical: negative brings the left side forward;
 //          for the forearm (along X) negative flexes the elbow.
@@ -236,7 +241,7 @@ struct ClassSpec {
 // Standing: arms down, elbows and knees soft, feet under the hips.
 const std::vector<Curve>& NeutralPose() {
   static const std::vector<Curve> pose = {
-      {"LeftArm", kZ, -72, {}, Mirror::kInPhase},
+      {"LeftArm", kZ, -78, {}, Mirror::kInPhase},
       {"LeftForeArm", kY, -12, {}, Mirror::kInPhase},
       {"LeftUpLeg", kZ, -6, {}, Mirror::kInPhase},
       {"LeftLeg", kX, 3, {}, Mirror::kInPhase},
@@ -310,7 +315,7 @@ ClassSpec Jump() {
               {"LeftFoot", kX, 0, {{0, 0}, {0.2, -30}, {0.32, 35}, {0.46, 15}, {0.6, -5}, {0.72, -28}, {0.9, 0}},
                Mirror::kInPhase},
               // Arms swing back in the crouch, then forward and up to drive the jump.
-              {"LeftArm", kX, 0, {{0, 0}, {0.2, 50}, {0.32, -140}, {0.46, -150}, {0.62, -60}, {0.75, -15}, {0.9, 0}},
+              {"LeftArm", kX, 0, {{0, 0}, {0.2, 35}, {0.32, -140}, {0.46, -150}, {0.62, -60}, {0.75, -15}, {0.9, 0}},
                Mirror::kInPhase},
               {"LeftForeArm", kY, 0, {{0, 0}, {0.2, -10}, {0.32, -5}, {0.62, -25}, {0.9, 0}}, Mirror::kInPhase},
               {"Spine", kX, 0, {{0, 0}, {0.2, 18}, {0.32, -5}, {0.46, 0}, {0.72, 15}, {0.9, 0}}},
@@ -365,7 +370,7 @@ ClassSpec Punch() {
 ClassSpec Wave() {
   return {"wave", {1.6, 2.6}, {3, 8}, {0, 0}, {{0, 1}}, {},
           {
-              {"LeftArm", kZ, 102, {{0, 4}, {0.5, -4}}},
+              {"LeftArm", kZ, 108, {{0, 4}, {0.5, -4}}},
               {"LeftArm", kTwist, -90, {}},
               {"LeftForeArm", kY, -78, {{0, -25}, {0.5, 25}}},
               {"LeftHand", kY, 0, {{0.1, -10}, {0.6, 10}}},  // the hand lags the forearm
@@ -440,11 +445,12 @@ absl::StatusOr<std::vector<Track>> MakeTracks(const std::vector<Curve>& curves, 
     const PeriodicCurve shape(c.keys);
     for (bool mirrored : {false, true}) {
       if (mirrored && c.mirror == Mirror::kNone) continue;
-      const bool side = mirrored != lead_right;
-      absl::StatusOr<int> joint = ResolveJoint(skeleton, c.joint, side);
+      // Mirroring twice (the other side of a right-led take) is no mirroring.
+      const bool other_side = mirrored != lead_right;
+      absl::StatusOr<int> joint = ResolveJoint(skeleton, c.joint, other_side);
       if (!joint.ok()) return joint.status();
       const double shift = mirrored && c.mirror == Mirror::kAntiphase ? 0.5 : 0;
-      tracks.push_back({*joint, c.dof, side ? flip : 1, shift, c.bias, shape});
+      tracks.push_back({*joint, c.dof, other_side ? flip : 1, shift, c.bias, shape});
     }
   }
   return tracks;
@@ -465,10 +471,12 @@ struct Wobble {
   double degrees, hz, phase;
 };
 
-std::vector<Wobble> MakeNoise(const TakeParams& p, int num_joints) {
+std::vector<Wobble> MakeNoise(const TakeParams& p, const Skeleton& skeleton) {
   std::mt19937_64 rng = RngFor(p.seed, kNoiseStream);
   std::vector<Wobble> noise;
-  for (int j = 0; j < num_joints; ++j) {
+  for (int j = 0; j < skeleton.num_joints(); ++j) {
+    // The CMU files hold the hip joints at 0: their ASF bones have no degrees of freedom.
+    if (absl::EndsWith(skeleton.joint(j).name, "HipJoint")) continue;
     for (Dof d : {kX, kZ, kY}) {
       noise.push_back({j, d, 0.7 * p.noise_deg, Draw(rng, {0.1, 0.8}), Draw(rng, {0, 2 * kPi})});
       noise.push_back({j, d, 0.3 * p.noise_deg, Draw(rng, {0.8, 2.0}), Draw(rng, {0, 2 * kPi})});
@@ -514,7 +522,8 @@ struct Timing {
   double rate;      // d(phase)/dt, cycles per second
 };
 
-// The activity fades in after start_s and out before tail_s. Its clock runs
+// The activity fades in after start_s and has faded out tail_s before the
+// end of the take. Its clock runs
 // at a smoothly varying rate, 1 + warp_depth·cos(...), which stays positive
 // (warp_depth < 1) so time never runs backwards.
 Timing TimingAt(const TakeParams& p, double t) {
@@ -550,7 +559,7 @@ std::vector<Contact> MakeContacts(const Skeleton& skeleton) {
   std::vector<Eigen::Vector3d> positions;
   std::vector<Eigen::Quaterniond> orientations;
   ForwardKinematics(MakeRestMotion(skeleton, 1, 1), 0, &positions, &orientations);
-  double lowest = 0;
+  double lowest = std::numeric_limits<double>::infinity();
   for (Contact& c : contacts) {
     c.rest_height = (positions[c.joint] + orientations[c.joint] * c.local).y();
     lowest = std::min(lowest, c.rest_height);
@@ -673,7 +682,7 @@ absl::StatusOr<Motion> GenerateTake(const TakeParams& p) {
   for (const absl::Status& s : {neutral.status(), activity.status(), limits.status()}) {
     if (!s.ok()) return s;
   }
-  const std::vector<Wobble> noise = MakeNoise(p, nj);
+  const std::vector<Wobble> noise = MakeNoise(p, skeleton);
   const std::vector<Contact> contacts = MakeContacts(skeleton);
   const TravelProfile travel(spec.travel);
   const PeriodicCurve clearance(spec.clearance);

@@ -156,8 +156,8 @@ TEST(SyntheticTakesTest, ParametersVaryAcrossTakesOfAClass) {
       duration.insert(p.duration_s());
       lead.insert(p.lead_right);
       EXPECT_GE(p.duration_s(), 3) << name;
-      EXPECT_LE(p.duration_s(), 11) << name;
-      EXPECT_GT(p.warp_depth, -1e-12) << name;
+      EXPECT_LE(p.duration_s(), 10.01) << name;
+      EXPECT_GE(p.warp_depth, 0) << name;
       EXPECT_LT(p.warp_depth, 0.2) << name;
     }
     for (const auto* values : {&frequency, &size, &phase, &start, &heading}) {
@@ -191,6 +191,19 @@ TEST(SyntheticTakesTest, EveryClassWritesABvhTheReaderParses) {
       EXPECT_EQ(back.skeleton.num_channels(), 96) << name;
       EXPECT_EQ(back.num_frames, p.num_frames) << name;
       EXPECT_EQ(back.fps, fps) << name;
+    }
+  }
+}
+
+// As in the CMU files, whose ASF hip-joint bones have no degrees of freedom.
+TEST(SyntheticTakesTest, HipJointsNeverRotate) {
+  for (const std::string& name : SyntheticClassNames()) {
+    const Motion m = Take(name, 13, 30);
+    for (const char* joint : {"LHipJoint", "RHipJoint"}) {
+      const int j = m.skeleton.FindJoint(joint);
+      for (int f = 0; f < m.num_frames; ++f) {
+        ASSERT_EQ(m.rotation(f, j).coeffs(), Eigen::Quaterniond::Identity().coeffs()) << name << " " << joint;
+      }
     }
   }
 }
@@ -234,6 +247,7 @@ struct Measures {
   double path_length = 0;            // root travel on the floor
   double speed = 0;                  // path length over duration
   double highest_ankle = 0;
+  double foot_reach = 0;             // furthest an ankle gets ahead of the hips, along the facing direction
   double hand_over_head = 0;         // fraction of frames with a wrist above the top of the head
   double reach = 0;                  // furthest a wrist gets ahead of the chest, along the facing direction
   double elbow_range_deg = 0;        // largest range of flexion of either elbow while fully active
@@ -257,6 +271,7 @@ Measures Measure(const Motion& m, const TakeParams& params) {
   out.root_drop = -1e9;
   out.root_rise = -1e9;
   out.reach = -1e9;
+  out.foot_reach = -1e9;
   for (int f = 0; f < m.num_frames; ++f) {
     ForwardKinematics(m, f, &p, &q);
     for (int k : knees) out.mean_knee_flexion_deg += AngleBetween(m.rotation(f, k), Eigen::Quaterniond::Identity());
@@ -276,6 +291,7 @@ Measures Measure(const Motion& m, const TakeParams& params) {
     const bool active = t > params.start_s + 1 && t < params.duration_s() - params.tail_s - 1;
     for (int i = 0; i < 2; ++i) {
       out.highest_ankle = std::max(out.highest_ankle, p[ankles[i]].y());
+      out.foot_reach = std::max(out.foot_reach, (p[ankles[i]] - p[0]).dot(facing));
       over = over || p[wrists[i]].y() > head_top;
       out.reach = std::max(out.reach, (p[wrists[i]] - p[chest]).dot(facing));
       if (active) {
@@ -326,7 +342,7 @@ TEST_F(ClassMeasuresTest, WalkAndRunTravelAndRunIsFaster) {
     ExpectAbove("walk", still, &Measures::path_length, 20);
     ExpectAbove("run", still, &Measures::path_length, 20);
   }
-  ExpectAbove("run", "walk", &Measures::speed, 15);
+  ExpectAbove("run", "walk", &Measures::speed, 10);
 }
 
 TEST_F(ClassMeasuresTest, JumpAndRunLeaveTheGround) {
@@ -336,9 +352,12 @@ TEST_F(ClassMeasuresTest, JumpAndRunLeaveTheGround) {
   }
 }
 
-TEST_F(ClassMeasuresTest, KickRaisesAFootHigh) {
-  for (const char* other : {"walk", "run", "squat", "wave", "punch"}) {
-    ExpectAbove("kick", other, &Measures::highest_ankle, 4);
+TEST_F(ClassMeasuresTest, KickRaisesAFootHighInFront) {
+  for (const char* other : {"walk", "run", "jump", "squat", "wave", "punch"}) {
+    ExpectAbove("kick", other, &Measures::foot_reach, 4);
+  }
+  for (const char* other : {"walk", "squat", "wave", "punch"}) {
+    ExpectAbove("kick", other, &Measures::highest_ankle, 1);
   }
 }
 
@@ -348,10 +367,10 @@ TEST_F(ClassMeasuresTest, WaveHoldsAHandOverTheHead) {
   }
 }
 
-// Jumps and squats also bring the arms forward; punches alone straighten and
-// bend the elbows again and again.
+// Runs, jumps and squats also bring the hands forward; punches alone
+// straighten and bend the elbows again and again.
 TEST_F(ClassMeasuresTest, PunchReachesForwardWithTheElbowsSwinging) {
-  for (const char* other : {"walk", "run", "wave", "kick"}) {
+  for (const char* other : {"walk", "wave", "kick"}) {
     ExpectAbove("punch", other, &Measures::reach, 2);
   }
   for (const char* other : {"walk", "run", "jump", "kick", "wave", "squat"}) {

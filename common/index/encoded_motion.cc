@@ -1,0 +1,43 @@
+#include "common/index/encoded_motion.h"
+
+#include "absl/strings/str_cat.h"
+#include "common/library/segment_vectors.h"
+
+namespace motionsearch {
+
+absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library) {
+  return EncodeFeatures(CanonicalFeatures(motion, rig, library.params()), MotionInfo::Of(motion), library);
+}
+
+absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, const MotionInfo& info,
+                                             const PatternLibrary& library) {
+  const IndexParams& params = library.params();
+  if (features.rows() < 2) {
+    return absl::InvalidArgumentError(absl::StrCat("motion '", info.id, "' is too short to encode: ",
+                                                   info.num_frames, " frames at ", info.fps, " fps"));
+  }
+  EncodedMotion out;
+  out.info = info;
+  for (int i = 0; i < kNumBodyNodes; ++i) {
+    const BodyNode node = NodeAt(i);
+    const NodeModel& model = library.node(node);
+    const Eigen::MatrixXf projected = model.frame_pca.Project(NodeFrames(features, node));
+    const std::vector<int> cuts = SegmentNode(projected, node, params);
+    const int length = model.reference_length;
+    Eigen::RowVectorXf flat(length * projected.cols());
+    std::vector<PatternEntry>& list = out.lists[i];
+    list.reserve(cuts.size());
+    for (size_t s = 0; s + 1 < cuts.size(); ++s) {
+      NormalizedSegment(projected, cuts[s], cuts[s + 1], length, flat.data());
+      const Eigen::RowVectorXf vec = model.segment_pca.Project(flat);
+      PatternEntry e;
+      e.pattern = library.NearestPattern(node, vec.data());
+      e.begin = SourceFrame(cuts[s], params.canonical_fps, info.fps, info.num_frames);
+      e.end = SourceFrame(cuts[s + 1], params.canonical_fps, info.fps, info.num_frames);
+      list.push_back(e);
+    }
+  }
+  return out;
+}
+
+}  // namespace motionsearch

@@ -1,0 +1,62 @@
+// A motion as the index keeps it: per body node, its pattern index list —
+// the pattern of every segment, with the segment's frame range in the
+// source take (the paper's section 3.3). Encoding one motion against an
+// existing library needs no re-clustering: it is how motions are indexed,
+// how new ones are ingested, and how queries are prepared.
+// Thread-safety: EncodeMotion may run on many threads against one library.
+#ifndef MOTIONSEARCH_COMMON_INDEX_ENCODED_MOTION_H_
+#define MOTIONSEARCH_COMMON_INDEX_ENCODED_MOTION_H_
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/body/hierarchy.h"
+#include "common/body/features.h"
+#include "common/body/rig_map.h"
+#include "common/library/pattern_library.h"
+#include "common/motion/motion.h"
+
+namespace motionsearch {
+
+struct PatternEntry {
+  int32_t pattern = 0;
+  int32_t begin = 0;  // first frame of the segment, in the source take's frames
+  int32_t end = 0;    // one past the last
+
+  bool operator==(const PatternEntry&) const = default;
+};
+
+// What the index remembers of a take besides its patterns.
+struct MotionInfo {
+  std::string id;
+  std::string source_path;
+  double fps = 0;  // the source take's
+  int32_t num_frames = 0;
+
+  static MotionInfo Of(const Motion& m) { return {m.id, m.source_path, m.fps, m.num_frames}; }
+  bool operator==(const MotionInfo&) const = default;
+};
+
+struct EncodedMotion {
+  MotionInfo info;
+  std::array<std::vector<PatternEntry>, kNumBodyNodes> lists;
+
+  bool operator==(const EncodedMotion&) const = default;
+};
+
+// Segments, normalizes and looks up every node of `motion`. `rig` must be
+// resolved for motion.skeleton. Fails only on a motion too short to segment
+// (fewer than 2 frames at the canonical rate).
+absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library);
+
+// The same from features already at the library's canonical rate
+// (CanonicalFeatures).
+absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& canonical, const MotionInfo& info,
+                                             const PatternLibrary& library);
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_INDEX_ENCODED_MOTION_H_

@@ -1,0 +1,214 @@
+#include "common/index/index_builder.h"
+
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <mutex>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "common/import/import.h"
+#include "common/index/encoded_motion.h"
+#include "common/index/record_file.h"
+#include "common/index/shard_index.h"
+#include "common/library/segment_vectors.h"
+#include "common/util/parallel.h"
+
+namespace motionsearch {
+namespace {
+
+namespace fs = std::filesystem;
+
+double Since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// What the import stage keeps of a file: its features and its description.
+struct Imported {
+  absl::Status status;
+  MotionInfo info;
+  FeatureMatrix features;
+  int64_t bytes = 0;
+};
+
+Imported ImportOne(const std::string& path, const std::string& id, const IndexBuildOptions& options) {
+  Imported out;
+  absl::StatusOr<Motion> motion = LoadMotion(path, options.limits);
+  if (!motion.ok()) {
+    out.status = motion.status();
+    return out;
+  }
+  motion->id = id;
+  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, options.rig_maps);
+  if (!rig.ok()) {
+    out.status = absl::InvalidArgumentError(absl::StrCat(path, ": ", rig.status().message()));
+    return out;
+  }
+  out.info = MotionInfo::Of(*motion);
+  out.features = CanonicalFeatures(*motion, *rig, options.params);
+  if (out.features.rows() < 2) {
+    out.status = absl::InvalidArgumentError(absl::StrCat(path, ": too short to index (", motion->num_frames,
+                                                         " frames at ", motion->fps, " fps)"));
+  }
+  std::error_code ec;
+  out.bytes = static_cast<int64_t>(fs::file_size(path, ec));
+  return out;
+}
+
+class Progress {
+ public:
+  explicit Progress(const ProgressFn& fn) : fn_(fn) {}
+  void Report(absl::string_view stage, int64_t done, int64_t total) {
+    if (!fn_) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    fn_(stage, done, total);
+  }
+
+ private:
+  const ProgressFn& fn_;
+  std::mutex mu_;
+};
+
+std::string ManifestJson(const IndexBuildReport& report, const IndexBuildOptions& options) {
+  nlohmann::json shards = nlohmann::json::array();
+  for (int s = 0; s < options.num_shards; ++s) {
+    shards.push_back({{"file", ShardFileName(s, options.num_shards)}, {"motions", report.shard_motions[s]}});
+  }
+  nlohmann::json manifest = {{"format", "motion-search index"},
+                             {"format_version", kIndexFormatVersion},
+                             {"library", {{"file", kLibraryFileName}, {"id", report.library_id}}},
+                             {"shards", shards},
+                             {"motions", report.motions},
+                             {"source_frames", report.source_frames},
+                             {"skipped", report.skipped}};
+  return manifest.dump(2) + "\n";
+}
+
+}  // namespace
+
+std::vector<std::string> MotionIds(const std::vector<std::string>& files) {
+  std::map<std::string, int> stem_count;
+  for (const std::string& f : files) ++stem_count[fs::path(f).stem().string()];
+  fs::path common;
+  for (const std::string& f : files) {
+    const fs::path parent = fs::path(f).parent_path();
+    if (common.empty()) {
+      common = parent;
+      continue;
+    }
+    fs::path shared;
+    for (auto a = common.begin(), b = parent.begin(); a != common.end() && b != parent.end() && *a == *b; ++a, ++b) {
+      shared /= *a;
+    }
+    common = shared;
+  }
+  std::vector<std::string> ids;
+  for (const std::string& f : files) {
+    const fs::path p(f);
+    if (stem_count[p.stem().string()] == 1) {
+      ids.push_back(p.stem().string());
+    } else {
+      ids.push_back((p.parent_path().lexically_relative(common) / p.stem()).lexically_normal().generic_string());
+    }
+  }
+  return ids;
+}
+
+absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& files, const std::string& out_dir,
+                                            const IndexBuildOptions& options) {
+  if (absl::Status st = ValidateIndexParams(options.params); !st.ok()) return st;
+  if (options.num_shards < 1 || options.num_shards > 4096) {
+    return absl::InvalidArgumentError("the shard count must be from 1 to 4096");
+  }
+  if (files.empty()) return absl::InvalidArgumentError("no motion files to index");
+  IndexBuildReport report;
+  Progress progress(options.progress);
+  const std::vector<std::string> ids = MotionIds(files);
+
+  auto start = std::chrono::steady_clock::now();
+  std::vector<Imported> imported(files.size());
+  std::atomic<int64_t> loaded{0};
+  ParallelFor(static_cast<int64_t>(files.size()), options.threads, [&](int64_t i) {
+    imported[i] = ImportOne(files[i], ids[i], options);
+    progress.Report("import", ++loaded, static_cast<int64_t>(files.size()));
+  });
+  std::vector<const FeatureMatrix*> features;
+  std::vector<size_t> kept;
+  for (size_t i = 0; i < files.size(); ++i) {
+    if (!imported[i].status.ok()) {
+      report.skipped.push_back(std::string(imported[i].status.message()));
+      continue;
+    }
+    if (ids[i] != fs::path(files[i]).stem().string()) report.renamed.push_back(absl::StrCat(files[i], ": ", ids[i]));
+    kept.push_back(i);
+    features.push_back(&imported[i].features);
+    report.source_frames += imported[i].info.num_frames;
+    report.canonical_frames += imported[i].features.rows();
+    report.source_bytes += imported[i].bytes;
+  }
+  if (!report.skipped.empty() && !options.skip_bad_files) {
+    std::string message = absl::StrCat(report.skipped.size(), " of ", files.size(),
+                                       " files could not be indexed (pass --skip-bad to leave them out):");
+    for (const std::string& s : report.skipped) absl::StrAppend(&message, "\n  ", s);
+    return absl::InvalidArgumentError(message);
+  }
+  if (kept.empty()) return absl::InvalidArgumentError("none of the files could be indexed");
+  report.import_seconds = Since(start);
+
+  start = std::chrono::steady_clock::now();
+  absl::StatusOr<PatternLibrary> library =
+      BuildLibrary(features, options.params, options.threads, options.progress, &report.library);
+  if (!library.ok()) return library.status();
+  report.library_id = library->id();
+  report.library_seconds = Since(start);
+
+  start = std::chrono::steady_clock::now();
+  std::vector<absl::StatusOr<EncodedMotion>> encoded(kept.size());
+  std::atomic<int64_t> done{0};
+  ParallelFor(static_cast<int64_t>(kept.size()), options.threads, [&](int64_t k) {
+    const Imported& in = imported[kept[k]];
+    encoded[k] = EncodeFeatures(in.features, in.info, *library);
+    progress.Report("encode", ++done, static_cast<int64_t>(kept.size()));
+  });
+  std::vector<ShardIndex> shards(options.num_shards);
+  for (int s = 0; s < options.num_shards; ++s) {
+    shards[s].library_id = library->id();
+    shards[s].shard = s;
+    shards[s].num_shards = options.num_shards;
+  }
+  for (absl::StatusOr<EncodedMotion>& e : encoded) {
+    if (!e.ok()) return e.status();
+    shards[ShardOf(e->info.id, options.num_shards)].motions.push_back(*std::move(e));
+  }
+  report.encode_seconds = Since(start);
+
+  start = std::chrono::steady_clock::now();
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) return absl::InternalError(absl::StrCat("cannot create ", out_dir, ": ", ec.message()));
+  // A manifest marks a complete index: remove the old one before replacing files.
+  fs::remove(fs::path(out_dir) / kManifestFileName, ec);
+  if (absl::Status st = library->Save((fs::path(out_dir) / kLibraryFileName).string()); !st.ok()) return st;
+  report.library_bytes = static_cast<int64_t>(library->bytes().size());
+  for (ShardIndex& shard : shards) {
+    std::sort(shard.motions.begin(), shard.motions.end(),
+              [](const EncodedMotion& a, const EncodedMotion& b) { return a.info.id < b.info.id; });
+    const std::string bytes = SerializeShard(shard);
+    const std::string path = (fs::path(out_dir) / ShardFileName(shard.shard, shard.num_shards)).string();
+    if (absl::Status st = WriteFileAtomically(path, bytes); !st.ok()) return st;
+    report.shard_bytes += static_cast<int64_t>(bytes.size());
+    report.shard_motions.push_back(static_cast<int>(shard.motions.size()));
+    report.motions += static_cast<int>(shard.motions.size());
+    progress.Report("write", shard.shard + 1, options.num_shards);
+  }
+  if (absl::Status st = WriteFileAtomically((fs::path(out_dir) / kManifestFileName).string(),
+                                            ManifestJson(report, options));
+      !st.ok()) {
+    return st;
+  }
+  report.write_seconds = Since(start);
+  return report;
+}
+
+}  // namespace motionsearch

@@ -1,0 +1,62 @@
+// Builds an index folder from motion files: loads and checks every file,
+// builds the shared pattern library from all of them, encodes every motion,
+// and writes the library plus `num_shards` disjoint shard files and a
+// manifest (written last, so a folder with a manifest is a complete index).
+// Layout: docs/index-format.md. Parallel over files and nodes; the bytes
+// written do not depend on the thread count.
+#ifndef MOTIONSEARCH_COMMON_INDEX_INDEX_BUILDER_H_
+#define MOTIONSEARCH_COMMON_INDEX_INDEX_BUILDER_H_
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/body/rig_map.h"
+#include "common/import/limits.h"
+#include "common/library/library_builder.h"
+#include "common/library/params.h"
+
+namespace motionsearch {
+
+inline constexpr char kLibraryFileName[] = "library.msl";
+inline constexpr char kManifestFileName[] = "manifest.json";
+
+struct IndexBuildOptions {
+  IndexParams params;
+  int num_shards = 1;
+  int threads = 2;
+  std::vector<RigMap> rig_maps;  // tried before the built-in maps
+  ImportLimits limits;
+  // Files that fail to read or map are reported; by default they fail the
+  // build, with `skip_bad_files` they are left out and listed.
+  bool skip_bad_files = false;
+  ProgressFn progress;
+};
+
+struct IndexBuildReport {
+  std::string library_id;
+  int motions = 0;
+  int64_t source_frames = 0;
+  int64_t canonical_frames = 0;
+  int64_t source_bytes = 0;
+  std::vector<std::string> skipped;  // "file: reason"
+  std::vector<std::string> renamed;  // "file: id" where stems collided
+  std::vector<int> shard_motions;
+  LibraryBuildStats library;
+  int64_t library_bytes = 0;
+  int64_t shard_bytes = 0;  // all shards
+  double import_seconds = 0, library_seconds = 0, encode_seconds = 0, write_seconds = 0;
+};
+
+// `files`: motion files (see FindMotionFiles). `out_dir` is created; files
+// of an index already there are replaced.
+absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& files, const std::string& out_dir,
+                                            const IndexBuildOptions& options);
+
+// Motion ids for `files`: the file stem, or, where stems collide, the path
+// without extension relative to the deepest folder common to all files.
+std::vector<std::string> MotionIds(const std::vector<std::string>& files);
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_INDEX_INDEX_BUILDER_H_

@@ -1,0 +1,39 @@
+// A shard index: the encoded motions one shard owns, and the id of the
+// library they were encoded with. Motions go to shards by a stable hash of
+// their id, so the partition depends on nothing but the ids and the count.
+// Loading a shard for another library fails with FailedPrecondition.
+// Thread-safety: plain values.
+#ifndef MOTIONSEARCH_COMMON_INDEX_SHARD_INDEX_H_
+#define MOTIONSEARCH_COMMON_INDEX_SHARD_INDEX_H_
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "common/index/encoded_motion.h"
+
+namespace motionsearch {
+
+struct ShardIndex {
+  std::string library_id;
+  int shard = 0;
+  int num_shards = 1;
+  std::vector<EncodedMotion> motions;  // sorted by id
+};
+
+// In [0, num_shards): XXH64 of the id, modulo the count.
+int ShardOf(absl::string_view motion_id, int num_shards);
+// "shard-0002-of-0004.mss"
+std::string ShardFileName(int shard, int num_shards);
+
+std::string SerializeShard(const ShardIndex& shard);
+absl::Status SaveShard(const ShardIndex& shard, const std::string& path);
+// `expected_library_id` empty accepts any library.
+absl::StatusOr<ShardIndex> ParseShard(absl::string_view bytes, const std::string& file,
+                                      absl::string_view expected_library_id);
+absl::StatusOr<ShardIndex> LoadShard(const std::string& path, absl::string_view expected_library_id);
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_INDEX_SHARD_INDEX_H_

@@ -1,0 +1,169 @@
+#include "common/library/library_builder.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <numeric>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "common/library/segment_vectors.h"
+#include "common/util/parallel.h"
+
+namespace motionsearch {
+namespace {
+
+constexpr int64_t kMaxPcaFrames = 100000;
+
+int SlotsOf(BodyNode node) { return NodeColumns(node).count / kValuesPerSlot; }
+
+// Feature distance of a cluster error of `degrees` per joint and frame: the
+// chord 2*sqrt(2)*sin(theta/2) per slot-frame, summed in quadrature over the
+// segment's length x slots.
+double DegreesToFeatureDistance(double degrees, int length, int slots) {
+  const double chord = 2 * std::sqrt(2.0) * std::sin(degrees * M_PI / 360);
+  return chord * std::sqrt(static_cast<double>(length) * slots);
+}
+
+double FeatureDistanceToDegrees(double distance, int length, int slots) {
+  const double chord = distance / std::sqrt(static_cast<double>(length) * slots);
+  return 2 * std::asin(std::min(1.0, chord / (2 * std::sqrt(2.0)))) * 360 / (2 * M_PI);
+}
+
+// A reproducible choice of `count` of `n` indices, in increasing order.
+std::vector<int64_t> SampleIndices(int64_t n, int64_t count, uint64_t seed) {
+  std::vector<int64_t> all(n);
+  std::iota(all.begin(), all.end(), 0);
+  if (count >= n) return all;
+  std::mt19937_64 rng(seed);
+  for (int64_t i = 0; i < count; ++i) {
+    // Raw 64-bit draws keep the choice identical across standard libraries.
+    const int64_t j = i + static_cast<int64_t>(rng() % static_cast<uint64_t>(n - i));
+    std::swap(all[i], all[j]);
+  }
+  all.resize(count);
+  std::sort(all.begin(), all.end());
+  return all;
+}
+
+Pca FitFramePca(const std::vector<const FeatureMatrix*>& motions, BodyNode node, const IndexParams& params) {
+  int64_t total = 0;
+  for (const FeatureMatrix* m : motions) total += m->rows();
+  const int64_t stride = std::max<int64_t>(1, (total + kMaxPcaFrames - 1) / kMaxPcaFrames);
+  const ColumnRange cols = NodeColumns(node);
+  Eigen::MatrixXf sample((total + stride - 1) / stride + motions.size(), cols.count);
+  int64_t rows = 0, global = 0;
+  for (const FeatureMatrix* m : motions) {
+    for (int64_t f = 0; f < m->rows(); ++f, ++global) {
+      if (global % stride == 0) sample.row(rows++) = m->row(f).segment(cols.first, cols.count);
+    }
+  }
+  return FitPca(sample.topRows(rows), params.frame_variance_kept, params.frame_max_dims);
+}
+
+struct Segmented {
+  Eigen::MatrixXf projected;  // frames x frame dims
+  std::vector<int> cuts;
+};
+
+absl::StatusOr<NodeModel> BuildNode(const std::vector<const FeatureMatrix*>& motions, BodyNode node,
+                                    const IndexParams& params, NodeBuildStats* stats) {
+  NodeModel model;
+  model.frame_pca = FitFramePca(motions, node, params);
+  std::vector<Segmented> segmented(motions.size());
+  double sum = 0, sum_sq = 0;
+  int64_t count = 0;
+  for (size_t i = 0; i < motions.size(); ++i) {
+    segmented[i].projected = model.frame_pca.Project(NodeFrames(*motions[i], node));
+    segmented[i].cuts = SegmentNode(segmented[i].projected, node, params);
+    for (size_t s = 0; s + 1 < segmented[i].cuts.size(); ++s) {
+      const double len = segmented[i].cuts[s + 1] - segmented[i].cuts[s];
+      sum += len;
+      sum_sq += len * len;
+      ++count;
+    }
+  }
+  if (count == 0) return absl::InvalidArgumentError("no segments to build a library from");
+  stats->segments = count;
+  stats->mean_length = sum / count;
+  stats->sd_length = std::sqrt(std::max(0.0, sum_sq / count - stats->mean_length * stats->mean_length));
+  // The paper's reference frame number: the average segment length.
+  model.reference_length = std::max(2, static_cast<int>(std::lround(stats->mean_length)));
+
+  const int frame_dims = model.frame_pca.output_dims();
+  const int width = model.reference_length * frame_dims;
+  const std::vector<int64_t> chosen =
+      SampleIndices(count, params.max_library_segments, params.seed ^ (0x9e3779b97f4a7c15ull * (NodeIndex(node) + 1)));
+  Eigen::MatrixXf vectors(chosen.size(), width);
+  Eigen::RowVectorXf flat(width);
+  int64_t global = 0;
+  size_t next = 0;
+  for (const Segmented& s : segmented) {
+    for (size_t k = 0; k + 1 < s.cuts.size() && next < chosen.size(); ++k, ++global) {
+      if (chosen[next] != global) continue;
+      NormalizedSegment(s.projected, s.cuts[k], s.cuts[k + 1], model.reference_length, flat.data());
+      vectors.row(next++) = flat;
+    }
+  }
+  model.segment_pca = FitPca(vectors, params.segment_variance_kept, params.segment_max_dims);
+  const RowMatrixXf points = model.segment_pca.Project(vectors);
+
+  AdaptiveKMeansParams km = params.kmeans;
+  km.seed = params.seed + NodeIndex(node);
+  km.threads = 1;  // nodes already run in parallel
+  km.max_error =
+      DegreesToFeatureDistance(params.ClusterMaxError(node), model.reference_length, SlotsOf(node));
+  Clustering clustering = AdaptiveKMeans(points, km);
+  model.patterns = std::move(clustering.centers);
+
+  stats->clustered_segments = static_cast<int64_t>(chosen.size());
+  stats->frame_dims = frame_dims;
+  stats->segment_dims = model.segment_pca.output_dims();
+  stats->patterns = static_cast<int>(model.patterns.rows());
+  stats->kmeans_steps = clustering.steps;
+  stats->max_error_degrees = FeatureDistanceToDegrees(clustering.max_error, model.reference_length, SlotsOf(node));
+  return model;
+}
+
+}  // namespace
+
+absl::StatusOr<PatternLibrary> BuildLibrary(const std::vector<const FeatureMatrix*>& motions, const IndexParams& params,
+                                            int threads, const ProgressFn& progress, LibraryBuildStats* stats) {
+  if (absl::Status st = ValidateIndexParams(params); !st.ok()) return st;
+  std::vector<const FeatureMatrix*> usable;
+  for (const FeatureMatrix* m : motions) {
+    if (m->rows() >= 2) usable.push_back(m);
+  }
+  if (usable.empty()) return absl::InvalidArgumentError("no motion long enough to build a pattern library from");
+
+  std::array<absl::StatusOr<NodeModel>, kNumBodyNodes> models;
+  LibraryBuildStats local;
+  std::atomic<int> done{0};
+  std::mutex progress_mu;
+  // The whole body first: it has the most columns and takes longest.
+  ParallelFor(kNumBodyNodes, threads, [&](int64_t i) {
+    const auto start = std::chrono::steady_clock::now();
+    models[i] = BuildNode(usable, NodeAt(static_cast<int>(i)), params, &local.nodes[i]);
+    local.nodes[i].seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const int finished = ++done;
+    if (progress) {
+      std::lock_guard<std::mutex> lock(progress_mu);
+      progress("cluster", finished, kNumBodyNodes);
+    }
+  });
+
+  std::array<NodeModel, kNumBodyNodes> nodes;
+  for (int i = 0; i < kNumBodyNodes; ++i) {
+    if (!models[i].ok()) {
+      return absl::Status(models[i].status().code(),
+                          absl::StrCat("node ", NodeName(NodeAt(i)), ": ", models[i].status().message()));
+    }
+    nodes[i] = *std::move(models[i]);
+  }
+  if (stats != nullptr) *stats = local;
+  return PatternLibrary::Create(params, std::move(nodes));
+}
+
+}  // namespace motionsearch

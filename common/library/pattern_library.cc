@@ -1,0 +1,171 @@
+#include "common/library/pattern_library.h"
+
+#include <flann/flann.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "common/body/features.h"
+#include "common/index/record_file.h"
+
+namespace motionsearch {
+namespace {
+
+constexpr char kLibraryKind[] = "library";
+// Bounds on what a library file may declare, so a corrupt count cannot make
+// us allocate without limit.
+constexpr uint32_t kMaxDims = 100000;
+constexpr uint32_t kMaxPatterns = 65535;
+
+void WritePca(const Pca& pca, ByteWriter* w) {
+  w->U32(static_cast<uint32_t>(pca.input_dims()));
+  w->U32(static_cast<uint32_t>(pca.output_dims()));
+  w->Floats(pca.mean.data(), pca.mean.size());
+  w->Floats(pca.components.data(), pca.components.size());  // column-major d x k
+  w->Floats(pca.variances.data(), pca.variances.size());
+  w->F64(pca.total_variance);
+}
+
+bool ReadPca(ByteReader* r, Pca* pca) {
+  uint32_t d = 0, k = 0;
+  if (!r->U32(&d, "PCA input dims") || !r->U32(&k, "PCA output dims")) return false;
+  if (d == 0 || d > kMaxDims || k == 0 || k > d) return r->Fail(absl::StrCat("PCA dims ", d, " x ", k, " out of range"));
+  if (static_cast<uint64_t>(d) * (k + 1) * 4 > r->remaining()) return r->Fail("PCA larger than its section");
+  pca->mean.resize(d);
+  pca->components.resize(d, k);
+  pca->variances.resize(k);
+  return r->Floats(pca->mean.data(), d, "PCA mean") && r->Floats(pca->components.data(), size_t{d} * k, "PCA components") &&
+         r->Floats(pca->variances.data(), k, "PCA variances") && r->F64(&pca->total_variance, "PCA total variance");
+}
+
+std::string SerializeNode(const NodeModel& m) {
+  ByteWriter w;
+  WritePca(m.frame_pca, &w);
+  w.U32(static_cast<uint32_t>(m.reference_length));
+  WritePca(m.segment_pca, &w);
+  w.U32(static_cast<uint32_t>(m.patterns.rows()));
+  w.U32(static_cast<uint32_t>(m.patterns.cols()));
+  w.Floats(m.patterns.data(), m.patterns.size());
+  return w.Take();
+}
+
+absl::Status ParseNode(absl::string_view bytes, const std::string& where, NodeModel* m) {
+  ByteReader r(bytes, where);
+  uint32_t length = 0, k = 0, p = 0;
+  if (ReadPca(&r, &m->frame_pca) && r.U32(&length, "reference length") && ReadPca(&r, &m->segment_pca) &&
+      r.U32(&k, "pattern count") && r.U32(&p, "pattern dims")) {
+    if (k == 0 || k > kMaxPatterns || p != static_cast<uint32_t>(m->segment_pca.output_dims())) {
+      r.Fail(absl::StrCat(k, " patterns of ", p, " dims do not fit the segment projection"));
+    } else if (static_cast<uint64_t>(k) * p * 4 > r.remaining()) {
+      r.Fail("patterns larger than their section");
+    } else {
+      m->reference_length = static_cast<int>(length);
+      m->patterns.resize(k, p);
+      if (r.Floats(m->patterns.data(), size_t{k} * p, "patterns") && !r.AtEnd()) r.Fail("bytes after the patterns");
+    }
+  }
+  return r.status();
+}
+
+std::string NodeSection(BodyNode n) { return absl::StrCat("node/", NodeName(n)); }
+
+}  // namespace
+
+// One exact kd-tree per node. FLANN keeps pointers into `data`, so the
+// points are owned here, not borrowed from the models.
+struct PatternLibrary::KdTrees {
+  struct Tree {
+    std::vector<float> data;
+    int dims = 0;
+    std::unique_ptr<flann::Index<flann::L2<float>>> index;
+  };
+  std::array<Tree, kNumBodyNodes> trees;
+};
+
+PatternLibrary::PatternLibrary() = default;
+PatternLibrary::PatternLibrary(PatternLibrary&&) noexcept = default;
+PatternLibrary& PatternLibrary::operator=(PatternLibrary&&) noexcept = default;
+PatternLibrary::~PatternLibrary() = default;
+
+absl::StatusOr<PatternLibrary> PatternLibrary::Create(const IndexParams& params,
+                                                      std::array<NodeModel, kNumBodyNodes> nodes) {
+  PatternLibrary lib;
+  lib.params_ = params;
+  lib.nodes_ = std::move(nodes);
+  RecordFile file;
+  file.kind = kLibraryKind;
+  file.sections.push_back({"params", IndexParamsToJson(params)});
+  for (int i = 0; i < kNumBodyNodes; ++i) file.sections.push_back({NodeSection(NodeAt(i)), SerializeNode(lib.nodes_[i])});
+  lib.bytes_ = SerializeRecordFile(file);
+  lib.id_ = ContentHash(lib.bytes_);
+  if (absl::Status st = lib.Derive(); !st.ok()) return st;
+  return lib;
+}
+
+absl::StatusOr<PatternLibrary> PatternLibrary::Load(const std::string& path) {
+  absl::StatusOr<RecordFile> file = ReadRecordFile(path, kLibraryKind);
+  if (!file.ok()) return file.status();
+  const RecordSection* params_section = file->Find("params");
+  if (params_section == nullptr) return absl::DataLossError(absl::StrCat(path, ": no 'params' section"));
+  absl::StatusOr<IndexParams> params = ParseIndexParamsJson(params_section->bytes, absl::StrCat(path, " params"));
+  if (!params.ok()) return absl::DataLossError(params.status().message());
+  std::array<NodeModel, kNumBodyNodes> nodes;
+  for (int i = 0; i < kNumBodyNodes; ++i) {
+    const std::string name = NodeSection(NodeAt(i));
+    const RecordSection* s = file->Find(name);
+    if (s == nullptr) return absl::DataLossError(absl::StrCat(path, ": no '", name, "' section"));
+    if (absl::Status st = ParseNode(s->bytes, absl::StrCat(path, " section '", name, "'"), &nodes[i]); !st.ok()) return st;
+  }
+  absl::StatusOr<PatternLibrary> lib = Create(*params, std::move(nodes));
+  if (!lib.ok()) return absl::DataLossError(absl::StrCat(path, ": ", lib.status().message()));
+  return lib;
+}
+
+absl::Status PatternLibrary::Save(const std::string& path) const { return WriteFileAtomically(path, bytes_); }
+
+absl::Status PatternLibrary::Derive() {
+  trees_ = std::make_unique<KdTrees>();
+  for (int i = 0; i < kNumBodyNodes; ++i) {
+    const NodeModel& m = nodes_[i];
+    const int k = static_cast<int>(m.patterns.rows()), p = static_cast<int>(m.patterns.cols());
+    if (k == 0 || p != m.segment_pca.output_dims() || m.reference_length < 1 ||
+        m.segment_pca.input_dims() != m.reference_length * m.frame_pca.output_dims() ||
+        m.frame_pca.input_dims() != NodeColumns(NodeAt(i)).count) {
+      return absl::InvalidArgumentError(absl::StrCat("node ", NodeName(NodeAt(i)), ": inconsistent model dimensions"));
+    }
+    // Dissimilarity map: pairwise Euclidean distances scaled by the largest.
+    std::vector<float>& map = maps_[i];
+    map.assign(static_cast<size_t>(k) * k, 0.f);
+    float largest = 0;
+    for (int a = 0; a < k; ++a) {
+      for (int b = a + 1; b < k; ++b) {
+        const float d = (m.patterns.row(a) - m.patterns.row(b)).norm();
+        map[static_cast<size_t>(a) * k + b] = map[static_cast<size_t>(b) * k + a] = d;
+        largest = std::max(largest, d);
+      }
+    }
+    if (largest > 0) {
+      for (float& d : map) d /= largest;
+    }
+    KdTrees::Tree& tree = trees_->trees[i];
+    tree.dims = p;
+    tree.data.assign(m.patterns.data(), m.patterns.data() + m.patterns.size());
+    flann::Matrix<float> points(tree.data.data(), k, p);
+    tree.index = std::make_unique<flann::Index<flann::L2<float>>>(points, flann::KDTreeSingleIndexParams(8));
+    tree.index->buildIndex();
+  }
+  return absl::OkStatus();
+}
+
+int PatternLibrary::NearestPattern(BodyNode n, const float* segment_vector) const {
+  const KdTrees::Tree& tree = trees_->trees[NodeIndex(n)];
+  int index = 0;
+  float distance = 0;
+  flann::Matrix<float> query(const_cast<float*>(segment_vector), 1, tree.dims);
+  flann::Matrix<int> indices(&index, 1, 1);
+  flann::Matrix<float> distances(&distance, 1, 1);
+  flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED);
+  search.cores = 1;
+  tree.index->knnSearch(query, indices, distances, 1, search);
+  return index;
+}
+
+}  // namespace motionsearch

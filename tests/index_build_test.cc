@@ -1,0 +1,176 @@
+// The index builder end to end on synthetic takes: partition, determinism,
+// the library/shard contract, and loading damaged files.
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "common/import/bvh_reader.h"
+#include "common/import/import.h"
+#include "common/index/encoded_motion.h"
+#include "common/index/index_builder.h"
+#include "common/index/shard_index.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/support/test_support.h"
+#include "tools/synth/synthetic_takes.h"
+
+namespace motionsearch {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+std::string ReadAll(const std::string& path) { return *ReadFileToString(path, int64_t{1} << 30); }
+
+class IndexBuildTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new testing::TempDir();
+    synth::SetOptions set;
+    set.out_dir = dir_->File("takes");
+    set.per_class = 3;
+    set.seed = 11;
+    set.fps = 60;
+    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
+    files_ = new std::vector<std::string>(*FindMotionFiles({set.out_dir}));
+  }
+  static void TearDownTestSuite() {
+    delete files_;
+    delete dir_;
+  }
+
+  static IndexBuildReport Build(const std::string& out, int shards, int threads) {
+    IndexBuildOptions options;
+    options.num_shards = shards;
+    options.threads = threads;
+    absl::StatusOr<IndexBuildReport> report = BuildIndex(*files_, out, options);
+    EXPECT_TRUE(report.ok()) << report.status();
+    return report.ok() ? *report : IndexBuildReport{};
+  }
+
+  static testing::TempDir* dir_;
+  static std::vector<std::string>* files_;
+};
+testing::TempDir* IndexBuildTest::dir_ = nullptr;
+std::vector<std::string>* IndexBuildTest::files_ = nullptr;
+
+TEST_F(IndexBuildTest, ShardsHoldEveryMotionExactlyOnce) {
+  const std::string out = dir_->File("four");
+  const IndexBuildReport report = Build(out, 4, 2);
+  ASSERT_EQ(report.motions, static_cast<int>(files_->size()));
+  std::multiset<std::string> ids;
+  for (int s = 0; s < 4; ++s) {
+    absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + ShardFileName(s, 4), report.library_id);
+    ASSERT_TRUE(shard.ok()) << shard.status();
+    EXPECT_EQ(shard->shard, s);
+    EXPECT_EQ(static_cast<int>(shard->motions.size()), report.shard_motions[s]);
+    for (const EncodedMotion& m : shard->motions) {
+      ids.insert(m.info.id);
+      EXPECT_EQ(ShardOf(m.info.id, 4), s);
+      for (const auto& list : m.lists) EXPECT_FALSE(list.empty()) << m.info.id;
+    }
+  }
+  std::multiset<std::string> expected;
+  for (const std::string& f : *files_) expected.insert(fs::path(f).stem().string());
+  EXPECT_EQ(ids, expected);
+  EXPECT_TRUE(fs::exists(out + "/" + kManifestFileName));
+}
+
+TEST_F(IndexBuildTest, SameInputGivesByteIdenticalIndexWhateverTheThreads) {
+  const std::string a = dir_->File("a"), b = dir_->File("b");
+  const IndexBuildReport ra = Build(a, 2, 1);
+  const IndexBuildReport rb = Build(b, 2, 2);
+  EXPECT_EQ(ra.library_id, rb.library_id);
+  for (const std::string name : {std::string(kLibraryFileName), ShardFileName(0, 2), ShardFileName(1, 2),
+                                 std::string(kManifestFileName)}) {
+    EXPECT_EQ(ReadAll(a + "/" + name), ReadAll(b + "/" + name)) << name;
+  }
+  // The library does not depend on the sharding.
+  EXPECT_EQ(Build(dir_->File("one"), 1, 2).library_id, ra.library_id);
+}
+
+TEST_F(IndexBuildTest, EncodingANewMotionMatchesItsIndexedLists) {
+  const std::string out = dir_->File("enc");
+  const IndexBuildReport report = Build(out, 1, 2);
+  absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(out + "/" + kLibraryFileName);
+  ASSERT_TRUE(library.ok()) << library.status();
+  EXPECT_EQ(library->id(), report.library_id);
+  absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + ShardFileName(0, 1), library->id());
+  ASSERT_TRUE(shard.ok());
+  absl::StatusOr<Motion> motion = ReadBvhFile(files_->front());
+  ASSERT_TRUE(motion.ok());
+  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, {});
+  ASSERT_TRUE(rig.ok());
+  absl::StatusOr<EncodedMotion> encoded = EncodeMotion(*motion, *rig, *library);
+  ASSERT_TRUE(encoded.ok()) << encoded.status();
+  const auto it = std::find_if(shard->motions.begin(), shard->motions.end(),
+                               [&](const EncodedMotion& m) { return m.info.id == motion->id; });
+  ASSERT_NE(it, shard->motions.end());
+  EXPECT_EQ(*encoded, *it);
+  // Frame ranges tile the take.
+  for (const auto& list : encoded->lists) {
+    EXPECT_EQ(list.front().begin, 0);
+    EXPECT_EQ(list.back().end, motion->num_frames);
+    for (size_t i = 1; i < list.size(); ++i) EXPECT_EQ(list[i].begin, list[i - 1].end);
+  }
+}
+
+TEST_F(IndexBuildTest, DamagedOrForeignFilesFailClearly) {
+  const std::string out = dir_->File("damage");
+  const IndexBuildReport report = Build(out, 1, 2);
+  const std::string lib_path = out + "/" + kLibraryFileName, shard_path = out + "/" + ShardFileName(0, 1);
+  const std::string lib_bytes = ReadAll(lib_path), shard_bytes = ReadAll(shard_path);
+
+  // Another library's shard.
+  absl::StatusOr<ShardIndex> foreign = LoadShard(shard_path, std::string(32, '0'));
+  ASSERT_FALSE(foreign.ok());
+  EXPECT_EQ(foreign.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(foreign.status().message(), HasSubstr(report.library_id));
+
+  // One flipped byte in the middle of each file.
+  for (const auto& [path, bytes] : {std::pair{lib_path, lib_bytes}, std::pair{shard_path, shard_bytes}}) {
+    std::string corrupt = bytes;
+    corrupt[corrupt.size() / 2] ^= 0x40;
+    testing::WriteFileOrDie(path, corrupt);
+  }
+  EXPECT_EQ(PatternLibrary::Load(lib_path).status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(LoadShard(shard_path, "").status().code(), absl::StatusCode::kDataLoss);
+
+  // Truncated files.
+  testing::WriteFileOrDie(lib_path, lib_bytes.substr(0, lib_bytes.size() - 100));
+  testing::WriteFileOrDie(shard_path, shard_bytes.substr(0, shard_bytes.size() / 3));
+  EXPECT_FALSE(PatternLibrary::Load(lib_path).ok());
+  absl::StatusOr<ShardIndex> truncated = LoadShard(shard_path, "");
+  ASSERT_FALSE(truncated.ok());
+  EXPECT_THAT(truncated.status().message(), HasSubstr(shard_path));
+
+  // A shard where a library is expected.
+  EXPECT_EQ(PatternLibrary::Load(out + "/../enc/" + ShardFileName(0, 1)).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+}
+
+TEST_F(IndexBuildTest, BadFilesFailTheBuildOrAreSkippedAndListed) {
+  const std::string bad = dir_->File("bad/broken.bvh");
+  testing::WriteFileOrDie(bad, "HIERARCHY\nROOT Hips\n{\n");
+  std::vector<std::string> files = *files_;
+  files.push_back(bad);
+  IndexBuildOptions options;
+  absl::StatusOr<IndexBuildReport> failed = BuildIndex(files, dir_->File("bad-out"), options);
+  ASSERT_FALSE(failed.ok());
+  EXPECT_THAT(failed.status().message(), HasSubstr("broken.bvh"));
+  EXPECT_FALSE(fs::exists(dir_->File("bad-out")));
+  options.skip_bad_files = true;
+  absl::StatusOr<IndexBuildReport> skipped = BuildIndex(files, dir_->File("bad-out"), options);
+  ASSERT_TRUE(skipped.ok()) << skipped.status();
+  ASSERT_EQ(skipped->skipped.size(), 1u);
+  EXPECT_THAT(skipped->skipped[0], HasSubstr("broken.bvh"));
+  EXPECT_EQ(skipped->motions, static_cast<int>(files_->size()));
+}
+
+TEST(MotionIdsTest, StemsUnlessTheyCollide) {
+  EXPECT_EQ(MotionIds({"/d/a/16_15.bvh", "/d/b/16_15.amc", "/d/a/01_01.bvh"}),
+            (std::vector<std::string>{"a/16_15", "b/16_15", "01_01"}));
+}
+
+}  // namespace
+}  // namespace motionsearch
