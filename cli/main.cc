@@ -13,6 +13,7 @@ constexpr char kUsage[] =
     "verbs:\n"
     "  inspect FILE...   skeleton, channels, frames, fps, duration and the joint -> body part map\n"
     "  index             build a pattern library and shard indexes from motion files\n"
+    "  query             the takes of an index most similar to a query motion\n"
     "\n"
     "Every verb takes --help and --json.\n";
 
@@ -20,7 +21,8 @@ struct Verb {
   const char* name;
   int (*run)(const std::vector<std::string>&);
 };
-constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex}};
+constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex},
+                            {"query", motionsearch::cli::RunQuery}};
 
 }  // namespace
 

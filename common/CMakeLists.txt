@@ -25,6 +25,9 @@ add_library(motionsearch_common STATIC
   index/encoded_motion.cc
   index/shard_index.cc
   index/index_builder.cc
+  search/scoring.cc
+  search/query.cc
+  search/searcher.cc
 )
 target_include_directories(motionsearch_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_common PUBLIC
@@ -41,3 +44,4 @@ ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(index_test index/record_file_test.cc)
 ms_add_test(util_test util/files_test.cc)
+ms_add_test(search_test search/scoring_test.cc search/query_test.cc)

@@ -58,21 +58,23 @@ void ParallelFor(int tasks, int threads, const Fn& fn) {
 double Uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 // The squared distance that decides assignments: float, 8 lanes (vectorised
-// by Eigen), the lanes summed every 16 dimensions to stop early, returning
-// the partial sum, once it exceeds `limit`. A partial sum is a lower bound of
-// the full one (adding non-negative floats never lowers a sum), and the full
-// sum does not depend on `limit`.
+// by Eigen), the lanes summed after every 16 dimensions to stop early,
+// returning the partial sum, once it exceeds `limit`. A partial sum is a lower
+// bound of the full one (adding non-negative floats never lowers a sum), and
+// the full sum does not depend on `limit`.
 inline float SquaredDistanceUpTo(const float* x, const float* c, int d, float limit) {
   using Lanes = Eigen::Array<float, 8, 1>;
+  const auto square_diff = [&](int j) {
+    return (Eigen::Map<const Lanes>(x + j) - Eigen::Map<const Lanes>(c + j)).square();
+  };
   Lanes lanes = Lanes::Zero();
   int j = 0;
-  for (; j + 8 <= d; j += 8) {
-    lanes += (Eigen::Map<const Lanes>(x + j) - Eigen::Map<const Lanes>(c + j)).square();
-    if (j % 16 == 8 && j + 8 < d) {
-      const float partial = lanes.sum();
-      if (partial > limit) return partial;
-    }
+  for (; j + 32 <= d; j += 16) {
+    lanes += square_diff(j) + square_diff(j + 8);
+    const float partial = lanes.sum();
+    if (partial > limit) return partial;
   }
+  for (; j + 8 <= d; j += 8) lanes += square_diff(j);
   float sum = lanes.sum();
   for (; j < d; ++j) {
     const float t = x[j] - c[j];
@@ -171,7 +173,9 @@ class AdaptiveKMeansSolver {
   void ComputeClusterErrors();
   std::vector<int> FarthestMembers(int cluster, int limit) const;
   int Grow(int wanted);
+  std::vector<double> NewCenterGaps(int first_new) const;
   void AssignToNewCenters(int first_new);
+  void AssignToNewCenter(int i, int first_new, const std::vector<double>& gaps, std::vector<float>& new_sq);
   Clustering Result() const;
 
   const Eigen::Ref<const RowMatrixXf>& points_;
@@ -388,10 +392,16 @@ void AdaptiveKMeansSolver::ScanGroups(int i, int own, float own_sq) {
   int best = own;
   float best_sq = own_sq;
   double best_distance = std::sqrt(own_sq);
-  int best_group = -1;
+  int best_group = -1;  // the group the best came from, if not own
+  double best_group_first = 0;
   float best_group_second_sq = kInfinity;
+  double lower = std::numeric_limits<double>::infinity();  // over the groups but best_group
   for (int g = 0; g < num_groups(); ++g) {
-    if (Down(GroupLower(bounds[g], g)) > best_distance) continue;
+    const double group_lower = GroupLower(bounds[g], g);
+    if (Down(group_lower) > best_distance) {
+      lower = std::min(lower, group_lower);
+      continue;
+    }
     int first = -1;
     float first_sq = kInfinity;
     float second_sq = kInfinity;
@@ -406,20 +416,31 @@ void AdaptiveKMeansSolver::ScanGroups(int i, int own, float own_sq) {
         second_sq = sq;
       }
     }
-    bounds[g] = StoreGroupLower(Down(std::sqrt(first_sq)), g);
+    const double first_bound = Down(std::sqrt(first_sq));
+    bounds[g] = StoreGroupLower(first_bound, g);
     if (first >= 0 && (first_sq < best_sq || (first_sq == best_sq && first < best))) {
+      if (best_group >= 0) lower = std::min(lower, best_group_first);
       best = first;
       best_sq = first_sq;
       best_distance = std::sqrt(first_sq);
       best_group = g;
+      best_group_first = first_bound;
       best_group_second_sq = second_sq;
+    } else {
+      lower = std::min(lower, first_bound);
     }
   }
   // The new center leaves its group's bound; a former center joins its own.
-  if (best_group >= 0) bounds[best_group] = StoreGroupLower(Down(std::sqrt(best_group_second_sq)), best_group);
-  if (best != own) LowerGroupBound(bounds, group_of_[own], Down(std::sqrt(own_sq)));
-  double lower = std::numeric_limits<double>::infinity();
-  for (int g = 0; g < num_groups(); ++g) lower = std::min(lower, GroupLower(bounds[g], g));
+  if (best_group >= 0) {
+    const double second_bound = Down(std::sqrt(best_group_second_sq));
+    bounds[best_group] = StoreGroupLower(second_bound, best_group);
+    lower = std::min(lower, second_bound);
+  }
+  if (best != own) {
+    const double own_bound = Down(std::sqrt(own_sq));
+    LowerGroupBound(bounds, group_of_[own], own_bound);
+    lower = std::min(lower, own_bound);
+  }
   assignment_[i] = best;
   upper_[i] = Up(best_distance);
   lower_[i] = lower;
@@ -498,10 +519,17 @@ bool AdaptiveKMeansSolver::UpdateMean(int j, std::vector<double>& sum) {
   const int begin = member_start_[j];
   const int end = member_start_[j + 1];
   if (!dirty_[j] || begin == end) return false;
-  std::fill(sum.begin(), sum.end(), 0.0);
-  for (int m = begin; m < end; ++m) {
-    const float* x = Point(members_[m]);
-    for (int t = 0; t < d_; ++t) sum[t] += x[t];
+  // Eight dimensions at a time, summed over all members in registers.
+  using Block = Eigen::Array<double, 8, 1>;
+  int t = 0;
+  for (; t + 8 <= d_; t += 8) {
+    Block block = Block::Zero();
+    for (int m = begin; m < end; ++m) block += Eigen::Map<const Eigen::Array<float, 8, 1>>(Point(members_[m]) + t).cast<double>();
+    Eigen::Map<Block>(sum.data() + t) = block;
+  }
+  for (; t < d_; ++t) {
+    sum[t] = 0;
+    for (int m = begin; m < end; ++m) sum[t] += Point(members_[m])[t];
   }
   float* c = Center(j);
   double moved_sq = 0;
@@ -670,43 +698,75 @@ int AdaptiveKMeansSolver::Grow(int wanted) {
   return k_ - first_new;
 }
 
+// Lower bounds of the distances from every old center to every new one
+// (old-major), for the triangle inequality in AssignToNewCenter.
+std::vector<double> AdaptiveKMeansSolver::NewCenterGaps(int first_new) const {
+  const int added = k_ - first_new;
+  std::vector<double> gaps(static_cast<size_t>(first_new) * added);
+  ParallelFor((first_new + kCentersPerTask - 1) / kCentersPerTask, threads_, [&](int task) {
+    const int end = std::min(first_new, (task + 1) * kCentersPerTask);
+    for (int o = task * kCentersPerTask; o < end; ++o) {
+      for (int j = first_new; j < k_; ++j) {
+        gaps[static_cast<size_t>(o) * added + j - first_new] = Down(std::sqrt(SquaredDistanceDouble(Center(o), Center(j), d_)));
+      }
+    }
+  });
+  return gaps;
+}
+
 // The old centers have not moved since the last assignment, so each point
 // only needs comparing its own center with the new ones (which have higher
 // indices, so lose ties); the new centers then enter their groups' bounds.
 void AdaptiveKMeansSolver::AssignToNewCenters(int first_new) {
-  const int added = k_ - first_new;
+  const std::vector<double> gaps = NewCenterGaps(first_new);
   ParallelFor((n_ + kPointsPerTask - 1) / kPointsPerTask, threads_, [&](int task) {
-    std::vector<float> new_sq(added);
+    std::vector<float> new_sq(k_ - first_new);
     const int end = std::min(n_, (task + 1) * kPointsPerTask);
-    for (int i = task * kPointsPerTask; i < end; ++i) {
-      const float* x = Point(i);
-      float* bounds = GroupBounds(i);
-      const int own = assignment_[i];
-      const float own_sq = SquaredDistanceUpTo(x, Center(own), d_, kInfinity);
-      int best = own;
-      float best_sq = own_sq;
-      for (int j = first_new; j < k_; ++j) {
-        // Past both the best and the group's bound, a partial sum is as good.
-        const double bound = std::max(0.0, GroupLower(bounds[group_of_[j]], group_of_[j]));
-        const float limit = std::max(best_sq, static_cast<float>(bound * bound));
-        new_sq[j - first_new] = SquaredDistanceUpTo(x, Center(j), d_, limit);
-        if (new_sq[j - first_new] < best_sq) {
-          best = j;
-          best_sq = new_sq[j - first_new];
-        }
-      }
-      for (int j = first_new; j < k_; ++j) {
-        if (j != best) LowerGroupBound(bounds, group_of_[j], Down(std::sqrt(new_sq[j - first_new])));
-      }
-      if (best != own) LowerGroupBound(bounds, group_of_[own], Down(std::sqrt(own_sq)));
-      double lower = std::numeric_limits<double>::infinity();
-      for (int g = 0; g < num_groups(); ++g) lower = std::min(lower, GroupLower(bounds[g], g));
-      assignment_[i] = best;
-      upper_[i] = Up(std::sqrt(best_sq));
-      lower_[i] = lower;
-    }
+    for (int i = task * kPointsPerTask; i < end; ++i) AssignToNewCenter(i, first_new, gaps, new_sq);
   });
   MarkChanges();
+}
+
+// `new_sq`: scratch for the squared distances to the new centers.
+void AdaptiveKMeansSolver::AssignToNewCenter(int i, int first_new, const std::vector<double>& gaps,
+                                             std::vector<float>& new_sq) {
+  const float* x = Point(i);
+  float* bounds = GroupBounds(i);
+  const int own = assignment_[i];
+  const float own_sq = SquaredDistanceUpTo(x, Center(own), d_, kInfinity);
+  const double own_upper = Up(std::sqrt(own_sq));
+  const double* gap = gaps.data() + static_cast<size_t>(own) * new_sq.size();
+  int best = own;
+  float best_sq = own_sq;
+  double best_distance = std::sqrt(own_sq);
+  for (int j = first_new; j < k_; ++j) {
+    const int g = group_of_[j];
+    const double group_lower = std::max(0.0, GroupLower(bounds[g], g));
+    // Far from the own center (triangle inequality): neither the nearest
+    // nor able to lower the group's bound.
+    const double lower = gap[j - first_new] - own_upper;
+    if (Down(lower) > best_distance && lower >= group_lower) {
+      new_sq[j - first_new] = kInfinity;
+      continue;
+    }
+    // Past both the best and the group's bound, a partial sum is as good.
+    const float limit = std::max(best_sq, static_cast<float>(group_lower * group_lower));
+    new_sq[j - first_new] = SquaredDistanceUpTo(x, Center(j), d_, limit);
+    if (new_sq[j - first_new] < best_sq) {
+      best = j;
+      best_sq = new_sq[j - first_new];
+      best_distance = std::sqrt(best_sq);
+    }
+  }
+  for (int j = first_new; j < k_; ++j) {
+    if (j != best) LowerGroupBound(bounds, group_of_[j], Down(std::sqrt(new_sq[j - first_new])));
+  }
+  if (best != own) LowerGroupBound(bounds, group_of_[own], Down(std::sqrt(own_sq)));
+  double lower = std::numeric_limits<double>::infinity();
+  for (int g = 0; g < num_groups(); ++g) lower = std::min(lower, GroupLower(bounds[g], g));
+  assignment_[i] = best;
+  upper_[i] = Up(best_distance);
+  lower_[i] = lower;
 }
 
 Clustering AdaptiveKMeansSolver::Result() const {

@@ -4,8 +4,9 @@
 // bone becomes a joint at the bone's start whose offset is its parent bone's
 // direction x length (the root's children: the root position); a leaf bone's
 // own vector is its end site. A bone's local rotation is C·M·C⁻¹ with C from
-// its "axis" and M from the AMC values (both composed in the listed order,
-// see EulerToQuaternion). Lengths are in the ASF file's units, unscaled.
+// its "axis" and M from the AMC values, each applied in the listed order
+// (the first-listed axis turns first: "XYZ" gives Rz·Ry·Rx, the reverse of
+// the BVH convention of EulerToQuaternion). Lengths are in the ASF file's units, unscaled.
 // AMC carries no frame rate: `fps` (CMU: 120) is given. Thread-safe.
 #ifndef MOTIONSEARCH_COMMON_IMPORT_ASF_AMC_READER_H_
 #define MOTIONSEARCH_COMMON_IMPORT_ASF_AMC_READER_H_

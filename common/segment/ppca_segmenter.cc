@@ -210,7 +210,7 @@ int NextBoundary(SpanPpca<kCapacity>& model, int start, int rows, const PpcaSegm
                  std::vector<double>& h) {
   const int confirm = ConfirmingEvaluations(p);
   const int first = start + p.min_length;
-  const int last_cut = start + p.max_length;
+  const int last_cut = std::min(start + p.max_length, rows - p.min_length);
   model.Reset(start);
   h.clear();
   int fitted = start;

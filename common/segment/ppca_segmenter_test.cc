@@ -315,6 +315,24 @@ TEST(SegmentPpcaTest, ChangeNearTheEnd) {
   EXPECT_EQ(SegmentPpca(x.topRows(change + p.window - 1), p), (std::vector<int>{0, change + p.window - 1}));
 }
 
+TEST(SegmentPpcaTest, CutNeverLeavesAShortTail) {
+  // A short window finds a change 6 frames from the end, but cutting there
+  // would leave a segment shorter than min_length.
+  PpcaSegmenterParams p = TestParams();
+  p.window = 3;
+  p.min_length = 10;
+  const Eigen::MatrixXf x = SubspaceStream({60}, 80, 12, 9);
+  ExpectCutsAt(SegmentPpca(x, p), {60}, 2);
+  EXPECT_EQ(SegmentPpca(x.topRows(66), p), (std::vector<int>{0, 66}));
+}
+
+TEST(SegmentPpcaTest, JitterBelowMinVarianceIsNotCut) {
+  // The changing stream of FindsSubspaceChanges, scaled to variances of 1e-10:
+  // under the floors it is a still body part, cut only at max_length.
+  const Eigen::MatrixXf x = 1e-5f * SubspaceStream(kChanges, kRows, 12, 1);
+  EXPECT_EQ(SegmentPpca(x, TestParams()), (std::vector<int>{0, 100, 200, kRows}));
+}
+
 TEST(SegmentPpcaTest, StepCoarsensCutsToItsGrid) {
   PpcaSegmenterParams p = TestParams();
   p.step = 4;

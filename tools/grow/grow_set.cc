@@ -175,7 +175,8 @@ void NoteUnmirrored(const std::vector<SourceTake>& takes, const std::vector<std:
     it->second.push_back(takes[i].id);
   }
   for (const auto& [reason, ids] : groups) {
-    notes->push_back(absl::StrCat("never mirrored (", ids.size(), " take(s): ", absl::StrJoin(ids, ", "), "): ", reason));
+    notes->push_back(
+        absl::StrCat("never mirrored (", ids.size(), " take(s): ", absl::StrJoin(ids, ", "), "): ", reason));
   }
 }
 
@@ -281,7 +282,7 @@ absl::Status WriteVariantsOf(const SourceTake& take, absl::Span<const PlannedVar
     if (absl::Status s = WriteBvhFile(*variant, path.string()); !s.ok()) return s;
     std::error_code ec;
     const uintmax_t bytes = fs::file_size(path, ec);
-    if (ec) return absl::InternalError(absl::StrCat(path.string(), ": cannot stat the file just written: ", ec.message()));
+    if (ec) return absl::InternalError(absl::StrCat(path.string(), ": cannot stat the written file: ", ec.message()));
     tracker->FileDone(v.frames, static_cast<int64_t>(bytes));
   }
   return absl::OkStatus();

@@ -82,7 +82,8 @@ char OtherSideLetter(char c) {
 // "Left"/"Right" word swapped, then each lone side letter swapped.
 std::vector<std::string> OtherSideNames(absl::string_view name) {
   static constexpr std::array<std::pair<absl::string_view, absl::string_view>, 6> kWords = {{
-      {"Left", "Right"}, {"Right", "Left"}, {"left", "right"}, {"right", "left"}, {"LEFT", "RIGHT"}, {"RIGHT", "LEFT"}}};
+      {"Left", "Right"}, {"Right", "Left"}, {"left", "right"}, {"right", "left"}, {"LEFT", "RIGHT"}, {"RIGHT", "LEFT"},
+  }};
   std::vector<std::string> names;
   for (const auto& [from, to] : kWords) {
     if (const size_t at = name.find(from); at != absl::string_view::npos) {
@@ -126,7 +127,9 @@ double RestPoseSize(const Skeleton& skeleton) {
   return (hi - lo).norm();
 }
 
-std::string FormatVector(const Eigen::Vector3d& v) { return absl::StrFormat("(%.4g, %.4g, %.4g)", v.x(), v.y(), v.z()); }
+std::string FormatVector(const Eigen::Vector3d& v) {
+  return absl::StrFormat("(%.4g, %.4g, %.4g)", v.x(), v.y(), v.z());
+}
 
 // How far `joint`'s offset (or end site), reflected, misses its partner's.
 // Axes with a position channel do not count: Mirror reflects those exactly.
@@ -154,8 +157,9 @@ absl::Status CheckJointMirrors(const Skeleton& skeleton, const std::vector<int>&
                                 " is off the X = 0 plane")
                  : absl::StrCat(pair, ": offset ", FormatVector(a.offset), " mirrored is ",
                                 FormatVector(ReflectX(a.offset)), ", but '", b.name, "' has ", FormatVector(b.offset));
-    return absl::FailedPreconditionError(absl::StrFormat("%s: off by %.4g, more than %.4g (%.0f%% of the rest pose's size)",
-                                                         what, miss, tolerance, 100 * kSymmetryTolerance));
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "%s: off by %.4g, more than %.4g (%.0f%% of the rest pose's size)", what, miss, tolerance,
+        100 * kSymmetryTolerance));
   }
   if (a.end_site.has_value() != b.end_site.has_value()) {
     return absl::FailedPreconditionError(absl::StrCat(pair, ": only one of them has an End Site"));

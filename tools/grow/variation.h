@@ -49,7 +49,7 @@ double WarpSlope(const WarpParams& warp);
 double WarpedSourceFrame(const WarpParams& warp, double fps, int k);
 
 // Frames of the warped take: every k whose source frame lies within the
-// source's `source_frames` frames. At least 1.
+// source's `source_frames` frames. At least 1. For a warp TimeWarp accepts.
 int WarpedFrameCount(const WarpParams& warp, double fps, int source_frames);
 
 // Samples the source at the warped times: rotations slerped between the two
@@ -80,7 +80,10 @@ absl::Status CheckMirrorSymmetric(const Skeleton& skeleton);
 // translations (x, y, z) become (-x, y, z). The skeleton stays as it is: a
 // translation axis the joint has no position channel for keeps the joint's
 // own offset, so the motion still matches the skeleton it is written with.
-// Applying it twice gives the take back exactly.
+// So on a skeleton whose sides differ slightly (CMU's do, see
+// CheckMirrorSymmetric) the right arm's reflected motion is played by the
+// left arm's own bones, and joints land that little off the exact mirror
+// image. Applying it twice gives the take back exactly.
 Motion Mirror(const Motion& source);
 
 // --- Perturbation ------------------------------------------------------------

@@ -1,0 +1,60 @@
+// What a search compares motions with: per body node, the query's pattern
+// index list. A query comes from a motion file (or a frame range of one),
+// from a take already in the index (no file needed), or, for a hybrid
+// query, node by node from several such sources.
+// Pure functions; thread-safe.
+#ifndef MOTIONSEARCH_COMMON_SEARCH_QUERY_H_
+#define MOTIONSEARCH_COMMON_SEARCH_QUERY_H_
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/body/hierarchy.h"
+#include "common/body/rig_map.h"
+#include "common/index/encoded_motion.h"
+#include "common/library/pattern_library.h"
+#include "common/motion/motion.h"
+
+namespace motionsearch {
+
+struct EncodedQuery {
+  std::array<std::vector<int32_t>, kNumBodyNodes> lists;
+  bool operator==(const EncodedQuery&) const = default;
+};
+
+// Frames [begin, end) of a take, in its own frame numbers.
+struct FrameRange {
+  int begin = 0;
+  int end = 0;
+};
+
+// Parses "A:B" (end exclusive; either side may be empty for the take's start or end).
+absl::StatusOr<FrameRange> ParseFrameRange(const std::string& text);
+// Checks the range against a take of `num_frames` frames; fills open ends.
+absl::StatusOr<FrameRange> ResolveFrameRange(const std::optional<FrameRange>& range, int num_frames,
+                                             const std::string& what);
+
+// Encodes a motion (or its frames `range`) against the library.
+absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const ResolvedRig& rig,
+                                             const PatternLibrary& library, const std::optional<FrameRange>& range);
+
+// The lists of a take in the index, keeping the segments that overlap `range`.
+absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const std::optional<FrameRange>& range);
+
+// A hybrid: each part gives its node, and every node below it, the lists of
+// its own query. A node under several parts takes the deepest one's; nodes
+// under none (such as whole_body when the parts are upper_body and
+// lower_body) get empty lists, which score 0.
+struct QueryPart {
+  BodyNode node;
+  EncodedQuery query;
+};
+EncodedQuery HybridQuery(const std::vector<QueryPart>& parts);
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_SEARCH_QUERY_H_

@@ -1,0 +1,66 @@
+// The paper's runtime scoring (section 4.1): Algorithm 2, the KMP-based
+// quasi-match of a query's pattern index list against a motion's, and the
+// hierarchical propagation of node scores up to whole_body.
+//
+// Algorithm 2 as printed leaves cases open; they are closed here so:
+//  - an empty motion list or an empty query list scores 0 (no evidence);
+//  - when the query pointer runs past the end (the whole query quasi-matched),
+//    matching goes on from the KMP border of the whole query, as KMP does to
+//    find the next occurrence, and the run of consecutive matches continues;
+//  - the run needed before matches earn `weight` is min(MinConNum, query
+//    length), so a query shorter than MinConNum segments (a one-segment query
+//    included) can still score its matches;
+//  - a query longer than the motion is scored by the same loop: it can only
+//    match part of itself, which the run threshold above still rewards.
+// The failure function is KMP's, computed with quasi-equality (dissimilarity
+// <= MaxTolerance) in place of equality.
+// Pure functions; thread-safe.
+#ifndef MOTIONSEARCH_COMMON_SEARCH_SCORING_H_
+#define MOTIONSEARCH_COMMON_SEARCH_SCORING_H_
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "absl/types/span.h"
+#include "common/body/hierarchy.h"
+
+namespace motionsearch {
+
+struct MatchParams {
+  float max_tolerance = 0.02f;  // the paper's MaxTolerance
+  int min_con_num = 5;          // the paper's MinConNum
+  float alpha = 0.5f;           // parent's own share in propagation
+};
+
+// Row-major K x K dissimilarities in [0, 1].
+struct DissimilarityMap {
+  const float* values = nullptr;
+  int size = 0;
+  float at(int a, int b) const { return values[static_cast<size_t>(a) * size + b]; }
+};
+
+// KMP failure links over quasi-equality: fail[j] for j in [0, |q|], with
+// fail[0] = -1 (Algorithm 2's nextval, extended by one entry for the border
+// of the whole query).
+std::vector<int> QuasiFailure(absl::Span<const int32_t> query, const DissimilarityMap& map, float max_tolerance);
+
+struct ListScore {
+  float score = 0;
+  // The longest run of consecutive quasi-matches, as motion list positions [begin, end).
+  int run_begin = 0;
+  int run_end = 0;
+};
+
+// Algorithm 2 for one node: the motion's list `motion`, the query's list
+// `query` with its failure links `fail` (QuasiFailure), and the node weight.
+ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
+                    const DissimilarityMap& map, float weight, const MatchParams& params);
+
+// Similarity propagation: leaves keep their score; every other node becomes
+// alpha * own + (1 - alpha) * mean(children), children first.
+std::array<float, kNumBodyNodes> Propagate(const std::array<float, kNumBodyNodes>& own, float alpha);
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_SEARCH_SCORING_H_

@@ -1,0 +1,96 @@
+// Searching encoded motions (the paper's Algorithm 1). One interface,
+// MotionSearcher, with two implementations here: ShardSearcher scores the
+// motions of one shard; EmbeddedIndex holds a whole index folder in one
+// process and merges its shards' top-N lists (the coordinator of the cluster
+// merges the same way, with MergeHits). Ranking: score descending, then
+// motion id ascending, so equal scores rank the same everywhere.
+//
+// Thread-safety: immutable after construction; Search may run concurrently.
+#ifndef MOTIONSEARCH_COMMON_SEARCH_SEARCHER_H_
+#define MOTIONSEARCH_COMMON_SEARCH_SEARCHER_H_
+
+#include <array>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/index/shard_index.h"
+#include "common/library/pattern_library.h"
+#include "common/search/query.h"
+#include "common/search/scoring.h"
+
+namespace motionsearch {
+
+struct SearchOptions {
+  int top_n = 10;
+  // Per node; 0 switches a node off (it scores 0). Default 1 everywhere.
+  std::array<float, kNumBodyNodes> weights;
+  MatchParams match;
+  // Motions left out of the ranking (e.g. the query's own take).
+  std::vector<std::string> exclude_ids;
+
+  SearchOptions() { weights.fill(1.0f); }
+};
+
+struct SearchHit {
+  std::string motion_id;
+  std::string source_path;
+  float score = 0;                         // the propagated whole_body score
+  FrameRange frames;                       // where the query matched best, in the take's frames
+  std::array<float, kNumBodyNodes> node_scores{};  // after propagation
+  int shard = 0;
+};
+
+// Ranks `a` before `b`.
+bool HitBefore(const SearchHit& a, const SearchHit& b);
+// The top n of several ranked lists.
+std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int n);
+
+class MotionSearcher {
+ public:
+  virtual ~MotionSearcher() = default;
+  virtual std::vector<SearchHit> Search(const EncodedQuery& query, const SearchOptions& options) const = 0;
+  // The stored take, or nullptr.
+  virtual const EncodedMotion* FindMotion(const std::string& id) const = 0;
+  virtual int num_motions() const = 0;
+};
+
+class ShardSearcher : public MotionSearcher {
+ public:
+  // `library` must outlive the searcher and be the one the shard was encoded with.
+  ShardSearcher(const PatternLibrary* library, ShardIndex shard);
+  std::vector<SearchHit> Search(const EncodedQuery& query, const SearchOptions& options) const override;
+  const EncodedMotion* FindMotion(const std::string& id) const override;
+  int num_motions() const override { return static_cast<int>(shard_.motions.size()); }
+  const ShardIndex& shard() const { return shard_; }
+
+ private:
+  const PatternLibrary* library_;
+  ShardIndex shard_;
+  // Per node, every motion's pattern ids back to back: motion m's list is
+  // [offsets[m], offsets[m + 1]). Contiguous, so scoring streams through memory.
+  struct NodeLists {
+    std::vector<int32_t> patterns;
+    std::vector<uint32_t> offsets;
+  };
+  std::array<NodeLists, kNumBodyNodes> lists_;
+};
+
+class EmbeddedIndex : public MotionSearcher {
+ public:
+  // Loads an index folder written by BuildIndex.
+  static absl::StatusOr<std::unique_ptr<EmbeddedIndex>> Load(const std::string& dir);
+  std::vector<SearchHit> Search(const EncodedQuery& query, const SearchOptions& options) const override;
+  const EncodedMotion* FindMotion(const std::string& id) const override;
+  int num_motions() const override;
+  const PatternLibrary& library() const { return *library_; }
+
+ private:
+  std::unique_ptr<PatternLibrary> library_;
+  std::vector<std::unique_ptr<ShardSearcher>> shards_;
+};
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_SEARCH_SEARCHER_H_
