@@ -91,7 +91,7 @@ class SpanPpca {
 
   // Adds a frame to the fit: its coordinates, then rank-1 updates of the sum and scatter.
   void Add(int frame) {
-    Project(frame);
+    Project(frame);  // the part outside the span is needed as a vector here, not just its norm
     const auto basis = basis_.leftCols(span_);
     residual_ = offset_;
     residual_.noalias() -= basis * coords_.head(span_);
@@ -114,7 +114,8 @@ class SpanPpca {
     double total = 0;
     double kept_variance = 0;
     if (q > 0) {
-      covariance_.topLeftCorner(q, q) = scatter_.topLeftCorner(q, q) / count_ - mean_.head(q) * mean_.head(q).transpose();
+      covariance_.topLeftCorner(q, q) =
+          scatter_.topLeftCorner(q, q) / count_ - mean_.head(q) * mean_.head(q).transpose();
       solver_.compute(covariance_.topLeftCorner(q, q));
       // Increasing order; rounding can make the smallest slightly negative.
       const auto& eigenvalues = solver_.eigenvalues();
