@@ -7,3 +7,7 @@ target_compile_definitions(import_bench PRIVATE MS_SOURCE_DIR="${PROJECT_SOURCE_
 # Adaptive K-means on synthetic clustered data (40k points, 32 dims, K near 1000).
 add_executable(kmeans_bench kmeans_bench.cc)
 target_link_libraries(kmeans_bench PRIVATE motionsearch_common benchmark::benchmark)
+
+# Query latency of the embedded engine: MS_BENCH_INDEX=DIR bench/search_bench
+add_executable(search_bench search_bench.cc)
+target_link_libraries(search_bench PRIVATE motionsearch_common benchmark::benchmark)

@@ -1,8 +1,9 @@
-// AdaptiveKMeans on synthetic clustered data shaped like one body node's
-// PCA-reduced segment vectors: 40,000 points in 32 dimensions, drawn around
-// 400 blob centers with per-blob scales and variance falling off along the
-// dimensions, as after PCA. max_error is set so that K ends near 1,000.
-// Arguments: thread count. Counters: final K and the number of K values tried.
+// AdaptiveKMeans on synthetic data shaped like one body node's PCA-reduced
+// segment vectors: 40,000 points in 32 dimensions around 300 blob centers,
+// with variance falling off along the dimensions as after PCA (by 0.7 per
+// dimension, about 4 effective dimensions) and per-blob spreads. max_error is
+// set so that K ends near 1,000 (1,031 with the default parameters).
+// Argument: thread count. Counters: final K, K values tried, largest error.
 #include <cmath>
 #include <cstdint>
 #include <numbers>
@@ -17,8 +18,9 @@ namespace {
 
 constexpr int kPoints = 40000;
 constexpr int kDims = 32;
-constexpr int kBlobs = 400;
-constexpr double kMaxError = 1.05;
+constexpr int kBlobs = 300;
+constexpr double kDecay = 0.7;
+constexpr double kMaxError = 0.87;
 
 // Same numbers with every standard library: no std distributions.
 class Random {
@@ -34,28 +36,26 @@ class Random {
   std::mt19937_64 rng_;
 };
 
-const RowMatrixXf& ClusteredPoints() {
-  static const RowMatrixXf* const points = [] {
-    Random random(2009);
-    std::vector<double> centers(kBlobs * kDims);
-    std::vector<double> scales(kBlobs);
-    for (double& c : centers) c = 8 * random.Uniform();
-    for (double& s : scales) s = 0.5 + random.Uniform();
-    auto* rows = new RowMatrixXf(kPoints, kDims);
-    for (int i = 0; i < kPoints; ++i) {
-      const int blob = static_cast<int>(random.Uniform() * kBlobs);
-      for (int j = 0; j < kDims; ++j) {
-        const double spread = scales[blob] / (1 + j / 8.0);
-        (*rows)(i, j) = static_cast<float>(centers[blob * kDims + j] + spread * random.Gaussian());
-      }
+RowMatrixXf MakePoints() {
+  Random random(2009);
+  std::vector<double> centers(kBlobs * kDims);
+  std::vector<double> spreads(kBlobs);
+  for (int b = 0; b < kBlobs; ++b) {
+    for (int j = 0; j < kDims; ++j) centers[b * kDims + j] = 4 * std::pow(kDecay, j) * random.Gaussian();
+  }
+  for (double& s : spreads) s = 0.3 + 0.7 * random.Uniform();
+  RowMatrixXf points(kPoints, kDims);
+  for (int i = 0; i < kPoints; ++i) {
+    const int b = static_cast<int>(random.Uniform() * kBlobs);
+    for (int j = 0; j < kDims; ++j) {
+      points(i, j) = static_cast<float>(centers[b * kDims + j] + spreads[b] * std::pow(kDecay, j) * random.Gaussian());
     }
-    return rows;
-  }();
-  return *points;
+  }
+  return points;
 }
 
 void BM_AdaptiveKMeans(benchmark::State& state) {
-  const RowMatrixXf& points = ClusteredPoints();
+  static const RowMatrixXf points = MakePoints();
   AdaptiveKMeansParams params;
   params.initial_k = 10;
   params.max_error = kMaxError;

@@ -14,6 +14,7 @@ constexpr char kUsage[] =
     "  inspect FILE...   skeleton, channels, frames, fps, duration and the joint -> body part map\n"
     "  index             build a pattern library and shard indexes from motion files\n"
     "  query             the takes of an index most similar to a query motion\n"
+    "  eval              the accuracy experiment: ours and two baselines on the CMU data\n"
     "\n"
     "Every verb takes --help and --json.\n";
 
@@ -22,7 +23,7 @@ struct Verb {
   int (*run)(const std::vector<std::string>&);
 };
 constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex},
-                            {"query", motionsearch::cli::RunQuery}};
+                            {"query", motionsearch::cli::RunQuery}, {"eval", motionsearch::cli::RunEval}};
 
 }  // namespace
 

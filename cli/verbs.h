@@ -11,6 +11,7 @@ namespace motionsearch::cli {
 int RunInspect(const std::vector<std::string>& argv);
 int RunIndex(const std::vector<std::string>& argv);
 int RunQuery(const std::vector<std::string>& argv);
+int RunEval(const std::vector<std::string>& argv);
 
 }  // namespace motionsearch::cli
 

@@ -28,6 +28,8 @@ add_library(motionsearch_common STATIC
   search/scoring.cc
   search/query.cc
   search/searcher.cc
+  eval/metrics.cc
+  eval/baselines.cc
 )
 target_include_directories(motionsearch_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_common PUBLIC
@@ -45,3 +47,4 @@ ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(index_test index/record_file_test.cc)
 ms_add_test(util_test util/files_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc)
+ms_add_test(eval_test eval/eval_test.cc)

@@ -145,8 +145,8 @@ TEST_F(IndexBuildTest, DamagedOrForeignFilesFailClearly) {
   EXPECT_THAT(truncated.status().message(), HasSubstr(shard_path));
 
   // A shard where a library is expected.
-  EXPECT_EQ(PatternLibrary::Load(out + "/../enc/" + ShardFileName(0, 1)).status().code(),
-            absl::StatusCode::kFailedPrecondition);
+  testing::WriteFileOrDie(out + "/shard-as-library.msl", shard_bytes);
+  EXPECT_EQ(PatternLibrary::Load(out + "/shard-as-library.msl").status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
 TEST_F(IndexBuildTest, BadFilesFailTheBuildOrAreSkippedAndListed) {

@@ -45,7 +45,8 @@ TEST(HierarchyTest, ParentsCoverExactlyTheirChildrensLeaves) {
       EXPECT_EQ(own.first, LeafIndex(n));
       continue;
     }
-    EXPECT_EQ(children, 2);
+    // upper_body has three (head_torso and the two arms), the others two.
+    EXPECT_EQ(children, n == BodyNode::kUpperBody ? 3 : 2) << NodeName(n);
     std::set<int> expected;
     for (int l = own.first; l < own.first + own.count; ++l) expected.insert(l);
     EXPECT_EQ(from_children, expected) << NodeName(n);

@@ -10,6 +10,8 @@
 #include <thread>
 #include <vector>
 
+#include "common/cluster/kmeans_internal.h"
+
 // Lloyd iterations are exact (every point ends with the center a brute-force
 // scan would pick, ties to the lower index) but skip most distances with
 // bounds, in the manner of Hamerly and of Yinyang k-means (Ding et al. 2015):
@@ -126,6 +128,7 @@ class AdaptiveKMeansSolver {
  public:
   AdaptiveKMeansSolver(const Eigen::Ref<const RowMatrixXf>& points, const AdaptiveKMeansParams& params);
   Clustering Run();
+  Clustering LloydFrom(const RowMatrixXf& centers);
 
  private:
   int num_groups() const { return static_cast<int>(group_centers_.size()); }
@@ -165,6 +168,7 @@ class AdaptiveKMeansSolver {
   void ComputePointErrors();
   bool UpdateCenters();
   bool UpdateMean(int j, std::vector<double>& sum);  // `sum`: d scratch values
+  void SumMembers(int j, std::vector<double>& sum) const;
   bool ReseedEmptyClusters();
   void AccumulateDrifts();
   void Lloyd();
@@ -218,6 +222,8 @@ AdaptiveKMeansSolver::AdaptiveKMeansSolver(const Eigen::Ref<const RowMatrixXf>& 
       d_(static_cast<int>(points.cols())),
       threads_(std::max(1, params.threads)),
       slack_((d_ + 64) * 0x1.0p-24),
+      group_centers_(1),  // all centers start in group 0
+      group_drift_sum_(1, 0.0),
       assignment_(n_),
       previous_assignment_(n_),
       upper_(n_),
@@ -241,7 +247,6 @@ Clustering AdaptiveKMeansSolver::Run() {
   if (initial_k == distinct) return EveryDistinctPointACenter(first_identical);
 
   Seed(initial_k);
-  SplitLargeGroups();
   AssignToAll();
   steps_ = 1;
   Lloyd();
@@ -255,6 +260,15 @@ Clustering AdaptiveKMeansSolver::Run() {
     Lloyd();
     if (k_ <= k_before) break;  // the new clusters emptied out again: stop rather than cycle
   }
+  return Result();
+}
+
+Clustering AdaptiveKMeansSolver::LloydFrom(const RowMatrixXf& centers) {
+  for (int j = 0; j < centers.rows(); ++j) AddCenter(centers.row(j).data(), 0);
+  std::fill(assignment_.begin(), assignment_.end(), 0);  // the hint for the first scan
+  AssignToAll();
+  steps_ = 1;
+  Lloyd();
   return Result();
 }
 
@@ -282,8 +296,6 @@ Clustering AdaptiveKMeansSolver::EveryDistinctPointACenter(const std::vector<int
 // of distinct points, so the distances never all vanish.
 void AdaptiveKMeansSolver::Seed(int k) {
   std::mt19937_64 rng(params_.seed);
-  group_centers_.assign(1, {});
-  group_drift_sum_.assign(1, 0.0);
   const int first = std::min(n_ - 1, static_cast<int>(Uniform01(rng) * n_));
   AddCenter(Point(first), 0);
   std::vector<double> nearest_sq(n_);
@@ -371,8 +383,10 @@ void AdaptiveKMeansSolver::SplitGroup(int g) {
   group_drift_sum_.push_back(group_drift_sum_[g]);
 }
 
-// Full scans (every group bound unknown), starting from the hint in assignment_.
+// The first assignment to a fresh set of centers: full scans (every group
+// bound unknown), starting from the hint in assignment_.
 void AdaptiveKMeansSolver::AssignToAll() {
+  SplitLargeGroups();
   group_lower_.assign(static_cast<size_t>(n_) * num_groups(), -kFloatMax);
   ForEachPoint([&](int i) {
     const int hint = assignment_[i];
@@ -386,6 +400,9 @@ void AdaptiveKMeansSolver::AssignToAll() {
 // rule them out, and renews the bounds of the groups visited. Within a group a
 // center is abandoned once it cannot be the group's nearest (or, when that is
 // the best so far, its runner-up), which keeps the group's bound tight.
+// (Skipping centers by their own small moves, Yinyang's local filter, was
+// tried: it leaves group bounds loose, so points fail their tests every
+// iteration, and was about 3x slower here.)
 void AdaptiveKMeansSolver::ScanGroups(int i, int own, float own_sq) {
   const float* x = Point(i);
   float* bounds = GroupBounds(i);
@@ -394,7 +411,7 @@ void AdaptiveKMeansSolver::ScanGroups(int i, int own, float own_sq) {
   double best_distance = std::sqrt(own_sq);
   int best_group = -1;  // the group the best came from, if not own
   double best_group_first = 0;
-  float best_group_second_sq = kInfinity;
+  double best_group_second = 0;
   double lower = std::numeric_limits<double>::infinity();  // over the groups but best_group
   for (int g = 0; g < num_groups(); ++g) {
     const double group_lower = GroupLower(bounds[g], g);
@@ -425,16 +442,15 @@ void AdaptiveKMeansSolver::ScanGroups(int i, int own, float own_sq) {
       best_distance = std::sqrt(first_sq);
       best_group = g;
       best_group_first = first_bound;
-      best_group_second_sq = second_sq;
+      best_group_second = Down(std::sqrt(second_sq));
     } else {
       lower = std::min(lower, first_bound);
     }
   }
   // The new center leaves its group's bound; a former center joins its own.
   if (best_group >= 0) {
-    const double second_bound = Down(std::sqrt(best_group_second_sq));
-    bounds[best_group] = StoreGroupLower(second_bound, best_group);
-    lower = std::min(lower, second_bound);
+    bounds[best_group] = StoreGroupLower(best_group_second, best_group);
+    lower = std::min(lower, best_group_second);
   }
   if (best != own) {
     const double own_bound = Down(std::sqrt(own_sq));
@@ -519,18 +535,7 @@ bool AdaptiveKMeansSolver::UpdateMean(int j, std::vector<double>& sum) {
   const int begin = member_start_[j];
   const int end = member_start_[j + 1];
   if (!dirty_[j] || begin == end) return false;
-  // Eight dimensions at a time, summed over all members in registers.
-  using Block = Eigen::Array<double, 8, 1>;
-  int t = 0;
-  for (; t + 8 <= d_; t += 8) {
-    Block block = Block::Zero();
-    for (int m = begin; m < end; ++m) block += Eigen::Map<const Eigen::Array<float, 8, 1>>(Point(members_[m]) + t).cast<double>();
-    Eigen::Map<Block>(sum.data() + t) = block;
-  }
-  for (; t < d_; ++t) {
-    sum[t] = 0;
-    for (int m = begin; m < end; ++m) sum[t] += Point(members_[m])[t];
-  }
+  SumMembers(j, sum);
   float* c = Center(j);
   double moved_sq = 0;
   for (int t = 0; t < d_; ++t) {
@@ -541,6 +546,25 @@ bool AdaptiveKMeansSolver::UpdateMean(int j, std::vector<double>& sum) {
   }
   drift_[j] = Up(std::sqrt(moved_sq));
   return moved_sq > 0;
+}
+
+// Per dimension, the sum of cluster j's members in member order; eight
+// dimensions at a time, kept in registers across the members.
+void AdaptiveKMeansSolver::SumMembers(int j, std::vector<double>& sum) const {
+  using Block = Eigen::Array<double, 8, 1>;
+  using FloatBlock = Eigen::Array<float, 8, 1>;
+  int t = 0;
+  for (; t + 8 <= d_; t += 8) {
+    Block block = Block::Zero();
+    for (int m = member_start_[j]; m < member_start_[j + 1]; ++m) {
+      block += Eigen::Map<const FloatBlock>(Point(members_[m]) + t).cast<double>();
+    }
+    Eigen::Map<Block>(sum.data() + t) = block;
+  }
+  for (; t < d_; ++t) {
+    sum[t] = 0;
+    for (int m = member_start_[j]; m < member_start_[j + 1]; ++m) sum[t] += Point(members_[m])[t];
+  }
 }
 
 // Moves each empty cluster's center (in index order) onto the point farthest
@@ -707,7 +731,8 @@ std::vector<double> AdaptiveKMeansSolver::NewCenterGaps(int first_new) const {
     const int end = std::min(first_new, (task + 1) * kCentersPerTask);
     for (int o = task * kCentersPerTask; o < end; ++o) {
       for (int j = first_new; j < k_; ++j) {
-        gaps[static_cast<size_t>(o) * added + j - first_new] = Down(std::sqrt(SquaredDistanceDouble(Center(o), Center(j), d_)));
+        const double gap = std::sqrt(SquaredDistanceDouble(Center(o), Center(j), d_));
+        gaps[static_cast<size_t>(o) * added + j - first_new] = Down(gap);
       }
     }
   });
@@ -785,5 +810,15 @@ Clustering AdaptiveKMeans(const Eigen::Ref<const RowMatrixXf>& points, const Ada
   assert(points.rows() >= 1 && points.cols() >= 1);
   return AdaptiveKMeansSolver(points, params).Run();
 }
+
+namespace kmeans_internal {
+
+Clustering LloydFrom(const Eigen::Ref<const RowMatrixXf>& points, const RowMatrixXf& centers,
+                     const AdaptiveKMeansParams& params) {
+  assert(points.rows() >= 1 && centers.rows() >= 1 && centers.cols() == points.cols());
+  return AdaptiveKMeansSolver(points, params).LloydFrom(centers);
+}
+
+}  // namespace kmeans_internal
 
 }  // namespace motionsearch

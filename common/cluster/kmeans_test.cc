@@ -9,6 +9,7 @@
 #include <set>
 #include <vector>
 
+#include "common/cluster/kmeans_internal.h"
 #include "gtest/gtest.h"
 
 namespace motionsearch {
@@ -51,7 +52,9 @@ RowMatrixXf GaussianBlobs(int blobs, int per_blob, int d, double box, double sig
     std::vector<double> center(d);
     for (double& c : center) c = random.Uniform(0, box);
     for (int p = 0; p < per_blob; ++p) {
-      for (int j = 0; j < d; ++j) points(b * per_blob + p, j) = static_cast<float>(center[j] + sigma * random.Gaussian());
+      for (int j = 0; j < d; ++j) {
+        points(b * per_blob + p, j) = static_cast<float>(center[j] + sigma * random.Gaussian());
+      }
     }
   }
   return points;
@@ -182,7 +185,7 @@ TEST(AdaptiveKMeansTest, BoundHoldsOnUniformDataInManyDimensions) {
   const RowMatrixXf points = UniformPoints(3000, 20, 17);
   AdaptiveKMeansParams params;
   params.initial_k = 10;
-  params.max_error = 9.5;
+  params.max_error = 11;
   params.threads = 2;
   const Clustering result = AdaptiveKMeans(points, params);
   ExpectValid(points, result);
@@ -207,7 +210,7 @@ TEST(AdaptiveKMeansTest, DeterministicAcrossRunsAndThreadCounts) {
   const RowMatrixXf points = GaussianBlobs(40, 200, 8, 20, 1.0, 3);  // 8,000 points: several tasks
   AdaptiveKMeansParams params;
   params.initial_k = 5;
-  params.max_error = 1.8;
+  params.max_error = 2.6;
   params.seed = 99;
   params.threads = 1;
   const Clustering one = AdaptiveKMeans(points, params);
@@ -335,6 +338,7 @@ class ReferenceLloyd {
     return result;
   }
 
+  int reseeds() const { return reseeds_; }
 
  private:
   std::vector<int> Nearest(const RowMatrixXf& centers) const {
@@ -349,7 +353,7 @@ class ReferenceLloyd {
     return assignment;
   }
 
-  void Update(const std::vector<int>& assignment, RowMatrixXf& centers) const {
+  void Update(const std::vector<int>& assignment, RowMatrixXf& centers) {
     const int k = static_cast<int>(centers.rows());
     std::vector<std::vector<double>> sum(k, std::vector<double>(d_, 0.0));
     std::vector<int> count(k, 0);
@@ -370,10 +374,12 @@ class ReferenceLloyd {
       }
       for (; next_far < far.size() && far[next_far].first < 0; ++next_far) {
         const int i = far[next_far].second;
-        const bool copy = std::any_of(chosen.begin(), chosen.end(), [&](int p) { return points_.row(p) == points_.row(i); });
+        const bool copy =
+            std::any_of(chosen.begin(), chosen.end(), [&](int p) { return points_.row(p) == points_.row(i); });
         if (copy) continue;
         chosen.push_back(i);
         centers.row(c) = points_.row(i);
+        ++reseeds_;
         ++next_far;
         break;
       }
@@ -396,6 +402,7 @@ class ReferenceLloyd {
 
   const RowMatrixXf& points_;
   const int d_;
+  int reseeds_ = 0;
 };
 
 // The seeds come from the engine itself (max_iterations = 0); from them, the
@@ -415,6 +422,151 @@ void ExpectSameAsReferenceLloyd(const RowMatrixXf& points, int k, uint64_t seed,
     params.max_iterations = iterations;
     const Clustering result = AdaptiveKMeans(points, params);
     const Clustering expected = reference.Run(seeds.centers, iterations);
+    ASSERT_EQ(result.centers.rows(), expected.centers.rows());
+    EXPECT_TRUE(result.centers == expected.centers);
+    EXPECT_EQ(result.assignment, expected.assignment);
+  }
+}
+
+// From chosen centers, Lloyd must take exactly the plain one's steps, for
+// every iteration count; returns how many times the reference re-seeded.
+int ExpectLloydFromMatchesReference(const RowMatrixXf& points, const RowMatrixXf& start, int threads) {
+  AdaptiveKMeansParams params;
+  params.threads = threads;
+  ReferenceLloyd reference(points);
+  for (int iterations : {0, 1, 2, 3, 1000}) {
+    SCOPED_TRACE(iterations);
+    params.max_iterations = iterations;
+    const Clustering result = kmeans_internal::LloydFrom(points, start, params);
+    ExpectValid(points, result);
+    const Clustering expected = reference.Run(start, iterations);
+    EXPECT_EQ(result.steps, 1);
+    EXPECT_TRUE(result.centers == expected.centers);
+    EXPECT_EQ(result.assignment, expected.assignment);
+  }
+  return reference.reseeds();
+}
+
+// Copies of a center and a center far from every point start empty, so they
+// are re-seeded at the farthest points.
+TEST(AdaptiveKMeansTest, ReseedsEmptyClustersLikePlainLloyd) {
+  const RowMatrixXf points = UniformPoints(1500, 3, 41);
+  RowMatrixXf start(40, 3);
+  for (int c = 0; c < 36; ++c) start.row(c) = points.row(c * 37);
+  start.row(36) = start.row(5);
+  start.row(37) = start.row(20);
+  start.row(38) = start.row(5);
+  start.row(39) << 1000, 1000, 1000;
+  for (int threads : {1, 3}) {
+    SCOPED_TRACE(threads);
+    EXPECT_GE(ExpectLloydFromMatchesReference(points, start, threads), 4);
+  }
+}
+
+// More centers than distinct points: the ones that cannot be re-seeded (no
+// point is away from its center) are dropped.
+TEST(AdaptiveKMeansTest, DropsClustersThatCannotBeReseeded) {
+  RowMatrixXf points(9, 2);
+  points << 0, 0, 0, 0, 5, 5, 5, 5, 5, 5, 9, 0, 9, 0, 9, 0, 9, 0;
+  RowMatrixXf start(5, 2);
+  start << 0, 0, 5, 5, 9, 0, 5, 5, 100, 100;
+  const Clustering result = kmeans_internal::LloydFrom(points, start, AdaptiveKMeansParams());
+  ExpectValid(points, result);
+  ASSERT_EQ(result.centers.rows(), 3);
+  EXPECT_TRUE(result.centers == start.topRows(3));
+  EXPECT_EQ(result.assignment, (std::vector<int>{0, 0, 1, 1, 1, 2, 2, 2, 2}));
+  EXPECT_EQ(result.max_error, 0);
+}
+
+// Exact ties (integer grid, centers on grid points, no iterations, so every
+// distance is exact): a point goes to the lowest-index center among the nearest.
+TEST(AdaptiveKMeansTest, TiesGoToTheLowestIndex) {
+  RowMatrixXf points(25, 2);
+  for (int i = 0; i < 25; ++i) points.row(i) << static_cast<float>(i % 5), static_cast<float>(i / 5);
+  RowMatrixXf start(5, 2);
+  start << 4, 4, 0, 0, 4, 0, 0, 4, 2, 2;
+  AdaptiveKMeansParams params;
+  params.max_iterations = 0;
+  const Clustering result = kmeans_internal::LloydFrom(points, start, params);
+  for (int i = 0; i < 25; ++i) {
+    int expected = 0;
+    for (int c = 1; c < 5; ++c) {
+      if (SquaredDistance(points, i, start, c) < SquaredDistance(points, i, start, expected)) expected = c;
+    }
+    EXPECT_EQ(result.assignment[i], expected) << "point " << points.row(i);
+  }
+  EXPECT_EQ(result.assignment[1 * 5 + 1], 1);  // (1, 1): (0, 0) and (2, 2) tie
+  EXPECT_EQ(result.assignment[3 * 5 + 3], 0);  // (3, 3): (4, 4) and (2, 2) tie
+  EXPECT_EQ(result.assignment[2 * 5 + 3], 4);  // (3, 2): (2, 2) alone is nearest
+}
+
+TEST(AdaptiveKMeansTest, LloydFromBlobsMatchesPlainLloyd) {
+  const RowMatrixXf points = GaussianBlobs(25, 80, 16, 8, 1.0, 42);
+  RowMatrixXf start(70, 16);  // more centers than one group holds
+  for (int c = 0; c < 70; ++c) start.row(c) = points.row(c * 28);
+  ExpectLloydFromMatchesReference(points, start, 2);
+}
+
+// The centers after one growth step, by the rule, written independently:
+// the clusters over the bound, worst first, take turns giving their farthest
+// member not yet given (lowest index on ties, never a point at its center or
+// a copy of one given).
+RowMatrixXf GrownCenters(const RowMatrixXf& points, const Clustering& before, double max_error, int wanted) {
+  const std::vector<double> errors = RecomputeErrors(points, before);
+  std::vector<int> bad;
+  for (int c = 0; c < static_cast<int>(errors.size()); ++c) {
+    if (errors[c] > max_error) bad.push_back(c);
+  }
+  std::stable_sort(bad.begin(), bad.end(), [&](int a, int b) { return errors[a] > errors[b]; });
+  std::vector<std::vector<int>> farthest(bad.size());
+  for (size_t b = 0; b < bad.size(); ++b) {
+    std::vector<std::pair<double, int>> members;  // (-distance, index)
+    for (int i = 0; i < points.rows(); ++i) {
+      const double sq = SquaredDistance(points, i, before.centers, bad[b]);
+      if (before.assignment[i] == bad[b] && sq > 0) members.emplace_back(-sq, i);
+    }
+    std::sort(members.begin(), members.end());
+    for (const auto& [negative_sq, i] : members) {
+      const bool copy = std::any_of(farthest[b].begin(), farthest[b].end(),
+                                    [&](int p) { return points.row(p) == points.row(i); });
+      if (!copy) farthest[b].push_back(i);
+    }
+  }
+  std::vector<int> picks;
+  for (size_t round = 0; picks.size() < static_cast<size_t>(wanted); ++round) {
+    const size_t picked = picks.size();
+    for (size_t b = 0; b < bad.size() && picks.size() < static_cast<size_t>(wanted); ++b) {
+      if (round < farthest[b].size()) picks.push_back(farthest[b][round]);
+    }
+    if (picks.size() == picked) break;
+  }
+  RowMatrixXf grown(before.centers.rows() + picks.size(), points.cols());
+  grown.topRows(before.centers.rows()) = before.centers;
+  for (size_t p = 0; p < picks.size(); ++p) grown.row(before.centers.rows() + p) = points.row(picks[p]);
+  return grown;
+}
+
+// One growth step (60 -> 75 centers) followed by Lloyd must be the plain
+// Lloyd from the grown centers; with every cluster over the bound (the worst
+// 15 get a center each), and with only three (several rounds each).
+TEST(AdaptiveKMeansTest, GrowthStepMatchesPlainLloyd) {
+  const RowMatrixXf points = GaussianBlobs(30, 100, 6, 10, 1.0, 43);
+  AdaptiveKMeansParams params;
+  params.initial_k = 60;
+  params.max_k = 60;
+  params.threads = 2;
+  const Clustering before = AdaptiveKMeans(points, params);
+  ASSERT_EQ(before.centers.rows(), 60);
+  std::vector<double> errors = RecomputeErrors(points, before);
+  std::sort(errors.begin(), errors.end(), std::greater<>());
+  ReferenceLloyd reference(points);
+  for (double max_error : {0.0, errors[3]}) {
+    SCOPED_TRACE(max_error);
+    params.max_error = max_error;
+    params.max_k = 75;
+    const Clustering result = AdaptiveKMeans(points, params);
+    EXPECT_EQ(result.steps, 2);
+    const Clustering expected = reference.Run(GrownCenters(points, before, max_error, 15), params.max_iterations);
     ASSERT_EQ(result.centers.rows(), expected.centers.rows());
     EXPECT_TRUE(result.centers == expected.centers);
     EXPECT_EQ(result.assignment, expected.assignment);

@@ -10,7 +10,7 @@ absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedR
 }
 
 absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, const MotionInfo& info,
-                                             const PatternLibrary& library) {
+                                             const PatternLibrary& library, const MotionCuts* given_cuts) {
   const IndexParams& params = library.params();
   if (features.rows() < 2) {
     return absl::InvalidArgumentError(absl::StrCat("motion '", info.id, "' is too short to encode: ",
@@ -22,7 +22,8 @@ absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, cons
     const BodyNode node = NodeAt(i);
     const NodeModel& model = library.node(node);
     const Eigen::MatrixXf projected = model.frame_pca.Project(NodeFrames(features, node));
-    const std::vector<int> cuts = SegmentNode(projected, node, params);
+    const std::vector<int> cuts =
+        given_cuts != nullptr ? (*given_cuts)[i] : SegmentNode(projected, node, params);
     const int length = model.reference_length;
     Eigen::RowVectorXf flat(length * projected.cols());
     std::vector<PatternEntry>& list = out.lists[i];

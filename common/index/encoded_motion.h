@@ -17,6 +17,7 @@
 #include "common/body/features.h"
 #include "common/body/rig_map.h"
 #include "common/library/pattern_library.h"
+#include "common/library/segment_vectors.h"
 #include "common/motion/motion.h"
 
 namespace motionsearch {
@@ -53,9 +54,11 @@ struct EncodedMotion {
 absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library);
 
 // The same from features already at the library's canonical rate
-// (CanonicalFeatures).
+// (CanonicalFeatures). `cuts`, when given, are the motion's segment
+// boundaries as SegmentNode finds them with this library (the library
+// builder hands them out), so they are not computed again.
 absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& canonical, const MotionInfo& info,
-                                             const PatternLibrary& library);
+                                             const PatternLibrary& library, const MotionCuts* cuts = nullptr);
 
 }  // namespace motionsearch
 

@@ -157,8 +157,9 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& file
   report.import_seconds = Since(start);
 
   start = std::chrono::steady_clock::now();
+  std::vector<MotionCuts> cuts;
   absl::StatusOr<PatternLibrary> library =
-      BuildLibrary(features, options.params, options.threads, options.progress, &report.library);
+      BuildLibrary(features, options.params, options.threads, options.progress, &report.library, &cuts);
   if (!library.ok()) return library.status();
   report.library_id = library->id();
   report.library_seconds = Since(start);
@@ -168,7 +169,7 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& file
   std::atomic<int64_t> done{0};
   ParallelFor(static_cast<int64_t>(kept.size()), options.threads, [&](int64_t k) {
     const Imported& in = imported[kept[k]];
-    encoded[k] = EncodeFeatures(in.features, in.info, *library);
+    encoded[k] = EncodeFeatures(in.features, in.info, *library, &cuts[k]);
     progress.Report("encode", ++done, static_cast<int64_t>(kept.size()));
   });
   std::vector<ShardIndex> shards(options.num_shards);

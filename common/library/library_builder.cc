@@ -68,8 +68,9 @@ struct Segmented {
   std::vector<int> cuts;
 };
 
+// `cuts`, when not null, receives each motion's boundaries for this node.
 absl::StatusOr<NodeModel> BuildNode(const std::vector<const FeatureMatrix*>& motions, BodyNode node,
-                                    const IndexParams& params, NodeBuildStats* stats) {
+                                    const IndexParams& params, NodeBuildStats* stats, std::vector<MotionCuts>* cuts) {
   NodeModel model;
   model.frame_pca = FitFramePca(motions, node, params);
   std::vector<Segmented> segmented(motions.size());
@@ -118,6 +119,9 @@ absl::StatusOr<NodeModel> BuildNode(const std::vector<const FeatureMatrix*>& mot
   Clustering clustering = AdaptiveKMeans(points, km);
   model.patterns = std::move(clustering.centers);
 
+  if (cuts != nullptr) {
+    for (size_t i = 0; i < motions.size(); ++i) (*cuts)[i][NodeIndex(node)] = std::move(segmented[i].cuts);
+  }
   stats->clustered_segments = static_cast<int64_t>(chosen.size());
   stats->frame_dims = frame_dims;
   stats->segment_dims = model.segment_pca.output_dims();
@@ -130,13 +134,18 @@ absl::StatusOr<NodeModel> BuildNode(const std::vector<const FeatureMatrix*>& mot
 }  // namespace
 
 absl::StatusOr<PatternLibrary> BuildLibrary(const std::vector<const FeatureMatrix*>& motions, const IndexParams& params,
-                                            int threads, const ProgressFn& progress, LibraryBuildStats* stats) {
+                                            int threads, const ProgressFn& progress, LibraryBuildStats* stats,
+                                            std::vector<MotionCuts>* cuts) {
   if (absl::Status st = ValidateIndexParams(params); !st.ok()) return st;
   std::vector<const FeatureMatrix*> usable;
-  for (const FeatureMatrix* m : motions) {
-    if (m->rows() >= 2) usable.push_back(m);
+  std::vector<size_t> usable_index;
+  for (size_t i = 0; i < motions.size(); ++i) {
+    if (motions[i]->rows() < 2) continue;
+    usable.push_back(motions[i]);
+    usable_index.push_back(i);
   }
   if (usable.empty()) return absl::InvalidArgumentError("no motion long enough to build a pattern library from");
+  std::vector<MotionCuts> usable_cuts(cuts != nullptr ? usable.size() : 0);
 
   std::array<absl::StatusOr<NodeModel>, kNumBodyNodes> models;
   LibraryBuildStats local;
@@ -145,7 +154,8 @@ absl::StatusOr<PatternLibrary> BuildLibrary(const std::vector<const FeatureMatri
   // The whole body first: it has the most columns and takes longest.
   ParallelFor(kNumBodyNodes, threads, [&](int64_t i) {
     const auto start = std::chrono::steady_clock::now();
-    models[i] = BuildNode(usable, NodeAt(static_cast<int>(i)), params, &local.nodes[i]);
+    models[i] = BuildNode(usable, NodeAt(static_cast<int>(i)), params, &local.nodes[i],
+                          cuts != nullptr ? &usable_cuts : nullptr);
     local.nodes[i].seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const int finished = ++done;
     if (progress) {
@@ -163,6 +173,10 @@ absl::StatusOr<PatternLibrary> BuildLibrary(const std::vector<const FeatureMatri
     nodes[i] = *std::move(models[i]);
   }
   if (stats != nullptr) *stats = local;
+  if (cuts != nullptr) {
+    cuts->assign(motions.size(), MotionCuts{});
+    for (size_t k = 0; k < usable.size(); ++k) (*cuts)[usable_index[k]] = std::move(usable_cuts[k]);
+  }
   return PatternLibrary::Create(params, std::move(nodes));
 }
 

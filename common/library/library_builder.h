@@ -17,6 +17,7 @@
 #include "common/body/features.h"
 #include "common/library/params.h"
 #include "common/library/pattern_library.h"
+#include "common/library/segment_vectors.h"
 
 namespace motionsearch {
 
@@ -41,9 +42,13 @@ struct LibraryBuildStats {
   std::array<NodeBuildStats, kNumBodyNodes> nodes;
 };
 
-// `motions`: canonical-rate features (CanonicalFeatures), at least one with 2+ frames.
+// `motions`: canonical-rate features (CanonicalFeatures), at least one with
+// 2+ frames. When `cuts` is not null it receives, per motion (in the order
+// given), the segment boundaries found on the way — exactly what SegmentNode
+// gives with the finished library, so encoding need not segment again.
 absl::StatusOr<PatternLibrary> BuildLibrary(const std::vector<const FeatureMatrix*>& motions, const IndexParams& params,
-                                            int threads, const ProgressFn& progress, LibraryBuildStats* stats);
+                                            int threads, const ProgressFn& progress, LibraryBuildStats* stats,
+                                            std::vector<MotionCuts>* cuts = nullptr);
 
 }  // namespace motionsearch
 

@@ -5,6 +5,7 @@
 #ifndef MOTIONSEARCH_COMMON_LIBRARY_SEGMENT_VECTORS_H_
 #define MOTIONSEARCH_COMMON_LIBRARY_SEGMENT_VECTORS_H_
 
+#include <array>
 #include <vector>
 
 #include <Eigen/Core>
@@ -26,6 +27,9 @@ Eigen::MatrixXf NodeFrames(const FeatureMatrix& features, BodyNode node);
 // Segment boundaries of a node's projected frames (rows = frames), with the
 // segmenter threshold of the node's level.
 std::vector<int> SegmentNode(const Eigen::MatrixXf& projected, BodyNode node, const IndexParams& params);
+
+// One motion's segment boundaries, per node (SegmentNode's output).
+using MotionCuts = std::array<std::vector<int>, kNumBodyNodes>;
 
 // Frames [begin, end) of `projected` resampled to `length` frames by cubic
 // spline, flattened frame by frame into `out` (length * cols values).

@@ -48,7 +48,7 @@ absl::StatusOr<FrameRange> ResolveFrameRange(const std::optional<FrameRange>& ra
   if (!range) return FrameRange{0, num_frames};
   FrameRange r = *range;
   if (r.end < 0) r.end = num_frames;
-  if (r.begin >= num_frames || r.end > num_frames || r.end <= r.begin) {
+  if (r.begin < 0 || r.begin >= num_frames || r.end > num_frames || r.end <= r.begin) {
     return absl::OutOfRangeError(absl::StrCat("frames ", r.begin, ":", r.end, " are outside ", what, ", which has ",
                                               num_frames, " frames (0:", num_frames, ")"));
   }

@@ -5,26 +5,40 @@
 namespace motionsearch {
 
 std::vector<int> QuasiFailure(absl::Span<const int32_t> query, const DissimilarityMap& map, float max_tolerance) {
+  // Not KMP's incremental construction: it extends borders of borders, which
+  // are borders only if equality is transitive, and quasi-equality is not
+  // (a~b, b~c, a!~c); it would link to prefixes that are no border at all.
+  // Instead: for every shift s, follow how far the query quasi-matches itself
+  // shifted by s; each matched length k gives the border q[0, k) of
+  // q[0, s + k); a prefix keeps the longest it gets. O(|q| + sum of the
+  // self-match lengths): near linear for most queries, quadratic at worst (a
+  // query that repeats one short cycle). Once per query and node.
   const int n = static_cast<int>(query.size());
-  std::vector<int> fail(n + 1, -1);
-  int k = -1;
-  for (int j = 0; j < n; ++j) {
-    while (k >= 0 && map.at(query[k], query[j]) > max_tolerance) k = fail[k];
-    fail[j + 1] = ++k;
+  std::vector<int> fail(n + 1, 0);
+  fail[0] = -1;
+  for (int s = 1; s < n; ++s) {
+    for (int k = 0; s + k < n && map.at(query[k], query[s + k]) <= max_tolerance; ++k) {
+      fail[s + k + 1] = std::max(fail[s + k + 1], k + 1);
+    }
   }
   return fail;
 }
 
-ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
-                    const DissimilarityMap& map, float weight, const MatchParams& params) {
+namespace {
+
+// Algorithm 2's loop over any lookup d(motion pattern, query position), so
+// that the plain and the table-driven entry points cannot drift apart.
+template <typename Dissimilarity>
+ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const int> fail, const Dissimilarity& dis,
+                    float weight, const MatchParams& params) {
   ListScore out;
-  if (motion.empty() || query.empty()) return out;
-  const int n = static_cast<int>(motion.size()), m = static_cast<int>(query.size());
+  if (motion.empty() || m == 0) return out;
+  const int n = static_cast<int>(motion.size());
   const int needed = std::min(params.min_con_num, m);
   double score = 0;
   int run = 0, i = 0, j = 0;
   while (i < n) {
-    const float d = map.at(motion[i], query[j]);
+    const float d = dis(motion[i], j);
     if (d <= params.max_tolerance) {
       ++run;
       ++i;
@@ -48,6 +62,31 @@ ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> 
   }
   out.score = static_cast<float>(score / n);
   return out;
+}
+
+}  // namespace
+
+ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
+                    const DissimilarityMap& map, float weight, const MatchParams& params) {
+  return ScoreLoop(
+      motion, static_cast<int>(query.size()), fail, [&](int32_t p, int j) { return map.at(p, query[j]); }, weight,
+      params);
+}
+
+QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMap& map) {
+  QueryTable t;
+  t.query_length = static_cast<int>(query.size());
+  t.values.resize(static_cast<size_t>(map.size) * query.size());
+  for (int p = 0; p < map.size; ++p) {
+    for (int j = 0; j < t.query_length; ++j) t.values[static_cast<size_t>(p) * t.query_length + j] = map.at(p, query[j]);
+  }
+  return t;
+}
+
+ListScore ScoreListWithTable(absl::Span<const int32_t> motion, const QueryTable& table, absl::Span<const int> fail,
+                             float weight, const MatchParams& params) {
+  return ScoreLoop(
+      motion, table.query_length, fail, [&](int32_t p, int j) { return table.at(p, j); }, weight, params);
 }
 
 std::array<float, kNumBodyNodes> Propagate(const std::array<float, kNumBodyNodes>& own, float alpha) {

@@ -42,7 +42,9 @@ struct DissimilarityMap {
 
 // KMP failure links over quasi-equality: fail[j] for j in [0, |q|], with
 // fail[0] = -1 (Algorithm 2's nextval, extended by one entry for the border
-// of the whole query).
+// of the whole query). fail[j] (j >= 1) is the length of the longest proper
+// prefix of q[0, j) that quasi-equals, element by element, the suffix of
+// q[0, j) of that length.
 std::vector<int> QuasiFailure(absl::Span<const int32_t> query, const DissimilarityMap& map, float max_tolerance);
 
 struct ListScore {
@@ -56,6 +58,20 @@ struct ListScore {
 // `query` with its failure links `fail` (QuasiFailure), and the node weight.
 ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
                     const DissimilarityMap& map, float weight, const MatchParams& params);
+
+// The dissimilarities of every library pattern to every query position,
+// row by row (K x |q|): what ScoreList looks up, laid out so that one motion
+// entry's comparisons read one short row. Built once per query and node.
+struct QueryTable {
+  std::vector<float> values;
+  int query_length = 0;
+  float at(int pattern, int j) const { return values[static_cast<size_t>(pattern) * query_length + j]; }
+};
+QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMap& map);
+
+// ScoreList through a QueryTable of `query`: the same result, faster.
+ListScore ScoreListWithTable(absl::Span<const int32_t> motion, const QueryTable& table, absl::Span<const int> fail,
+                             float weight, const MatchParams& params);
 
 // Similarity propagation: leaves keep their score; every other node becomes
 // alpha * own + (1 - alpha) * mean(children), children first.

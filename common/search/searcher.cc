@@ -25,6 +25,22 @@ FrameRange BestRange(const EncodedMotion& m, const std::array<ListScore, kNumBod
   return {0, m.info.num_frames};
 }
 
+// A shard names its library by id, so its pattern ids fit unless the file
+// was made by hand; checked anyway, since the scorer indexes the maps by them.
+absl::Status CheckPatternIds(const ShardIndex& shard, const PatternLibrary& library, const std::string& file) {
+  for (const EncodedMotion& m : shard.motions) {
+    for (int n = 0; n < kNumBodyNodes; ++n) {
+      for (const PatternEntry& e : m.lists[n]) {
+        if (e.pattern >= library.num_patterns(NodeAt(n))) {
+          return absl::DataLossError(absl::StrCat(file, ": motion ", m.info.id, " names pattern ", e.pattern, " of ",
+                                                  NodeName(NodeAt(n)), ", which has ", library.num_patterns(NodeAt(n))));
+        }
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 bool HitBefore(const SearchHit& a, const SearchHit& b) {
@@ -55,11 +71,12 @@ ShardSearcher::ShardSearcher(const PatternLibrary* library, ShardIndex shard)
 }
 
 std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const SearchOptions& options) const {
-  std::array<DissimilarityMap, kNumBodyNodes> maps;
+  std::array<QueryTable, kNumBodyNodes> tables;
   std::array<std::vector<int>, kNumBodyNodes> fail;
   for (int n = 0; n < kNumBodyNodes; ++n) {
-    maps[n] = {library_->DissimilarityRow(NodeAt(n), 0), library_->num_patterns(NodeAt(n))};
-    fail[n] = QuasiFailure(query.lists[n], maps[n], options.match.max_tolerance);
+    const DissimilarityMap map{library_->DissimilarityRow(NodeAt(n), 0), library_->num_patterns(NodeAt(n))};
+    fail[n] = QuasiFailure(query.lists[n], map, options.match.max_tolerance);
+    if (options.weights[n] > 0) tables[n] = MakeQueryTable(query.lists[n], map);
   }
   std::vector<SearchHit> hits;
   hits.reserve(shard_.motions.size());
@@ -74,7 +91,7 @@ std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const Se
       const NodeLists& l = lists_[n];
       const absl::Span<const int32_t> list(l.patterns.data() + l.offsets[m], l.offsets[m + 1] - l.offsets[m]);
       scores[n] = options.weights[n] > 0
-                      ? ScoreList(list, query.lists[n], fail[n], maps[n], options.weights[n], options.match)
+                      ? ScoreListWithTable(list, tables[n], fail[n], options.weights[n], options.match)
                       : ListScore{};
       own[n] = scores[n].score;
     }
@@ -119,9 +136,10 @@ absl::StatusOr<std::unique_ptr<EmbeddedIndex>> EmbeddedIndex::Load(const std::st
   index->library_ = std::make_unique<PatternLibrary>(*std::move(library));
   for (const nlohmann::json& s : manifest["shards"]) {
     if (!s.contains("file") || !s["file"].is_string()) return absl::DataLossError(absl::StrCat(manifest_path, ": bad shard entry"));
-    absl::StatusOr<ShardIndex> shard =
-        LoadShard((fs::path(dir) / s["file"].get<std::string>()).string(), index->library_->id());
+    const std::string path = (fs::path(dir) / s["file"].get<std::string>()).string();
+    absl::StatusOr<ShardIndex> shard = LoadShard(path, index->library_->id());
     if (!shard.ok()) return shard.status();
+    if (absl::Status st = CheckPatternIds(*shard, *index->library_, path); !st.ok()) return st;
     index->shards_.push_back(std::make_unique<ShardSearcher>(index->library_.get(), *std::move(shard)));
   }
   return index;

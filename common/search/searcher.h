@@ -85,6 +85,7 @@ class EmbeddedIndex : public MotionSearcher {
   const EncodedMotion* FindMotion(const std::string& id) const override;
   int num_motions() const override;
   const PatternLibrary& library() const { return *library_; }
+  const std::vector<std::unique_ptr<ShardSearcher>>& shards() const { return shards_; }
 
  private:
   std::unique_ptr<PatternLibrary> library_;

@@ -1,6 +1,8 @@
 #include "common/segment/spline.h"
 
+#include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "gtest/gtest.h"
 
@@ -42,13 +44,15 @@ TEST(ResampleCubicTest, UpsamplingFollowsASmoothFunction) {
   // sin over one period sampled at 21 points; natural end conditions hold for
   // sin at 0 and 2 pi (its second derivative is 0 there).
   const int n = 21;
-  const double dt = 2 * M_PI / (n - 1);
+  const double dt = 2 * std::numbers::pi / (n - 1);
   Eigen::MatrixXf in(n, 1);
   for (int i = 0; i < n; ++i) in(i, 0) = static_cast<float>(std::sin(i * dt));
   const int length = 201;
   const Eigen::MatrixXf out = ResampleCubic(in, length);
   double worst = 0;
-  for (int i = 0; i < length; ++i) worst = std::max(worst, std::abs(out(i, 0) - std::sin(SampleTime(i, n, length) * dt)));
+  for (int i = 0; i < length; ++i) {
+    worst = std::max(worst, std::abs(out(i, 0) - std::sin(SampleTime(i, n, length) * dt)));
+  }
   EXPECT_LT(worst, 2e-4);  // linear interpolation would err by up to dt^2 / 8 ~ 1.2e-2
 }
 
