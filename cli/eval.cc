@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <functional>
 #include <iostream>
@@ -62,6 +63,9 @@ const VerbSpec kSpec = {
      {"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
      {"top", "N", "N of the true-positive ratio, capped at category size - 1 (default 20)"},
      {"threads", "T", "worker threads (default: all cores)"},
+     {"max-tolerance", "X", "ours: the paper's MaxTolerance (default 0.02)"},
+     {"min-con-num", "N", "ours: the paper's MinConNum (default 5)"},
+     {"alpha", "A", "ours: the parent's share in score propagation (default 0.5)"},
      {"methods", "LIST", "comma-separated subset of ours, dtw, window-nn (default all)"},
      {"json", "", "print the results as JSON"}}};
 
@@ -365,9 +369,9 @@ std::vector<QueryResult> RunQueries(const std::string& name, const RankFn& rank,
   return out;
 }
 
-absl::StatusOr<MethodResult> RunOurs(const EmbeddedIndex& index, const Experiment& ex, int threads) {
+absl::StatusOr<MethodResult> RunOurs(const EmbeddedIndex& index, const Experiment& ex, int threads,
+                                     const MatchParams& match) {
   MethodResult m{"ours", "", "", 0, {}};
-  const MatchParams match;
   m.settings = absl::StrFormat("the index's pattern lists; MaxTolerance %g, MinConNum %d, alpha %g",
                                match.max_tolerance, match.min_con_num, match.alpha);
   m.timed = absl::StrFormat("EmbeddedIndex::Search over all %d takes, ranked", ex.takes.size());
@@ -384,6 +388,7 @@ absl::StatusOr<MethodResult> RunOurs(const EmbeddedIndex& index, const Experimen
     SearchOptions options;
     options.top_n = static_cast<int>(ex.takes.size());  // the whole ranking, for average precision
     options.exclude_ids = {ex.takes[q].id};
+    options.match = match;
     Ranked r;
     const Clock::time_point start = Clock::now();
     const std::vector<SearchHit> hits = index.Search(queries.at(q), options);
@@ -531,6 +536,8 @@ struct Run {
   std::vector<MethodResult> methods;
 };
 
+std::string Figure(double v) { return std::isnan(v) ? "-" : absl::StrFormat("%.3f", v); }
+
 void PrintReport(const Run& run) {
   const Experiment& ex = run.ex;
   absl::PrintF("motionsearch eval: %d queries (CMU31 takes of subset_5class.tsv) against %d takes of %s\n",
@@ -539,7 +546,10 @@ void PrintReport(const Run& run) {
   absl::PrintF("index: %s", run.index.description);
   if (run.index.build_seconds > 0) absl::PrintF(", built in %.1f s", run.index.build_seconds);
   absl::PrintF("; library %s\n", run.library_id);
-  for (const std::string& s : run.index.left_out) absl::PrintF("  left out: %s\n", s);
+  if (!run.index.left_out.empty()) {
+    absl::PrintF("  %d takes left out, that could not be indexed (the warnings on stderr say why)\n",
+                 run.index.left_out.size());
+  }
   absl::PrintF("  %s\n", OursParams(run.params));
   if (!run.baseline_frames.empty()) {
     absl::PrintF("baselines' frames: %s (%.1f s)\n", run.baseline_frames, run.baseline_frames_seconds);
@@ -552,8 +562,9 @@ void PrintReport(const Run& run) {
     const MethodReport r = Report(m, ex);
     for (const auto& [category, s] : r.categories) {
       const int size = ex.category_size.count(category) ? ex.category_size.at(category) : 0;
-      absl::PrintF("%-10s %-20s %7d %6d %4d %7.3f %7.3f\n", m.name, category, s.queries, size,
-                   std::min(ex.top, std::max(0, size - 1)), s.tp, s.map);
+      // A category without queries (none of its CMU31 takes indexed) shows dashes, not NaN.
+      absl::PrintF("%-10s %-20s %7d %6d %4d %7s %7s\n", m.name, category, s.queries, size,
+                   std::min(ex.top, std::max(0, size - 1)), Figure(s.tp), Figure(s.map));
     }
     absl::PrintF("%-10s %-20s %7d %6s %4s %7.3f %7.3f\n", m.name, "mean of categories", r.mean_of_categories.queries,
                  "", "", r.mean_of_categories.tp, r.mean_of_categories.map);
@@ -567,7 +578,7 @@ void PrintReport(const Run& run) {
       run.threads);
   for (size_t i = 0; i < run.methods.size(); ++i) {
     const MethodResult& m = run.methods[i];
-    absl::PrintF("  %-10s median %9.3f  p99 %9.3f   %s; precomputed in %.1f s\n", m.name, reports[i].median_ms,
+    absl::PrintF("  %-10s median %9.3f  p99 %9.3f   %s; precomputed in %.2f s\n", m.name, reports[i].median_ms,
                  reports[i].p99_ms, m.timed, m.precompute_seconds);
   }
 }
@@ -711,6 +722,19 @@ int RunEval(const std::vector<std::string>& argv) {
   const double load_seconds = Since(load_start);
   run.library_id = (*index)->library().id();
   run.params = (*index)->library().params();
+  MatchParams match;
+  if (std::optional<std::string> v = args->Get("max-tolerance");
+      v && (!absl::SimpleAtof(*v, &match.max_tolerance) || !(match.max_tolerance >= 0) || match.max_tolerance > 1)) {
+    return Fail("--max-tolerance takes a number from 0 to 1", 2);
+  }
+  if (std::optional<std::string> v = args->Get("min-con-num");
+      v && (!absl::SimpleAtoi(*v, &match.min_con_num) || match.min_con_num < 1)) {
+    return Fail("--min-con-num takes a whole number of at least 1", 2);
+  }
+  if (std::optional<std::string> v = args->Get("alpha");
+      v && (!absl::SimpleAtof(*v, &match.alpha) || !(match.alpha >= 0) || match.alpha > 1)) {
+    return Fail("--alpha takes a number from 0 to 1", 2);
+  }
   absl::StatusOr<Experiment> ex = MakeExperiment(**index, run.data_dir, top);
   if (!ex.ok()) return Fail(ex.status().message());
   run.ex = *std::move(ex);
@@ -726,7 +750,7 @@ int RunEval(const std::vector<std::string>& argv) {
   }
   for (const std::string& m : *methods) {
     if (m == "ours") {
-      absl::StatusOr<MethodResult> ours = RunOurs(**index, run.ex, run.threads);
+      absl::StatusOr<MethodResult> ours = RunOurs(**index, run.ex, run.threads, match);
       if (!ours.ok()) return Fail(ours.status().message());
       ours->precompute_seconds = load_seconds;
       run.methods.push_back(*std::move(ours));
