@@ -632,10 +632,11 @@ void AdaptiveKMeansSolver::MaterializeBounds() {
   std::fill(group_drift_sum_.begin(), group_drift_sum_.end(), 0.0);
 }
 
-// Only reachable when max_iterations stops Lloyd right after a cluster lost
-// its last point. Keeps the order of the others, so ties still resolve the
-// same way and every bound stays valid. A group left without centers stays,
-// harmless.
+// Reached when max_iterations stops Lloyd right after a cluster lost its last
+// point, or when no point was left to re-seed an empty cluster with (every
+// point at a center). Keeps the order of the others, so ties still resolve
+// the same way and every bound stays valid. A group left without centers
+// stays, harmless.
 void AdaptiveKMeansSolver::DropEmptyClusters() {
   BuildMembers();
   std::vector<int> renumber(k_, -1);

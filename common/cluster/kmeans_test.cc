@@ -120,6 +120,7 @@ void ExpectValid(const RowMatrixXf& points, const Clustering& result) {
 }
 
 void ExpectIdentical(const Clustering& a, const Clustering& b) {
+  ASSERT_EQ(a.centers.rows(), b.centers.rows());
   EXPECT_TRUE(a.centers == b.centers);
   EXPECT_EQ(a.assignment, b.assignment);
   EXPECT_EQ(a.errors, b.errors);
@@ -429,11 +430,11 @@ void ExpectSameAsReferenceLloyd(const RowMatrixXf& points, int k, uint64_t seed,
 }
 
 // From chosen centers, Lloyd must take exactly the plain one's steps, for
-// every iteration count; returns how many times the reference re-seeded.
-int ExpectLloydFromMatchesReference(const RowMatrixXf& points, const RowMatrixXf& start, int threads) {
+// every iteration count.
+void ExpectLloydFromMatchesReference(const RowMatrixXf& points, const RowMatrixXf& start, int threads,
+                                     ReferenceLloyd& reference) {
   AdaptiveKMeansParams params;
   params.threads = threads;
-  ReferenceLloyd reference(points);
   for (int iterations : {0, 1, 2, 3, 1000}) {
     SCOPED_TRACE(iterations);
     params.max_iterations = iterations;
@@ -441,10 +442,10 @@ int ExpectLloydFromMatchesReference(const RowMatrixXf& points, const RowMatrixXf
     ExpectValid(points, result);
     const Clustering expected = reference.Run(start, iterations);
     EXPECT_EQ(result.steps, 1);
+    ASSERT_EQ(result.centers.rows(), expected.centers.rows());
     EXPECT_TRUE(result.centers == expected.centers);
     EXPECT_EQ(result.assignment, expected.assignment);
   }
-  return reference.reseeds();
 }
 
 // Copies of a center and a center far from every point start empty, so they
@@ -459,7 +460,9 @@ TEST(AdaptiveKMeansTest, ReseedsEmptyClustersLikePlainLloyd) {
   start.row(39) << 1000, 1000, 1000;
   for (int threads : {1, 3}) {
     SCOPED_TRACE(threads);
-    EXPECT_GE(ExpectLloydFromMatchesReference(points, start, threads), 4);
+    ReferenceLloyd reference(points);
+    ExpectLloydFromMatchesReference(points, start, threads, reference);
+    EXPECT_GE(reference.reseeds(), 4);
   }
 }
 
@@ -504,7 +507,8 @@ TEST(AdaptiveKMeansTest, LloydFromBlobsMatchesPlainLloyd) {
   const RowMatrixXf points = GaussianBlobs(25, 80, 16, 8, 1.0, 42);
   RowMatrixXf start(70, 16);  // more centers than one group holds
   for (int c = 0; c < 70; ++c) start.row(c) = points.row(c * 28);
-  ExpectLloydFromMatchesReference(points, start, 2);
+  ReferenceLloyd reference(points);
+  ExpectLloydFromMatchesReference(points, start, 2, reference);
 }
 
 // The centers after one growth step, by the rule, written independently:
