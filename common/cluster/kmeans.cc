@@ -1,10 +1,12 @@
 #include "common/cluster/kmeans.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cassert>
 #include <cmath>
+#include <condition_variable>
+#include <functional>
 #include <limits>
+#include <mutex>
 #include <numeric>
 #include <random>
 #include <thread>
@@ -36,24 +38,75 @@ constexpr int kPointsPerTask = 1024;
 constexpr int kCentersPerTask = 16;
 constexpr int kMaxGroupSize = 32;
 
-// Runs fn(0) .. fn(tasks - 1) on up to `threads` threads (the caller is one).
-template <typename Fn>
-void ParallelFor(int tasks, int threads, const Fn& fn) {
-  threads = std::min(threads, tasks);
-  if (threads <= 1) {
-    for (int t = 0; t < tasks; ++t) fn(t);
-    return;
+// Runs batches of tasks on the calling thread and `threads - 1` helpers that
+// live as long as the runner. Run returns once every task has run; a helper
+// that wakes late finds nothing left, so the caller never waits on a helper
+// that had not started (spawning and joining threads per batch did: about a
+// scheduler delay per batch on a busy machine, more than the work saved).
+class TaskRunner {
+ public:
+  explicit TaskRunner(int threads) {
+    for (int i = 1; i < threads; ++i) helpers_.emplace_back([this] { Help(); });
   }
-  std::atomic<int> next{0};
-  const auto work = [&] {
-    for (int t = next.fetch_add(1); t < tasks; t = next.fetch_add(1)) fn(t);
-  };
-  std::vector<std::thread> helpers;
-  helpers.reserve(threads - 1);
-  for (int i = 1; i < threads; ++i) helpers.emplace_back(work);
-  work();
-  for (std::thread& helper : helpers) helper.join();
-}
+  ~TaskRunner() {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      stopping_ = true;
+    }
+    wake_.notify_all();
+    for (std::thread& helper : helpers_) helper.join();
+  }
+  TaskRunner(const TaskRunner&) = delete;
+  TaskRunner& operator=(const TaskRunner&) = delete;
+
+  // fn(0) .. fn(tasks - 1), in any order and on any thread.
+  void Run(int tasks, const std::function<void(int)>& fn) {
+    if (helpers_.empty() || tasks <= 1) {
+      for (int t = 0; t < tasks; ++t) fn(t);
+      return;
+    }
+    std::unique_lock<std::mutex> lock(mutex_);
+    fn_ = &fn;
+    tasks_ = tasks;
+    next_ = 0;
+    unfinished_ = tasks;
+    wake_.notify_all();
+    Work(lock);
+    finished_.wait(lock, [&] { return unfinished_ == 0; });
+    fn_ = nullptr;
+  }
+
+ private:
+  // Called with the lock held; runs (unlocked) tasks until none is left.
+  void Work(std::unique_lock<std::mutex>& lock) {
+    while (fn_ != nullptr && next_ < tasks_) {
+      const std::function<void(int)>& fn = *fn_;
+      const int task = next_++;
+      lock.unlock();
+      fn(task);
+      lock.lock();
+      if (--unfinished_ == 0) finished_.notify_one();
+    }
+  }
+  void Help() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (true) {
+      wake_.wait(lock, [&] { return stopping_ || (fn_ != nullptr && next_ < tasks_); });
+      if (stopping_) return;
+      Work(lock);
+    }
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::condition_variable finished_;
+  const std::function<void(int)>* fn_ = nullptr;  // the batch being run, if any
+  int tasks_ = 0;
+  int next_ = 0;
+  int unfinished_ = 0;
+  bool stopping_ = false;
+  std::vector<std::thread> helpers_;
+};
 
 // Uniform in [0, 1) from the top 53 bits: the standard distributions are not
 // specified bit for bit, so they would make the seeding library-dependent.
@@ -131,6 +184,7 @@ class AdaptiveKMeansSolver {
   Clustering LloydFrom(const RowMatrixXf& centers);
 
  private:
+  int num_point_tasks() const { return (n_ + kPointsPerTask - 1) / kPointsPerTask; }
   int num_groups() const { return static_cast<int>(group_centers_.size()); }
   const float* Point(int i) const { return points_.data() + static_cast<Eigen::Index>(i) * points_.outerStride(); }
   const float* Center(int j) const { return centers_.data() + static_cast<size_t>(j) * d_; }
@@ -186,8 +240,8 @@ class AdaptiveKMeansSolver {
   const AdaptiveKMeansParams& params_;
   const int n_;
   const int d_;
-  const int threads_;
   const double slack_;
+  mutable TaskRunner runner_;  // mutable: a scheduler, not state of the result
 
   int k_ = 0;
   std::vector<float> centers_;  // k x d, row-major
@@ -220,8 +274,8 @@ AdaptiveKMeansSolver::AdaptiveKMeansSolver(const Eigen::Ref<const RowMatrixXf>& 
       params_(params),
       n_(static_cast<int>(points.rows())),
       d_(static_cast<int>(points.cols())),
-      threads_(std::max(1, params.threads)),
       slack_((d_ + 64) * 0x1.0p-24),
+      runner_(std::clamp(params.threads, 1, num_point_tasks())),
       group_centers_(1),  // all centers start in group 0
       group_drift_sum_(1, 0.0),
       assignment_(n_),
@@ -232,7 +286,7 @@ AdaptiveKMeansSolver::AdaptiveKMeansSolver(const Eigen::Ref<const RowMatrixXf>& 
 
 template <typename Fn>
 void AdaptiveKMeansSolver::ForEachPoint(const Fn& fn) const {
-  ParallelFor((n_ + kPointsPerTask - 1) / kPointsPerTask, threads_, [&](int task) {
+  runner_.Run(num_point_tasks(), [&](int task) {
     const int end = std::min(n_, (task + 1) * kPointsPerTask);
     for (int i = task * kPointsPerTask; i < end; ++i) fn(i);
   });
@@ -517,7 +571,7 @@ bool AdaptiveKMeansSolver::UpdateCenters() {
   std::fill(drift_.begin(), drift_.end(), 0.0);
   const bool reseeded = ReseedEmptyClusters();
   std::vector<char> moved((k_ + kCentersPerTask - 1) / kCentersPerTask, 0);
-  ParallelFor(static_cast<int>(moved.size()), threads_, [&](int task) {
+  runner_.Run(static_cast<int>(moved.size()), [&](int task) {
     std::vector<double> sum(d_);
     const int end = std::min(k_, (task + 1) * kCentersPerTask);
     for (int j = task * kCentersPerTask; j < end; ++j) {
@@ -728,7 +782,7 @@ int AdaptiveKMeansSolver::Grow(int wanted) {
 std::vector<double> AdaptiveKMeansSolver::NewCenterGaps(int first_new) const {
   const int added = k_ - first_new;
   std::vector<double> gaps(static_cast<size_t>(first_new) * added);
-  ParallelFor((first_new + kCentersPerTask - 1) / kCentersPerTask, threads_, [&](int task) {
+  runner_.Run((first_new + kCentersPerTask - 1) / kCentersPerTask, [&](int task) {
     const int end = std::min(first_new, (task + 1) * kCentersPerTask);
     for (int o = task * kCentersPerTask; o < end; ++o) {
       for (int j = first_new; j < k_; ++j) {
@@ -745,7 +799,7 @@ std::vector<double> AdaptiveKMeansSolver::NewCenterGaps(int first_new) const {
 // indices, so lose ties); the new centers then enter their groups' bounds.
 void AdaptiveKMeansSolver::AssignToNewCenters(int first_new) {
   const std::vector<double> gaps = NewCenterGaps(first_new);
-  ParallelFor((n_ + kPointsPerTask - 1) / kPointsPerTask, threads_, [&](int task) {
+  runner_.Run(num_point_tasks(), [&](int task) {
     std::vector<float> new_sq(k_ - first_new);
     const int end = std::min(n_, (task + 1) * kPointsPerTask);
     for (int i = task * kPointsPerTask; i < end; ++i) AssignToNewCenter(i, first_new, gaps, new_sq);

@@ -1,5 +1,7 @@
 #include "tools/grow/variation.h"
 
+#include "common/util/random.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -28,24 +30,6 @@ constexpr double kMaxHeightChange = 0.02;
 constexpr double kMinNoiseHz = 0.1, kMaxNoiseHz = 0.7;
 // Left/right offsets may differ by this fraction of the rest pose's size.
 constexpr double kSymmetryTolerance = 0.05;
-
-// The finaliser of SplitMix64: a bijection that spreads every input bit.
-uint64_t Mix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-// FNV-1a: a fixed, portable string hash (std::hash is neither).
-uint64_t HashString(absl::string_view s) {
-  uint64_t h = 0xcbf29ce484222325ULL;
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 0x100000001b3ULL;
-  }
-  return h;
-}
 
 double Uniform(std::mt19937_64& rng, double lo, double hi) { return lo + (hi - lo) * UniformFromBits(rng()); }
 
@@ -246,8 +230,6 @@ Eigen::Quaterniond RotationFromVector(const Eigen::Vector3d& v) {
 }
 
 }  // namespace
-
-double UniformFromBits(uint64_t bits) { return static_cast<double>(bits >> 11) * 0x1.0p-53; }
 
 uint64_t VariantSeed(uint64_t seed, absl::string_view source_id, int variant) {
   return Mix64(Mix64(Mix64(seed) ^ HashString(source_id)) ^ static_cast<uint64_t>(variant));

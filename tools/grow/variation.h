@@ -23,9 +23,6 @@ namespace motionsearch::grow {
 
 // --- Randomness -------------------------------------------------------------
 
-// Uniform in [0, 1) from the top 53 bits of `bits`.
-double UniformFromBits(uint64_t bits);
-
 // The seed of variant `variant` of the take `source_id` in a set grown with
 // `seed`: well mixed, so neighbouring variants and takes are unrelated.
 uint64_t VariantSeed(uint64_t seed, absl::string_view source_id, int variant);

@@ -1,4 +1,5 @@
 #include "tools/grow/variation.h"
+#include "common/util/random.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,7 @@
 #include "tools/synth/synthetic_takes.h"
 
+#include "common/util/random.h"
+
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -35,34 +37,18 @@ constexpr double kMinFps = 1, kMaxFps = 1000;
 
 // ---------------------------------------------------------------------------
 // Randomness. std::mt19937_64's raw output is fixed by the standard; the
-// std:: distributions are not, so uniforms are made here from the top 53 bits.
+// std:: distributions are not, so uniforms come from common/util/random.h.
 
 struct Range {
   double lo, hi;
 };
 
-double Uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 double Lerp(Range r, double u) { return r.lo + (r.hi - r.lo) * u; }
 double Draw(std::mt19937_64& rng, Range r) { return Lerp(r, Uniform01(rng)); }
 
-// SplitMix64's finalizer: nearby inputs (seed, seed + 1) give unrelated outputs.
-uint64_t Mix(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-// FNV-1a: a string hash that, unlike std::hash, is the same everywhere.
-uint64_t HashName(absl::string_view s) {
-  uint64_t h = 0xcbf29ce484222325ULL;
-  for (unsigned char c : s) h = (h ^ c) * 0x100000001b3ULL;
-  return h;
-}
-
 // Independent streams for one take's parameters and its noise.
 enum Stream : uint64_t { kParamsStream = 1, kNoiseStream = 2 };
-std::mt19937_64 RngFor(uint64_t seed, Stream stream) { return std::mt19937_64(Mix(seed ^ Mix(stream))); }
+std::mt19937_64 RngFor(uint64_t seed, Stream stream) { return std::mt19937_64(Mix64(seed ^ Mix64(stream))); }
 
 // ---------------------------------------------------------------------------
 // The skeleton.
@@ -715,7 +701,7 @@ absl::StatusOr<Motion> GenerateTake(const TakeParams& p) {
 }
 
 uint64_t TakeSeed(uint64_t set_seed, absl::string_view class_name, int index) {
-  return Mix(set_seed ^ Mix(HashName(class_name) + static_cast<uint64_t>(index)));
+  return Mix64(set_seed ^ Mix64(HashString(class_name) + static_cast<uint64_t>(index)));
 }
 
 namespace {
