@@ -28,6 +28,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "cli/args.h"
+#include "cli/match_flags.h"
 #include "cli/progress.h"
 #include "cli/verbs.h"
 #include "common/eval/baselines.h"
@@ -44,7 +45,7 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-const VerbSpec kSpec = {
+const VerbSpec kSpec = WithMatchFlags({
     "eval",
     "[--data DIR] [--index DIR | --params FILE] [--rig-map MAP]... [--top N] [--threads T]\n"
     "  [--methods ours,dtw,window-nn] [--json]",
@@ -63,11 +64,8 @@ const VerbSpec kSpec = {
      {"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
      {"top", "N", "N of the true-positive ratio, capped at category size - 1 (default 20)"},
      {"threads", "T", "worker threads (default: all cores)"},
-     {"max-tolerance", "X", "ours: the paper's MaxTolerance (default 0.02)"},
-     {"min-con-num", "N", "ours: the paper's MinConNum (default 5)"},
-     {"alpha", "A", "ours: the parent's share in score propagation (default 0.5)"},
      {"methods", "LIST", "comma-separated subset of ours, dtw, window-nn (default all)"},
-     {"json", "", "print the results as JSON"}}};
+     {"json", "", "print the results as JSON"}}});
 
 // The baselines' settings (DESIGN.md section 7).
 constexpr double kBaselineFps = 10;
@@ -723,18 +721,7 @@ int RunEval(const std::vector<std::string>& argv) {
   run.library_id = (*index)->library().id();
   run.params = (*index)->library().params();
   MatchParams match;
-  if (std::optional<std::string> v = args->Get("max-tolerance");
-      v && (!absl::SimpleAtof(*v, &match.max_tolerance) || !(match.max_tolerance >= 0) || match.max_tolerance > 1)) {
-    return Fail("--max-tolerance takes a number from 0 to 1", 2);
-  }
-  if (std::optional<std::string> v = args->Get("min-con-num");
-      v && (!absl::SimpleAtoi(*v, &match.min_con_num) || match.min_con_num < 1)) {
-    return Fail("--min-con-num takes a whole number of at least 1", 2);
-  }
-  if (std::optional<std::string> v = args->Get("alpha");
-      v && (!absl::SimpleAtof(*v, &match.alpha) || !(match.alpha >= 0) || match.alpha > 1)) {
-    return Fail("--alpha takes a number from 0 to 1", 2);
-  }
+  if (absl::Status st = ParseMatchFlags(*args, &match); !st.ok()) return Fail(st.message(), 2);
   absl::StatusOr<Experiment> ex = MakeExperiment(**index, run.data_dir, top);
   if (!ex.ok()) return Fail(ex.status().message());
   run.ex = *std::move(ex);

@@ -9,6 +9,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/match.h"
 #include "cli/args.h"
+#include "cli/match_flags.h"
 #include "cli/verbs.h"
 #include "common/import/import.h"
 #include "common/search/searcher.h"
@@ -16,7 +17,7 @@
 namespace motionsearch::cli {
 namespace {
 
-const VerbSpec kSpec = {
+const VerbSpec kSpec = WithMatchFlags({
     "query",
     "--index DIR QUERY [--top N] [--weights NODE=W,...] [--preset NAME] [--json]\n"
     "  QUERY: --bvh FILE [--frames A:B] | --motion ID [--frames A:B] | --part NODE=SOURCE ...",
@@ -36,7 +37,7 @@ const VerbSpec kSpec = {
      {"preset", "NAME", "weights preset: upper-body, lower-body, arms, legs"},
      {"include-self", "", "with --motion, keep the query's own take in the results"},
      {"rig-map", "MAP", "a rig map file for a query on another rig; repeatable"},
-     {"json", "", "print the results as JSON"}}};
+     {"json", "", "print the results as JSON"}}});
 
 int Fail(absl::string_view message, int code = 1) {
   absl::FPrintF(stderr, "motionsearch query: %s\n", message);
@@ -148,6 +149,7 @@ int RunQuery(const std::vector<std::string>& argv) {
   if (args->Has("frames") && args->Has("part")) return Fail("--frames goes with --bvh or --motion; use SOURCE@A:B", 2);
 
   SearchOptions options;
+  if (absl::Status st = ParseMatchFlags(*args, &options.match); !st.ok()) return Fail(st.message(), 2);
   if (std::optional<std::string> v = args->Get("top");
       v && (!absl::SimpleAtoi(*v, &options.top_n) || options.top_n < 1 || options.top_n > 100000)) {
     return Fail("--top takes a whole number from 1 to 100000", 2);
