@@ -398,6 +398,18 @@ absl::StatusOr<MethodResult> RunOurs(const EmbeddedIndex& index, const Experimen
   return m;
 }
 
+// Ranks the takes by a baseline's distances to take q, timing the call.
+template <typename Baseline>
+RankFn RankByBaseline(const Baseline& baseline, const ProjectedTakes& frames) {
+  return [&baseline, &frames](int q) {
+    Ranked r;
+    const Clock::time_point start = Clock::now();
+    r.order = RankByDistance(baseline.Distances(frames.takes[q]), q);
+    r.seconds = Since(start);
+    return r;
+  };
+}
+
 MethodResult RunDtw(const ProjectedTakes& frames, const Experiment& ex, int threads) {
   MethodResult m{"dtw", "", "", 0, {}};
   m.settings = absl::StrFormat(
@@ -408,14 +420,7 @@ MethodResult RunDtw(const ProjectedTakes& frames, const Experiment& ex, int thre
   const Clock::time_point start = Clock::now();
   const DtwBaseline dtw(frames.takes, kDtwBand);
   m.precompute_seconds = Since(start);
-  const RankFn rank = [&](int q) {
-    Ranked r;
-    const Clock::time_point t0 = Clock::now();
-    r.order = RankByDistance(dtw.Distances(frames.takes[q]), q);
-    r.seconds = Since(t0);
-    return r;
-  };
-  m.queries = RunQueries(m.name, rank, ex, threads);
+  m.queries = RunQueries(m.name, RankByBaseline(dtw, frames), ex, threads);
   return m;
 }
 
@@ -432,14 +437,7 @@ MethodResult RunWindowNn(const ProjectedTakes& frames, const Experiment& ex, int
       kWindowSeconds, window, kHopSeconds, window * frames.pca.output_dims());
   m.timed = absl::StrFormat("windowing the query, exact distances to all %d windows of %d takes, ranked",
                             nn.num_windows(), ex.takes.size());
-  const RankFn rank = [&](int q) {
-    Ranked r;
-    const Clock::time_point t0 = Clock::now();
-    r.order = RankByDistance(nn.Distances(frames.takes[q]), q);
-    r.seconds = Since(t0);
-    return r;
-  };
-  m.queries = RunQueries(m.name, rank, ex, threads);
+  m.queries = RunQueries(m.name, RankByBaseline(nn, frames), ex, threads);
   return m;
 }
 

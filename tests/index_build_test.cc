@@ -20,7 +20,6 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-std::string ReadAll(const std::string& path) { return *ReadFileToString(path, int64_t{1} << 30); }
 
 class IndexBuildTest : public ::testing::Test {
  protected:
@@ -83,7 +82,7 @@ TEST_F(IndexBuildTest, SameInputGivesByteIdenticalIndexWhateverTheThreads) {
   EXPECT_EQ(ra.library_id, rb.library_id);
   for (const std::string name : {std::string(kLibraryFileName), ShardFileName(0, 2), ShardFileName(1, 2),
                                  std::string(kManifestFileName)}) {
-    EXPECT_EQ(ReadAll(a + "/" + name), ReadAll(b + "/" + name)) << name;
+    EXPECT_EQ(testing::ReadFileForTest(a + "/" + name), testing::ReadFileForTest(b + "/" + name)) << name;
   }
   // The library does not depend on the sharding.
   EXPECT_EQ(Build(dir_->File("one"), 1, 2).library_id, ra.library_id);
@@ -119,7 +118,7 @@ TEST_F(IndexBuildTest, DamagedOrForeignFilesFailClearly) {
   const std::string out = dir_->File("damage");
   const IndexBuildReport report = Build(out, 1, 2);
   const std::string lib_path = out + "/" + kLibraryFileName, shard_path = out + "/" + ShardFileName(0, 1);
-  const std::string lib_bytes = ReadAll(lib_path), shard_bytes = ReadAll(shard_path);
+  const std::string lib_bytes = testing::ReadFileForTest(lib_path), shard_bytes = testing::ReadFileForTest(shard_path);
 
   // Another library's shard.
   absl::StatusOr<ShardIndex> foreign = LoadShard(shard_path, std::string(32, '0'));

@@ -180,20 +180,13 @@ TEST(BvhWriterTest, TextUsesFixedDecimalsAndNoNegativeZero) {
   EXPECT_THAT(text, Not(HasSubstr("-0.000")));
 }
 
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 TEST(BvhWriterFileTest, WritesAndReplacesAtomicallyLeavingNoTemporaryFiles) {
   testing::TempDir dir;
   const std::string path = dir.File("take.bvh");
   testing::WriteFileOrDie(path, "old content");
   const Motion m = RandomMotion(TestSkeleton(), 4, 60, 4);
   ASSERT_TRUE(WriteBvhFile(m, path).ok());
-  EXPECT_EQ(ReadAll(path), WriteBvh(m));
+  EXPECT_EQ(testing::ReadFileForTest(path), WriteBvh(m));
   int files = 0;
   for ([[maybe_unused]] const auto& entry : std::filesystem::directory_iterator(dir.path())) ++files;
   EXPECT_EQ(files, 1);

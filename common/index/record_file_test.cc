@@ -47,21 +47,6 @@ size_t HeaderSize(const RecordFile& file) {
   return size + 8;
 }
 
-std::string ReadBack(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream out;
-  out << in.rdbuf();
-  return out.str();
-}
-
-std::vector<std::string> FolderEntries(const std::string& folder) {
-  std::vector<std::string> names;
-  for (const auto& entry : std::filesystem::directory_iterator(folder)) {
-    names.push_back(entry.path().filename().string());
-  }
-  return names;
-}
-
 absl::Status ParseStatus(absl::string_view bytes, absl::string_view kind = "library") {
   return ParseRecordFile(bytes, kName, kind).status();
 }
@@ -355,7 +340,7 @@ TEST(RecordFileTest, WriteAndReadBack) {
   testing::TempDir dir;
   const std::string path = dir.File("lib.msl");
   ASSERT_TRUE(WriteRecordFile(path, Sample()).ok());
-  EXPECT_EQ(ReadBack(path), SerializeRecordFile(Sample()));
+  EXPECT_EQ(testing::ReadFileForTest(path), SerializeRecordFile(Sample()));
   const absl::StatusOr<RecordFile> read = ReadRecordFile(path, "library");
   ASSERT_TRUE(read.ok()) << read.status();
   EXPECT_EQ(read->sections.size(), Sample().sections.size());
@@ -379,7 +364,7 @@ TEST(RecordFileTest, WriteRecordFileRefusesWhatReadingWouldReject) {
     EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
     EXPECT_THAT(std::string(status.message()), StartsWith(path + ": cannot write: "));
   }
-  EXPECT_TRUE(FolderEntries(dir.path()).empty());
+  EXPECT_TRUE(testing::FolderEntries(dir.path()).empty());
 }
 
 TEST(RecordFileTest, ReadErrorsNameThePath) {

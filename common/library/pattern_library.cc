@@ -87,21 +87,30 @@ PatternLibrary::~PatternLibrary() = default;
 
 absl::StatusOr<PatternLibrary> PatternLibrary::Create(const IndexParams& params,
                                                       std::array<NodeModel, kNumBodyNodes> nodes) {
-  PatternLibrary lib;
-  lib.params_ = params;
-  lib.nodes_ = std::move(nodes);
   RecordFile file;
   file.kind = kLibraryKind;
   file.sections.push_back({"params", IndexParamsToJson(params)});
-  for (int i = 0; i < kNumBodyNodes; ++i) file.sections.push_back({NodeSection(NodeAt(i)), SerializeNode(lib.nodes_[i])});
-  lib.bytes_ = SerializeRecordFile(file);
+  for (int i = 0; i < kNumBodyNodes; ++i) file.sections.push_back({NodeSection(NodeAt(i)), SerializeNode(nodes[i])});
+  std::string bytes = SerializeRecordFile(file);
+  return Assemble(params, std::move(nodes), std::move(bytes));
+}
+
+absl::StatusOr<PatternLibrary> PatternLibrary::Assemble(const IndexParams& params,
+                                                        std::array<NodeModel, kNumBodyNodes> nodes, std::string bytes) {
+  PatternLibrary lib;
+  lib.params_ = params;
+  lib.nodes_ = std::move(nodes);
+  lib.bytes_ = std::move(bytes);
   lib.id_ = ContentHash(lib.bytes_);
   if (absl::Status st = lib.Derive(); !st.ok()) return st;
   return lib;
 }
 
 absl::StatusOr<PatternLibrary> PatternLibrary::Load(const std::string& path) {
-  absl::StatusOr<RecordFile> file = ReadRecordFile(path, kLibraryKind);
+  // The file's own bytes give the id: no need to serialize what was just read.
+  absl::StatusOr<std::string> bytes = ReadFileToString(path, kMaxRecordFileBytes);
+  if (!bytes.ok()) return bytes.status();
+  absl::StatusOr<RecordFile> file = ParseRecordFile(*bytes, path, kLibraryKind);
   if (!file.ok()) return file.status();
   const RecordSection* params_section = file->Find("params");
   if (params_section == nullptr) return absl::DataLossError(absl::StrCat(path, ": no 'params' section"));
@@ -114,7 +123,7 @@ absl::StatusOr<PatternLibrary> PatternLibrary::Load(const std::string& path) {
     if (s == nullptr) return absl::DataLossError(absl::StrCat(path, ": no '", name, "' section"));
     if (absl::Status st = ParseNode(s->bytes, absl::StrCat(path, " section '", name, "'"), &nodes[i]); !st.ok()) return st;
   }
-  absl::StatusOr<PatternLibrary> lib = Create(*params, std::move(nodes));
+  absl::StatusOr<PatternLibrary> lib = Assemble(*params, std::move(nodes), *std::move(bytes));
   if (!lib.ok()) return absl::DataLossError(absl::StrCat(path, ": ", lib.status().message()));
   return lib;
 }

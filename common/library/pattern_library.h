@@ -72,6 +72,9 @@ class PatternLibrary {
  private:
   struct KdTrees;
   PatternLibrary();
+  // A library whose serialized form is `bytes`; derives the trees and maps.
+  static absl::StatusOr<PatternLibrary> Assemble(const IndexParams& params, std::array<NodeModel, kNumBodyNodes> nodes,
+                                                 std::string bytes);
   absl::Status Derive();
 
   IndexParams params_;

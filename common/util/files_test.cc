@@ -21,21 +21,6 @@ namespace {
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 
-std::string ReadBack(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream out;
-  out << in.rdbuf();
-  return out.str();
-}
-
-std::vector<std::string> FolderEntries(const std::string& folder) {
-  std::vector<std::string> names;
-  for (const auto& entry : std::filesystem::directory_iterator(folder)) {
-    names.push_back(entry.path().filename().string());
-  }
-  return names;
-}
-
 // ---------------------------------------------------------------- ReadFileToString
 
 TEST(ReadFileToStringTest, ReadsBytesExactly) {
@@ -128,8 +113,8 @@ TEST(WriteFileAtomicallyTest, CreatesANewFile) {
   const std::string path = dir.File("out.bin");
   const std::string bytes("a\0b\xff", 4);
   ASSERT_TRUE(WriteFileAtomically(path, bytes).ok());
-  EXPECT_EQ(ReadBack(path), bytes);
-  EXPECT_EQ(FolderEntries(dir.path()), std::vector<std::string>{"out.bin"});
+  EXPECT_EQ(testing::ReadFileForTest(path), bytes);
+  EXPECT_EQ(testing::FolderEntries(dir.path()), std::vector<std::string>{"out.bin"});
 }
 
 TEST(WriteFileAtomicallyTest, ReplacesAndLeavesNoTemporaryFiles) {
@@ -137,10 +122,10 @@ TEST(WriteFileAtomicallyTest, ReplacesAndLeavesNoTemporaryFiles) {
   const std::string path = dir.File("out.bin");
   testing::WriteFileOrDie(path, "old content, longer than the new one");
   ASSERT_TRUE(WriteFileAtomically(path, "new").ok());
-  EXPECT_EQ(ReadBack(path), "new");
+  EXPECT_EQ(testing::ReadFileForTest(path), "new");
   ASSERT_TRUE(WriteFileAtomically(path, "newer").ok());
-  EXPECT_EQ(ReadBack(path), "newer");
-  EXPECT_EQ(FolderEntries(dir.path()), std::vector<std::string>{"out.bin"});
+  EXPECT_EQ(testing::ReadFileForTest(path), "newer");
+  EXPECT_EQ(testing::FolderEntries(dir.path()), std::vector<std::string>{"out.bin"});
 }
 
 TEST(WriteFileAtomicallyTest, IntoAMissingFolderFails) {
@@ -150,7 +135,7 @@ TEST(WriteFileAtomicallyTest, IntoAMissingFolderFails) {
   EXPECT_EQ(status.code(), absl::StatusCode::kNotFound);
   EXPECT_THAT(std::string(status.message()), StartsWith(path + ": cannot create the temporary file"));
   EXPECT_THAT(std::string(status.message()), HasSubstr("No such file or directory"));
-  EXPECT_TRUE(FolderEntries(dir.path()).empty());
+  EXPECT_TRUE(testing::FolderEntries(dir.path()).empty());
 }
 
 TEST(WriteFileAtomicallyTest, FailedRenameRemovesTheTemporaryFile) {
@@ -161,8 +146,8 @@ TEST(WriteFileAtomicallyTest, FailedRenameRemovesTheTemporaryFile) {
   const absl::Status status = WriteFileAtomically(path, "data");
   EXPECT_FALSE(status.ok());
   EXPECT_THAT(std::string(status.message()), StartsWith(path + ": cannot rename the temporary file"));
-  EXPECT_EQ(FolderEntries(dir.path()), std::vector<std::string>{"taken"});
-  EXPECT_EQ(ReadBack(path + "/inside"), "x");
+  EXPECT_EQ(testing::FolderEntries(dir.path()), std::vector<std::string>{"taken"});
+  EXPECT_EQ(testing::ReadFileForTest(path + "/inside"), "x");
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "gtest/gtest.h"
 
@@ -29,6 +30,12 @@ class TempDir {
 
 // Writes `content` to `path`, creating parent folders; fails the test on error.
 void WriteFileOrDie(const std::string& path, const std::string& content);
+
+// The whole file's bytes ("" if it cannot be read).
+std::string ReadFileForTest(const std::string& path);
+
+// The names of the entries of `folder` (not recursive, unsorted).
+std::vector<std::string> FolderEntries(const std::string& folder);
 
 }  // namespace motionsearch::testing
 

@@ -62,13 +62,6 @@ Motion RoundTrip(const Motion& m) {
   return back.ok() ? *std::move(back) : Motion();
 }
 
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // ---------------------------------------------------------------------------
 // The skeleton.
 
@@ -395,7 +388,7 @@ TEST(WriteSyntheticSetTest, WritesTakesAndLabels) {
   EXPECT_EQ((*takes)[0].file, "jump_01.bvh");
   EXPECT_EQ((*takes)[3].file, "wave_02.bvh");
 
-  const std::vector<std::string> lines = absl::StrSplit(ReadAll(o.out_dir + "/labels.tsv"), '\n', absl::SkipEmpty());
+  const std::vector<std::string> lines = absl::StrSplit(testing::ReadFileForTest(o.out_dir + "/labels.tsv"), '\n', absl::SkipEmpty());
   ASSERT_EQ(lines.size(), 5);
   EXPECT_THAT(lines[0], HasSubstr("file\tclass\tseed\tframes\tfps\tduration_s\tfrequency_hz"));
   for (int i = 0; i < 4; ++i) {
@@ -426,8 +419,8 @@ TEST(WriteSyntheticSetTest, SameOptionsGiveIdenticalFolders) {
   o.seed = 2;
   ASSERT_TRUE(WriteSyntheticSet(o).ok());
   for (const char* file : {"walk_01.bvh", "punch_01.bvh", "labels.tsv"}) {
-    EXPECT_EQ(ReadAll(dir.File("a/") + file), ReadAll(dir.File("b/") + file)) << file;
-    EXPECT_NE(ReadAll(dir.File("a/") + file), ReadAll(dir.File("c/") + file)) << file;
+    EXPECT_EQ(testing::ReadFileForTest(dir.File("a/") + file), testing::ReadFileForTest(dir.File("b/") + file)) << file;
+    EXPECT_NE(testing::ReadFileForTest(dir.File("a/") + file), testing::ReadFileForTest(dir.File("c/") + file)) << file;
   }
 }
 
