@@ -582,6 +582,27 @@ TEST(ShardSearcherTest, MergedShardsGiveTheSameTopNAsOneShard) {
   }
 }
 
+// The score bound prunes motions that cannot enter the top N; the top N must
+// be exactly the full ranking's first N, scores and ranges included. Many
+// takes resemble the query, so bounds are often close to the scores.
+TEST(ShardSearcherTest, PrunedTopNEqualsTheFullRankingsFirstN) {
+  std::mt19937 rng(17);
+  for (int trial = 0; trial < 200; ++trial) {
+    SCOPED_TRACE(trial);
+    const PatternLibrary lib = SyntheticLibrary(rng);
+    const std::vector<EncodedMotion> motions = SyntheticMotions(lib, rng);
+    const EncodedQuery query = SyntheticQuery(lib, motions, rng);
+    SearchOptions options = RandomOptions(motions, rng);
+    if (trial % 4 == 0) options.match.min_con_num = 1;  // every match earns its weight: the tightest bounds
+    const ShardSearcher searcher(&lib, MakeShard(motions, 0, 1));
+    options.top_n = 1000;
+    std::vector<SearchHit> full = searcher.Search(query, options);
+    options.top_n = Uniform(rng, 1, 12);
+    full.resize(std::min(full.size(), static_cast<size_t>(options.top_n)));
+    ExpectSameHits(searcher.Search(query, options), full);
+  }
+}
+
 TEST(ShardSearcherTest, ExcludedTakesAreLeftOutAndFindMotionFindsTheRest) {
   std::mt19937 rng(13);
   const PatternLibrary lib = SyntheticLibrary(rng);

@@ -1,7 +1,9 @@
 #include "common/search/searcher.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 
@@ -63,48 +65,151 @@ ShardSearcher::ShardSearcher(const PatternLibrary* library, ShardIndex shard)
     NodeLists& l = lists_[n];
     l.offsets.reserve(shard_.motions.size() + 1);
     l.offsets.push_back(0);
+    l.count_offsets.push_back(0);
+    std::vector<int32_t> sorted;
     for (const EncodedMotion& m : shard_.motions) {
-      for (const PatternEntry& e : m.lists[n]) l.patterns.push_back(e.pattern);
+      sorted.clear();
+      for (const PatternEntry& e : m.lists[n]) {
+        l.patterns.push_back(e.pattern);
+        sorted.push_back(e.pattern);
+      }
       l.offsets.push_back(static_cast<uint32_t>(l.patterns.size()));
+      std::sort(sorted.begin(), sorted.end());
+      for (size_t i = 0; i < sorted.size(); ++i) {
+        if (i > 0 && sorted[i] == sorted[i - 1]) {
+          ++l.counts.back();
+        } else {
+          l.distinct.push_back(sorted[i]);
+          l.counts.push_back(1);
+        }
+      }
+      l.count_offsets.push_back(static_cast<uint32_t>(l.distinct.size()));
     }
   }
 }
 
-std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const SearchOptions& options) const {
-  std::array<QueryTable, kNumBodyNodes> tables;
-  std::array<std::vector<int>, kNumBodyNodes> fail;
-  for (int n = 0; n < kNumBodyNodes; ++n) {
-    const DissimilarityMap map{library_->DissimilarityRow(NodeAt(n), 0), library_->num_patterns(NodeAt(n))};
-    fail[n] = QuasiFailure(query.lists[n], map, options.match.max_tolerance);
-    if (options.weights[n] > 0) tables[n] = MakeQueryTable(query.lists[n], map);
+namespace {
+
+// The most one motion entry of each pattern can add to Algorithm 2's sum:
+// `weight` if the pattern quasi-matches some query position (a matching
+// step adds at most the weight, failing steps subtract). If it matches
+// none, every step at that entry fails and the failure chain ends with
+// query position 0, so the entry adds at most -d(pattern, query[0]).
+std::vector<double> EntryGains(const QueryTable& table, int num_patterns, float weight, float max_tolerance) {
+  if (table.query_length == 0) return {};
+  std::vector<double> gains(num_patterns);
+  for (int p = 0; p < num_patterns; ++p) {
+    bool matches = false;
+    for (int j = 0; j < table.query_length && !matches; ++j) matches = table.at(p, j) <= max_tolerance;
+    gains[p] = matches ? weight : -static_cast<double>(table.at(p, 0));
   }
-  std::vector<SearchHit> hits;
-  hits.reserve(shard_.motions.size());
+  return gains;
+}
+
+}  // namespace
+
+PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& query, const SearchOptions& options) {
+  PreparedQuery out;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const DissimilarityMap map{library.DissimilarityRow(NodeAt(n), 0), library.num_patterns(NodeAt(n))};
+    out.fail[n] = QuasiFailure(query.lists[n], map, options.match.max_tolerance);
+    if (options.weights[n] <= 0) continue;
+    out.tables[n] = MakeQueryTable(query.lists[n], map);
+    out.entry_gains[n] = EntryGains(out.tables[n], map.size, options.weights[n], options.match.max_tolerance);
+  }
+  return out;
+}
+
+std::vector<float> ShardSearcher::ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const {
+  const size_t num_motions = shard_.motions.size();
+  // Propagation is monotone in every node's score only for alpha in [0, 1];
+  // outside, no bound: every motion is scored.
+  if (!(options.match.alpha >= 0 && options.match.alpha <= 1)) {
+    return std::vector<float>(num_motions, std::numeric_limits<float>::infinity());
+  }
+  std::vector<std::array<float, kNumBodyNodes>> own(num_motions);  // zero: inactive nodes score 0
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const std::vector<double>& gains = query.entry_gains[n];
+    if (gains.empty()) continue;  // switched off, or an empty query list: the node scores 0
+    // The exact score sums the same terms in another order; the margin (far
+    // above double rounding, far below any score gap that matters) keeps the
+    // bound above it. The cast to float is monotone, and so is propagation
+    // (below), so the float bound stays above the float score.
+    const double margin = 1e-9 * std::max(1.0f, options.weights[n]);
+    const NodeLists& l = lists_[n];
+    for (size_t m = 0; m < num_motions; ++m) {
+      const uint32_t length = l.offsets[m + 1] - l.offsets[m];
+      if (length == 0) continue;
+      double sum = 0;
+      for (uint32_t c = l.count_offsets[m]; c < l.count_offsets[m + 1]; ++c) sum += gains[l.distinct[c]] * l.counts[c];
+      own[m][n] = static_cast<float>(sum / length + margin);
+    }
+  }
+  std::vector<float> bounds(num_motions);
+  for (size_t m = 0; m < num_motions; ++m) {
+    bounds[m] = Propagate(own[m], options.match.alpha)[NodeIndex(BodyNode::kWholeBody)];
+  }
+  return bounds;
+}
+
+SearchHit ShardSearcher::Score(size_t m, const PreparedQuery& query, const SearchOptions& options) const {
   std::array<ListScore, kNumBodyNodes> scores;
   std::array<float, kNumBodyNodes> own;
-  for (size_t m = 0; m < shard_.motions.size(); ++m) {
-    const EncodedMotion& motion = shard_.motions[m];
-    if (std::find(options.exclude_ids.begin(), options.exclude_ids.end(), motion.info.id) != options.exclude_ids.end()) {
-      continue;
-    }
-    for (int n = 0; n < kNumBodyNodes; ++n) {
-      const NodeLists& l = lists_[n];
-      const absl::Span<const int32_t> list(l.patterns.data() + l.offsets[m], l.offsets[m + 1] - l.offsets[m]);
-      scores[n] = options.weights[n] > 0
-                      ? ScoreListWithTable(list, tables[n], fail[n], options.weights[n], options.match)
-                      : ListScore{};
-      own[n] = scores[n].score;
-    }
-    SearchHit hit;
-    hit.motion_id = motion.info.id;
-    hit.source_path = motion.info.source_path;
-    hit.node_scores = Propagate(own, options.match.alpha);
-    hit.score = hit.node_scores[NodeIndex(BodyNode::kWholeBody)];
-    hit.frames = BestRange(motion, scores, options);
-    hit.shard = shard_.shard;
-    hits.push_back(std::move(hit));
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const NodeLists& l = lists_[n];
+    const absl::Span<const int32_t> list(l.patterns.data() + l.offsets[m], l.offsets[m + 1] - l.offsets[m]);
+    scores[n] = options.weights[n] > 0
+                    ? ScoreListWithTable(list, query.tables[n], query.fail[n], options.weights[n], options.match)
+                    : ListScore{};
+    own[n] = scores[n].score;
   }
-  return MergeHits({std::move(hits)}, options.top_n);
+  const EncodedMotion& motion = shard_.motions[m];
+  SearchHit hit;
+  hit.motion_id = motion.info.id;
+  hit.source_path = motion.info.source_path;
+  hit.node_scores = Propagate(own, options.match.alpha);
+  hit.score = hit.node_scores[NodeIndex(BodyNode::kWholeBody)];
+  hit.frames = BestRange(motion, scores, options);
+  hit.shard = shard_.shard;
+  return hit;
+}
+
+std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const SearchOptions& options) const {
+  return Search(PrepareQuery(*library_, query, options), options);
+}
+
+std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const SearchOptions& options) const {
+  if (options.top_n <= 0) return {};
+  const size_t top_n = static_cast<size_t>(options.top_n);
+  // Score the motions in the order of their bounds, best first, and stop at
+  // the first whose bound is below the N-th best exact score: neither it nor
+  // any after it can enter the top N (not even on a tie, which the id breaks).
+  const std::vector<float> bounds = ScoreBounds(query, options);
+  std::vector<uint32_t> order;
+  order.reserve(shard_.motions.size());
+  for (size_t m = 0; m < shard_.motions.size(); ++m) {
+    const std::string& id = shard_.motions[m].info.id;
+    if (std::find(options.exclude_ids.begin(), options.exclude_ids.end(), id) == options.exclude_ids.end()) {
+      order.push_back(static_cast<uint32_t>(m));
+    }
+  }
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return bounds[a] > bounds[b]; });
+  // A heap whose front is the worst of the best N so far.
+  std::vector<SearchHit> best;
+  best.reserve(std::min(top_n, order.size()) + 1);
+  for (uint32_t m : order) {
+    if (best.size() == top_n && bounds[m] < best.front().score) break;
+    SearchHit hit = Score(m, query, options);
+    if (best.size() == top_n && !HitBefore(hit, best.front())) continue;
+    best.push_back(std::move(hit));
+    std::push_heap(best.begin(), best.end(), HitBefore);
+    if (best.size() > top_n) {
+      std::pop_heap(best.begin(), best.end(), HitBefore);
+      best.pop_back();
+    }
+  }
+  std::sort_heap(best.begin(), best.end(), HitBefore);
+  return best;
 }
 
 const EncodedMotion* ShardSearcher::FindMotion(const std::string& id) const {
@@ -146,8 +251,9 @@ absl::StatusOr<std::unique_ptr<EmbeddedIndex>> EmbeddedIndex::Load(const std::st
 }
 
 std::vector<SearchHit> EmbeddedIndex::Search(const EncodedQuery& query, const SearchOptions& options) const {
+  const PreparedQuery prepared = PrepareQuery(*library_, query, options);
   std::vector<std::vector<SearchHit>> lists;
-  for (const auto& shard : shards_) lists.push_back(shard->Search(query, options));
+  for (const auto& shard : shards_) lists.push_back(shard->Search(prepared, options));
   return MergeHits(std::move(lists), options.top_n);
 }
 

@@ -47,6 +47,17 @@ bool HitBefore(const SearchHit& a, const SearchHit& b);
 // The top n of several ranked lists.
 std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int n);
 
+// A query made ready to score against one library: per node its KMP failure
+// links, its dissimilarity table and what one motion entry of each pattern
+// can add at most (for the score bound). Built once per query and shared by
+// every shard that scores it.
+struct PreparedQuery {
+  std::array<std::vector<int>, kNumBodyNodes> fail;
+  std::array<QueryTable, kNumBodyNodes> tables;  // empty for switched-off nodes
+  std::array<std::vector<double>, kNumBodyNodes> entry_gains;
+};
+PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& query, const SearchOptions& options);
+
 class MotionSearcher {
  public:
   virtual ~MotionSearcher() = default;
@@ -61,6 +72,8 @@ class ShardSearcher : public MotionSearcher {
   // `library` must outlive the searcher and be the one the shard was encoded with.
   ShardSearcher(const PatternLibrary* library, ShardIndex shard);
   std::vector<SearchHit> Search(const EncodedQuery& query, const SearchOptions& options) const override;
+  // The same for a query prepared against this shard's library with the same options.
+  std::vector<SearchHit> Search(const PreparedQuery& query, const SearchOptions& options) const;
   const EncodedMotion* FindMotion(const std::string& id) const override;
   int num_motions() const override { return static_cast<int>(shard_.motions.size()); }
   const ShardIndex& shard() const { return shard_; }
@@ -70,10 +83,19 @@ class ShardSearcher : public MotionSearcher {
   ShardIndex shard_;
   // Per node, every motion's pattern ids back to back: motion m's list is
   // [offsets[m], offsets[m + 1]). Contiguous, so scoring streams through memory.
+  // Beside it, each list's distinct patterns with their counts, in
+  // [count_offsets[m], count_offsets[m + 1]): what the score bound sums over.
   struct NodeLists {
     std::vector<int32_t> patterns;
     std::vector<uint32_t> offsets;
+    std::vector<int32_t> distinct;
+    std::vector<int32_t> counts;
+    std::vector<uint32_t> count_offsets;
   };
+  // Upper bounds of every motion's whole_body score for one query.
+  std::vector<float> ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const;
+  // Motion m's exact hit.
+  SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options) const;
   std::array<NodeLists, kNumBodyNodes> lists_;
 };
 
