@@ -1,0 +1,450 @@
+#!/usr/bin/python3
+"""An example client of motion-search's gRPC API (motionsearch.v1.MotionSearch, served by
+motionsearch-coordinator), on Debian's python3-grpcio.
+
+    from motionsearch_client import Client
+    with Client("127.0.0.1:50051") as c:
+        result = c.search(motion_id="walk_01", top=5)
+        for hit in result.hits:
+            print(hit.rank, hit.motion_id, hit.score, hit.frames)
+
+    /usr/bin/python3 motionsearch_client.py --server HOST:PORT search --motion walk_01 --top 5
+
+The Python modules for the protocol are generated from proto/motionsearch/v1/motionsearch.proto
+when first needed, into a cache folder ($MOTIONSEARCH_CLIENT_CACHE, else
+$XDG_CACHE_HOME/motionsearch-client or ~/.cache/motionsearch-client, else a temporary folder),
+one subfolder per version of the .proto, so nothing generated is kept in the repository. Every
+call has a deadline (Client(timeout=...), or per call).
+"""
+import argparse
+import dataclasses
+import hashlib
+import importlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import google.protobuf
+import grpc
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PROTO_ROOT = os.environ.get("MOTIONSEARCH_PROTO_DIR") or os.path.join(HERE, "..", "..", "proto")
+PROTO_FILE = "motionsearch/v1/motionsearch.proto"
+DEFAULT_TIMEOUT = 10.0  # seconds, for every call that is not given its own
+MAX_MESSAGE_BYTES = 64 * 1024 * 1024  # query files travel inside the request
+
+
+class ClientError(Exception):
+    """A failed call: `code` is the grpc.StatusCode, `details` the server's message."""
+
+    def __init__(self, method, code, details):
+        super().__init__(f"{method}: {code.name}: {details}")
+        self.method, self.code, self.details = method, code, details
+
+
+# ---- generated code --------------------------------------------------------------------
+
+def _cache_root():
+    explicit = os.environ.get("MOTIONSEARCH_CLIENT_CACHE")
+    if explicit:
+        return explicit
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "motionsearch-client")
+
+
+def _generator_commands(proto_root, out):
+    """Commands that write motionsearch_pb2(_grpc).py into out, best first.
+
+    Debian 12's python3-grpc-tools (1.14) bundles protoc 3.5, which predates proto3 `optional`
+    (used by MatchParams), so the system protoc (protobuf-compiler 3.21, the version of
+    python3-protobuf) with grpc_python_plugin (protobuf-compiler-grpc) comes first;
+    grpc_tools.protoc serves where it is new enough (a pip-installed grpcio-tools)."""
+    src = os.path.join(proto_root, PROTO_FILE)
+    common = [f"-I{proto_root}", f"--python_out={out}", f"--grpc_python_out={out}", src]
+    protoc, plugin = shutil.which("protoc"), shutil.which("grpc_python_plugin")
+    if protoc and plugin:
+        yield [protoc, f"--plugin=protoc-gen-grpc_python={plugin}"] + common
+    yield [sys.executable, "-m", "grpc_tools.protoc"] + common
+
+
+def _generate(proto_root, dest):
+    """Generates the modules into dest, atomically: a half-written folder is never used."""
+    parent = os.path.dirname(dest)
+    os.makedirs(parent, exist_ok=True)
+    errors = []
+    tmp = tempfile.mkdtemp(prefix=".gen-", dir=parent)
+    try:
+        for cmd in _generator_commands(proto_root, tmp):
+            try:
+                out = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+            except (OSError, subprocess.TimeoutExpired) as e:
+                errors.append(f"{cmd[0]}: {e}")
+                continue
+            if out.returncode != 0:
+                errors.append(f"{' '.join(cmd[:3])} ...: {out.stderr.strip() or f'exit {out.returncode}'}")
+                continue
+            for pkg in ("motionsearch", os.path.join("motionsearch", "v1")):
+                open(os.path.join(tmp, pkg, "__init__.py"), "a").close()
+            try:
+                os.rename(tmp, dest)
+            except OSError:
+                if not os.path.isdir(dest):  # else another process got there first: use its copy
+                    raise
+            return
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    raise RuntimeError("cannot generate the Python modules of " + PROTO_FILE + " (install protobuf-compiler and "
+                       "protobuf-compiler-grpc, or grpcio-tools):\n  " + "\n  ".join(errors))
+
+
+def load_protocol(proto_root=PROTO_ROOT):
+    """Returns (motionsearch_pb2, motionsearch_pb2_grpc), generating them on first use."""
+    path = os.path.join(proto_root, PROTO_FILE)
+    try:
+        with open(path, "rb") as f:
+            digest = hashlib.sha256(f.read()).hexdigest()[:16]
+    except OSError as e:
+        raise RuntimeError(f"cannot read the protocol {path} (set MOTIONSEARCH_PROTO_DIR to the proto folder): {e}")
+    tag = f"{digest}-grpc{grpc.__version__}-protobuf{google.protobuf.__version__}"
+    roots = [_cache_root(), os.path.join(tempfile.gettempdir(), f"motionsearch-client-{os.getuid()}")]
+    last = None
+    for root in roots:
+        dest = os.path.join(root, tag)
+        try:
+            if not os.path.isfile(os.path.join(dest, "motionsearch", "v1", "motionsearch_pb2_grpc.py")):
+                _generate(proto_root, dest)
+            break
+        except OSError as e:  # not writable: try the next place
+            last = e
+    else:
+        raise RuntimeError(f"no writable cache folder for the generated modules ({roots}): {last}")
+    if dest not in sys.path:
+        sys.path.insert(0, dest)
+    return (importlib.import_module("motionsearch.v1.motionsearch_pb2"),
+            importlib.import_module("motionsearch.v1.motionsearch_pb2_grpc"))
+
+
+# ---- results ---------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class Hit:
+    rank: int
+    motion_id: str
+    source_path: str
+    score: float
+    frames: tuple  # (begin, end), end exclusive
+    shard: int
+    node_scores: dict  # body node name -> score, all 18
+
+
+@dataclasses.dataclass
+class SearchResult:
+    hits: list
+    shards_total: int
+    shards_answered: int
+    partial: bool
+    shard_errors: list
+    motions_searched: int
+    library_id: str
+
+
+@dataclasses.dataclass
+class MotionInfo:
+    id: str
+    source_path: str
+    fps: float
+    num_frames: int
+    shard: int
+
+
+@dataclasses.dataclass
+class MotionPage:
+    motions: list
+    next_page_token: str  # "" on the last page
+    partial: bool
+
+
+@dataclasses.dataclass
+class ReplicaStatus:
+    address: str
+    serving: bool
+    error: str
+    num_motions: int
+
+
+@dataclasses.dataclass
+class ClusterStatus:
+    library_id: str
+    num_shards: int
+    shards: dict  # shard number -> [ReplicaStatus]
+    num_motions: int
+    healthy: bool
+    nodes: list
+
+
+# ---- the client ------------------------------------------------------------------------
+
+def motion_source(pb, motion_id=None, file=None, frames=None, asf_file=None):
+    """A MotionSource: a take already in the index (motion_id) or a motion file sent with the
+    request (file: a .bvh, or an .amc with its .asf beside it or given as asf_file); frames is
+    (begin, end), end exclusive, None for the whole take."""
+    if (motion_id is None) == (file is None):
+        raise ValueError("give exactly one of motion_id and file")
+    src = pb.MotionSource()
+    if motion_id is not None:
+        src.motion_id = motion_id
+    else:
+        with open(file, "rb") as f:
+            src.file.content = f.read()
+        src.file.name = os.path.basename(file)
+        if file.lower().endswith(".amc"):
+            with open(asf_file or find_asf(file), "rb") as f:
+                src.file.asf_content = f.read()
+    if frames is not None:
+        src.frames.begin, src.frames.end = int(frames[0]), int(frames[1])
+    return src
+
+
+def find_asf(amc):
+    """The skeleton of a CMU trial SS_TT.amc: SS.asf beside it, else the only .asf there."""
+    folder = os.path.dirname(amc) or "."
+    named = os.path.join(folder, os.path.basename(amc).split("_")[0].rsplit(".", 1)[0] + ".asf")
+    if os.path.isfile(named):
+        return named
+    asfs = [n for n in os.listdir(folder) if n.lower().endswith(".asf")]
+    if len(asfs) == 1:
+        return os.path.join(folder, asfs[0])
+    raise ValueError(f"{amc}: expected {named} or exactly one .asf file in its folder, found {len(asfs)}")
+
+
+class Client:
+    """A connection to a motionsearch-coordinator. Every call takes `timeout` (seconds), by
+    default the client's; a failed call raises ClientError with the gRPC status code."""
+
+    def __init__(self, address, timeout=DEFAULT_TIMEOUT, channel=None):
+        self.pb, self._grpc_mod = load_protocol()
+        self.address, self.timeout = address, timeout
+        self._channel = channel or grpc.insecure_channel(address, options=[
+            ("grpc.max_send_message_length", MAX_MESSAGE_BYTES),
+            ("grpc.max_receive_message_length", MAX_MESSAGE_BYTES)])
+        self._stub = self._grpc_mod.MotionSearchStub(self._channel)
+        self._nodes = None
+
+    def close(self):
+        self._channel.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _call(self, name, request, timeout):
+        try:
+            return getattr(self._stub, name)(request, timeout=self.timeout if timeout is None else timeout)
+        except grpc.RpcError as e:
+            raise ClientError(name, e.code(), e.details()) from None
+
+    def wait_ready(self, timeout=DEFAULT_TIMEOUT):
+        """Waits until the channel connects (not that the cluster is healthy: see status())."""
+        try:
+            grpc.channel_ready_future(self._channel).result(timeout=timeout)
+        except grpc.FutureTimeoutError:
+            raise ClientError("connect", grpc.StatusCode.UNAVAILABLE,
+                              f"no connection to {self.address} within {timeout} s") from None
+
+    def node_names(self, timeout=None):
+        """The 18 body node names in wire order (from the cluster status, asked once)."""
+        if self._nodes is None:
+            self._nodes = list(self._call("GetClusterStatus", self.pb.ClusterStatusRequest(), timeout).nodes)
+        return self._nodes
+
+    def search(self, motion_id=None, file=None, frames=None, parts=None, top=10, weights=None, preset="",
+               exclude_ids=(), include_self=False, strict=False, rig_maps=(), max_tolerance=None,
+               min_con_num=None, alpha=None, asf_file=None, timeout=None):
+        """Ranks the indexed takes against a query. The query is a take in the index (motion_id),
+        a motion file (file), either with frames=(begin, end); or a hybrid: parts=[(node,
+        source), ...] where source is a dict of motion_source's arguments, e.g.
+        ("upper_body", {"motion_id": "punch_01"}). weights: {node: weight}, applied after preset
+        ("upper-body", "lower-body", "arms", "legs"). rig_maps: rig map files for a query file on
+        another rig. strict: fail rather than answer without every shard."""
+        pb = self.pb
+        req = pb.SearchRequest(top_n=top, preset=preset, exclude_ids=list(exclude_ids), include_self=include_self,
+                               strict=strict)
+        if parts:
+            if motion_id is not None or file is not None or frames is not None:
+                raise ValueError("give either parts or one query (motion_id or file, with frames)")
+            for node, source in parts:
+                req.parts.add(node=node, source=motion_source(pb, **source))
+        else:
+            req.query.CopyFrom(motion_source(pb, motion_id, file, frames, asf_file))
+        for node, w in (weights or {}).items():
+            req.weights[node] = float(w)
+        for path in rig_maps:
+            with open(path) as f:
+                req.rig_maps.append(f.read())
+        if max_tolerance is not None:
+            req.match.max_tolerance = max_tolerance
+        if min_con_num is not None:
+            req.match.min_con_num = min_con_num
+        if alpha is not None:
+            req.match.alpha = alpha
+        resp = self._call("Search", req, timeout)
+        nodes = self.node_names(timeout) if resp.hits else []
+        hits = [Hit(rank=i + 1, motion_id=h.motion_id, source_path=h.source_path, score=h.score,
+                    frames=(h.frames.begin, h.frames.end), shard=h.shard,
+                    node_scores=dict(zip(nodes, h.node_scores)))
+                for i, h in enumerate(resp.hits)]
+        return SearchResult(hits=hits, shards_total=resp.shards_total, shards_answered=resp.shards_answered,
+                            partial=resp.partial, shard_errors=list(resp.shard_errors),
+                            motions_searched=resp.motions_searched, library_id=resp.library_id)
+
+    def status(self, timeout=None):
+        """The cluster's status: every shard's replicas, whether each serves, the totals."""
+        s = self._call("GetClusterStatus", self.pb.ClusterStatusRequest(), timeout)
+        self._nodes = list(s.nodes)
+        return ClusterStatus(library_id=s.library_id, num_shards=s.num_shards, num_motions=s.num_motions,
+                             healthy=s.healthy, nodes=list(s.nodes),
+                             shards={sh.shard: [ReplicaStatus(r.address, r.serving, r.error, r.num_motions)
+                                                for r in sh.replicas] for sh in s.shards})
+
+    def list_motions(self, page_size=100, page_token="", timeout=None):
+        """One page of the indexed takes, by id; pass next_page_token on for the next."""
+        r = self._call("ListMotions", self.pb.ListMotionsRequest(page_size=page_size, page_token=page_token), timeout)
+        return MotionPage(motions=[MotionInfo(m.id, m.source_path, m.fps, m.num_frames, m.shard) for m in r.motions],
+                          next_page_token=r.next_page_token, partial=r.partial)
+
+    def iter_motions(self, page_size=100, timeout=None):
+        """Every indexed take, page by page (each page its own call with its own deadline)."""
+        token = ""
+        while True:
+            page = self.list_motions(page_size, token, timeout)
+            yield from page.motions
+            token = page.next_page_token
+            if not token:
+                return
+
+    def get_motion(self, motion_id, timeout=None):
+        """A take's info and its 18 pattern index lists, as the protocol's Motion message."""
+        return self._call("GetMotion", self.pb.GetMotionRequest(id=motion_id), timeout)
+
+
+# ---- command line ----------------------------------------------------------------------
+
+def _frames(text):
+    a, sep, b = text.partition(":")
+    if not sep or not a.isdigit() or not (b.isdigit() or b == ""):
+        raise argparse.ArgumentTypeError(f"expected A:B (end exclusive), found {text!r}")
+    return int(a), int(b or 0)
+
+
+def _part(text):
+    """NODE=SOURCE with SOURCE a file or motion:ID, either with an optional @A:B."""
+    node, sep, source = text.partition("=")
+    if not sep or not node or not source:
+        raise argparse.ArgumentTypeError(f"expected NODE=SOURCE, found {text!r}")
+    spec = {}
+    if "@" in source:
+        source, _, rng = source.rpartition("@")
+        spec["frames"] = _frames(rng)
+    if source.startswith("motion:"):
+        spec["motion_id"] = source[len("motion:"):]
+    else:
+        spec["file"] = source
+    return node, spec
+
+
+def _weights(text):
+    out = {}
+    for item in filter(None, text.split(",")):
+        node, sep, w = item.partition("=")
+        try:
+            out[node] = float(w)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected NODE=W, found {item!r}") from None
+        if not sep:
+            raise argparse.ArgumentTypeError(f"expected NODE=W, found {item!r}")
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="Calls a motion-search coordinator (motionsearch.v1.MotionSearch).")
+    ap.add_argument("--server", required=True, help="the coordinator, HOST:PORT")
+    ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="deadline of each call, in seconds")
+    ap.add_argument("--json", action="store_true", help="print JSON")
+    sub = ap.add_subparsers(dest="verb", required=True)
+    s = sub.add_parser("search", help="rank the indexed takes against a query motion")
+    q = s.add_mutually_exclusive_group(required=True)
+    q.add_argument("--motion", metavar="ID", help="a take already in the index")
+    q.add_argument("--bvh", metavar="FILE", help="a motion file (.bvh, or .amc with its .asf beside it)")
+    q.add_argument("--part", metavar="NODE=SOURCE", type=_part, action="append",
+                   help="one node of a hybrid query (SOURCE: FILE or motion:ID, with an optional @A:B); repeatable")
+    s.add_argument("--frames", metavar="A:B", type=_frames, help="frame range of the query take (end exclusive)")
+    s.add_argument("--top", type=int, default=10, help="how many results (default 10)")
+    s.add_argument("--preset", default="", help="upper-body, lower-body, arms or legs")
+    s.add_argument("--weights", metavar="NODE=W,...", type=_weights, action="append", default=[])
+    s.add_argument("--include-self", action="store_true", help="with --motion, keep the query's own take")
+    s.add_argument("--strict", action="store_true", help="fail rather than answer without every shard")
+    s.add_argument("--rig-map", metavar="MAP", action="append", default=[], help="rig map file for the query file")
+    sub.add_parser("status", help="the cluster's shards and replicas")
+    ls = sub.add_parser("list", help="the indexed takes, by id")
+    ls.add_argument("--page-size", type=int, default=100)
+    args = ap.parse_args(argv)
+    if args.verb == "search" and args.frames and args.part:
+        ap.error("--frames goes with --motion or --bvh; use SOURCE@A:B in --part")
+
+    try:
+        with Client(args.server, timeout=args.timeout) as c:
+            if args.verb == "search":
+                weights = {}
+                for w in args.weights:
+                    weights.update(w)
+                r = c.search(motion_id=args.motion, file=args.bvh, frames=args.frames, parts=args.part, top=args.top,
+                             preset=args.preset, weights=weights, include_self=args.include_self, strict=args.strict,
+                             rig_maps=args.rig_map)
+                if args.json:
+                    print(json.dumps(dataclasses.asdict(r), indent=2))
+                else:
+                    print(f"{len(r.hits)} results of {r.motions_searched} takes; {r.shards_answered} of "
+                          f"{r.shards_total} shards answered{' (PARTIAL)' if r.partial else ''}")
+                    for e in r.shard_errors:
+                        print(f"  {e}")
+                    print(f"{'rank':>4}  {'motion':<22} {'score':>9} {'frames':>13} {'upper':>9} {'lower':>9} "
+                          f"{'shard':>5}  source")
+                    for h in r.hits:
+                        print(f"{h.rank:>4}  {h.motion_id:<22} {h.score:>9.4f} {f'{h.frames[0]}:{h.frames[1]}':>13} "
+                              f"{h.node_scores.get('upper_body', 0):>9.4f} {h.node_scores.get('lower_body', 0):>9.4f} "
+                              f"{h.shard:>5}  {h.source_path}")
+            elif args.verb == "status":
+                st = c.status()
+                if args.json:
+                    print(json.dumps(dataclasses.asdict(st), indent=2))
+                else:
+                    print(f"library {st.library_id}: {st.num_shards} shards, {st.num_motions} motions, "
+                          f"{'healthy' if st.healthy else 'NOT healthy'}")
+                    for shard, replicas in sorted(st.shards.items()):
+                        for rep in replicas:
+                            what = f"serving, {rep.num_motions} motions" if rep.serving else f"NOT serving: {rep.error}"
+                            print(f"  shard {shard}  {rep.address:<40} {what}")
+                return 0 if st.healthy else 1
+            else:
+                motions = list(c.iter_motions(args.page_size))
+                if args.json:
+                    print(json.dumps([dataclasses.asdict(m) for m in motions], indent=2))
+                else:
+                    for m in motions:
+                        print(f"{m.id:<22} {m.num_frames:>7} frames {m.fps:>6.1f} fps  shard {m.shard}  {m.source_path}")
+    except ClientError as e:
+        print(f"motionsearch_client: {e}", file=sys.stderr)
+        return 1
+    except (OSError, ValueError, RuntimeError) as e:
+        print(f"motionsearch_client: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

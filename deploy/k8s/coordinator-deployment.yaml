@@ -1,0 +1,147 @@
+# The coordinators: encode each query once, fan it out to one replica of every shard listed in
+# the topology ConfigMap (topology.txt), and merge the shards' top-N lists. They hold no
+# motions, only the pattern library, so any number of them can run.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: motionsearch-coordinator
+  labels:
+    app.kubernetes.io/name: motionsearch
+    app.kubernetes.io/component: coordinator
+spec:
+  replicas: 2
+  strategy:
+    type: RollingUpdate
+    rollingUpdate:
+      maxUnavailable: 0
+      maxSurge: 1
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: motionsearch
+      app.kubernetes.io/component: coordinator
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: motionsearch
+        app.kubernetes.io/component: coordinator
+    spec:
+      terminationGracePeriodSeconds: 30
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      affinity:
+        podAntiAffinity:
+          preferredDuringSchedulingIgnoredDuringExecution:
+            - weight: 100
+              podAffinityTerm:
+                topologyKey: kubernetes.io/hostname
+                labelSelector:
+                  matchLabels:
+                    app.kubernetes.io/name: motionsearch
+                    app.kubernetes.io/component: coordinator
+      initContainers:
+        # The coordinator needs the index's pattern library (library.msl): the same copy step as
+        # the shards', from the same source, onto a scratch volume.
+        - name: index-sync
+          image: motionsearch:latest
+          imagePullPolicy: IfNotPresent
+          command: ["/bin/sh", "/etc/motionsearch/index-sync/index-sync.sh"]
+          env:
+            - name: MS_INDEX_SOURCE
+              value: /opt/motionsearch/demo-index
+            - name: MS_INDEX_ROOT
+              value: /index
+            - name: MS_TOPOLOGY
+              value: /etc/motionsearch/topology/topology.txt
+          resources:
+            requests:
+              cpu: 100m
+              memory: 64Mi
+            limits:
+              cpu: 500m
+              memory: 256Mi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: index
+              mountPath: /index
+            - name: index-sync
+              mountPath: /etc/motionsearch/index-sync
+              readOnly: true
+            - name: topology
+              mountPath: /etc/motionsearch/topology
+              readOnly: true
+      containers:
+        - name: coordinator
+          image: motionsearch:latest
+          imagePullPolicy: IfNotPresent
+          command: ["motionsearch-coordinator"]
+          args:
+            - --library
+            - /index/current/library.msl
+            - --topology
+            - /etc/motionsearch/topology/topology.txt
+            - --listen
+            - 0.0.0.0:50051
+          ports:
+            - name: grpc
+              containerPort: 50051
+              protocol: TCP
+          startupProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 2
+            failureThreshold: 30
+          readinessProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 5
+            timeoutSeconds: 2
+            failureThreshold: 2
+          livenessProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 10
+            timeoutSeconds: 5
+            failureThreshold: 3
+          lifecycle:
+            # Let the Service stop sending new connections before SIGTERM.
+            preStop:
+              exec:
+                command: ["sleep", "5"]
+          resources:
+            requests:
+              cpu: 250m
+              memory: 256Mi
+            limits:
+              cpu: "2"
+              memory: 1Gi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: index
+              mountPath: /index
+              readOnly: true
+            - name: topology
+              mountPath: /etc/motionsearch/topology
+              readOnly: true
+      volumes:
+        - name: index
+          emptyDir:
+            sizeLimit: 1Gi
+        - name: index-sync
+          configMap:
+            name: motionsearch-index-sync
+        - name: topology
+          configMap:
+            name: motionsearch-topology

@@ -1,0 +1,43 @@
+# motion-search on Kubernetes: `kubectl apply -k deploy/k8s` (or `kubectl kustomize deploy/k8s`).
+#
+# 4 shards x 2 replicas = 8 shard pods in one StatefulSet (pod k serves shard k mod 4), behind a
+# headless Service; 2 coordinators behind a ClusterIP Service. docs/deploy.md explains the layout.
+#
+# To change the layout, keep three things in step (docs/deploy.md, "Scaling"):
+#   - the index:      motionsearch index --shards S   (the image's demo index has S = 4)
+#   - topology.txt:   bash deploy/k8s/gen-topology.sh S R > deploy/k8s/topology.txt
+#   - replicas below: S x R
+# The initContainers (index-sync.sh) refuse to start a pod when these disagree.
+apiVersion: kustomize.config.k8s.io/v1beta1
+kind: Kustomization
+
+resources:
+  - shard-service.yaml
+  - shard-statefulset.yaml
+  - shard-pdb.yaml
+  - coordinator-deployment.yaml
+  - coordinator-service.yaml
+  - coordinator-pdb.yaml
+
+# The shard pods: shards x replicas per shard.
+replicas:
+  - name: motionsearch-shard
+    count: 8
+
+# One image for every container; build it with deploy/Dockerfile (docs/deploy.md).
+# Point at your registry with: kustomize edit set image motionsearch=REGISTRY/motionsearch:TAG
+images:
+  - name: motionsearch
+    newTag: latest
+
+configMapGenerator:
+  # The coordinator's --topology file: one line per shard, "S ADDR [ADDR ...]". Generated with a
+  # content hash in its name, so an edit rolls the coordinators onto the new topology.
+  - name: motionsearch-topology
+    files:
+      - topology.txt
+  # Places the index onto a pod's volume (the initContainers run it) after checking it, and the
+  # pod, against topology.txt.
+  - name: motionsearch-index-sync
+    files:
+      - index-sync.sh

@@ -1,0 +1,158 @@
+# The shards. Pod motionsearch-shard-K serves shard K mod S (--shard-from-hostname, S read from
+# the index's manifest), so with S = 4 and 8 pods, shard s has the replicas s and s + 4.
+# The replica count is set in kustomization.yaml (replicas:), and must be S x replicas-per-shard,
+# as laid out in topology.txt.
+apiVersion: apps/v1
+kind: StatefulSet
+metadata:
+  name: motionsearch-shard
+  labels:
+    app.kubernetes.io/name: motionsearch
+    app.kubernetes.io/component: shard
+spec:
+  serviceName: motionsearch-shard
+  replicas: 8
+  # Shard pods do not depend on each other: start and replace them all at once.
+  podManagementPolicy: Parallel
+  updateStrategy:
+    type: RollingUpdate
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: motionsearch
+      app.kubernetes.io/component: shard
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: motionsearch
+        app.kubernetes.io/component: shard
+    spec:
+      # SIGTERM makes motionsearch-shard finish its calls in flight and exit 0.
+      terminationGracePeriodSeconds: 30
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      affinity:
+        podAntiAffinity:
+          # Keep the replicas on different nodes where there are enough.
+          preferredDuringSchedulingIgnoredDuringExecution:
+            - weight: 100
+              podAffinityTerm:
+                topologyKey: kubernetes.io/hostname
+                labelSelector:
+                  matchLabels:
+                    app.kubernetes.io/name: motionsearch
+                    app.kubernetes.io/component: shard
+      initContainers:
+        # Copies the index onto this pod's volume (deploy/k8s/index-sync.sh). The source is the
+        # demo index baked into the image; docs/deploy.md shows how to mount your own instead.
+        - name: index-sync
+          image: motionsearch:latest
+          imagePullPolicy: IfNotPresent
+          command: ["/bin/sh", "/etc/motionsearch/index-sync/index-sync.sh"]
+          env:
+            - name: MS_INDEX_SOURCE
+              value: /opt/motionsearch/demo-index
+            - name: MS_INDEX_ROOT
+              value: /index
+            - name: MS_TOPOLOGY
+              value: /etc/motionsearch/topology/topology.txt
+            - name: MS_POD_NAME
+              valueFrom:
+                fieldRef:
+                  fieldPath: metadata.name
+          resources:
+            requests:
+              cpu: 100m
+              memory: 64Mi
+            limits:
+              cpu: 500m
+              memory: 256Mi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: index
+              mountPath: /index
+            - name: index-sync
+              mountPath: /etc/motionsearch/index-sync
+              readOnly: true
+            - name: topology
+              mountPath: /etc/motionsearch/topology
+              readOnly: true
+      containers:
+        - name: shard
+          image: motionsearch:latest
+          imagePullPolicy: IfNotPresent
+          command: ["motionsearch-shard"]
+          args:
+            - --index
+            - /index/current
+            - --shard-from-hostname
+            - --listen
+            - 0.0.0.0:50051
+          ports:
+            - name: grpc
+              containerPort: 50051
+              protocol: TCP
+          # gRPC health (grpc.health.v1) on the serving port. The startup probe gives a large
+          # index time to load before liveness counts.
+          startupProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 2
+            failureThreshold: 60
+          readinessProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 5
+            timeoutSeconds: 2
+            failureThreshold: 2
+          livenessProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 10
+            timeoutSeconds: 5
+            failureThreshold: 3
+          resources:
+            requests:
+              cpu: 250m
+              memory: 256Mi
+            limits:
+              cpu: "2"
+              memory: 1Gi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: index
+              mountPath: /index
+              readOnly: true
+      volumes:
+        - name: index-sync
+          configMap:
+            name: motionsearch-index-sync
+        # Read by index-sync.sh only, to check the index and this pod against the layout.
+        - name: topology
+          configMap:
+            name: motionsearch-topology
+  # One volume per pod for its copy of the index; it outlives the pod, so a restarted pod finds
+  # its index in place (index-sync.sh copies again only when the source changed).
+  volumeClaimTemplates:
+    - metadata:
+        name: index
+        labels:
+          app.kubernetes.io/name: motionsearch
+          app.kubernetes.io/component: shard
+      spec:
+        accessModes: ["ReadWriteOnce"]
+        resources:
+          requests:
+            storage: 1Gi

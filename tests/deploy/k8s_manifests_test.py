@@ -1,0 +1,399 @@
+#!/usr/bin/python3
+"""Checks the Kubernetes manifests in deploy/k8s.
+
+usage: k8s_manifests_test.py SOURCE_DIR [--static | --render]
+
+--static  parses every YAML file in deploy/k8s (rejecting duplicate keys), applies what
+          kustomization.yaml changes (replicas, images, generated ConfigMaps) and checks the
+          objects: a shard StatefulSet with --shard-from-hostname, a volumeClaimTemplate for the
+          index and an initContainer that fills it; its headless Service; the coordinator
+          Deployment and its Service; a PodDisruptionBudget for each; gRPC readiness, liveness
+          (and startup) probes on the port the server listens on; resources and grace periods;
+          selectors that match the pods' labels; and a topology file that lists every shard
+          0..S-1 with exactly the pods k = s + S*r the StatefulSet's replicas create.
+--render  runs `kubectl kustomize deploy/k8s` and checks the same on what it renders (plus the
+          generated ConfigMaps' hashed names being the ones the pods mount). Without kubectl on
+          PATH it prints "SKIPPED: kubectl not installed (kustomize render not checked)" and exits 0.
+Without either flag, does both."""
+import os
+import re
+import shutil
+import subprocess
+import sys
+import traceback
+
+import yaml
+
+SERVER_CONTAINERS = {"shard": "motionsearch-shard", "coordinator": "motionsearch-coordinator"}
+
+
+class Failures:
+    def __init__(self):
+        self.items = []
+
+    def check(self, ok, message):
+        if not ok:
+            self.items.append(message)
+        return ok
+
+
+class StrictLoader(yaml.SafeLoader):
+    """A SafeLoader that refuses a mapping with the same key twice (PyYAML keeps the last)."""
+
+
+def _construct_mapping(loader, node, deep=False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep)
+
+
+StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def load_all(text, name):
+    return [d for d in yaml.load_all(text, Loader=StrictLoader) if d is not None]
+
+
+def matches(selector, labels):
+    return bool(selector) and all(labels.get(k) == v for k, v in selector.items())
+
+
+def parse_topology(text):
+    """{shard: [address, ...]} from a topology file; raises ValueError on a malformed line."""
+    shards = {}
+    for number, line in enumerate(text.splitlines(), 1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        fields = line.split()
+        if not re.fullmatch(r"\d+", fields[0]) or len(fields) < 2:
+            raise ValueError(f"line {number}: expected 'S ADDR [ADDR ...]', found {line!r}")
+        shard = int(fields[0])
+        if shard in shards:
+            raise ValueError(f"line {number}: shard {shard} listed twice")
+        shards[shard] = fields[1:]
+    return shards
+
+
+def flag_value(args, flag):
+    """The value of `--flag VALUE` or `--flag=VALUE` in a container's args, or None."""
+    for i, a in enumerate(args):
+        if a == flag and i + 1 < len(args):
+            return args[i + 1]
+        if a.startswith(flag + "="):
+            return a[len(flag) + 1:]
+    return None
+
+
+def container_args(c):
+    return [str(a) for a in (c.get("command") or []) + (c.get("args") or [])]
+
+
+def grpc_port(container):
+    """The containerPort of the container's gRPC port (named grpc, else its only port)."""
+    ports = container.get("ports") or []
+    named = [p for p in ports if p.get("name") == "grpc"]
+    chosen = named or ports
+    return chosen[0].get("containerPort") if len(chosen) == 1 else None
+
+
+def resolve_port(port, container):
+    """A probe's or Service's port (number or name) as a number."""
+    if isinstance(port, int):
+        return port
+    for p in container.get("ports") or []:
+        if p.get("name") == port:
+            return p.get("containerPort")
+    return None
+
+
+def check_objects(objects, config_maps, where, f):
+    """Checks the objects of one rendering. config_maps: ConfigMap name -> {key: text}."""
+    try:
+        _check_objects(objects, config_maps, where, f)
+    except (KeyError, TypeError, AttributeError, IndexError) as e:
+        # A field of the wrong shape (a list where a mapping belongs, a missing name, ...).
+        line = traceback.extract_tb(e.__traceback__)[-1].lineno
+        f.check(False, f"{where}: an object is not shaped as Kubernetes expects ({type(e).__name__}: {e}, "
+                       f"at the test's line {line})")
+
+
+def _check_objects(objects, config_maps, where, f):
+    by_kind = {}
+    for o in objects:
+        by_kind.setdefault(o.get("kind"), []).append(o)
+    sts_list = by_kind.get("StatefulSet", [])
+    dep_list = by_kind.get("Deployment", [])
+    if not (f.check(len(sts_list) == 1, f"{where}: expected one StatefulSet (the shards), found {len(sts_list)}")
+            & f.check(len(dep_list) == 1, f"{where}: expected one Deployment (the coordinator), found {len(dep_list)}")):
+        return
+    sts, dep = sts_list[0], dep_list[0]
+    services = by_kind.get("Service", [])
+    pdbs = by_kind.get("PodDisruptionBudget", [])
+    workloads = {"shard": sts, "coordinator": dep}
+    found = {}
+
+    for role, w in workloads.items():
+        name = w["metadata"]["name"]
+        spec = w.get("spec", {})
+        tmpl = spec.get("template", {})
+        labels = tmpl.get("metadata", {}).get("labels", {})
+        selector = spec.get("selector", {}).get("matchLabels", {})
+        f.check(matches(selector, labels), f"{where}: {name}: selector {selector} does not match its pod labels {labels}")
+        pod = tmpl.get("spec", {})
+        f.check(isinstance(pod.get("terminationGracePeriodSeconds"), int) and pod["terminationGracePeriodSeconds"] > 0,
+                f"{where}: {name}: no terminationGracePeriodSeconds")
+        containers = pod.get("containers") or []
+        servers = [c for c in containers if container_args(c)[:1] == [SERVER_CONTAINERS[role]]]
+        if not f.check(len(servers) == 1, f"{where}: {name}: expected one container running {SERVER_CONTAINERS[role]}"):
+            continue
+        c = servers[0]
+        args = container_args(c)
+        port = grpc_port(c)
+        f.check(isinstance(port, int), f"{where}: {name}: the server container has no single gRPC containerPort")
+        listen = flag_value(args, "--listen") or ""
+        f.check(listen.rsplit(":", 1)[-1] == str(port),
+                f"{where}: {name}: --listen {listen!r} is not on the container port {port}")
+        f.check(not listen.startswith("127.") and not listen.startswith("localhost"),
+                f"{where}: {name}: --listen {listen!r} is loopback only; probes and peers could not reach it")
+        for probe in ("readinessProbe", "livenessProbe", "startupProbe"):
+            p = c.get(probe)
+            if probe != "startupProbe" and not f.check(p is not None, f"{where}: {name}: no {probe}"):
+                continue
+            if p is None:
+                continue
+            f.check(set(p) & {"grpc", "httpGet", "tcpSocket", "exec"} == {"grpc"},
+                    f"{where}: {name}: {probe} is not Kubernetes' native grpc probe: {p}")
+            if "grpc" in p:
+                f.check(resolve_port(p["grpc"].get("port"), c) == port,
+                        f"{where}: {name}: {probe} checks port {p['grpc'].get('port')}, the server serves {port}")
+        for k in (pod.get("initContainers") or []) + containers:
+            r = k.get("resources") or {}
+            f.check(bool(r.get("requests", {}).get("cpu")) and bool(r.get("requests", {}).get("memory")),
+                    f"{where}: {name}: container {k.get('name')} has no cpu and memory requests")
+            f.check(bool(r.get("limits", {}).get("memory")),
+                    f"{where}: {name}: container {k.get('name')} has no memory limit")
+        images = {k.get("image") for k in (pod.get("initContainers") or []) + containers}
+        f.check(len(images) == 1 and all(i and i.split("/")[-1].split(":")[0] == "motionsearch" for i in images),
+                f"{where}: {name}: every container should run the one motionsearch image, found {sorted(map(str, images))}")
+        found[role] = {"name": name, "labels": labels, "pod": pod, "container": c, "args": args, "port": port,
+                       "replicas": spec.get("replicas", 1)}
+
+        # Services that select these pods.
+        selecting = [s for s in services if matches(s.get("spec", {}).get("selector"), labels)]
+        f.check(len(selecting) == 1, f"{where}: {name}: expected one Service selecting its pods, found "
+                                     f"{[s['metadata']['name'] for s in selecting]}")
+        for s in selecting:
+            for sp in s["spec"].get("ports") or []:
+                target = sp.get("targetPort", sp.get("port"))
+                f.check(resolve_port(target, c) == port,
+                        f"{where}: Service {s['metadata']['name']}: targetPort {target} is not the server's port {port}")
+            found[role]["service"] = s
+        budgets = [p for p in pdbs if matches(p.get("spec", {}).get("selector", {}).get("matchLabels"), labels)]
+        if f.check(len(budgets) == 1, f"{where}: {name}: expected one PodDisruptionBudget selecting its pods, "
+                                      f"found {len(budgets)}"):
+            found[role]["pdb"] = budgets[0]["spec"]
+    if set(found) != set(workloads):
+        return
+    shard, coord = found["shard"], found["coordinator"]
+    f.check(not matches(shard["service"]["spec"]["selector"], coord["labels"]),
+            f"{where}: the shard Service also selects coordinator pods")
+    f.check(not matches(coord["service"]["spec"]["selector"], shard["labels"]),
+            f"{where}: the coordinator Service also selects shard pods")
+
+    # Shards: a headless Service named as the StatefulSet's serviceName, --shard-from-hostname,
+    # the index on a volumeClaimTemplate that an initContainer fills.
+    headless = shard["service"]
+    f.check(headless["spec"].get("clusterIP") == "None", f"{where}: the shard Service is not headless (clusterIP: None)")
+    f.check(sts["spec"].get("serviceName") == headless["metadata"]["name"],
+            f"{where}: StatefulSet serviceName {sts['spec'].get('serviceName')!r} is not the headless Service "
+            f"{headless['metadata']['name']!r}")
+    f.check("--shard-from-hostname" in shard["args"] and "--shard" not in shard["args"],
+            f"{where}: the shard container does not take its shard from its hostname: {shard['args']}")
+    index = flag_value(shard["args"], "--index")
+    claims = {t["metadata"]["name"]: t for t in sts["spec"].get("volumeClaimTemplates") or []}
+    mounts = {m["name"]: m for m in shard["container"].get("volumeMounts") or []}
+    index_mount = next((m for m in mounts.values() if index and (index + "/").startswith(m["mountPath"].rstrip("/") + "/")), None)
+    if f.check(index_mount is not None, f"{where}: --index {index!r} is not on a volume of the shard container"):
+        claim = claims.get(index_mount["name"])
+        if f.check(claim is not None, f"{where}: the shards' index volume {index_mount['name']!r} is not a volumeClaimTemplate"):
+            f.check(bool(claim.get("spec", {}).get("resources", {}).get("requests", {}).get("storage")),
+                    f"{where}: volumeClaimTemplate {index_mount['name']!r} requests no storage")
+        fillers = [k for k in shard["pod"].get("initContainers") or []
+                   if any(m["name"] == index_mount["name"] and not m.get("readOnly") for m in k.get("volumeMounts") or [])]
+        f.check(len(fillers) >= 1, f"{where}: no initContainer writes the index volume {index_mount['name']!r}")
+    f.check(coord["replicas"] == 2, f"{where}: the coordinator Deployment has {coord['replicas']} replicas, expected 2")
+    f.check(flag_value(coord["args"], "--library") is not None, f"{where}: the coordinator has no --library")
+
+    # The topology file: the ConfigMap mounted where --topology points.
+    topo_path = flag_value(coord["args"], "--topology")
+    if not f.check(topo_path is not None, f"{where}: the coordinator has no --topology"):
+        return
+    cmounts = [m for m in coord["container"].get("volumeMounts") or []
+               if topo_path.startswith(m["mountPath"].rstrip("/") + "/")]
+    vols = {v["name"]: v for v in coord["pod"].get("volumes") or []}
+    vol = vols.get(cmounts[0]["name"]) if cmounts else None
+    if not f.check(vol is not None and "configMap" in vol,
+                   f"{where}: --topology {topo_path} is not in a ConfigMap volume of the coordinator"):
+        return
+    cm_name = vol["configMap"]["name"]
+    key = topo_path[len(cmounts[0]["mountPath"].rstrip("/")) + 1:]
+    text = config_maps.get(cm_name, {}).get(key)
+    if not f.check(text is not None, f"{where}: ConfigMap {cm_name!r} has no key {key!r} (the --topology file)"):
+        return
+    try:
+        topology = parse_topology(text)
+    except ValueError as e:
+        f.check(False, f"{where}: topology {cm_name}/{key}: {e}")
+        return
+    num_shards = len(topology)
+    replicas = shard["replicas"]
+    if not (f.check(num_shards > 0 and sorted(topology) == list(range(num_shards)),
+                    f"{where}: the topology's shards are {sorted(topology)}, expected 0..{num_shards - 1}")
+            and f.check(replicas % num_shards == 0 and replicas // num_shards >= 2,
+                        f"{where}: StatefulSet replicas {replicas} is not {num_shards} shards x 2 or more replicas")):
+        return
+    per_shard = replicas // num_shards
+    sts_name, svc_name = sts["metadata"]["name"], headless["metadata"]["name"]
+    svc_ports = [p.get("port") for p in headless["spec"].get("ports") or []]
+    f.check(svc_ports == [shard["port"]], f"{where}: headless Service ports {svc_ports}, expected [{shard['port']}]")
+    listed = []
+    for s in range(num_shards):
+        want = [f"{sts_name}-{s + num_shards * r}.{svc_name}:{shard['port']}" for r in range(per_shard)]
+        f.check(topology[s] == want, f"{where}: topology shard {s} lists {topology[s]}, expected {want} "
+                                     f"(pod k serves shard k mod {num_shards})")
+        listed += topology[s]
+    f.check(len(listed) == replicas and len(set(listed)) == replicas,
+            f"{where}: the topology lists {len(set(listed))} distinct pods, the StatefulSet has {replicas}")
+
+    # Budgets: a voluntary disruption never takes every replica of a shard, nor every coordinator.
+    def allowed(pdb, total):
+        if "maxUnavailable" in pdb:
+            return pdb["maxUnavailable"]
+        return total - pdb.get("minAvailable", 0)
+    if "pdb" in shard and "pdb" in coord:
+        sa, ca = allowed(shard["pdb"], replicas), allowed(coord["pdb"], coord["replicas"])
+        f.check(isinstance(sa, int) and 1 <= sa <= per_shard - 1,
+                f"{where}: the shard budget allows {sa} pods down at once; more than {per_shard - 1} could take a "
+                f"shard's every replica")
+        f.check(isinstance(ca, int) and 1 <= ca < coord["replicas"],
+                f"{where}: the coordinator budget allows {ca} of {coord['replicas']} down at once")
+
+    # The initContainers run the index-sync script from a ConfigMap that holds it.
+    for role in ("shard", "coordinator"):
+        pod = found[role]["pod"]
+        pvols = {v["name"]: v for v in pod.get("volumes") or []}
+        for k in pod.get("initContainers") or []:
+            script = next((a for a in container_args(k) if a.endswith(".sh")), None)
+            if script is None:
+                continue
+            m = next((m for m in k.get("volumeMounts") or [] if script.startswith(m["mountPath"].rstrip("/") + "/")), None)
+            v = pvols.get(m["name"]) if m else None
+            cm = v.get("configMap", {}).get("name") if v else None
+            f.check(cm is not None and script[len(m["mountPath"].rstrip("/")) + 1:] in config_maps.get(cm, {}),
+                    f"{where}: {found[role]['name']}: initContainer {k.get('name')} runs {script}, which no "
+                    f"mounted ConfigMap holds")
+    print(f"{where}: {num_shards} shards x {per_shard} replicas = {replicas} shard pods, "
+          f"{coord['replicas']} coordinators, gRPC port {shard['port']}")
+
+
+def static_check(k8s, f):
+    """Parses every YAML file and checks the objects with kustomization.yaml's changes applied."""
+    files = sorted(n for n in os.listdir(k8s) if n.endswith((".yaml", ".yml")))
+    docs = {}
+    for name in files:
+        with open(os.path.join(k8s, name)) as fh:
+            text = fh.read()
+        try:
+            docs[name] = load_all(text, name)
+        except yaml.YAMLError as e:
+            f.check(False, f"{name}: not valid YAML: {e}")
+    if "kustomization.yaml" not in docs:
+        f.check(False, "deploy/k8s has no kustomization.yaml")
+        return
+    kust = docs["kustomization.yaml"][0]
+    resources = kust.get("resources") or []
+    for r in resources:
+        f.check(r in docs, f"kustomization.yaml lists {r}, which is missing or did not parse")
+    for name in files:
+        f.check(name == "kustomization.yaml" or name in resources,
+                f"{name} is not listed in kustomization.yaml's resources (it would not be deployed)")
+    objects = [o for r in resources for o in docs.get(r, [])]
+    for o in objects:
+        f.check(all(k in o for k in ("apiVersion", "kind", "metadata")), f"an object without apiVersion/kind/metadata: {o}")
+    # What kustomize changes: replicas, image tags, generated ConfigMaps.
+    for rep in kust.get("replicas") or []:
+        targets = [o for o in objects if o["metadata"].get("name") == rep["name"] and "replicas" in o.get("spec", {})]
+        if f.check(len(targets) == 1, f"kustomization.yaml replicas: no workload named {rep['name']}"):
+            targets[0]["spec"]["replicas"] = rep["count"]
+    config_maps = {o["metadata"]["name"]: o.get("data", {}) for o in objects if o["kind"] == "ConfigMap"}
+    for gen in kust.get("configMapGenerator") or []:
+        data = {}
+        for entry in gen.get("files") or []:
+            key, _, path = entry.partition("=") if "=" in entry else (os.path.basename(entry), "", entry)
+            full = os.path.join(k8s, path)
+            if f.check(os.path.isfile(full), f"configMapGenerator {gen['name']}: no file {path}"):
+                with open(full) as fh:
+                    data[key] = fh.read()
+        config_maps[gen["name"]] = data
+    f.check(all(i.get("name") == "motionsearch" for i in kust.get("images") or []),
+            "kustomization.yaml images: expected only the motionsearch image")
+    print(f"parsed {len(files)} YAML files in deploy/k8s: {len(objects)} objects "
+          f"({', '.join(sorted(o['kind'] for o in objects))}) and {len(kust.get('configMapGenerator') or [])} "
+          f"generated ConfigMaps")
+    check_objects(objects, config_maps, "deploy/k8s", f)
+
+
+def render_check(source, k8s, f):
+    kubectl = shutil.which("kubectl")
+    if kubectl is None:
+        print("SKIPPED: kubectl not installed (kustomize render not checked)")
+        return
+    out = subprocess.run([kubectl, "kustomize", k8s], capture_output=True, text=True, timeout=120)
+    if not f.check(out.returncode == 0, f"kubectl kustomize {k8s} failed ({out.returncode}): {out.stderr.strip()}"):
+        return
+    try:
+        objects = load_all(out.stdout, "kubectl kustomize")
+    except yaml.YAMLError as e:
+        f.check(False, f"kubectl kustomize: output is not valid YAML: {e}")
+        return
+    kinds = sorted(o["kind"] for o in objects)
+    want = sorted(["ConfigMap", "ConfigMap", "Deployment", "PodDisruptionBudget", "PodDisruptionBudget", "Service",
+                   "Service", "StatefulSet"])
+    f.check(kinds == want, f"kubectl kustomize rendered {kinds}, expected {want}")
+    config_maps = {o["metadata"]["name"]: o.get("data", {}) for o in objects if o["kind"] == "ConfigMap"}
+    for name in config_maps:
+        f.check(re.fullmatch(r"motionsearch-[a-z-]+-[a-z0-9]{10}", name) is not None,
+                f"rendered ConfigMap {name} has no content-hash suffix (a changed topology would not roll the pods)")
+    with open(os.path.join(k8s, "topology.txt")) as fh:
+        topology_text = fh.read()
+    f.check(topology_text in [d.get("topology.txt") for d in config_maps.values()],
+            "no rendered ConfigMap holds deploy/k8s/topology.txt as it is")
+    print(f"kubectl kustomize rendered: {', '.join(kinds)}")
+    check_objects(objects, config_maps, "kubectl kustomize", f)
+
+
+def main():
+    if len(sys.argv) < 2 or sys.argv[2:] not in ([], ["--static"], ["--render"]):
+        print(__doc__)
+        return 2
+    source = sys.argv[1]
+    k8s = os.path.join(source, "deploy", "k8s")
+    f = Failures()
+    mode = sys.argv[2] if len(sys.argv) > 2 else None
+    if mode in (None, "--static"):
+        static_check(k8s, f)
+    if mode in (None, "--render"):
+        render_check(source, k8s, f)
+    for m in f.items:
+        print("FAIL", m)
+    print(f"{len(f.items)} problems")
+    return 1 if f.items else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
