@@ -65,6 +65,15 @@ if(MS_FUZZ)
   return()
 endif()
 
+# The gRPC cluster: wire protocol, serving helpers, the two servers. Found
+# here, after the fuzz build returned, so that common/ never depends on them.
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+add_subdirectory(proto)
+add_subdirectory(rpc)
+add_subdirectory(shard)
+add_subdirectory(coordinator)
+
 add_subdirectory(cli)
 add_subdirectory(tools)
 

@@ -1,5 +1,6 @@
 #include "cli/args.h"
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 
 namespace motionsearch::cli {
@@ -13,6 +14,10 @@ const FlagSpec* FindFlag(const VerbSpec& spec, const std::string& name) {
 }
 
 }  // namespace
+
+std::string VerbSpec::Command() const {
+  return absl::StartsWith(name, "motionsearch-") ? name : absl::StrCat("motionsearch ", name);
+}
 
 absl::StatusOr<Args> Args::Parse(const VerbSpec& spec, const std::vector<std::string>& argv) {
   Args args;
@@ -40,7 +45,7 @@ absl::StatusOr<Args> Args::Parse(const VerbSpec& spec, const std::vector<std::st
     const FlagSpec* flag = FindFlag(spec, name);
     if (flag == nullptr) {
       return absl::InvalidArgumentError(
-          absl::StrCat("unknown flag --", name, " for '", spec.name, "' (see motionsearch ", spec.name, " --help)"));
+          absl::StrCat("unknown flag --", name, " for '", spec.name, "' (see ", spec.Command(), " --help)"));
     }
     if (flag->value_name.empty()) {
       if (value) return absl::InvalidArgumentError(absl::StrCat("--", name, " takes no value"));
@@ -69,7 +74,7 @@ const std::vector<std::string>& Args::GetAll(const std::string& name) const {
 }
 
 std::string HelpText(const VerbSpec& spec) {
-  std::string out = absl::StrCat("usage: motionsearch ", spec.name, " ", spec.usage, "\n\n", spec.summary, "\n");
+  std::string out = absl::StrCat("usage: ", spec.Command(), " ", spec.usage, "\n\n", spec.summary, "\n");
   if (!spec.flags.empty()) absl::StrAppend(&out, "\nflags:\n");
   for (const FlagSpec& f : spec.flags) {
     std::string left = absl::StrCat("  --", f.name, f.value_name.empty() ? "" : " " + f.value_name);

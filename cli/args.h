@@ -20,10 +20,14 @@ struct FlagSpec {
 };
 
 struct VerbSpec {
+  // The verb; or a program of its own, named "motionsearch-..." (a server).
   std::string name;
   std::string usage;    // after "motionsearch VERB"
   std::string summary;  // one paragraph
   std::vector<FlagSpec> flags;
+
+  // What a user types: "motionsearch query", or "motionsearch-shard".
+  std::string Command() const;
 };
 
 class Args {

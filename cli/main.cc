@@ -13,7 +13,8 @@ constexpr char kUsage[] =
     "verbs:\n"
     "  inspect FILE...   skeleton, channels, frames, fps, duration and the joint -> body part map\n"
     "  index             build a pattern library and shard indexes from motion files\n"
-    "  query             the takes of an index most similar to a query motion\n"
+    "  query             the takes of an index (or a cluster) most similar to a query motion\n"
+    "  status            a cluster's shards and replicas, as its coordinator sees them\n"
     "  eval              the accuracy experiment: ours and two baselines on the CMU data\n"
     "\n"
     "Every verb takes --help and --json.\n";
@@ -23,7 +24,8 @@ struct Verb {
   int (*run)(const std::vector<std::string>&);
 };
 constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex},
-                            {"query", motionsearch::cli::RunQuery}, {"eval", motionsearch::cli::RunEval}};
+                            {"query", motionsearch::cli::RunQuery}, {"eval", motionsearch::cli::RunEval},
+                            {"status", motionsearch::cli::RunStatus}};
 
 }  // namespace
 

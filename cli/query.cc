@@ -1,33 +1,42 @@
-// motionsearch query: the most similar takes in an index to a query motion.
+// motionsearch query: the most similar takes in an index, or in a cluster,
+// to a query motion.
 #include <iostream>
 #include <optional>
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
-#include "absl/strings/str_split.h"
-#include "absl/strings/match.h"
 #include "cli/args.h"
 #include "cli/match_flags.h"
+#include "cli/query_plan.h"
+#include "cli/remote.h"
 #include "cli/verbs.h"
 #include "common/import/import.h"
 #include "common/search/searcher.h"
+#include "common/search/weights.h"
+#include "proto/wire.h"
 
 namespace motionsearch::cli {
 namespace {
 
 const VerbSpec kSpec = WithMatchFlags({
     "query",
-    "--index DIR QUERY [--top N] [--weights NODE=W,...] [--preset NAME] [--json]\n"
+    "(--index DIR | --server HOST:PORT) QUERY [--top N] [--weights NODE=W,...] [--preset NAME] [--json]\n"
     "  QUERY: --bvh FILE [--frames A:B] | --motion ID [--frames A:B] | --part NODE=SOURCE ...",
-    "Ranks the takes of an index by similarity to a query motion (the paper's section 4).\n"
+    "Ranks the takes of an index by similarity to a query motion (the paper's section 4), in this\n"
+    "process (--index) or on a cluster's coordinator (--server, which also says how many shards\n"
+    "answered and whether the answer is PARTIAL).\n"
     "--bvh takes a .bvh or .amc file; --motion a take already in the index, by id; --frames\n"
     "A:B (end exclusive) a part of either. A hybrid query gives each body node its own source:\n"
     "--part upper_body=walk.bvh --part lower_body=motion:16_15@100:400 (SOURCE is FILE or\n"
     "motion:ID, either with an optional @A:B); a part covers its node and every node below it.\n"
     "Presets: upper-body, lower-body, arms, legs. A weight of 0 switches a node off.",
     {{"index", "DIR", "the index folder (motionsearch index --out)"},
+     {"server", "HOST:PORT", "a cluster's coordinator (motionsearch-coordinator)"},
+     {"deadline-ms", "N", "with --server: the call's deadline (default 10000)"},
+     {"strict", "", "with --server: fail rather than answer without every shard"},
      {"bvh", "FILE", "query motion file (.bvh or .amc)"},
      {"motion", "ID", "query by a take already in the index"},
      {"frames", "A:B", "frame range of the query take (end exclusive)"},
@@ -44,73 +53,55 @@ int Fail(absl::string_view message, int code = 1) {
   return code;
 }
 
-// Sets every node at or below one of `roots` to 1 and all others to 0.
-std::array<float, kNumBodyNodes> OnlyBelow(std::initializer_list<BodyNode> roots) {
-  std::array<float, kNumBodyNodes> w{};
-  for (int n = 0; n < kNumBodyNodes; ++n) {
-    for (std::optional<BodyNode> a = NodeAt(n); a; a = NodeParent(*a)) {
-      if (std::find(roots.begin(), roots.end(), *a) != roots.end()) w[n] = 1;
+// ---- Flags ----
+
+// The query plan the flags describe; InvalidArgument (exit 2) for bad usage.
+absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
+  QueryPlan plan;
+  const int forms = args.Has("bvh") + args.Has("motion") + args.Has("part");
+  if (forms != 1) {
+    return absl::InvalidArgumentError("give exactly one query form: --bvh FILE, --motion ID, or --part NODE=SOURCE...");
+  }
+  if (args.Has("frames") && args.Has("part")) {
+    return absl::InvalidArgumentError("--frames goes with --bvh or --motion; use SOURCE@A:B");
+  }
+  if (absl::Status st = ParseMatchFlags(args, &plan.options.match); !st.ok()) return st;
+  if (std::optional<std::string> v = args.Get("top");
+      v && (!absl::SimpleAtoi(*v, &plan.options.top_n) || plan.options.top_n < 1 || plan.options.top_n > 100000)) {
+    return absl::InvalidArgumentError("--top takes a whole number from 1 to 100000");
+  }
+  if (std::optional<std::string> v = args.Get("preset")) {
+    absl::StatusOr<NodeWeights> w = WeightsPreset(*v);
+    if (!w.ok()) return w.status();
+    plan.options.weights = *w;
+  }
+  for (const std::string& w : args.GetAll("weights")) {
+    if (absl::Status st = ApplyWeightsText(w, &plan.options.weights); !st.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("--weights: ", st.message()));
     }
   }
-  return w;
-}
-
-absl::StatusOr<std::array<float, kNumBodyNodes>> Preset(const std::string& name) {
-  if (name == "upper-body") return OnlyBelow({BodyNode::kUpperBody});
-  if (name == "lower-body") return OnlyBelow({BodyNode::kLowerBody});
-  if (name == "arms") return OnlyBelow({BodyNode::kLeftArmHand, BodyNode::kRightArmHand});
-  if (name == "legs") return OnlyBelow({BodyNode::kLeftLegFoot, BodyNode::kRightLegFoot});
-  return absl::InvalidArgumentError(absl::StrCat("unknown preset '", name, "' (upper-body, lower-body, arms, legs)"));
-}
-
-absl::Status ApplyWeights(const std::string& text, std::array<float, kNumBodyNodes>* weights) {
-  for (absl::string_view item : absl::StrSplit(text, ',', absl::SkipEmpty())) {
-    const std::pair<std::string, std::string> kv = absl::StrSplit(item, absl::MaxSplits('=', 1));
-    const std::optional<BodyNode> node = NodeFromName(kv.first);
-    float w = 0;
-    if (!node) return absl::InvalidArgumentError(absl::StrCat("--weights: unknown body node '", kv.first, "'"));
-    if (!absl::SimpleAtof(kv.second, &w) || !(w >= 0) || w > 1e6) {
-      return absl::InvalidArgumentError(absl::StrCat("--weights: expected ", kv.first, "=W with W >= 0, found '", item, "'"));
-    }
-    (*weights)[NodeIndex(*node)] = w;
-  }
-  return absl::OkStatus();
-}
-
-struct QueryContext {
-  const EmbeddedIndex* index;
-  std::vector<RigMap> rig_maps;
-};
-
-absl::StatusOr<EncodedQuery> FromFile(const QueryContext& ctx, const std::string& path,
-                                      const std::optional<FrameRange>& range) {
-  absl::StatusOr<Motion> motion = LoadMotion(path);
-  if (!motion.ok()) return motion.status();
-  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, ctx.rig_maps);
-  if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(path, ": ", rig.status().message()));
-  return QueryFromMotion(*motion, *rig, ctx.index->library(), range);
-}
-
-absl::StatusOr<EncodedQuery> FromStored(const QueryContext& ctx, const std::string& id,
-                                        const std::optional<FrameRange>& range) {
-  const EncodedMotion* m = ctx.index->FindMotion(id);
-  if (m == nullptr) return absl::NotFoundError(absl::StrCat("no motion '", id, "' in the index"));
-  return QueryFromEncoded(*m, range);
-}
-
-// SOURCE of --part: FILE or motion:ID, with an optional @A:B.
-absl::StatusOr<EncodedQuery> FromSource(const QueryContext& ctx, std::string source) {
   std::optional<FrameRange> range;
-  if (const size_t at = source.rfind('@'); at != std::string::npos) {
-    absl::StatusOr<FrameRange> r = ParseFrameRange(source.substr(at + 1));
+  if (std::optional<std::string> v = args.Get("frames")) {
+    absl::StatusOr<FrameRange> r = ParseFrameRange(*v);
     if (!r.ok()) return r.status();
     range = *r;
-    source.resize(at);
   }
-  constexpr absl::string_view kStored = "motion:";
-  if (absl::StartsWith(source, kStored)) return FromStored(ctx, source.substr(kStored.size()), range);
-  return FromFile(ctx, source, range);
+  if (std::optional<std::string> f = args.Get("bvh")) plan.single = QuerySource{false, *f, range};
+  if (std::optional<std::string> id = args.Get("motion")) plan.single = QuerySource{true, *id, range};
+  for (const std::string& p : args.GetAll("part")) {
+    const size_t eq = p.find('=');
+    const std::optional<BodyNode> node = eq == std::string::npos ? std::nullopt : NodeFromName(p.substr(0, eq));
+    if (!node) return absl::InvalidArgumentError(absl::StrCat("--part: expected NODE=SOURCE with a body node name, found '", p, "'"));
+    absl::StatusOr<QuerySource> source = ParseQuerySource(p.substr(eq + 1));
+    if (!source.ok()) return source.status();
+    plan.parts.emplace_back(*node, *std::move(source));
+  }
+  plan.include_self = args.Has("include-self");
+  plan.rig_map_paths = args.GetAll("rig-map");
+  return plan;
 }
+
+// ---- Output, the same for both backends ----
 
 nlohmann::json HitJson(int rank, const SearchHit& h) {
   nlohmann::json nodes;
@@ -118,6 +109,12 @@ nlohmann::json HitJson(int rank, const SearchHit& h) {
   return {{"rank", rank},         {"motion_id", h.motion_id}, {"source", h.source_path},
           {"score", h.score},     {"frames", {h.frames.begin, h.frames.end}}, {"shard", h.shard},
           {"node_scores", nodes}};
+}
+
+nlohmann::json ResultsJson(const std::vector<SearchHit>& hits, int searched) {
+  nlohmann::json out = {{"searched", searched}, {"results", nlohmann::json::array()}};
+  for (size_t i = 0; i < hits.size(); ++i) out["results"].push_back(HitJson(static_cast<int>(i) + 1, hits[i]));
+  return out;
 }
 
 void PrintHits(const std::vector<SearchHit>& hits, int searched) {
@@ -132,7 +129,103 @@ void PrintHits(const std::vector<SearchHit>& hits, int searched) {
   }
 }
 
+// ---- Embedded: an index folder in this process ----
+
+struct QueryContext {
+  const EmbeddedIndex* index;
+  std::vector<RigMap> rig_maps;
+};
+
+absl::StatusOr<EncodedQuery> FromSource(const QueryContext& ctx, const QuerySource& source) {
+  if (source.stored) {
+    const EncodedMotion* m = ctx.index->FindMotion(source.name);
+    if (m == nullptr) return absl::NotFoundError(absl::StrCat("no motion '", source.name, "' in the index"));
+    return QueryFromEncoded(*m, source.range);
+  }
+  absl::StatusOr<Motion> motion = LoadMotion(source.name);
+  if (!motion.ok()) return motion.status();
+  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, ctx.rig_maps);
+  if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(source.name, ": ", rig.status().message()));
+  return QueryFromMotion(*motion, *rig, ctx.index->library(), source.range);
+}
+
+int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(dir);
+  if (!index.ok()) return Fail(index.status().message());
+  QueryContext ctx{index->get(), {}};
+  for (const std::string& path : plan.rig_map_paths) {
+    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
+    if (!map.ok()) return Fail(map.status().message());
+    ctx.rig_maps.push_back(*std::move(map));
+  }
+  absl::StatusOr<EncodedQuery> query;
+  if (plan.single) {
+    query = FromSource(ctx, *plan.single);
+    if (plan.single->stored && !plan.include_self) plan.options.exclude_ids.push_back(plan.single->name);
+  } else {
+    std::vector<QueryPart> parts;
+    for (const auto& [node, source] : plan.parts) {
+      absl::StatusOr<EncodedQuery> q = FromSource(ctx, source);
+      if (!q.ok()) return Fail(q.status().message());
+      parts.push_back({node, *std::move(q)});
+    }
+    query = HybridQuery(parts);
+  }
+  if (!query.ok()) return Fail(query.status().message());
+
+  const std::vector<SearchHit> hits = (*index)->Search(*query, plan.options);
+  if (json) {
+    std::cout << ResultsJson(hits, (*index)->num_motions()).dump(2) << "\n";
+  } else {
+    PrintHits(hits, (*index)->num_motions());
+  }
+  return 0;
+}
+
+// ---- Remote: a cluster's coordinator ----
+
+int RunRemote(const RemoteOptions& remote, const QueryPlan& plan, bool json) {
+  absl::StatusOr<v1::SearchRequest> request = SearchRequestFor(plan, remote.strict);
+  if (!request.ok()) return Fail(request.status().message());
+  absl::StatusOr<v1::SearchResponse> response = SearchRemote(remote, *request);
+  if (!response.ok()) return Fail(response.status().message());
+  std::vector<SearchHit> hits;
+  for (const v1::SearchHit& h : response->hits()) {
+    absl::StatusOr<SearchHit> hit = wire::HitFromWire(h);
+    if (!hit.ok()) return Fail(absl::StrCat(remote.server, " sent a malformed result: ", hit.status().message()));
+    hits.push_back(*std::move(hit));
+  }
+  for (const std::string& e : response->shard_errors()) absl::FPrintF(stderr, "motionsearch query: %s\n", e);
+  if (json) {
+    nlohmann::json out = ResultsJson(hits, response->motions_searched());
+    out["shards_total"] = response->shards_total();
+    out["shards_answered"] = response->shards_answered();
+    out["partial"] = response->partial();
+    out["shard_errors"] = std::vector<std::string>(response->shard_errors().begin(), response->shard_errors().end());
+    std::cout << out.dump(2) << "\n";
+  } else {
+    PrintHits(hits, response->motions_searched());
+    absl::PrintF("shards answered %d of %d%s\n", response->shards_answered(), response->shards_total(),
+                 response->partial() ? " PARTIAL" : "");
+  }
+  return 0;
+}
+
 }  // namespace
+
+absl::StatusOr<QuerySource> ParseQuerySource(std::string text) {
+  QuerySource source;
+  if (const size_t at = text.rfind('@'); at != std::string::npos) {
+    absl::StatusOr<FrameRange> r = ParseFrameRange(text.substr(at + 1));
+    if (!r.ok()) return r.status();
+    source.range = *r;
+    text.resize(at);
+  }
+  constexpr absl::string_view kStored = "motion:";
+  source.stored = absl::StartsWith(text, kStored);
+  source.name = source.stored ? text.substr(kStored.size()) : text;
+  return source;
+}
 
 int RunQuery(const std::vector<std::string>& argv) {
   absl::StatusOr<Args> args = Args::Parse(kSpec, argv);
@@ -142,70 +235,22 @@ int RunQuery(const std::vector<std::string>& argv) {
     return 0;
   }
   if (!args->positional().empty()) return Fail(absl::StrCat("unexpected argument '", args->positional()[0], "'"), 2);
-  const std::optional<std::string> dir = args->Get("index");
-  if (!dir) return Fail("--index DIR is required (see --help)", 2);
-  const int forms = args->Has("bvh") + args->Has("motion") + args->Has("part");
-  if (forms != 1) return Fail("give exactly one query form: --bvh FILE, --motion ID, or --part NODE=SOURCE...", 2);
-  if (args->Has("frames") && args->Has("part")) return Fail("--frames goes with --bvh or --motion; use SOURCE@A:B", 2);
+  if (args->Has("index") == args->Has("server")) return Fail("give exactly one of --index DIR and --server HOST:PORT (see --help)", 2);
+  if (args->Has("index") && (args->Has("deadline-ms") || args->Has("strict"))) {
+    return Fail("--deadline-ms and --strict go with --server", 2);
+  }
+  absl::StatusOr<QueryPlan> plan = PlanFromFlags(*args);
+  if (!plan.ok()) return Fail(plan.status().message(), 2);
+  if (std::optional<std::string> dir = args->Get("index")) return RunEmbedded(*dir, *std::move(plan), args->Has("json"));
 
-  SearchOptions options;
-  if (absl::Status st = ParseMatchFlags(*args, &options.match); !st.ok()) return Fail(st.message(), 2);
-  if (std::optional<std::string> v = args->Get("top");
-      v && (!absl::SimpleAtoi(*v, &options.top_n) || options.top_n < 1 || options.top_n > 100000)) {
-    return Fail("--top takes a whole number from 1 to 100000", 2);
+  RemoteOptions remote;
+  remote.server = *args->Get("server");
+  remote.strict = args->Has("strict");
+  if (std::optional<std::string> v = args->Get("deadline-ms");
+      v && (!absl::SimpleAtoi(*v, &remote.deadline_ms) || remote.deadline_ms < 1)) {
+    return Fail("--deadline-ms takes a whole number of milliseconds, at least 1", 2);
   }
-  if (std::optional<std::string> v = args->Get("preset")) {
-    absl::StatusOr<std::array<float, kNumBodyNodes>> w = Preset(*v);
-    if (!w.ok()) return Fail(w.status().message(), 2);
-    options.weights = *w;
-  }
-  for (const std::string& w : args->GetAll("weights")) {
-    if (absl::Status st = ApplyWeights(w, &options.weights); !st.ok()) return Fail(st.message(), 2);
-  }
-  std::optional<FrameRange> range;
-  if (std::optional<std::string> v = args->Get("frames")) {
-    absl::StatusOr<FrameRange> r = ParseFrameRange(*v);
-    if (!r.ok()) return Fail(r.status().message(), 2);
-    range = *r;
-  }
-
-  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(*dir);
-  if (!index.ok()) return Fail(index.status().message());
-  QueryContext ctx{index->get(), {}};
-  for (const std::string& path : args->GetAll("rig-map")) {
-    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
-    if (!map.ok()) return Fail(map.status().message());
-    ctx.rig_maps.push_back(*std::move(map));
-  }
-  absl::StatusOr<EncodedQuery> query;
-  if (std::optional<std::string> f = args->Get("bvh")) {
-    query = FromFile(ctx, *f, range);
-  } else if (std::optional<std::string> id = args->Get("motion")) {
-    query = FromStored(ctx, *id, range);
-    if (!args->Has("include-self")) options.exclude_ids.push_back(*id);
-  } else {
-    std::vector<QueryPart> parts;
-    for (const std::string& p : args->GetAll("part")) {
-      const size_t eq = p.find('=');
-      const std::optional<BodyNode> node = eq == std::string::npos ? std::nullopt : NodeFromName(p.substr(0, eq));
-      if (!node) return Fail(absl::StrCat("--part: expected NODE=SOURCE with a body node name, found '", p, "'"), 2);
-      absl::StatusOr<EncodedQuery> q = FromSource(ctx, p.substr(eq + 1));
-      if (!q.ok()) return Fail(q.status().message());
-      parts.push_back({*node, *std::move(q)});
-    }
-    query = HybridQuery(parts);
-  }
-  if (!query.ok()) return Fail(query.status().message());
-
-  const std::vector<SearchHit> hits = (*index)->Search(*query, options);
-  if (args->Has("json")) {
-    nlohmann::json out = {{"searched", (*index)->num_motions()}, {"results", nlohmann::json::array()}};
-    for (size_t i = 0; i < hits.size(); ++i) out["results"].push_back(HitJson(static_cast<int>(i) + 1, hits[i]));
-    std::cout << out.dump(2) << "\n";
-  } else {
-    PrintHits(hits, (*index)->num_motions());
-  }
-  return 0;
+  return RunRemote(remote, *plan, args->Has("json"));
 }
 
 }  // namespace motionsearch::cli

@@ -12,6 +12,7 @@ int RunInspect(const std::vector<std::string>& argv);
 int RunIndex(const std::vector<std::string>& argv);
 int RunQuery(const std::vector<std::string>& argv);
 int RunEval(const std::vector<std::string>& argv);
+int RunStatus(const std::vector<std::string>& argv);
 
 }  // namespace motionsearch::cli
 

@@ -25,9 +25,12 @@ add_library(motionsearch_common STATIC
   index/encoded_motion.cc
   index/shard_index.cc
   index/index_builder.cc
+  index/manifest.cc
   search/scoring.cc
   search/query.cc
   search/searcher.cc
+  search/weights.cc
+  search/query_check.cc
   eval/metrics.cc
   eval/baselines.cc
 )
@@ -47,4 +50,6 @@ ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(index_test index/record_file_test.cc)
 ms_add_test(util_test util/files_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc)
+ms_add_test(weights_test search/weights_test.cc)
+ms_add_test(query_check_test search/query_check_test.cc)
 ms_add_test(eval_test eval/eval_test.cc)

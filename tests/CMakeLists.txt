@@ -11,3 +11,7 @@ ms_add_test(index_build_test index_build_test.cc)
 if(TARGET index_build_test)
   target_link_libraries(index_build_test PRIVATE ms_synth)
 endif()
+
+# The gRPC cluster with real server processes on loopback.
+add_subdirectory(cluster)
+add_subdirectory(deploy)

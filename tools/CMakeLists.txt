@@ -25,3 +25,8 @@ ms_add_test(grow_test grow/variation_test.cc)
 if(TARGET grow_test)
   target_link_libraries(grow_test PRIVATE ms_grow)
 endif()
+
+# Shard and coordinator processes on loopback, for the cluster tests and benchmarks.
+add_library(ms_local_cluster STATIC cluster/local_cluster.cc)
+target_include_directories(ms_local_cluster PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(ms_local_cluster PUBLIC motionsearch_common absl::time absl::strings)

@@ -5,11 +5,9 @@
 #include <filesystem>
 #include <limits>
 
-#include <nlohmann/json.hpp>
-
 #include "absl/strings/str_cat.h"
-#include "common/index/index_builder.h"
-#include "common/util/files.h"
+#include "common/index/manifest.h"
+#include "common/search/query_check.h"
 
 namespace motionsearch {
 namespace {
@@ -25,22 +23,6 @@ FrameRange BestRange(const EncodedMotion& m, const std::array<ListScore, kNumBod
     return {m.lists[n][s.run_begin].begin, m.lists[n][s.run_end - 1].end};
   }
   return {0, m.info.num_frames};
-}
-
-// A shard names its library by id, so its pattern ids fit unless the file
-// was made by hand; checked anyway, since the scorer indexes the maps by them.
-absl::Status CheckPatternIds(const ShardIndex& shard, const PatternLibrary& library, const std::string& file) {
-  for (const EncodedMotion& m : shard.motions) {
-    for (int n = 0; n < kNumBodyNodes; ++n) {
-      for (const PatternEntry& e : m.lists[n]) {
-        if (e.pattern >= library.num_patterns(NodeAt(n))) {
-          return absl::DataLossError(absl::StrCat(file, ": motion ", m.info.id, " names pattern ", e.pattern, " of ",
-                                                  NodeName(NodeAt(n)), ", which has ", library.num_patterns(NodeAt(n))));
-        }
-      }
-    }
-  }
-  return absl::OkStatus();
 }
 
 }  // namespace
@@ -218,33 +200,39 @@ const EncodedMotion* ShardSearcher::FindMotion(const std::string& id) const {
   return it != shard_.motions.end() && it->info.id == id ? &*it : nullptr;
 }
 
-absl::StatusOr<std::unique_ptr<EmbeddedIndex>> EmbeddedIndex::Load(const std::string& dir) {
-  namespace fs = std::filesystem;
-  const std::string manifest_path = (fs::path(dir) / kManifestFileName).string();
-  absl::StatusOr<std::string> text = ReadFileToString(manifest_path, int64_t{1} << 24, "");
-  if (!text.ok()) {
-    return absl::NotFoundError(absl::StrCat(dir, " is not a complete index (", text.status().message(), ")"));
+absl::StatusOr<std::unique_ptr<EmbeddedIndex>> EmbeddedIndex::Load(const std::string& dir,
+                                                                   std::optional<int> only_shard) {
+  absl::StatusOr<IndexManifest> manifest = ReadIndexManifest(dir);
+  if (!manifest.ok()) return manifest.status();
+  if (only_shard && (*only_shard < 0 || *only_shard >= manifest->num_shards())) {
+    return absl::InvalidArgumentError(absl::StrCat("shard ", *only_shard, ": the index in ", dir, " has shards 0 to ",
+                                                   manifest->num_shards() - 1));
   }
-  const nlohmann::json manifest = nlohmann::json::parse(*text, nullptr, /*allow_exceptions=*/false);
-  if (manifest.is_discarded() || !manifest.contains("shards") || !manifest["shards"].is_array() ||
-      !manifest.contains("library") || !manifest["library"].contains("id")) {
-    return absl::DataLossError(absl::StrCat(manifest_path, ": not a motion-search index manifest"));
+  absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(manifest->library_path);
+  if (!library.ok()) return library.status();
+  if (library->id() != manifest->library_id) {
+    return absl::FailedPreconditionError(absl::StrCat(dir, ": the manifest names library ", manifest->library_id,
+                                                      " but ", manifest->library_path, " is ", library->id()));
   }
   auto index = std::unique_ptr<EmbeddedIndex>(new EmbeddedIndex());
-  absl::StatusOr<PatternLibrary> library = PatternLibrary::Load((fs::path(dir) / kLibraryFileName).string());
-  if (!library.ok()) return library.status();
-  if (library->id() != manifest["library"]["id"].get<std::string>()) {
-    return absl::FailedPreconditionError(absl::StrCat(manifest_path, ": names library ",
-                                                      manifest["library"]["id"].get<std::string>(),
-                                                      " but the library file is ", library->id()));
-  }
   index->library_ = std::make_unique<PatternLibrary>(*std::move(library));
-  for (const nlohmann::json& s : manifest["shards"]) {
-    if (!s.contains("file") || !s["file"].is_string()) return absl::DataLossError(absl::StrCat(manifest_path, ": bad shard entry"));
-    const std::string path = (fs::path(dir) / s["file"].get<std::string>()).string();
+  for (int s = 0; s < manifest->num_shards(); ++s) {
+    if (only_shard && s != *only_shard) continue;
+    const std::string& path = manifest->shard_paths[s];
     absl::StatusOr<ShardIndex> shard = LoadShard(path, index->library_->id());
     if (!shard.ok()) return shard.status();
-    if (absl::Status st = CheckPatternIds(*shard, *index->library_, path); !st.ok()) return st;
+    if (shard->shard != s || shard->num_shards != manifest->num_shards()) {
+      return absl::DataLossError(absl::StrCat(path, ": holds shard ", shard->shard, " of ", shard->num_shards,
+                                              ", but the manifest lists it as shard ", s, " of ",
+                                              manifest->num_shards()));
+    }
+    // The shard names its library by id, so its pattern ids fit unless the
+    // file was made by hand; checked anyway, since the scorer indexes by them.
+    for (const EncodedMotion& m : shard->motions) {
+      if (absl::Status st = CheckMotionPatterns(m, *index->library_); !st.ok()) {
+        return absl::DataLossError(absl::StrCat(path, ": ", st.message()));
+      }
+    }
     index->shards_.push_back(std::make_unique<ShardSearcher>(index->library_.get(), *std::move(shard)));
   }
   return index;

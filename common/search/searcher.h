@@ -11,6 +11,7 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -101,8 +102,12 @@ class ShardSearcher : public MotionSearcher {
 
 class EmbeddedIndex : public MotionSearcher {
  public:
-  // Loads an index folder written by BuildIndex.
-  static absl::StatusOr<std::unique_ptr<EmbeddedIndex>> Load(const std::string& dir);
+  // Loads an index folder written by BuildIndex: its library and every
+  // shard, or only `only_shard` (a shard server's part). Checks that the
+  // manifest, library and shard files agree (library id, shard number and
+  // count) and that every stored pattern id exists in the library.
+  static absl::StatusOr<std::unique_ptr<EmbeddedIndex>> Load(const std::string& dir,
+                                                             std::optional<int> only_shard = std::nullopt);
   std::vector<SearchHit> Search(const EncodedQuery& query, const SearchOptions& options) const override;
   const EncodedMotion* FindMotion(const std::string& id) const override;
   int num_motions() const override;

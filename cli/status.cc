@@ -1,0 +1,86 @@
+// motionsearch status: a cluster's state as its coordinator sees it; exits 0
+// only when every shard has a serving replica, so a launcher can poll it.
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "cli/args.h"
+#include "cli/remote.h"
+#include "cli/verbs.h"
+
+namespace motionsearch::cli {
+namespace {
+
+const VerbSpec kSpec = {
+    "status",
+    "--server HOST:PORT [--deadline-ms N] [--json]",
+    "Prints the cluster's status from its coordinator: the library id, every shard's replicas and\n"
+    "whether each serves (and if not, why), and the motion count. Exits 0 when every shard has a\n"
+    "serving replica, 1 otherwise or when the coordinator cannot be reached.",
+    {{"server", "HOST:PORT", "the cluster's coordinator"},
+     {"deadline-ms", "N", "the call's deadline (default 10000)"},
+     {"json", "", "print the status as JSON"}}};
+
+int Fail(absl::string_view message, int code = 1) {
+  absl::FPrintF(stderr, "motionsearch status: %s\n", message);
+  return code;
+}
+
+nlohmann::json StatusJson(const v1::ClusterStatus& status) {
+  nlohmann::json shards = nlohmann::json::array();
+  for (const v1::ShardStatus& s : status.shards()) {
+    nlohmann::json replicas = nlohmann::json::array();
+    for (const v1::ReplicaStatus& r : s.replicas()) {
+      replicas.push_back({{"address", r.address()}, {"serving", r.serving()}, {"error", r.error()},
+                          {"num_motions", r.num_motions()}});
+    }
+    shards.push_back({{"shard", s.shard()}, {"replicas", replicas}});
+  }
+  return {{"library_id", status.library_id()}, {"num_shards", status.num_shards()},
+          {"num_motions", status.num_motions()}, {"healthy", status.healthy()}, {"shards", shards}};
+}
+
+void PrintStatus(const v1::ClusterStatus& status) {
+  absl::PrintF("library %s: %d shards, %d motions, %s\n", status.library_id(), status.num_shards(),
+               status.num_motions(), status.healthy() ? "healthy" : "NOT HEALTHY");
+  for (const v1::ShardStatus& s : status.shards()) {
+    for (const v1::ReplicaStatus& r : s.replicas()) {
+      if (r.serving()) {
+        absl::PrintF("shard %d  %-24s serving, %d motions\n", s.shard(), r.address(), r.num_motions());
+      } else {
+        absl::PrintF("shard %d  %-24s NOT SERVING: %s\n", s.shard(), r.address(), r.error());
+      }
+    }
+  }
+}
+
+}  // namespace
+
+int RunStatus(const std::vector<std::string>& argv) {
+  absl::StatusOr<Args> args = Args::Parse(kSpec, argv);
+  if (!args.ok()) return Fail(args.status().message(), 2);
+  if (args->help()) {
+    std::cout << HelpText(kSpec);
+    return 0;
+  }
+  if (!args->positional().empty()) return Fail(absl::StrCat("unexpected argument '", args->positional()[0], "'"), 2);
+  RemoteOptions remote;
+  if (std::optional<std::string> v = args->Get("server")) remote.server = *v;
+  if (remote.server.empty()) return Fail("--server HOST:PORT is required (see --help)", 2);
+  if (std::optional<std::string> v = args->Get("deadline-ms");
+      v && (!absl::SimpleAtoi(*v, &remote.deadline_ms) || remote.deadline_ms < 1)) {
+    return Fail("--deadline-ms takes a whole number of milliseconds, at least 1", 2);
+  }
+  absl::StatusOr<v1::ClusterStatus> status = ClusterStatusRemote(remote);
+  if (!status.ok()) return Fail(status.status().message());
+  if (args->Has("json")) {
+    std::cout << StatusJson(*status).dump(2) << "\n";
+  } else {
+    PrintStatus(*status);
+  }
+  return status->healthy() ? 0 : 1;
+}
+
+}  // namespace motionsearch::cli

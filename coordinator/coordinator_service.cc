@@ -1,0 +1,390 @@
+#include "coordinator/coordinator_service.h"
+
+#include <algorithm>
+#include <filesystem>
+
+#include <grpc/support/time.h>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "common/import/asf_amc_reader.h"
+#include "common/import/bvh_reader.h"
+#include "common/index/shard_index.h"
+#include "common/search/query_check.h"
+#include "common/search/searcher.h"
+#include "proto/wire.h"
+
+namespace motionsearch::coordinator {
+namespace {
+
+constexpr int kDefaultPageSize = 100;
+constexpr int kMaxPageSize = 10000;
+// The most a call keeps back from its shard calls to answer in time.
+constexpr std::chrono::milliseconds kMaxReplyMargin{100};
+
+bool HasNoDeadline(const grpc::ServerContext* context) {
+  const gpr_timespec raw = context->raw_deadline();
+  return gpr_time_cmp(raw, gpr_inf_future(raw.clock_type)) == 0;
+}
+
+// Everything wrong with a query is the request's fault; ResolveFrameRange
+// says OutOfRange for a range past the take's end.
+absl::Status AsBadRequest(const absl::Status& st) {
+  if (st.code() == absl::StatusCode::kOutOfRange) return absl::InvalidArgumentError(st.message());
+  return st;
+}
+
+absl::Status WithField(const std::string& field, const absl::Status& st) {
+  return absl::Status(st.code(), absl::StrCat(field, ": ", st.message()));
+}
+
+// "shard 2: DEADLINE_EXCEEDED: 127.0.0.1:7002: DEADLINE_EXCEEDED: ..."
+std::string ShardError(int shard, const absl::Status& st) {
+  return absl::StrCat("shard ", shard, ": ", absl::StatusCodeToString(st.code()), ": ", st.message());
+}
+
+// No shard answered: DEADLINE_EXCEEDED once the time for shards is up,
+// else UNAVAILABLE (retry later).
+absl::Status NoShardAnswered(Clock::time_point shards_deadline, const std::vector<std::string>& errors) {
+  const std::string message = absl::StrCat("no shard answered: ", absl::StrJoin(errors, "; "));
+  if (Clock::now() >= shards_deadline) return absl::DeadlineExceededError(message);
+  return absl::UnavailableError(message);
+}
+
+// An answer must come from the shard the replica is listed for, of an
+// index with as many shards as the topology: else motions would be missed
+// or counted twice while the answer claims to be whole.
+AcceptFn<v1::ShardSearchResponse> FromListedShard(int num_shards) {
+  return [num_shards](const Replica& replica, const v1::ShardSearchResponse& response) {
+    if (response.shard() == replica.shard() && response.num_shards() == num_shards) return absl::OkStatus();
+    return absl::FailedPreconditionError(absl::StrCat("answered as shard ", response.shard(), " of ",
+                                                      response.num_shards(), ", but the topology lists it as shard ",
+                                                      replica.shard(), " of ", num_shards));
+  };
+}
+
+absl::Status HitsFromWire(const v1::ShardSearchResponse& response, int shard, std::vector<SearchHit>* hits) {
+  for (const v1::SearchHit& h : response.hits()) {
+    absl::StatusOr<SearchHit> hit = wire::HitFromWire(h);
+    if (!hit.ok()) return absl::InternalError(absl::StrCat("a malformed answer: ", hit.status().message()));
+    hit->shard = shard;
+    hits->push_back(*std::move(hit));
+  }
+  return absl::OkStatus();
+}
+
+// The shards' answers merged into `response` (MergeHits: the embedded
+// engine's order), with one error line per shard that did not answer.
+void MergeAnswers(const std::vector<CallResult<v1::ShardSearchResponse>>& answers, int top_n,
+                  v1::SearchResponse* response) {
+  std::vector<std::vector<SearchHit>> lists;
+  int answered = 0, searched = 0;
+  for (int s = 0; s < static_cast<int>(answers.size()); ++s) {
+    std::vector<SearchHit> hits;
+    absl::Status st = answers[s].status;
+    if (st.ok()) st = HitsFromWire(answers[s].response, s, &hits);
+    if (!st.ok()) {
+      response->add_shard_errors(ShardError(s, st));
+      continue;
+    }
+    ++answered;
+    searched += answers[s].response.motions_searched();
+    lists.push_back(std::move(hits));
+  }
+  for (const SearchHit& h : MergeHits(std::move(lists), top_n)) wire::ToWire(h, response->add_hits());
+  const int total = static_cast<int>(answers.size());
+  response->set_shards_total(total);
+  response->set_shards_answered(answered);
+  response->set_partial(answered < total);
+  response->set_motions_searched(searched);
+}
+
+}  // namespace
+
+CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topology& topology,
+                                       CoordinatorOptions options)
+    : library_(library), options_(std::move(options)), pool_(topology, options_.max_message_mb) {}
+
+CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerContext* context) const {
+  const Clock::time_point now = Clock::now();
+  Deadlines d;
+  d.caller = HasNoDeadline(context) ? now + options_.default_deadline : context->deadline();
+  const auto left = std::max(Clock::duration::zero(), d.caller - now);
+  d.shards = d.caller - std::min<Clock::duration>(kMaxReplyMargin, left / 10);
+  return {d, context};
+}
+
+CallPolicy CoordinatorService::PolicyUntil(Clock::time_point deadline) const {
+  return {deadline, options_.attempt_timeout};
+}
+
+std::vector<std::vector<std::shared_ptr<Replica>>> CoordinatorService::AllShardOrders() {
+  std::vector<std::vector<std::shared_ptr<Replica>>> orders;
+  for (int s = 0; s < pool_.num_shards(); ++s) orders.push_back(pool_.AttemptOrder(s));
+  return orders;
+}
+
+absl::StatusOr<std::vector<RigMap>> CoordinatorService::RigMapsFor(const v1::SearchRequest& request) const {
+  std::vector<RigMap> maps;
+  for (int i = 0; i < request.rig_maps_size(); ++i) {
+    absl::StatusOr<RigMap> map = ParseRigMap(request.rig_maps(i), absl::StrCat("rig_maps[", i, "]"));
+    if (!map.ok()) return absl::InvalidArgumentError(map.status().message());
+    maps.push_back(*std::move(map));
+  }
+  maps.insert(maps.end(), options_.rig_maps.begin(), options_.rig_maps.end());
+  return maps;
+}
+
+// ---- Search ----
+
+grpc::Status CoordinatorService::Search(grpc::ServerContext* context, const v1::SearchRequest* request,
+                                        v1::SearchResponse* response) {
+  return wire::ToGrpcStatus(DoSearch(ScopeOf(context), *request, response));
+}
+
+absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::SearchRequest& request,
+                                          v1::SearchResponse* response) {
+  absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromRequest(request);
+  if (!options.ok()) return options.status();
+  absl::StatusOr<std::vector<RigMap>> rig_maps = RigMapsFor(request);
+  if (!rig_maps.ok()) return rig_maps.status();
+  absl::StatusOr<EncodedQuery> query = EncodeQuery(scope, request, *rig_maps, &options->exclude_ids);
+  if (!query.ok()) return query.status();
+  if (absl::Status st = CheckEncodedQuery(*query, *library_); !st.ok()) return st;
+
+  // Encoded once, sent to every shard.
+  auto shard_request = std::make_shared<v1::ShardSearchRequest>();
+  shard_request->set_library_id(library_->id());
+  wire::ToWire(*query, shard_request->mutable_query());
+  wire::ToWire(*options, shard_request.get());
+  std::vector<CallResult<v1::ShardSearchResponse>> answers =
+      CallWithFailover<v1::ShardSearchRequest, v1::ShardSearchResponse>(
+          AllShardOrders(), shard_request, &StartSearch, PolicyUntil(scope.deadlines.shards),
+          FromListedShard(pool_.num_shards()), scope.context);
+  MergeAnswers(answers, options->top_n, response);
+  if (response->shards_answered() == 0) {
+    return NoShardAnswered(scope.deadlines.shards, {response->shard_errors().begin(), response->shard_errors().end()});
+  }
+  if (request.strict() && response->partial()) {
+    return absl::UnavailableError(absl::StrCat("strict: ", response->shards_total() - response->shards_answered(),
+                                               " of ", response->shards_total(), " shards did not answer: ",
+                                               absl::StrJoin(response->shard_errors(), "; ")));
+  }
+  response->set_library_id(library_->id());
+  return absl::OkStatus();
+}
+
+absl::StatusOr<EncodedQuery> CoordinatorService::EncodeQuery(const CallScope& scope, const v1::SearchRequest& request,
+                                                             const std::vector<RigMap>& rig_maps,
+                                                             std::vector<std::string>* exclude_ids) {
+  if (request.has_query() == (request.parts_size() > 0)) {
+    return absl::InvalidArgumentError("give exactly one of query (one source) and parts (a hybrid query)");
+  }
+  if (request.has_query()) {
+    const v1::MotionSource& source = request.query();
+    // As `motionsearch query --motion ID` does: the query's own take would rank first.
+    if (source.has_motion_id() && !request.include_self()) exclude_ids->push_back(source.motion_id());
+    return EncodeSource(scope, source, "query", rig_maps);
+  }
+  std::vector<QueryPart> parts;
+  for (int i = 0; i < request.parts_size(); ++i) {
+    const v1::QueryPart& part = request.parts(i);
+    const std::optional<BodyNode> node = NodeFromName(part.node());
+    if (!node) return absl::InvalidArgumentError(absl::StrCat("parts[", i, "].node: unknown body node '", part.node(), "'"));
+    absl::StatusOr<EncodedQuery> q = EncodeSource(scope, part.source(), absl::StrCat("parts[", i, "].source"), rig_maps);
+    if (!q.ok()) return q.status();
+    parts.push_back({*node, *std::move(q)});
+  }
+  return HybridQuery(parts);
+}
+
+absl::StatusOr<EncodedQuery> CoordinatorService::EncodeSource(const CallScope& scope, const v1::MotionSource& source,
+                                                              const std::string& field,
+                                                              const std::vector<RigMap>& rig_maps) {
+  absl::StatusOr<std::optional<FrameRange>> frames = wire::FramesFromWire(source);
+  if (!frames.ok()) return WithField(field + ".frames", frames.status());
+  switch (source.source_case()) {
+    case v1::MotionSource::kMotionId: {
+      if (source.motion_id().empty()) return absl::InvalidArgumentError(field + ".motion_id is empty");
+      absl::StatusOr<v1::Motion> wire_motion = FetchMotion(scope, source.motion_id());
+      if (!wire_motion.ok()) return wire_motion.status();
+      absl::StatusOr<EncodedMotion> motion = wire::MotionFromWire(*wire_motion);
+      if (!motion.ok()) return absl::InternalError(absl::StrCat("a shard sent a malformed motion: ", motion.status().message()));
+      absl::StatusOr<EncodedQuery> q = QueryFromEncoded(*motion, *frames);
+      if (!q.ok()) return AsBadRequest(q.status());
+      return q;
+    }
+    case v1::MotionSource::kFile:
+      return EncodeFile(source.file(), *frames, rig_maps);
+    case v1::MotionSource::SOURCE_NOT_SET:
+      break;
+  }
+  return absl::InvalidArgumentError(field + ": give a motion_id or a file");
+}
+
+absl::StatusOr<EncodedQuery> CoordinatorService::EncodeFile(const v1::MotionFile& file,
+                                                            const std::optional<FrameRange>& frames,
+                                                            const std::vector<RigMap>& rig_maps) {
+  const std::string& name = file.name();
+  if (name.empty()) return absl::InvalidArgumentError("file.name is required: its extension (.bvh, .amc) gives the format");
+  const std::string ext = absl::AsciiStrToLower(std::filesystem::path(name).extension().string());
+  absl::StatusOr<Motion> motion;
+  if (ext == ".bvh") {
+    motion = ParseBvh(file.content(), name);
+  } else if (ext == ".amc") {
+    if (file.asf_content().empty()) {
+      return absl::InvalidArgumentError(absl::StrCat(name, ": an .amc file needs its .asf skeleton in asf_content"));
+    }
+    motion = ParseAsfAmc(file.asf_content(), absl::StrCat(name, " (asf_content)"), file.content(), name);
+  } else {
+    return absl::InvalidArgumentError(absl::StrCat(name, ": expected a .bvh or .amc file"));
+  }
+  if (!motion.ok()) return AsBadRequest(motion.status());
+  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
+  if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(name, ": ", rig.status().message()));
+  absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, *library_, frames);
+  if (!q.ok()) return AsBadRequest(q.status());
+  return q;
+}
+
+absl::StatusOr<v1::Motion> CoordinatorService::FetchMotion(const CallScope& scope, const std::string& id) {
+  const int shard = ShardOf(id, pool_.num_shards());
+  auto request = std::make_shared<v1::ShardGetMotionRequest>();
+  request->set_library_id(library_->id());
+  request->set_id(id);
+  AcceptFn<v1::Motion> same_take = [id](const Replica&, const v1::Motion& m) {
+    if (m.info().id() == id) return absl::OkStatus();
+    return absl::InternalError(absl::StrCat("asked for motion ", id, ", sent ", m.info().id()));
+  };
+  std::vector<CallResult<v1::Motion>> result = CallWithFailover<v1::ShardGetMotionRequest, v1::Motion>(
+      {pool_.AttemptOrder(shard)}, request, &StartGetMotion, PolicyUntil(scope.deadlines.shards), same_take,
+      scope.context);
+  const absl::Status& st = result[0].status;
+  if (st.code() == absl::StatusCode::kNotFound) return absl::NotFoundError(absl::StrCat("no motion '", id, "' in the index"));
+  if (!st.ok()) {
+    return absl::Status(st.code(), absl::StrCat("shard ", shard, ", which holds motion ", id,
+                                                " if any does, did not answer: ", st.message()));
+  }
+  return std::move(result[0].response);
+}
+
+// ---- ListMotions, GetMotion ----
+
+grpc::Status CoordinatorService::ListMotions(grpc::ServerContext* context, const v1::ListMotionsRequest* request,
+                                             v1::ListMotionsResponse* response) {
+  return wire::ToGrpcStatus(DoListMotions(ScopeOf(context), *request, response));
+}
+
+absl::Status CoordinatorService::DoListMotions(const CallScope& scope, const v1::ListMotionsRequest& request,
+                                               v1::ListMotionsResponse* response) {
+  if (request.page_size() < 0 || request.page_size() > kMaxPageSize) {
+    return absl::InvalidArgumentError(absl::StrCat("page_size must be from 0 to ", kMaxPageSize, " (0 = ",
+                                                   kDefaultPageSize, "), found ", request.page_size()));
+  }
+  const int page_size = request.page_size() == 0 ? kDefaultPageSize : request.page_size();
+  auto shard_request = std::make_shared<v1::ShardListMotionsRequest>();
+  shard_request->set_library_id(library_->id());
+  shard_request->set_after_id(request.page_token());
+  // One more than a page: whether any shard has more says if another page follows.
+  shard_request->set_limit(page_size + 1);
+  std::vector<CallResult<v1::ShardListMotionsResponse>> results =
+      CallWithFailover<v1::ShardListMotionsRequest, v1::ShardListMotionsResponse>(
+          AllShardOrders(), shard_request, &StartListMotions, PolicyUntil(scope.deadlines.shards), nullptr,
+          scope.context);
+
+  std::vector<v1::MotionInfo> motions;
+  std::vector<std::string> errors;
+  for (int s = 0; s < static_cast<int>(results.size()); ++s) {
+    if (!results[s].status.ok()) {
+      errors.push_back(ShardError(s, results[s].status));
+      continue;
+    }
+    for (v1::MotionInfo& m : *results[s].response.mutable_motions()) {
+      if (m.id() > request.page_token()) motions.push_back(std::move(m));
+    }
+  }
+  if (errors.size() == results.size()) return NoShardAnswered(scope.deadlines.shards, errors);
+  std::sort(motions.begin(), motions.end(), [](const v1::MotionInfo& a, const v1::MotionInfo& b) { return a.id() < b.id(); });
+  const bool more = static_cast<int>(motions.size()) > page_size;
+  if (more) motions.resize(page_size);
+  for (v1::MotionInfo& m : motions) *response->add_motions() = std::move(m);
+  response->set_next_page_token(more ? response->motions(page_size - 1).id() : "");
+  response->set_partial(!errors.empty());
+  return absl::OkStatus();
+}
+
+grpc::Status CoordinatorService::GetMotion(grpc::ServerContext* context, const v1::GetMotionRequest* request,
+                                           v1::Motion* response) {
+  if (request->id().empty()) return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "id is empty");
+  absl::StatusOr<v1::Motion> motion = FetchMotion(ScopeOf(context), request->id());
+  if (!motion.ok()) return wire::ToGrpcStatus(motion.status());
+  *response = *std::move(motion);
+  return grpc::Status::OK;
+}
+
+// ---- GetClusterStatus ----
+
+grpc::Status CoordinatorService::GetClusterStatus(grpc::ServerContext* context, const v1::ClusterStatusRequest*,
+                                                  v1::ClusterStatus* response) {
+  DoClusterStatus(ScopeOf(context), response);
+  return grpc::Status::OK;
+}
+
+void CoordinatorService::DoClusterStatus(const CallScope& scope, v1::ClusterStatus* response) {
+  const int num_shards = pool_.num_shards();
+  // Every replica on its own, so that each one's state is seen.
+  std::vector<std::vector<std::shared_ptr<Replica>>> orders;
+  for (int s = 0; s < num_shards; ++s) {
+    for (const std::shared_ptr<Replica>& r : pool_.replicas(s)) orders.push_back({r});
+  }
+  const std::string& library_id = library_->id();
+  AcceptFn<v1::ShardInfo> same_cluster = [library_id, num_shards](const Replica& r, const v1::ShardInfo& info) {
+    if (info.library_id() != library_id) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("serves library ", info.library_id(), ", not the coordinator's ", library_id));
+    }
+    if (info.shard() != r.shard() || info.num_shards() != num_shards) {
+      return absl::FailedPreconditionError(absl::StrCat("serves shard ", info.shard(), " of ", info.num_shards(),
+                                                        ", but the topology lists it as shard ", r.shard(), " of ",
+                                                        num_shards));
+    }
+    return absl::OkStatus();
+  };
+  // A short deadline: status is for launchers and people, who want it now.
+  const Clock::time_point deadline = std::min(scope.deadlines.shards, Clock::now() + options_.attempt_timeout);
+  std::vector<CallResult<v1::ShardInfo>> results = CallWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
+      orders, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, PolicyUntil(deadline), same_cluster,
+      scope.context);
+
+  response->set_library_id(library_id);
+  response->set_num_shards(num_shards);
+  for (int n = 0; n < kNumBodyNodes; ++n) response->add_nodes(std::string(NodeName(NodeAt(n))));
+  bool healthy = true;
+  int motions = 0;
+  size_t next = 0;
+  for (int s = 0; s < num_shards; ++s) {
+    v1::ShardStatus* shard = response->add_shards();
+    shard->set_shard(s);
+    bool counted = false;
+    for (const std::shared_ptr<Replica>& r : pool_.replicas(s)) {
+      const CallResult<v1::ShardInfo>& result = results[next++];
+      v1::ReplicaStatus* replica = shard->add_replicas();
+      replica->set_address(r->address());
+      replica->set_serving(result.status.ok());
+      if (result.status.ok()) {
+        replica->set_num_motions(result.response.num_motions());
+        if (!counted) motions += result.response.num_motions();
+        counted = true;
+      } else {
+        const absl::Status& why = result.last_attempt.ok() ? result.status : result.last_attempt;
+        replica->set_error(absl::StrCat(absl::StatusCodeToString(why.code()), ": ", why.message()));
+      }
+    }
+    healthy = healthy && counted;
+  }
+  response->set_num_motions(motions);
+  response->set_healthy(healthy);
+}
+
+}  // namespace motionsearch::coordinator

@@ -1,0 +1,104 @@
+// motionsearch-coordinator: the cluster's public gRPC server
+// (motionsearch.v1.MotionSearch, plus health and reflection).
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "cli/args.h"
+#include "coordinator/coordinator_service.h"
+#include "coordinator/topology.h"
+#include "rpc/serve.h"
+
+namespace motionsearch {
+namespace {
+
+cli::VerbSpec Spec() {
+  cli::VerbSpec spec{
+      "motionsearch-coordinator",
+      "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
+      "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--max-message-mb N]",
+      "Serves motionsearch.v1.MotionSearch: encodes each query once against the pattern library, fans it\n"
+      "out to every shard in parallel, retrying on a shard's next replica when one fails, and merges the\n"
+      "shards' top-N lists. Shards may be down at start: answers are then partial (or UNAVAILABLE in\n"
+      "strict mode) until they come up. The topology file has one line per shard, 'S ADDR [ADDR ...]'\n"
+      "(docs/cluster.md); --shard gives the same in shard order, one flag per shard. SIGTERM or SIGINT\n"
+      "stops it gracefully.",
+      {{"library", "FILE", "the index's pattern library (library.msl), the one the shards serve"},
+       {"topology", "FILE", "shards and their replica addresses, one line per shard"},
+       {"shard", "ADDR[,ADDR...]", "one shard's replica addresses; repeat in shard order"},
+       {"rig-map", "MAP", "a rig map file for query files on other rigs; repeatable"},
+       {"default-deadline-ms", "N", "deadline of calls that come without one (default 10000)"},
+       {"attempt-timeout-ms", "N", "longest attempt on one replica while another remains (default 2000)"}},
+  };
+  for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
+  return spec;
+}
+
+int Fail(absl::string_view message, int code = 1) {
+  absl::FPrintF(stderr, "motionsearch-coordinator: %s\n", message);
+  return code;
+}
+
+// A positive number of milliseconds, at most a day.
+absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::chrono::milliseconds* out) {
+  std::optional<std::string> v = args.Get(flag);
+  if (!v) return absl::OkStatus();
+  int64_t ms = 0;
+  if (!absl::SimpleAtoi(*v, &ms) || ms < 1 || ms > 86'400'000) {
+    return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes milliseconds from 1 to 86400000"));
+  }
+  *out = std::chrono::milliseconds(ms);
+  return absl::OkStatus();
+}
+
+int Run(const std::vector<std::string>& argv) {
+  const cli::VerbSpec spec = Spec();
+  absl::StatusOr<cli::Args> args = cli::Args::Parse(spec, argv);
+  if (!args.ok()) return Fail(args.status().message(), 2);
+  if (args->help()) {
+    std::cout << cli::HelpText(spec);
+    return 0;
+  }
+  if (!args->positional().empty()) return Fail(absl::StrCat("unexpected argument '", args->positional()[0], "'"), 2);
+  const std::optional<std::string> library_path = args->Get("library");
+  if (!library_path) return Fail("--library FILE is required (see --help)", 2);
+  if (args->Has("topology") == args->Has("shard")) return Fail("give exactly one of --topology FILE and --shard ADDR...", 2);
+  absl::StatusOr<rpc::ServeOptions> serve = rpc::ServeOptionsFromArgs(*args);
+  if (!serve.ok()) return Fail(serve.status().message(), 2);
+  coordinator::CoordinatorOptions options;
+  options.max_message_mb = serve->max_message_mb;
+  for (const auto& [flag, field] : {std::pair{"default-deadline-ms", &options.default_deadline},
+                                    std::pair{"attempt-timeout-ms", &options.attempt_timeout}}) {
+    if (absl::Status st = ParseMillis(*args, flag, field); !st.ok()) return Fail(st.message(), 2);
+  }
+  absl::StatusOr<Topology> topology = args->Has("topology") ? ReadTopologyFile(*args->Get("topology"))
+                                                            : TopologyFromFlags(args->GetAll("shard"));
+  if (!topology.ok()) return Fail(topology.status().message(), 2);
+  for (const std::string& path : args->GetAll("rig-map")) {
+    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
+    if (!map.ok()) return Fail(map.status().message());
+    options.rig_maps.push_back(*std::move(map));
+  }
+  absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(*library_path);
+  if (!library.ok()) return Fail(library.status().message());
+  absl::FPrintF(stderr, "motionsearch-coordinator: library %s, %d shards (%s)\n", library->id(), topology->num_shards(),
+                DescribeTopology(*topology));
+
+  coordinator::CoordinatorService service(&*library, *topology, std::move(options));
+  absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::MotionSearch::service_full_name()}});
+  if (!st.ok()) return Fail(st.message());
+  return 0;
+}
+
+}  // namespace
+}  // namespace motionsearch
+
+int main(int argc, char** argv) {
+  // Before any thread exists, so that every thread inherits the mask.
+  motionsearch::rpc::BlockShutdownSignals();
+  return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
+}

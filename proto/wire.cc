@@ -1,0 +1,232 @@
+#include "proto/wire.h"
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+
+namespace motionsearch::wire {
+namespace {
+
+// Per-node repeated fields must have one entry per body node.
+absl::Status CheckNodeCount(int count, absl::string_view field) {
+  if (count == kNumBodyNodes) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat(field, " must have ", kNumBodyNodes, " entries, one per body node, found ", count));
+}
+
+absl::Status CheckUnitRange(float value, absl::string_view field) {
+  if (value >= 0 && value <= 1) return absl::OkStatus();  // false for NaN
+  return absl::InvalidArgumentError(absl::StrCat(field, " must be from 0 to 1, found ", value));
+}
+
+absl::Status CheckMatch(const MatchParams& m) {
+  if (absl::Status st = CheckUnitRange(m.max_tolerance, "max_tolerance"); !st.ok()) return st;
+  if (absl::Status st = CheckUnitRange(m.alpha, "alpha"); !st.ok()) return st;
+  if (m.min_con_num < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("min_con_num must be at least 1, found ", m.min_con_num));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckTopN(int top_n) {
+  if (top_n >= 1 && top_n <= kMaxTopN) return absl::OkStatus();
+  return absl::InvalidArgumentError(absl::StrCat("top_n must be from 1 to ", kMaxTopN, ", found ", top_n));
+}
+
+void ListToWire(const std::vector<PatternEntry>& list, v1::PatternList* out) {
+  out->mutable_entries()->Reserve(static_cast<int>(list.size()));
+  for (const PatternEntry& e : list) {
+    v1::PatternEntry* w = out->add_entries();
+    w->set_pattern(e.pattern);
+    w->set_begin(e.begin);
+    w->set_end(e.end);
+  }
+}
+
+}  // namespace
+
+grpc::Status ToGrpcStatus(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+absl::Status FromGrpcStatus(const grpc::Status& status) {
+  if (status.ok()) return absl::OkStatus();
+  const int code = static_cast<int>(status.error_code());
+  // Codes are 1..16 in both; anything else a peer invents is Unknown.
+  const absl::StatusCode absl_code = code >= 1 && code <= 16 ? static_cast<absl::StatusCode>(code)
+                                                             : absl::StatusCode::kUnknown;
+  return absl::Status(absl_code, status.error_message());
+}
+
+void FramesToWire(const std::optional<FrameRange>& range, v1::MotionSource* out) {
+  if (!range) {
+    out->clear_frames();
+    return;
+  }
+  out->mutable_frames()->set_begin(range->begin);
+  out->mutable_frames()->set_end(range->end < 0 ? 0 : range->end);
+}
+
+absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::MotionSource& source) {
+  if (!source.has_frames()) return std::optional<FrameRange>();
+  const v1::FrameRange& f = source.frames();
+  if (f.begin() < 0 || f.end() < 0 || (f.end() != 0 && f.end() <= f.begin())) {
+    return absl::InvalidArgumentError(absl::StrCat("frames ", f.begin(), ":", f.end(),
+                                                   " is not a range: expected 0 <= begin < end, or end 0 for the "
+                                                   "take's end"));
+  }
+  return std::optional<FrameRange>(FrameRange{f.begin(), f.end() == 0 ? -1 : f.end()});
+}
+
+void ToWire(const SearchHit& hit, v1::SearchHit* out) {
+  out->set_motion_id(hit.motion_id);
+  out->set_source_path(hit.source_path);
+  out->set_score(hit.score);
+  out->mutable_frames()->set_begin(hit.frames.begin);
+  out->mutable_frames()->set_end(hit.frames.end);
+  out->mutable_node_scores()->Assign(hit.node_scores.begin(), hit.node_scores.end());
+  out->set_shard(hit.shard);
+}
+
+absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
+  if (absl::Status st = CheckNodeCount(hit.node_scores_size(), absl::StrCat("node_scores of hit ", hit.motion_id()));
+      !st.ok()) {
+    return st;
+  }
+  SearchHit out;
+  out.motion_id = hit.motion_id();
+  out.source_path = hit.source_path();
+  out.score = hit.score();
+  out.frames = {hit.frames().begin(), hit.frames().end()};
+  std::copy(hit.node_scores().begin(), hit.node_scores().end(), out.node_scores.begin());
+  out.shard = hit.shard();
+  return out;
+}
+
+void ToWire(const MotionInfo& info, int shard, v1::MotionInfo* out) {
+  out->set_id(info.id);
+  out->set_source_path(info.source_path);
+  out->set_fps(info.fps);
+  out->set_num_frames(info.num_frames);
+  out->set_shard(shard);
+}
+
+MotionInfo InfoFromWire(const v1::MotionInfo& info) {
+  return {info.id(), info.source_path(), info.fps(), info.num_frames()};
+}
+
+void ToWire(const EncodedMotion& motion, int shard, v1::Motion* out) {
+  ToWire(motion.info, shard, out->mutable_info());
+  out->clear_lists();
+  for (const std::vector<PatternEntry>& list : motion.lists) ListToWire(list, out->add_lists());
+}
+
+absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion) {
+  if (absl::Status st = CheckNodeCount(motion.lists_size(), absl::StrCat("lists of motion ", motion.info().id()));
+      !st.ok()) {
+    return st;
+  }
+  EncodedMotion out;
+  out.info = InfoFromWire(motion.info());
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    std::vector<PatternEntry>& list = out.lists[n];
+    list.reserve(motion.lists(n).entries_size());
+    for (const v1::PatternEntry& e : motion.lists(n).entries()) list.push_back({e.pattern(), e.begin(), e.end()});
+  }
+  return out;
+}
+
+void ToWire(const EncodedQuery& query, v1::EncodedQuery* out) {
+  out->clear_lists();
+  for (const std::vector<int32_t>& list : query.lists) {
+    v1::PatternList* w = out->add_lists();
+    w->mutable_entries()->Reserve(static_cast<int>(list.size()));
+    for (int32_t p : list) w->add_entries()->set_pattern(p);
+  }
+}
+
+absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query) {
+  if (absl::Status st = CheckNodeCount(query.lists_size(), "query lists"); !st.ok()) return st;
+  EncodedQuery out;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    out.lists[n].reserve(query.lists(n).entries_size());
+    for (const v1::PatternEntry& e : query.lists(n).entries()) out.lists[n].push_back(e.pattern());
+  }
+  return out;
+}
+
+void ToWire(const MatchParams& match, v1::MatchParams* out) {
+  out->set_max_tolerance(match.max_tolerance);
+  out->set_min_con_num(match.min_con_num);
+  out->set_alpha(match.alpha);
+}
+
+absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match) {
+  MatchParams out;
+  if (match.has_max_tolerance()) out.max_tolerance = match.max_tolerance();
+  if (match.has_min_con_num()) out.min_con_num = match.min_con_num();
+  if (match.has_alpha()) out.alpha = match.alpha();
+  if (absl::Status st = CheckMatch(out); !st.ok()) return absl::InvalidArgumentError(absl::StrCat("match.", st.message()));
+  return out;
+}
+
+void WeightsToWire(const NodeWeights& weights, google::protobuf::Map<std::string, float>* out) {
+  out->clear();
+  for (int n = 0; n < kNumBodyNodes; ++n) (*out)[std::string(NodeName(NodeAt(n)))] = weights[n];
+}
+
+void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out) {
+  out->set_top_n(options.top_n);
+  out->mutable_weights()->Assign(options.weights.begin(), options.weights.end());
+  out->set_max_tolerance(options.match.max_tolerance);
+  out->set_min_con_num(options.match.min_con_num);
+  out->set_alpha(options.match.alpha);
+  out->mutable_exclude_ids()->Assign(options.exclude_ids.begin(), options.exclude_ids.end());
+}
+
+absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request) {
+  SearchOptions out;
+  if (absl::Status st = CheckTopN(request.top_n()); !st.ok()) return st;
+  out.top_n = request.top_n();
+  if (request.weights_size() != 0) {
+    if (absl::Status st = CheckNodeCount(request.weights_size(), "weights"); !st.ok()) return st;
+    for (int n = 0; n < kNumBodyNodes; ++n) {
+      const float w = request.weights(n);
+      if (!(w >= 0 && w <= kMaxNodeWeight)) {
+        return absl::InvalidArgumentError(absl::StrCat("weights[", n, "] (", NodeName(NodeAt(n)), ") must be from 0 to ",
+                                                       kMaxNodeWeight, ", found ", w));
+      }
+      out.weights[n] = w;
+    }
+  }
+  out.match = {request.max_tolerance(), request.min_con_num(), request.alpha()};
+  if (absl::Status st = CheckMatch(out.match); !st.ok()) return st;
+  out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
+  return out;
+}
+
+absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request) {
+  SearchOptions out;
+  if (request.top_n() != 0) {
+    if (absl::Status st = CheckTopN(request.top_n()); !st.ok()) return st;
+    out.top_n = request.top_n();
+  }
+  if (!request.preset().empty()) {
+    absl::StatusOr<NodeWeights> w = WeightsPreset(request.preset());
+    if (!w.ok()) return absl::InvalidArgumentError(absl::StrCat("preset: ", w.status().message()));
+    out.weights = *w;
+  }
+  for (const auto& [node, weight] : request.weights()) {
+    if (absl::Status st = SetNodeWeight(node, weight, &out.weights); !st.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("weights: ", st.message()));
+    }
+  }
+  absl::StatusOr<MatchParams> match = MatchFromWire(request.match());
+  if (!match.ok()) return match.status();
+  out.match = *match;
+  out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
+  return out;
+}
+
+}  // namespace motionsearch::wire

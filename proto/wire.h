@@ -1,0 +1,79 @@
+// Conversions between the engine's types (common/) and the wire protocol's
+// messages (motionsearch/v1/motionsearch.proto), and between absl::Status and
+// grpc::Status. The one place where they are written, so that the shard, the
+// coordinator and the CLI agree on every field.
+//
+// ToWire never fails. The *FromWire functions check what a peer could get
+// wrong — per-node arrays that are not 18 long, ranges and parameters out of
+// bounds — and return InvalidArgument naming the field, so nothing that
+// arrives over the wire can index out of bounds. Floats are copied as they
+// are, so scores survive the wire bit for bit.
+// Pure functions; thread-safe.
+#ifndef MOTIONSEARCH_PROTO_WIRE_H_
+#define MOTIONSEARCH_PROTO_WIRE_H_
+
+#include <optional>
+#include <string>
+
+#include <grpcpp/support/status.h>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "common/index/encoded_motion.h"
+#include "common/search/query.h"
+#include "common/search/scoring.h"
+#include "common/search/searcher.h"
+#include "common/search/weights.h"
+#include "motionsearch/v1/motionsearch.pb.h"
+
+namespace motionsearch::wire {
+
+// The same code and message (absl and gRPC number their codes alike).
+grpc::Status ToGrpcStatus(const absl::Status& status);
+absl::Status FromGrpcStatus(const grpc::Status& status);
+
+// A query source's frames. Engine ranges use end -1 for "to the end of the
+// take" (ParseFrameRange), the wire uses end 0.
+void FramesToWire(const std::optional<FrameRange>& range, v1::MotionSource* out);
+// nullopt when the source has no `frames`; InvalidArgument for begin < 0 or
+// 0 < end <= begin. Ranges past the take's end are left to ResolveFrameRange.
+absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::MotionSource& source);
+
+void ToWire(const SearchHit& hit, v1::SearchHit* out);
+absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit);
+
+void ToWire(const MotionInfo& info, int shard, v1::MotionInfo* out);
+MotionInfo InfoFromWire(const v1::MotionInfo& info);
+
+void ToWire(const EncodedMotion& motion, int shard, v1::Motion* out);
+absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion);
+
+void ToWire(const EncodedQuery& query, v1::EncodedQuery* out);
+absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query);
+
+void ToWire(const MatchParams& match, v1::MatchParams* out);
+// Absent fields keep the paper's values.
+absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match);
+
+// All 18 nodes by name.
+void WeightsToWire(const NodeWeights& weights, google::protobuf::Map<std::string, float>* out);
+
+// What a shard needs besides the library id and the query: top_n, the 18
+// weights, the match parameters and the excluded ids.
+void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out);
+// Checks top_n in [1, 100000], weights 18 long (or empty: all 1) and each in
+// [0, kMaxNodeWeight], and the match parameters' ranges.
+absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request);
+
+// The options of a public SearchRequest: top_n (0 = 10), the preset, then
+// the weights map, the match parameters and exclude_ids, as `motionsearch
+// query` reads its flags. The query's own take (include_self) is the
+// caller's to add, since only it knows the query.
+absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request);
+
+// The largest top_n on the wire, as for the CLI's --top.
+inline constexpr int kMaxTopN = 100000;
+
+}  // namespace motionsearch::wire
+
+#endif  // MOTIONSEARCH_PROTO_WIRE_H_

@@ -1,0 +1,212 @@
+#include "proto/wire.h"
+
+#include <bit>
+#include <cmath>
+#include <limits>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+
+namespace motionsearch::wire {
+namespace {
+
+using ::testing::HasSubstr;
+
+// Floats that a text or rounding detour would change.
+constexpr float kOddFloats[] = {0.1f, 1.0f / 3.0f, std::numeric_limits<float>::denorm_min(), 0.0f, -0.0f, 123456.789f};
+
+bool SameBits(float a, float b) { return std::bit_cast<uint32_t>(a) == std::bit_cast<uint32_t>(b); }
+
+SearchHit SampleHit() {
+  SearchHit h;
+  h.motion_id = "walk_01";
+  h.source_path = "/data/walk_01.bvh";
+  h.score = 1.0f / 3.0f;
+  h.frames = {12, 345};
+  for (int n = 0; n < kNumBodyNodes; ++n) h.node_scores[n] = kOddFloats[n % std::size(kOddFloats)] * (n + 1);
+  h.shard = 3;
+  return h;
+}
+
+TEST(WireStatusTest, CodesAndMessagesSurviveBothWays) {
+  for (int code = 0; code <= 16; ++code) {
+    const absl::Status st(static_cast<absl::StatusCode>(code), code == 0 ? "" : "why it failed");
+    const grpc::Status g = ToGrpcStatus(st);
+    EXPECT_EQ(static_cast<int>(g.error_code()), code);
+    EXPECT_EQ(FromGrpcStatus(g), st);
+  }
+  EXPECT_EQ(ToGrpcStatus(absl::FailedPreconditionError("library a, not b")).error_message(), "library a, not b");
+  EXPECT_EQ(FromGrpcStatus(grpc::Status(static_cast<grpc::StatusCode>(99), "odd")).code(), absl::StatusCode::kUnknown);
+}
+
+TEST(WireHitTest, RoundTripIsBitExact) {
+  const SearchHit h = SampleHit();
+  v1::SearchHit w;
+  ToWire(h, &w);
+  // Through bytes too, as the wire carries it.
+  v1::SearchHit parsed;
+  ASSERT_TRUE(parsed.ParseFromString(w.SerializeAsString()));
+  absl::StatusOr<SearchHit> back = HitFromWire(parsed);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(back->motion_id, h.motion_id);
+  EXPECT_EQ(back->source_path, h.source_path);
+  EXPECT_TRUE(SameBits(back->score, h.score));
+  EXPECT_EQ(back->frames.begin, 12);
+  EXPECT_EQ(back->frames.end, 345);
+  EXPECT_EQ(back->shard, 3);
+  for (int n = 0; n < kNumBodyNodes; ++n) EXPECT_TRUE(SameBits(back->node_scores[n], h.node_scores[n])) << n;
+}
+
+TEST(WireHitTest, RejectsAHitWithoutEighteenNodeScores) {
+  v1::SearchHit w;
+  ToWire(SampleHit(), &w);
+  w.mutable_node_scores()->RemoveLast();
+  absl::StatusOr<SearchHit> back = HitFromWire(w);
+  EXPECT_EQ(back.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(back.status().message(), HasSubstr("node_scores of hit walk_01 must have 18 entries"));
+}
+
+TEST(WireMotionTest, RoundTripKeepsEveryListAndTheShard) {
+  EncodedMotion m;
+  m.info = {"run_02", "takes/run_02.bvh", 119.88, 480};
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    for (int i = 0; i <= n % 4; ++i) m.lists[n].push_back({n + i, 10 * i, 10 * i + 10});
+  }
+  v1::Motion w;
+  ToWire(m, 2, &w);
+  EXPECT_EQ(w.info().shard(), 2);
+  EXPECT_EQ(w.lists_size(), kNumBodyNodes);
+  absl::StatusOr<EncodedMotion> back = MotionFromWire(w);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(*back, m);
+  w.mutable_lists()->RemoveLast();
+  EXPECT_EQ(MotionFromWire(w).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(WireQueryTest, RoundTripAndListCount) {
+  EncodedQuery q;
+  q.lists[0] = {3, 1, 4};
+  q.lists[17] = {1, 5};
+  v1::EncodedQuery w;
+  ToWire(q, &w);
+  absl::StatusOr<EncodedQuery> back = QueryFromWire(w);
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(*back, q);
+  w.add_lists();
+  EXPECT_THAT(QueryFromWire(w).status().message(), HasSubstr("query lists must have 18 entries"));
+}
+
+TEST(WireFramesTest, OpenEndIsZeroOnTheWire) {
+  v1::MotionSource s;
+  FramesToWire(FrameRange{5, -1}, &s);
+  EXPECT_EQ(s.frames().begin(), 5);
+  EXPECT_EQ(s.frames().end(), 0);
+  absl::StatusOr<std::optional<FrameRange>> back = FramesFromWire(s);
+  ASSERT_TRUE(back.ok() && back->has_value());
+  EXPECT_EQ((*back)->begin, 5);
+  EXPECT_EQ((*back)->end, -1);
+  FramesToWire(std::nullopt, &s);
+  EXPECT_FALSE(s.has_frames());
+  EXPECT_FALSE(FramesFromWire(s)->has_value());
+  s.mutable_frames()->set_begin(10);
+  s.mutable_frames()->set_end(4);
+  EXPECT_EQ(FramesFromWire(s).status().code(), absl::StatusCode::kInvalidArgument);
+  s.mutable_frames()->set_begin(-1);
+  s.mutable_frames()->set_end(0);
+  EXPECT_EQ(FramesFromWire(s).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(WireOptionsTest, ShardRequestRoundTrip) {
+  SearchOptions o;
+  o.top_n = 25;
+  o.weights[4] = 0;
+  o.weights[9] = 2.5f;
+  o.match = {0.03f, 4, 0.25f};
+  o.exclude_ids = {"a", "b"};
+  v1::ShardSearchRequest w;
+  ToWire(o, &w);
+  absl::StatusOr<SearchOptions> back = SearchOptionsFromWire(w);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(back->top_n, 25);
+  EXPECT_EQ(back->weights, o.weights);
+  EXPECT_EQ(back->match.max_tolerance, 0.03f);
+  EXPECT_EQ(back->match.min_con_num, 4);
+  EXPECT_EQ(back->match.alpha, 0.25f);
+  EXPECT_EQ(back->exclude_ids, o.exclude_ids);
+}
+
+TEST(WireOptionsTest, ShardRequestChecksEveryBound) {
+  v1::ShardSearchRequest good;
+  ToWire(SearchOptions(), &good);
+  good.clear_weights();  // empty: all 1
+  absl::StatusOr<SearchOptions> all_ones = SearchOptionsFromWire(good);
+  ASSERT_TRUE(all_ones.ok());
+  EXPECT_EQ(all_ones->weights, SearchOptions().weights);
+
+  auto expect_bad = [&](auto mutate, absl::string_view what) {
+    v1::ShardSearchRequest r = good;
+    mutate(&r);
+    absl::StatusOr<SearchOptions> o = SearchOptionsFromWire(r);
+    EXPECT_EQ(o.status().code(), absl::StatusCode::kInvalidArgument) << what;
+    EXPECT_THAT(o.status().message(), HasSubstr(what));
+  };
+  expect_bad([](v1::ShardSearchRequest* r) { r->set_top_n(0); }, "top_n");
+  expect_bad([](v1::ShardSearchRequest* r) { r->set_top_n(100001); }, "top_n");
+  expect_bad([](v1::ShardSearchRequest* r) { r->add_weights(1); }, "weights must have 18 entries");
+  expect_bad([](v1::ShardSearchRequest* r) { r->mutable_weights()->Resize(18, -1.0f); }, "weights[0] (whole_body)");
+  expect_bad([](v1::ShardSearchRequest* r) { r->mutable_weights()->Resize(18, std::nanf("")); }, "weights[0]");
+  expect_bad([](v1::ShardSearchRequest* r) { r->set_min_con_num(0); }, "min_con_num");
+  expect_bad([](v1::ShardSearchRequest* r) { r->set_max_tolerance(1.5f); }, "max_tolerance");
+  expect_bad([](v1::ShardSearchRequest* r) { r->set_alpha(std::nanf("")); }, "alpha");
+}
+
+TEST(WireOptionsTest, PublicRequestAppliesPresetThenWeightsAsTheCliDoes) {
+  v1::SearchRequest r;
+  absl::StatusOr<SearchOptions> defaults = SearchOptionsFromRequest(r);
+  ASSERT_TRUE(defaults.ok());
+  EXPECT_EQ(defaults->top_n, 10);
+  EXPECT_EQ(defaults->weights, SearchOptions().weights);
+  EXPECT_EQ(defaults->match.max_tolerance, MatchParams().max_tolerance);
+  EXPECT_EQ(defaults->match.min_con_num, MatchParams().min_con_num);
+
+  r.set_top_n(3);
+  r.set_preset("upper-body");
+  (*r.mutable_weights())["head"] = 0.5f;
+  (*r.mutable_weights())["left_foot"] = 2;
+  r.mutable_match()->set_min_con_num(2);
+  absl::StatusOr<SearchOptions> o = SearchOptionsFromRequest(r);
+  ASSERT_TRUE(o.ok()) << o.status();
+  NodeWeights expected = *WeightsPreset("upper-body");
+  expected[NodeIndex(BodyNode::kHead)] = 0.5f;
+  expected[NodeIndex(BodyNode::kLeftFoot)] = 2;
+  EXPECT_EQ(o->weights, expected);
+  EXPECT_EQ(o->top_n, 3);
+  EXPECT_EQ(o->match.min_con_num, 2);
+  EXPECT_EQ(o->match.alpha, MatchParams().alpha);
+
+  v1::SearchRequest bad = r;
+  bad.set_preset("tail");
+  EXPECT_THAT(SearchOptionsFromRequest(bad).status().message(), HasSubstr("preset: unknown preset 'tail'"));
+  bad = r;
+  (*bad.mutable_weights())["elbow"] = 1;
+  EXPECT_THAT(SearchOptionsFromRequest(bad).status().message(), HasSubstr("weights: unknown body node 'elbow'"));
+  bad = r;
+  bad.set_top_n(-4);
+  EXPECT_EQ(SearchOptionsFromRequest(bad).status().code(), absl::StatusCode::kInvalidArgument);
+  bad = r;
+  bad.mutable_match()->set_alpha(2);
+  EXPECT_THAT(SearchOptionsFromRequest(bad).status().message(), HasSubstr("match.alpha must be from 0 to 1"));
+}
+
+TEST(WireOptionsTest, WeightsMapNamesAllEighteenNodes) {
+  NodeWeights w = *WeightsPreset("legs");
+  v1::SearchRequest r;
+  WeightsToWire(w, r.mutable_weights());
+  EXPECT_EQ(r.weights_size(), kNumBodyNodes);
+  absl::StatusOr<SearchOptions> o = SearchOptionsFromRequest(r);
+  ASSERT_TRUE(o.ok());
+  EXPECT_EQ(o->weights, w);
+}
+
+}  // namespace
+}  // namespace motionsearch::wire

@@ -1,0 +1,147 @@
+#include "rpc/serve.h"
+
+#include <pthread.h>
+#include <signal.h>
+
+#include <chrono>
+#include <cstdio>
+
+#include <grpcpp/create_channel.h>
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/security/credentials.h>
+#include <grpcpp/security/server_credentials.h>
+#include <grpcpp/server_builder.h>
+#include <grpcpp/support/channel_arguments.h>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/util/files.h"
+
+namespace motionsearch::rpc {
+namespace {
+
+constexpr int kMaxMessageMbLimit = 2047;  // the byte count must fit an int
+
+sigset_t ShutdownSignals() {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  return set;
+}
+
+// "HOST:PORT" split at the last colon ("[::1]:0" keeps its brackets).
+struct HostPort {
+  std::string host;
+  int port = 0;
+};
+absl::StatusOr<HostPort> SplitListenAddress(const std::string& address) {
+  const size_t colon = address.rfind(':');
+  HostPort hp;
+  if (colon == std::string::npos || colon == 0 || !absl::SimpleAtoi(address.substr(colon + 1), &hp.port) ||
+      hp.port < 0 || hp.port > 65535) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--listen: expected HOST:PORT (port 0 for any free one), found '", address, "'"));
+  }
+  hp.host = address.substr(0, colon);
+  return hp;
+}
+
+int MessageBytes(int mb) { return mb * (1 << 20); }
+
+}  // namespace
+
+std::vector<cli::FlagSpec> ServeFlags() {
+  return {{"listen", "ADDR", "HOST:PORT to listen on; port 0 picks a free one (default 127.0.0.1:0)"},
+          {"port-file", "FILE", "write the bound port to FILE (atomically) once serving"},
+          {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")}};
+}
+
+absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
+  ServeOptions options;
+  if (std::optional<std::string> v = args.Get("listen")) options.listen = *v;
+  if (absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen); !hp.ok()) return hp.status();
+  if (std::optional<std::string> v = args.Get("port-file")) options.port_file = *v;
+  if (std::optional<std::string> v = args.Get("max-message-mb");
+      v && (!absl::SimpleAtoi(*v, &options.max_message_mb) || options.max_message_mb < 1 ||
+            options.max_message_mb > kMaxMessageMbLimit)) {
+    return absl::InvalidArgumentError(absl::StrCat("--max-message-mb takes a whole number from 1 to ", kMaxMessageMbLimit));
+  }
+  return options;
+}
+
+void BlockShutdownSignals() {
+  const sigset_t set = ShutdownSignals();
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  // A peer that goes away mid-write must not kill the process.
+  signal(SIGPIPE, SIG_IGN);
+}
+
+absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std::vector<NamedService>& services) {
+  absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen);
+  if (!hp.ok()) return hp.status();
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &port);
+  builder.SetMaxReceiveMessageSize(MessageBytes(options.max_message_mb));
+  builder.SetMaxSendMessageSize(MessageBytes(options.max_message_mb));
+  // gRPC sets SO_REUSEPORT by default, which lets a second server bind the
+  // same port silently and take half of its calls; a clash must fail instead.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  for (const NamedService& s : services) builder.RegisterService(s.service);
+
+  StartedServer out;
+  out.server = builder.BuildAndStart();
+  if (out.server == nullptr || port == 0) {
+    return absl::UnavailableError(absl::StrCat("cannot listen on ", options.listen,
+                                               " (in use, or not an address of this machine)"));
+  }
+  out.port = port;
+  out.address = absl::StrCat(hp->host, ":", port);
+  grpc::HealthCheckServiceInterface* health = out.server->GetHealthCheckService();
+  if (health != nullptr) {
+    health->SetServingStatus(true);
+    for (const NamedService& s : services) health->SetServingStatus(s.name, true);
+  }
+  return out;
+}
+
+absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<NamedService>& services) {
+  absl::StatusOr<StartedServer> started = StartServer(options, services);
+  if (!started.ok()) return started.status();
+  if (!options.port_file.empty()) {
+    if (absl::Status st = WriteFileAtomically(options.port_file, absl::StrCat(started->port, "\n")); !st.ok()) {
+      started->server->Shutdown(std::chrono::system_clock::now());
+      return st;
+    }
+  }
+  absl::PrintF("listening on %s\n", started->address);
+  std::fflush(stdout);
+
+  const sigset_t set = ShutdownSignals();
+  int signal_number = 0;
+  while (sigwait(&set, &signal_number) != 0) {
+  }
+  absl::FPrintF(stderr, "signal %d: shutting down\n", signal_number);
+  if (grpc::HealthCheckServiceInterface* health = started->server->GetHealthCheckService()) health->Shutdown();
+  started->server->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(options.shutdown_grace_ms));
+  started->server->Wait();
+  return absl::OkStatus();
+}
+
+std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, int max_message_mb) {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(MessageBytes(max_message_mb));
+  args.SetMaxSendMessageSize(MessageBytes(max_message_mb));
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
+  return grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+}
+
+}  // namespace motionsearch::rpc

@@ -1,0 +1,76 @@
+// What every motion-search server process does around its services: flags
+// for the listen address, the port file and the message size; a grpc::Server
+// with the standard health service (grpc.health.v1) and server reflection;
+// the bound port written to a file and printed; and a graceful exit on
+// SIGTERM or SIGINT (health NOT_SERVING, no new calls, in-flight calls get a
+// few seconds to finish, exit 0). Also the channel settings clients share.
+//
+// Signals are taken by sigwait on the serving thread, never in a handler:
+// BlockShutdownSignals must run first thing in main, before any thread
+// starts, so that every thread inherits the blocked mask.
+#ifndef MOTIONSEARCH_RPC_SERVE_H_
+#define MOTIONSEARCH_RPC_SERVE_H_
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <grpcpp/channel.h>
+#include <grpcpp/impl/service_type.h>
+#include <grpcpp/server.h>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "cli/args.h"
+
+namespace motionsearch::rpc {
+
+inline constexpr int kDefaultMaxMessageMb = 64;
+
+struct ServeOptions {
+  std::string listen = "127.0.0.1:0";  // HOST:PORT; port 0 picks a free one
+  std::string port_file;               // "" for none
+  int max_message_mb = kDefaultMaxMessageMb;
+  int shutdown_grace_ms = 5000;        // how long in-flight calls may still run
+};
+
+// --listen, --port-file and --max-message-mb, for a server's flag spec.
+std::vector<cli::FlagSpec> ServeFlags();
+// The ServeFlags values; InvalidArgument for a listen address that is not
+// HOST:PORT or a message size outside 1..2047 MB.
+absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args);
+
+// Blocks SIGTERM and SIGINT in the calling thread (and so in every thread it
+// starts later), for ServeUntilSignal to take; ignores SIGPIPE.
+void BlockShutdownSignals();
+
+// A service and its full name ("motionsearch.v1.ShardService"), which the
+// health service reports as well as the overall "" status. Not owned.
+struct NamedService {
+  grpc::Service* service;
+  std::string name;
+};
+
+struct StartedServer {
+  std::unique_ptr<grpc::Server> server;
+  int port = 0;
+  std::string address;  // HOST:PORT as bound
+};
+
+// Builds and starts a server with health and reflection; nothing else.
+// Unavailable when the address cannot be bound.
+absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std::vector<NamedService>& services);
+
+// StartServer, then the port file (written atomically) and "listening on
+// HOST:PORT" on stdout; waits for SIGTERM or SIGINT and shuts down
+// gracefully. OK after a clean shutdown. `services` must outlive the call.
+absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<NamedService>& services);
+
+// A client channel to `address` with the message size limit of a server and
+// a short reconnect backoff (100 ms, at most 1 s), so that a restarted server
+// is used again within about a second.
+std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, int max_message_mb = kDefaultMaxMessageMb);
+
+}  // namespace motionsearch::rpc
+
+#endif  // MOTIONSEARCH_RPC_SERVE_H_

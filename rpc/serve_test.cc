@@ -1,0 +1,54 @@
+#include "rpc/serve.h"
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+
+namespace motionsearch::rpc {
+namespace {
+
+using ::testing::HasSubstr;
+
+absl::StatusOr<ServeOptions> Parse(const std::vector<std::string>& argv) {
+  cli::VerbSpec spec{"motionsearch-test-server", "", "", ServeFlags()};
+  absl::StatusOr<cli::Args> args = cli::Args::Parse(spec, argv);
+  if (!args.ok()) return args.status();
+  return ServeOptionsFromArgs(*args);
+}
+
+TEST(ServeOptionsTest, DefaultsAndFlags) {
+  absl::StatusOr<ServeOptions> d = Parse({});
+  ASSERT_TRUE(d.ok());
+  EXPECT_EQ(d->listen, "127.0.0.1:0");
+  EXPECT_EQ(d->max_message_mb, 64);
+  EXPECT_TRUE(d->port_file.empty());
+  absl::StatusOr<ServeOptions> o = Parse({"--listen", "[::]:7000", "--port-file", "/tmp/p", "--max-message-mb", "8"});
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->listen, "[::]:7000");
+  EXPECT_EQ(o->port_file, "/tmp/p");
+  EXPECT_EQ(o->max_message_mb, 8);
+}
+
+TEST(ServeOptionsTest, BadValuesSayWhatWasExpected) {
+  EXPECT_THAT(Parse({"--listen", "localhost"}).status().message(), HasSubstr("expected HOST:PORT"));
+  EXPECT_THAT(Parse({"--listen", "localhost:70000"}).status().message(), HasSubstr("expected HOST:PORT"));
+  EXPECT_THAT(Parse({"--listen", ":80"}).status().message(), HasSubstr("expected HOST:PORT"));
+  EXPECT_THAT(Parse({"--max-message-mb", "0"}).status().message(), HasSubstr("from 1 to 2047"));
+  EXPECT_THAT(Parse({"--max-message-mb", "4096"}).status().message(), HasSubstr("from 1 to 2047"));
+}
+
+TEST(StartServerTest, PortZeroBindsAFreePortAndAPortInUseIsRefused) {
+  ServeOptions options;
+  absl::StatusOr<StartedServer> a = StartServer(options, {});
+  ASSERT_TRUE(a.ok()) << a.status();
+  EXPECT_GT(a->port, 0);
+  EXPECT_EQ(a->address, absl::StrCat("127.0.0.1:", a->port));
+  // SO_REUSEPORT is off: a second server cannot take the same port.
+  options.listen = a->address;
+  absl::StatusOr<StartedServer> b = StartServer(options, {});
+  EXPECT_EQ(b.status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_THAT(b.status().message(), HasSubstr("cannot listen on " + a->address));
+  a->server->Shutdown(std::chrono::system_clock::now());
+}
+
+}  // namespace
+}  // namespace motionsearch::rpc

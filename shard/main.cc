@@ -1,0 +1,96 @@
+// motionsearch-shard: serves one shard of an index over gRPC
+// (motionsearch.v1.ShardService, plus health and reflection).
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "cli/args.h"
+#include "common/index/manifest.h"
+#include "rpc/serve.h"
+#include "shard/shard_service.h"
+
+namespace motionsearch {
+namespace {
+
+cli::VerbSpec Spec() {
+  cli::VerbSpec spec{
+      "motionsearch-shard",
+      "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]",
+      "Serves shard S of an index folder (motionsearch index --out): loads the pattern library and only\n"
+      "that shard's file, and answers the coordinator's ShardService calls. With --shard-from-hostname,\n"
+      "S is the trailing number of $HOSTNAME modulo the index's shard count, so the pods k, k+N, ... of\n"
+      "a Kubernetes StatefulSet are the replicas of shard k. SIGTERM or SIGINT stops it gracefully.",
+      {{"index", "DIR", "the index folder (manifest.json, library.msl, shard files)"},
+       {"shard", "S", "the shard to serve, from 0"},
+       {"shard-from-hostname", "", "S = trailing number of $HOSTNAME mod the shard count"}},
+  };
+  for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
+  return spec;
+}
+
+int Fail(absl::string_view message, int code = 1) {
+  absl::FPrintF(stderr, "motionsearch-shard: %s\n", message);
+  return code;
+}
+
+std::string HostName() {
+  if (const char* env = std::getenv("HOSTNAME"); env != nullptr && *env != '\0') return env;
+  char name[256] = {};
+  if (gethostname(name, sizeof(name) - 1) != 0) return "";
+  return name;
+}
+
+int Run(const std::vector<std::string>& argv) {
+  const cli::VerbSpec spec = Spec();
+  absl::StatusOr<cli::Args> args = cli::Args::Parse(spec, argv);
+  if (!args.ok()) return Fail(args.status().message(), 2);
+  if (args->help()) {
+    std::cout << cli::HelpText(spec);
+    return 0;
+  }
+  if (!args->positional().empty()) return Fail(absl::StrCat("unexpected argument '", args->positional()[0], "'"), 2);
+  const std::optional<std::string> dir = args->Get("index");
+  if (!dir) return Fail("--index DIR is required (see --help)", 2);
+  if (args->Has("shard") == args->Has("shard-from-hostname")) {
+    return Fail("give exactly one of --shard S and --shard-from-hostname", 2);
+  }
+  absl::StatusOr<rpc::ServeOptions> serve = rpc::ServeOptionsFromArgs(*args);
+  if (!serve.ok()) return Fail(serve.status().message(), 2);
+
+  int shard = 0;
+  if (std::optional<std::string> v = args->Get("shard")) {
+    if (!absl::SimpleAtoi(*v, &shard) || shard < 0) return Fail("--shard takes a shard number from 0", 2);
+  } else {
+    absl::StatusOr<IndexManifest> manifest = ReadIndexManifest(*dir);
+    if (!manifest.ok()) return Fail(manifest.status().message());
+    absl::StatusOr<int> s = ShardFromHostname(HostName(), manifest->num_shards());
+    if (!s.ok()) return Fail(s.status().message(), 2);
+    shard = *s;
+  }
+  absl::StatusOr<LoadedShard> loaded = LoadShardFromIndex(*dir, shard);
+  if (!loaded.ok()) return Fail(loaded.status().message());
+  const ShardIndex& index = loaded->searcher().shard();
+  absl::FPrintF(stderr, "motionsearch-shard: shard %d of %d, %d motions, library %s\n", index.shard, index.num_shards,
+                index.motions.size(), loaded->library().id());
+
+  ShardServiceImpl service(*std::move(loaded));
+  absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::ShardService::service_full_name()}});
+  if (!st.ok()) return Fail(st.message());
+  return 0;
+}
+
+}  // namespace
+}  // namespace motionsearch
+
+int main(int argc, char** argv) {
+  // Before any thread exists, so that every thread inherits the mask.
+  motionsearch::rpc::BlockShutdownSignals();
+  return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
+}

@@ -1,0 +1,104 @@
+#include "shard/shard_service.h"
+
+#include <algorithm>
+#include <cctype>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "common/index/manifest.h"
+#include "common/index/shard_index.h"
+#include "common/search/query_check.h"
+#include "proto/wire.h"
+
+namespace motionsearch {
+namespace {
+
+// The most motions one ListMotions call returns.
+constexpr int kMaxListLimit = 100000;
+
+}  // namespace
+
+absl::StatusOr<LoadedShard> LoadShardFromIndex(const std::string& dir, int shard) {
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(dir, shard);
+  if (!index.ok()) return index.status();
+  return LoadedShard{*std::move(index)};
+}
+
+absl::StatusOr<int> ShardFromHostname(const std::string& hostname, int num_shards) {
+  size_t digits = hostname.size();
+  while (digits > 0 && std::isdigit(static_cast<unsigned char>(hostname[digits - 1]))) --digits;
+  int64_t ordinal = 0;
+  if (digits == hostname.size() || num_shards < 1 || !absl::SimpleAtoi(hostname.substr(digits), &ordinal)) {
+    return absl::InvalidArgumentError(absl::StrCat("--shard-from-hostname: expected a host name ending in a number "
+                                                   "(a StatefulSet pod such as motionsearch-shard-3), found '",
+                                                   hostname, "'"));
+  }
+  return static_cast<int>(ordinal % num_shards);
+}
+
+ShardServiceImpl::ShardServiceImpl(LoadedShard shard) : shard_(std::move(shard)) {}
+
+absl::Status ShardServiceImpl::CheckLibrary(const std::string& requested) const {
+  if (requested == library_id()) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrCat("shard ", shard_number(), " serves library ", library_id(),
+                                                    ", but the request is for library '", requested, "'"));
+}
+
+grpc::Status ShardServiceImpl::Search(grpc::ServerContext* context, const v1::ShardSearchRequest* request,
+                                      v1::ShardSearchResponse* response) {
+  // A call that waited in the queue past its deadline is not worth scoring.
+  if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "the caller gave up before scoring");
+  if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
+  absl::StatusOr<EncodedQuery> query = wire::QueryFromWire(request->query());
+  if (!query.ok()) return wire::ToGrpcStatus(query.status());
+  if (absl::Status st = CheckEncodedQuery(*query, shard_.library()); !st.ok()) return wire::ToGrpcStatus(st);
+  absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromWire(*request);
+  if (!options.ok()) return wire::ToGrpcStatus(options.status());
+
+  const std::vector<SearchHit> hits = shard_.searcher().Search(*query, *options);
+  response->mutable_hits()->Reserve(static_cast<int>(hits.size()));
+  for (const SearchHit& h : hits) wire::ToWire(h, response->add_hits());
+  response->set_shard(shard_number());
+  response->set_num_shards(num_shards());
+  response->set_motions_searched(shard_.searcher().num_motions());
+  return grpc::Status::OK;
+}
+
+grpc::Status ShardServiceImpl::GetMotion(grpc::ServerContext*, const v1::ShardGetMotionRequest* request,
+                                         v1::Motion* response) {
+  if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
+  const EncodedMotion* m = shard_.searcher().FindMotion(request->id());
+  if (m == nullptr) {
+    return grpc::Status(grpc::StatusCode::NOT_FOUND, absl::StrCat("no motion '", request->id(), "' in shard ",
+                                                                  shard_number(), " of ", num_shards()));
+  }
+  wire::ToWire(*m, shard_number(), response);
+  return grpc::Status::OK;
+}
+
+grpc::Status ShardServiceImpl::ListMotions(grpc::ServerContext*, const v1::ShardListMotionsRequest* request,
+                                           v1::ShardListMotionsResponse* response) {
+  if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
+  if (request->limit() < 1 || request->limit() > kMaxListLimit) {
+    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                        absl::StrCat("limit must be from 1 to ", kMaxListLimit, ", found ", request->limit()));
+  }
+  // The shard keeps its motions sorted by id.
+  const std::vector<EncodedMotion>& motions = shard_.searcher().shard().motions;
+  auto it = std::upper_bound(motions.begin(), motions.end(), request->after_id(),
+                             [](const std::string& id, const EncodedMotion& m) { return id < m.info.id; });
+  for (int n = 0; it != motions.end() && n < request->limit(); ++it, ++n) {
+    wire::ToWire(it->info, shard_number(), response->add_motions());
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status ShardServiceImpl::GetInfo(grpc::ServerContext*, const v1::ShardInfoRequest*, v1::ShardInfo* response) {
+  response->set_library_id(library_id());
+  response->set_shard(shard_number());
+  response->set_num_shards(num_shards());
+  response->set_num_motions(shard_.searcher().num_motions());
+  return grpc::Status::OK;
+}
+
+}  // namespace motionsearch

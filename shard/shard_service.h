@@ -1,0 +1,66 @@
+// motionsearch.v1.ShardService over one shard of an index: scores queries
+// the coordinator has already encoded, and serves its own takes' pattern
+// lists. Every request must name the library this shard was loaded with
+// (else FAILED_PRECONDITION naming both ids); everything a request carries is
+// checked before use (INVALID_ARGUMENT), so no request can index out of
+// bounds or exhaust memory.
+//
+// Thread-safety: the service and the shard it serves are immutable after
+// construction; gRPC may call every method from many threads at once.
+#ifndef MOTIONSEARCH_SHARD_SHARD_SERVICE_H_
+#define MOTIONSEARCH_SHARD_SHARD_SERVICE_H_
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "common/library/pattern_library.h"
+#include "common/search/searcher.h"
+#include "motionsearch/v1/motionsearch.grpc.pb.h"
+
+namespace motionsearch {
+
+// One shard of an index folder with its library, loaded and checked.
+struct LoadedShard {
+  std::unique_ptr<EmbeddedIndex> index;  // holds exactly one shard
+  const ShardSearcher& searcher() const { return *index->shards().front(); }
+  const PatternLibrary& library() const { return index->library(); }
+};
+
+// Loads the library and only shard `shard`'s file of the index in `dir`
+// (EmbeddedIndex::Load with only_shard, so with all its checks).
+absl::StatusOr<LoadedShard> LoadShardFromIndex(const std::string& dir, int shard);
+
+// The shard a StatefulSet pod serves: the trailing number of `hostname`
+// ("motionsearch-shard-5" is pod 5) modulo `num_shards`, so pods k, k+N, ...
+// are replicas of shard k. InvalidArgument when the name ends in no number.
+absl::StatusOr<int> ShardFromHostname(const std::string& hostname, int num_shards);
+
+class ShardServiceImpl final : public v1::ShardService::Service {
+ public:
+  explicit ShardServiceImpl(LoadedShard shard);
+
+  grpc::Status Search(grpc::ServerContext* context, const v1::ShardSearchRequest* request,
+                      v1::ShardSearchResponse* response) override;
+  grpc::Status GetMotion(grpc::ServerContext* context, const v1::ShardGetMotionRequest* request,
+                         v1::Motion* response) override;
+  grpc::Status ListMotions(grpc::ServerContext* context, const v1::ShardListMotionsRequest* request,
+                           v1::ShardListMotionsResponse* response) override;
+  grpc::Status GetInfo(grpc::ServerContext* context, const v1::ShardInfoRequest* request,
+                       v1::ShardInfo* response) override;
+
+  const ShardSearcher& searcher() const { return shard_.searcher(); }
+  const std::string& library_id() const { return shard_.library().id(); }
+
+ private:
+  // FailedPrecondition unless `requested` is this shard's library id.
+  absl::Status CheckLibrary(const std::string& requested) const;
+  int shard_number() const { return shard_.searcher().shard().shard; }
+  int num_shards() const { return shard_.searcher().shard().num_shards; }
+
+  LoadedShard shard_;
+};
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_SHARD_SHARD_SERVICE_H_

@@ -1,0 +1,24 @@
+# The cluster end to end: real motionsearch-shard and motionsearch-coordinator
+# processes on loopback, compared with the embedded engine on the same index.
+
+# The standard health service's messages, for a client that checks it.
+find_path(MS_GRPC_PROTO_DIR grpc/health/v1/health.proto PATHS /usr/share/grpc-proto REQUIRED)
+add_library(ms_health_proto STATIC ${MS_GRPC_PROTO_DIR}/grpc/health/v1/health.proto)
+set(_ms_health_out ${CMAKE_CURRENT_BINARY_DIR}/grpc/health/v1)
+file(MAKE_DIRECTORY ${_ms_health_out})
+protobuf_generate(TARGET ms_health_proto LANGUAGE cpp APPEND_PATH PROTOC_OUT_DIR ${_ms_health_out})
+protobuf_generate(TARGET ms_health_proto LANGUAGE grpc APPEND_PATH PROTOC_OUT_DIR ${_ms_health_out}
+  GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
+  PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>")
+target_include_directories(ms_health_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(ms_health_proto PUBLIC gRPC::grpc++ protobuf::libprotobuf)
+
+ms_add_test(rpc_cluster_test rpc_cluster_test.cc)
+if(TARGET rpc_cluster_test)
+  target_link_libraries(rpc_cluster_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth ms_health_proto)
+  target_compile_definitions(rpc_cluster_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
+  add_dependencies(rpc_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
+endif()
