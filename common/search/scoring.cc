@@ -76,9 +76,11 @@ ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> 
 QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMap& map) {
   QueryTable t;
   t.query_length = static_cast<int>(query.size());
-  t.values.resize(static_cast<size_t>(map.size) * query.size());
-  for (int p = 0; p < map.size; ++p) {
-    for (int j = 0; j < t.query_length; ++j) t.values[static_cast<size_t>(p) * t.query_length + j] = map.at(p, query[j]);
+  t.num_patterns = map.size;
+  t.values.reserve(static_cast<size_t>(map.size) * query.size());
+  for (int j = 0; j < t.query_length; ++j) {
+    const float* row = map.values + static_cast<size_t>(query[j]) * map.size;
+    t.values.insert(t.values.end(), row, row + map.size);
   }
   return t;
 }

@@ -33,7 +33,8 @@ struct MatchParams {
   float alpha = 0.5f;           // parent's own share in propagation
 };
 
-// Row-major K x K dissimilarities in [0, 1].
+// Row-major K x K dissimilarities in [0, 1], symmetric (d(a, b) = d(b, a)
+// bit for bit, as the library's maps are built).
 struct DissimilarityMap {
   const float* values = nullptr;
   int size = 0;
@@ -59,13 +60,16 @@ struct ListScore {
 ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
                     const DissimilarityMap& map, float weight, const MatchParams& params);
 
-// The dissimilarities of every library pattern to every query position,
-// row by row (K x |q|): what ScoreList looks up, laid out so that one motion
-// entry's comparisons read one short row. Built once per query and node.
+// The dissimilarities of every library pattern to every query position, as
+// |q| rows of K (row j is the map's row q[j], by symmetry): what ScoreList
+// looks up. Most lookups are at query position 0 (after a mismatch), whose
+// row stays in the nearest cache. Built once per query and node.
 struct QueryTable {
   std::vector<float> values;
   int query_length = 0;
-  float at(int pattern, int j) const { return values[static_cast<size_t>(pattern) * query_length + j]; }
+  int num_patterns = 0;
+  float at(int pattern, int j) const { return values[static_cast<size_t>(j) * num_patterns + pattern]; }
+  const float* row(int j) const { return values.data() + static_cast<size_t>(j) * num_patterns; }
 };
 QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMap& map);
 

@@ -77,13 +77,17 @@ namespace {
 // step adds at most the weight, failing steps subtract). If it matches
 // none, every step at that entry fails and the failure chain ends with
 // query position 0, so the entry adds at most -d(pattern, query[0]).
-std::vector<double> EntryGains(const QueryTable& table, int num_patterns, float weight, float max_tolerance) {
+std::vector<double> EntryGains(const QueryTable& table, float weight, float max_tolerance) {
   if (table.query_length == 0) return {};
-  std::vector<double> gains(num_patterns);
-  for (int p = 0; p < num_patterns; ++p) {
-    bool matches = false;
-    for (int j = 0; j < table.query_length && !matches; ++j) matches = table.at(p, j) <= max_tolerance;
-    gains[p] = matches ? weight : -static_cast<double>(table.at(p, 0));
+  // The least dissimilarity of every pattern to any query position, row by row.
+  std::vector<float> least(table.row(0), table.row(0) + table.num_patterns);
+  for (int j = 1; j < table.query_length; ++j) {
+    const float* row = table.row(j);
+    for (int p = 0; p < table.num_patterns; ++p) least[p] = std::min(least[p], row[p]);
+  }
+  std::vector<double> gains(table.num_patterns);
+  for (int p = 0; p < table.num_patterns; ++p) {
+    gains[p] = least[p] <= max_tolerance ? weight : -static_cast<double>(table.at(p, 0));
   }
   return gains;
 }
@@ -97,7 +101,7 @@ PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& qu
     out.fail[n] = QuasiFailure(query.lists[n], map, options.match.max_tolerance);
     if (options.weights[n] <= 0) continue;
     out.tables[n] = MakeQueryTable(query.lists[n], map);
-    out.entry_gains[n] = EntryGains(out.tables[n], map.size, options.weights[n], options.match.max_tolerance);
+    out.entry_gains[n] = EntryGains(out.tables[n], options.weights[n], options.match.max_tolerance);
   }
   return out;
 }
