@@ -684,11 +684,9 @@ int RunEval(const std::vector<std::string>& argv) {
 
   IndexBuildOptions build;
   build.threads = run.threads;
-  for (const std::string& path : args->GetAll("rig-map")) {
-    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
-    if (!map.ok()) return Fail(map.status().message());
-    build.rig_maps.push_back(*std::move(map));
-  }
+  absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
+  if (!rig_maps.ok()) return Fail(rig_maps.status().message());
+  build.rig_maps = *std::move(rig_maps);
   std::string params_name = "default parameters";
   if (std::optional<std::string> v = args->Get("params")) {
     absl::StatusOr<IndexParams> params = ReadIndexParamsFile(*v);

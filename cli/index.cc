@@ -159,11 +159,9 @@ int RunIndex(const std::vector<std::string>& argv) {
     if (!params.ok()) return Fail(params.status().message());
     options.params = *params;
   }
-  for (const std::string& path : args->GetAll("rig-map")) {
-    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
-    if (!map.ok()) return Fail(map.status().message());
-    options.rig_maps.push_back(*std::move(map));
-  }
+  absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
+  if (!rig_maps.ok()) return Fail(rig_maps.status().message());
+  options.rig_maps = *std::move(rig_maps);
   options.skip_bad_files = args->Has("skip-bad");
   absl::StatusOr<std::vector<std::string>> files = FindMotionFiles(args->positional());
   if (!files.ok()) return Fail(files.status().message());

@@ -106,15 +106,12 @@ int RunInspect(const std::vector<std::string>& argv) {
     absl::FPrintF(stderr, "motionsearch inspect: name at least one FILE\n\n%s", HelpText(kSpec));
     return 2;
   }
-  std::vector<RigMap> maps;
-  for (const std::string& path : args->GetAll("rig-map")) {
-    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
-    if (!map.ok()) {
-      absl::FPrintF(stderr, "motionsearch inspect: %s\n", map.status().message());
-      return 1;
-    }
-    maps.push_back(*std::move(map));
+  absl::StatusOr<std::vector<RigMap>> read_maps = ReadRigMapFiles(args->GetAll("rig-map"));
+  if (!read_maps.ok()) {
+    absl::FPrintF(stderr, "motionsearch inspect: %s\n", read_maps.status().message());
+    return 1;
   }
+  const std::vector<RigMap> maps = *std::move(read_maps);
   const bool json = args->Has("json");
   int status = 0;
   bool first = true;

@@ -152,12 +152,9 @@ absl::StatusOr<EncodedQuery> FromSource(const QueryContext& ctx, const QuerySour
 int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
   absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(dir);
   if (!index.ok()) return Fail(index.status().message());
-  QueryContext ctx{index->get(), {}};
-  for (const std::string& path : plan.rig_map_paths) {
-    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
-    if (!map.ok()) return Fail(map.status().message());
-    ctx.rig_maps.push_back(*std::move(map));
-  }
+  absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(plan.rig_map_paths);
+  if (!rig_maps.ok()) return Fail(rig_maps.status().message());
+  QueryContext ctx{index->get(), *std::move(rig_maps)};
   absl::StatusOr<EncodedQuery> query;
   if (plan.single) {
     query = FromSource(ctx, *plan.single);

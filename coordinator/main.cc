@@ -78,11 +78,9 @@ int Run(const std::vector<std::string>& argv) {
   absl::StatusOr<Topology> topology = args->Has("topology") ? ReadTopologyFile(*args->Get("topology"))
                                                             : TopologyFromFlags(args->GetAll("shard"));
   if (!topology.ok()) return Fail(topology.status().message(), 2);
-  for (const std::string& path : args->GetAll("rig-map")) {
-    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
-    if (!map.ok()) return Fail(map.status().message());
-    options.rig_maps.push_back(*std::move(map));
-  }
+  absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
+  if (!rig_maps.ok()) return Fail(rig_maps.status().message());
+  options.rig_maps = *std::move(rig_maps);
   absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(*library_path);
   if (!library.ok()) return Fail(library.status().message());
   absl::FPrintF(stderr, "motionsearch-coordinator: library %s, %d shards (%s)\n", library->id(), topology->num_shards(),

@@ -160,6 +160,16 @@ absl::StatusOr<RigMap> ReadRigMapFile(const std::string& path) {
   return ParseRigMap(*text, path);
 }
 
+absl::StatusOr<std::vector<RigMap>> ReadRigMapFiles(const std::vector<std::string>& paths) {
+  std::vector<RigMap> maps;
+  for (const std::string& path : paths) {
+    absl::StatusOr<RigMap> map = ReadRigMapFile(path);
+    if (!map.ok()) return map.status();
+    maps.push_back(*std::move(map));
+  }
+  return maps;
+}
+
 std::string FormatRigMap(const RigMap& map) {
   std::string out = "motionsearch-rig-map 1\n";
   absl::StrAppend(&out, "name ", map.name, "\n");

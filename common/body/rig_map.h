@@ -48,6 +48,8 @@ const RigMap& CmuAsfRigMap();
 // Parses a map file's text; errors name `file` and the line.
 absl::StatusOr<RigMap> ParseRigMap(absl::string_view text, absl::string_view file);
 absl::StatusOr<RigMap> ReadRigMapFile(const std::string& path);
+// Every file of `paths`, in order; the first error.
+absl::StatusOr<std::vector<RigMap>> ReadRigMapFiles(const std::vector<std::string>& paths);
 // The map file text for `map` (ParseRigMap reads it back to the same map).
 std::string FormatRigMap(const RigMap& map);
 
