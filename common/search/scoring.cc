@@ -38,6 +38,15 @@ ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const in
   double score = 0;
   int run = 0, i = 0, j = 0;
   while (i < n) {
+    if (j == 0 && needed > 0) {
+      // The common case in a tight loop: at query position 0 a mismatch
+      // costs its dissimilarity and moves on to the next entry, nothing else
+      // (the run is broken and stays short of `needed`). Same steps, same order.
+      const int start = i;
+      for (float d0; i < n && (d0 = dis(motion[i], 0)) > params.max_tolerance; ++i) score -= d0;
+      if (i > start) run = 0;
+      if (i == n) break;
+    }
     const float d = dis(motion[i], j);
     if (d <= params.max_tolerance) {
       ++run;
