@@ -210,7 +210,7 @@ echo "== run folder $run_dir (logs in $logs)"
 
 echo
 echo "== motionsearch-synth"
-"$synth" --out "$run_dir/takes" --per-class 4 --seed 7
+"$synth" --out "$run_dir/takes" --per-class 8 --seed 7
 echo
 echo "== motionsearch index --shards $shards"
 "$ms" index --out "$run_dir/index" --shards "$shards" --quiet "$run_dir/takes"

@@ -16,7 +16,7 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 cmake --build "$build" --target motionsearch motionsearch-synth
 bin="$build/cli/motionsearch"
 rm -rf "$out/takes"
-"$build/tools/motionsearch-synth" --out "$out/takes" --per-class 4 --seed 7
+"$build/tools/motionsearch-synth" --out "$out/takes" --per-class 8 --seed 7
 echo
 echo "== motionsearch inspect (first take, first joints)"
 first="$(ls "$out/takes"/*.bvh | head -n 1)"
