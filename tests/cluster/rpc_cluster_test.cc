@@ -2,6 +2,7 @@
 // on loopback over a 4-shard index of synthetic takes, checked against
 // EmbeddedIndex on the same folder (rankings equal bit for bit) and under
 // failure: shards killed, hung (SIGSTOP), restarted, serving another library.
+#include <atomic>
 #include <bit>
 #include <chrono>
 #include <filesystem>
@@ -9,7 +10,10 @@
 
 #include <grpcpp/client_context.h>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/synchronization/mutex.h"
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
 #include "common/index/manifest.h"
@@ -480,6 +484,57 @@ TEST_F(ClusterTest, AKilledShardMakesAnswersPartialAndStrictOnesFail) {
   ASSERT_TRUE(cli.ok());
   EXPECT_EQ(cli->exit_code, 1);
   EXPECT_THAT(cli->out, HasSubstr("NOT HEALTHY"));
+}
+
+// Killed while queries are in flight: no query fails or hangs. Shard 1 has
+// one replica, so after its kill the answers lack it (partial, and equal to
+// the other shards' merge); shard 2 loses one of two replicas and is never
+// missing. Answers before the kill are complete.
+TEST_F(ClusterTest, ShardsKilledUnderLoadGivePartialAnswersNeverFailures) {
+  StartCluster({1, 1, 2, 1});
+  const std::vector<SearchHit> complete = index_->Search(FileQuery(Take("walk_02")), UploadOptions());
+  const std::vector<SearchHit> without_1 = SearchShards(FileQuery(Take("walk_02")), UploadOptions(), {0, 2, 3});
+  std::atomic<bool> killed{false}, stop{false};
+  std::atomic<int> answers_after_kill{0};
+  std::vector<std::string> problems;
+  absl::Mutex mu;
+  auto client = [&] {
+    while (!stop.load()) {
+      const bool after_kill = killed.load();  // read before the call: the kill happened before it started
+      v1::SearchResponse response;
+      const grpc::Status status = Search(UploadRequest(), &response, milliseconds(5000));
+      absl::MutexLock lock(&mu);
+      if (!status.ok()) {
+        problems.push_back(absl::StrCat("failed: ", status.error_message()));
+      } else if (response.partial() && (response.shards_answered() != kShards - 1 ||
+                                        !absl::StartsWith(response.shard_errors(0), "shard 1:"))) {
+        problems.push_back(absl::StrCat("partial without shard 1 only: ", absl::StrJoin(response.shard_errors(), "; ")));
+      } else if (after_kill && !response.partial()) {
+        problems.push_back("complete after shard 1 was killed");
+      } else {
+        std::vector<SearchHit> hits;
+        for (const v1::SearchHit& h : response.hits()) hits.push_back(*wire::HitFromWire(h));
+        const std::vector<SearchHit>& want = response.partial() ? without_1 : complete;
+        if (hits.size() != want.size() || !std::equal(hits.begin(), hits.end(), want.begin(), [](auto& a, auto& b) {
+              return a.motion_id == b.motion_id && a.score == b.score;
+            })) {
+          problems.push_back("a ranking that is neither the complete nor the partial one");
+        }
+        if (after_kill) ++answers_after_kill;
+      }
+    }
+  };
+  std::vector<std::thread> clients;
+  for (int c = 0; c < 3; ++c) clients.emplace_back(client);
+  std::this_thread::sleep_for(milliseconds(300));
+  cluster_->replica(1).Kill();
+  cluster_->replica(2, 0).Kill();
+  killed = true;
+  std::this_thread::sleep_for(milliseconds(700));
+  stop = true;
+  for (std::thread& t : clients) t.join();
+  EXPECT_THAT(problems, ::testing::IsEmpty());
+  EXPECT_GT(answers_after_kill.load(), 3);
 }
 
 // ---- c. A replica down or hung: its sibling answers ----
