@@ -135,12 +135,9 @@ absl::StatusOr<int> TenSecondsOf(const std::string& id, const std::string& addre
 double Millis(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
 int Run(const std::vector<std::string>& argv) {
-  absl::StatusOr<cli::Args> args = cli::Args::Parse(kSpec, argv);
-  if (!args.ok()) return Fail(args.status().message());
-  if (args->help()) {
-    std::fputs(cli::HelpText(kSpec).c_str(), stdout);
-    return 0;
-  }
+  int exit_code = 0;
+  std::optional<cli::Args> args = cli::ParseOrExit(kSpec, argv, &exit_code);
+  if (!args) return exit_code;
   int per_class = 20, queries = 300, seconds = 4;
   for (const auto& [flag, value] : {std::pair{"per-class", &per_class}, std::pair{"queries", &queries},
                                     std::pair{"seconds", &seconds}}) {

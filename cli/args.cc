@@ -1,5 +1,7 @@
 #include "cli/args.h"
 
+#include <cstdio>
+
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 
@@ -71,6 +73,27 @@ const std::vector<std::string>& Args::GetAll(const std::string& name) const {
   static const std::vector<std::string> kNone;
   auto it = values_.find(name);
   return it == values_.end() ? kNone : it->second;
+}
+
+std::optional<Args> ParseOrExit(const VerbSpec& spec, const std::vector<std::string>& argv, int* exit_code,
+                                bool allow_positional) {
+  absl::StatusOr<Args> args = Args::Parse(spec, argv);
+  std::string error;
+  if (!args.ok()) {
+    error = std::string(args.status().message());
+  } else if (args->help()) {
+    std::fputs(HelpText(spec).c_str(), stdout);
+    *exit_code = 0;
+    return std::nullopt;
+  } else if (!allow_positional && !args->positional().empty()) {
+    error = absl::StrCat("unexpected argument '", args->positional()[0], "'");
+  }
+  if (!error.empty()) {
+    std::fprintf(stderr, "%s: %s\n", spec.Command().c_str(), error.c_str());
+    *exit_code = 2;
+    return std::nullopt;
+  }
+  return *std::move(args);
 }
 
 std::string HelpText(const VerbSpec& spec) {

@@ -51,6 +51,14 @@ class Args {
 // The verb's --help text.
 std::string HelpText(const VerbSpec& spec);
 
+// What every command does first: parses `argv`; prints the help text for
+// --help (exit code 0); reports a parse error, or a positional argument
+// when `allow_positional` is false, as "COMMAND: message" on stderr (exit
+// code 2). Returns the arguments to go on with, or nullopt with the code to
+// exit with in `exit_code`.
+std::optional<Args> ParseOrExit(const VerbSpec& spec, const std::vector<std::string>& argv, int* exit_code,
+                                bool allow_positional = false);
+
 }  // namespace motionsearch::cli
 
 #endif  // MOTIONSEARCH_CLI_ARGS_H_

@@ -657,13 +657,9 @@ absl::StatusOr<ProjectedTakes> PrepareBaselines(Run& run, const std::vector<RigM
 }  // namespace
 
 int RunEval(const std::vector<std::string>& argv) {
-  absl::StatusOr<Args> args = Args::Parse(kSpec, argv);
-  if (!args.ok()) return Fail(args.status().message(), 2);
-  if (args->help()) {
-    std::cout << HelpText(kSpec);
-    return 0;
-  }
-  if (!args->positional().empty()) return Fail(absl::StrCat("unexpected argument '", args->positional()[0], "'"), 2);
+  int exit_code = 0;
+  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code);
+  if (!args) return exit_code;
   if (args->Has("index") && args->Has("params"))
     return Fail("--params is for the index eval builds, not with --index", 2);
   Run run;

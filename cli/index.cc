@@ -135,12 +135,9 @@ int Fail(absl::string_view message, int code = 1) {
 }  // namespace
 
 int RunIndex(const std::vector<std::string>& argv) {
-  absl::StatusOr<Args> args = Args::Parse(kSpec, argv);
-  if (!args.ok()) return Fail(args.status().message(), 2);
-  if (args->help()) {
-    std::cout << HelpText(kSpec);
-    return 0;
-  }
+  int exit_code = 0;
+  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code, /*allow_positional=*/true);
+  if (!args) return exit_code;
   const std::optional<std::string> out = args->Get("out");
   if (!out) return Fail("--out DIR is required (see --help)", 2);
   if (args->positional().empty()) return Fail("name at least one INPUT file or folder", 2);

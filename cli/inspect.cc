@@ -93,15 +93,9 @@ void PrintText(const std::string& path, const Motion& m, const absl::StatusOr<Re
 }  // namespace
 
 int RunInspect(const std::vector<std::string>& argv) {
-  absl::StatusOr<Args> args = Args::Parse(kSpec, argv);
-  if (!args.ok()) {
-    absl::FPrintF(stderr, "motionsearch inspect: %s\n", args.status().message());
-    return 2;
-  }
-  if (args->help()) {
-    std::cout << HelpText(kSpec);
-    return 0;
-  }
+  int exit_code = 0;
+  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code, /*allow_positional=*/true);
+  if (!args) return exit_code;
   if (args->positional().empty()) {
     absl::FPrintF(stderr, "motionsearch inspect: name at least one FILE\n\n%s", HelpText(kSpec));
     return 2;

@@ -225,13 +225,9 @@ absl::StatusOr<QuerySource> ParseQuerySource(std::string text) {
 }
 
 int RunQuery(const std::vector<std::string>& argv) {
-  absl::StatusOr<Args> args = Args::Parse(kSpec, argv);
-  if (!args.ok()) return Fail(args.status().message(), 2);
-  if (args->help()) {
-    std::cout << HelpText(kSpec);
-    return 0;
-  }
-  if (!args->positional().empty()) return Fail(absl::StrCat("unexpected argument '", args->positional()[0], "'"), 2);
+  int exit_code = 0;
+  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code);
+  if (!args) return exit_code;
   if (args->Has("index") == args->Has("server")) return Fail("give exactly one of --index DIR and --server HOST:PORT (see --help)", 2);
   if (args->Has("index") && (args->Has("deadline-ms") || args->Has("strict"))) {
     return Fail("--deadline-ms and --strict go with --server", 2);

@@ -59,13 +59,9 @@ void PrintStatus(const v1::ClusterStatus& status) {
 }  // namespace
 
 int RunStatus(const std::vector<std::string>& argv) {
-  absl::StatusOr<Args> args = Args::Parse(kSpec, argv);
-  if (!args.ok()) return Fail(args.status().message(), 2);
-  if (args->help()) {
-    std::cout << HelpText(kSpec);
-    return 0;
-  }
-  if (!args->positional().empty()) return Fail(absl::StrCat("unexpected argument '", args->positional()[0], "'"), 2);
+  int exit_code = 0;
+  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code);
+  if (!args) return exit_code;
   RemoteOptions remote;
   if (std::optional<std::string> v = args->Get("server")) remote.server = *v;
   if (remote.server.empty()) return Fail("--server HOST:PORT is required (see --help)", 2);

@@ -49,13 +49,9 @@ std::string HostName() {
 
 int Run(const std::vector<std::string>& argv) {
   const cli::VerbSpec spec = Spec();
-  absl::StatusOr<cli::Args> args = cli::Args::Parse(spec, argv);
-  if (!args.ok()) return Fail(args.status().message(), 2);
-  if (args->help()) {
-    std::cout << cli::HelpText(spec);
-    return 0;
-  }
-  if (!args->positional().empty()) return Fail(absl::StrCat("unexpected argument '", args->positional()[0], "'"), 2);
+  int exit_code = 0;
+  std::optional<cli::Args> args = cli::ParseOrExit(spec, argv, &exit_code);
+  if (!args) return exit_code;
   const std::optional<std::string> dir = args->Get("index");
   if (!dir) return Fail("--index DIR is required (see --help)", 2);
   if (args->Has("shard") == args->Has("shard-from-hostname")) {
