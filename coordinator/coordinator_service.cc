@@ -331,6 +331,18 @@ grpc::Status CoordinatorService::GetClusterStatus(grpc::ServerContext* context, 
   return grpc::Status::OK;
 }
 
+bool CoordinatorService::AnyShardServing() {
+  const Clock::time_point deadline = Clock::now() + std::min<Clock::duration>(options_.attempt_timeout, std::chrono::seconds(1));
+  v1::ClusterStatus status;
+  DoClusterStatus({{deadline, deadline}, nullptr}, &status);
+  for (const v1::ShardStatus& shard : status.shards()) {
+    for (const v1::ReplicaStatus& replica : shard.replicas()) {
+      if (replica.serving()) return true;
+    }
+  }
+  return false;
+}
+
 void CoordinatorService::DoClusterStatus(const CallScope& scope, v1::ClusterStatus* response) {
   const int num_shards = pool_.num_shards();
   // Every replica on its own, so that each one's state is seen.

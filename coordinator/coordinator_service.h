@@ -49,6 +49,11 @@ class CoordinatorService final : public v1::MotionSearch::Service {
   grpc::Status GetClusterStatus(grpc::ServerContext* context, const v1::ClusterStatusRequest* request,
                                 v1::ClusterStatus* response) override;
 
+  // Whether some shard has a replica that answers now (each asked with a
+  // deadline of at most a second): the coordinator's readiness, since it can
+  // answer, if only partially, as long as one shard serves.
+  bool AnyShardServing();
+
  private:
   struct Deadlines {
     Clock::time_point caller;  // the call's own, or now + default_deadline

@@ -20,7 +20,8 @@ cli::VerbSpec Spec() {
   cli::VerbSpec spec{
       "motionsearch-coordinator",
       "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
-      "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--max-message-mb N]",
+      "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
+      "    [--max-message-mb N]",
       "Serves motionsearch.v1.MotionSearch: encodes each query once against the pattern library, fans it\n"
       "out to every shard in parallel, retrying on a shard's next replica when one fails, and merges the\n"
       "shards' top-N lists. Shards may be down at start: answers are then partial (or UNAVAILABLE in\n"
@@ -32,7 +33,9 @@ cli::VerbSpec Spec() {
        {"shard", "ADDR[,ADDR...]", "one shard's replica addresses; repeat in shard order"},
        {"rig-map", "MAP", "a rig map file for query files on other rigs; repeatable"},
        {"default-deadline-ms", "N", "deadline of calls that come without one (default 10000)"},
-       {"attempt-timeout-ms", "N", "longest attempt on one replica while another remains (default 2000)"}},
+       {"attempt-timeout-ms", "N", "longest attempt on one replica while another remains (default 2000)"},
+       {"readiness-interval-ms", "N",
+        "how often health rechecks that some shard serves (default 2000); the service reports SERVING only then"}},
   };
   for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
   return spec;
@@ -67,8 +70,10 @@ int Run(const std::vector<std::string>& argv) {
   if (!serve.ok()) return Fail(serve.status().message(), 2);
   coordinator::CoordinatorOptions options;
   options.max_message_mb = serve->max_message_mb;
+  rpc::Readiness readiness;
   for (const auto& [flag, field] : {std::pair{"default-deadline-ms", &options.default_deadline},
-                                    std::pair{"attempt-timeout-ms", &options.attempt_timeout}}) {
+                                    std::pair{"attempt-timeout-ms", &options.attempt_timeout},
+                                    std::pair{"readiness-interval-ms", &readiness.interval}}) {
     if (absl::Status st = ParseMillis(*args, flag, field); !st.ok()) return Fail(st.message(), 2);
   }
   absl::StatusOr<Topology> topology = args->Has("topology") ? ReadTopologyFile(*args->Get("topology"))
@@ -83,7 +88,9 @@ int Run(const std::vector<std::string>& argv) {
                 DescribeTopology(*topology));
 
   coordinator::CoordinatorService service(&*library, *topology, std::move(options));
-  absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::MotionSearch::service_full_name()}});
+  // Ready while it can answer at all, if only partially: with one shard.
+  readiness.ready = [&service] { return service.AnyShardServing(); };
+  absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::MotionSearch::service_full_name()}}, &readiness);
   if (!st.ok()) return Fail(st.message());
   return 0;
 }

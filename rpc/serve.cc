@@ -111,9 +111,42 @@ absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std
   return out;
 }
 
-absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<NamedService>& services) {
+namespace {
+
+// Sets the named services' health from `readiness` (always ready without one).
+void UpdateReadiness(grpc::Server* server, const std::vector<NamedService>& services, const Readiness* readiness) {
+  grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
+  if (readiness == nullptr || health == nullptr) return;
+  const bool ready = readiness->ready();
+  for (const NamedService& s : services) health->SetServingStatus(s.name, ready);
+}
+
+// Waits for a shutdown signal, updating readiness every interval meanwhile. Returns the signal.
+int WaitForShutdown(grpc::Server* server, const std::vector<NamedService>& services, const Readiness* readiness) {
+  const sigset_t set = ShutdownSignals();
+  if (readiness == nullptr) {
+    int signal_number = 0;
+    while (sigwait(&set, &signal_number) != 0) {
+    }
+    return signal_number;
+  }
+  const auto ms = readiness->interval.count();
+  const timespec interval{static_cast<time_t>(ms / 1000), static_cast<long>(ms % 1000) * 1000000};
+  while (true) {
+    const int signal_number = sigtimedwait(&set, nullptr, &interval);
+    if (signal_number > 0) return signal_number;
+    UpdateReadiness(server, services, readiness);
+  }
+}
+
+}  // namespace
+
+absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<NamedService>& services,
+                              const Readiness* readiness) {
   absl::StatusOr<StartedServer> started = StartServer(options, services);
   if (!started.ok()) return started.status();
+  // Before the port file: whoever waits for it finds the readiness already set.
+  UpdateReadiness(started->server.get(), services, readiness);
   if (!options.port_file.empty()) {
     if (absl::Status st = WriteFileAtomically(options.port_file, absl::StrCat(started->port, "\n")); !st.ok()) {
       started->server->Shutdown(std::chrono::system_clock::now());
@@ -123,10 +156,7 @@ absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<Nam
   absl::PrintF("listening on %s\n", started->address);
   std::fflush(stdout);
 
-  const sigset_t set = ShutdownSignals();
-  int signal_number = 0;
-  while (sigwait(&set, &signal_number) != 0) {
-  }
+  const int signal_number = WaitForShutdown(started->server.get(), services, readiness);
   absl::FPrintF(stderr, "signal %d: shutting down\n", signal_number);
   if (grpc::HealthCheckServiceInterface* health = started->server->GetHealthCheckService()) health->Shutdown();
   started->server->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(options.shutdown_grace_ms));

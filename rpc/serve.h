@@ -11,6 +11,8 @@
 #ifndef MOTIONSEARCH_RPC_SERVE_H_
 #define MOTIONSEARCH_RPC_SERVE_H_
 
+#include <chrono>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -61,10 +63,21 @@ struct StartedServer {
 // Unavailable when the address cannot be bound.
 absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std::vector<NamedService>& services);
 
+// Readiness beyond listening: `ready` is asked at start and every
+// `interval` on the serving thread; the named services report SERVING to
+// grpc.health.v1 only while it says yes (the overall "" status stays
+// SERVING: the process is alive). `ready` must return within about a second.
+struct Readiness {
+  std::function<bool()> ready;
+  std::chrono::milliseconds interval{2000};
+};
+
 // StartServer, then the port file (written atomically) and "listening on
 // HOST:PORT" on stdout; waits for SIGTERM or SIGINT and shuts down
-// gracefully. OK after a clean shutdown. `services` must outlive the call.
-absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<NamedService>& services);
+// gracefully. OK after a clean shutdown. `services` must outlive the call;
+// `readiness` may be null (always ready).
+absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<NamedService>& services,
+                              const Readiness* readiness = nullptr);
 
 // A client channel to `address` with the message size limit of a server and
 // a short reconnect backoff (100 ms, at most 1 s), so that a restarted server

@@ -102,6 +102,8 @@ spec:
           readinessProbe:
             grpc:
               port: 50051
+              # Ready while some shard serves (the process itself is "" for liveness).
+              service: motionsearch.v1.MotionSearch
             periodSeconds: 5
             timeoutSeconds: 2
             failureThreshold: 2

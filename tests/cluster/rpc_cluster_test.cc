@@ -135,6 +135,22 @@ class ClusterTest : public ::testing::Test {
     return stub_->Search(&context, request, response);
   }
 
+  // grpc.health.v1's answer for `service` ("" for the process) at `address`.
+  static grpc::health::v1::HealthCheckResponse::ServingStatus HealthOf(const std::string& address,
+                                                                        const std::string& service) {
+    auto health = grpc::health::v1::Health::NewStub(rpc::MakeChannel(address));
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service(service);
+    grpc::health::v1::HealthCheckResponse response;
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + milliseconds(3000));
+    grpc::Status st = health->Check(&context, request, &response);
+    EXPECT_TRUE(st.ok()) << address << " " << service << ": " << st.error_message();
+    return response.status();
+  }
+  static constexpr auto kServing = grpc::health::v1::HealthCheckResponse::SERVING;
+  static constexpr auto kNotServing = grpc::health::v1::HealthCheckResponse::NOT_SERVING;
+
   // What the embedded engine answers, encoding the query as the CLI does.
   static EncodedQuery StoredQuery(const std::string& id, std::optional<FrameRange> range = std::nullopt) {
     const EncodedMotion* m = index_->FindMotion(id);
@@ -595,7 +611,7 @@ TEST_F(ClusterTest, ARestartedShardServesAgainWithinAFewSeconds) {
 TEST_F(ClusterTest, ACoordinatorStartedBeforeItsShardsServesOnceTheyComeUp) {
   StartCluster();
   // Every shard down, then a fresh coordinator for their addresses.
-  std::vector<std::string> args = {"--library", IndexDir() + "/" + kLibraryFileName};
+  std::vector<std::string> args = {"--library", IndexDir() + "/" + kLibraryFileName, "--readiness-interval-ms", "200"};
   for (int s = 0; s < kShards; ++s) {
     args.insert(args.end(), {"--shard", cluster_->replica(s).address()});
     cluster_->replica(s).Kill();
@@ -613,6 +629,10 @@ TEST_F(ClusterTest, ACoordinatorStartedBeforeItsShardsServesOnceTheyComeUp) {
   grpc::Status st = search(&response);
   EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE);
   EXPECT_THAT(st.error_message(), HasSubstr("no shard answered"));
+  // Alive, but not ready: no shard to answer with.
+  const std::string address = (*coordinator)->address();
+  EXPECT_EQ(HealthOf(address, ""), kServing);
+  EXPECT_EQ(HealthOf(address, "motionsearch.v1.MotionSearch"), kNotServing);
 
   for (int s = 0; s < kShards; ++s) ASSERT_TRUE(cluster_->Restart(s).ok());
   const Clock::time_point up = Clock::now();
@@ -623,6 +643,12 @@ TEST_F(ClusterTest, ACoordinatorStartedBeforeItsShardsServesOnceTheyComeUp) {
     if (!whole) std::this_thread::sleep_for(milliseconds(50));
   }
   ASSERT_TRUE(whole) << "not whole 10 s after the shards came up";
+  // Ready once the next readiness check (every 200 ms here) finds them.
+  const Clock::time_point answered = Clock::now();
+  while (HealthOf(address, "motionsearch.v1.MotionSearch") != kServing && Clock::now() - answered < milliseconds(5000)) {
+    std::this_thread::sleep_for(milliseconds(50));
+  }
+  EXPECT_EQ(HealthOf(address, "motionsearch.v1.MotionSearch"), kServing);
   ExpectSameHits(response.hits(), index_->Search(FileQuery(Take("walk_02")), UploadOptions()));
 }
 
@@ -758,18 +784,7 @@ TEST_F(ClusterTest, ATopologyWithTheWrongShardCountIsRefused) {
 
 TEST_F(ClusterTest, HealthSaysServingAndSigtermExitsCleanly) {
   StartCluster();
-  auto check = [](const std::string& address, const std::string& service) {
-    auto health = grpc::health::v1::Health::NewStub(rpc::MakeChannel(address));
-    grpc::health::v1::HealthCheckRequest request;
-    request.set_service(service);
-    grpc::health::v1::HealthCheckResponse response;
-    grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + milliseconds(3000));
-    grpc::Status st = health->Check(&context, request, &response);
-    EXPECT_TRUE(st.ok()) << address << " " << service << ": " << st.error_message();
-    return response.status();
-  };
-  const auto kServing = grpc::health::v1::HealthCheckResponse::SERVING;
+  const auto check = HealthOf;
   EXPECT_EQ(check(cluster_->coordinator_address(), ""), kServing);
   EXPECT_EQ(check(cluster_->coordinator_address(), "motionsearch.v1.MotionSearch"), kServing);
   EXPECT_EQ(check(cluster_->replica(2).address(), ""), kServing);
