@@ -26,6 +26,10 @@ absl::StatusOr<Args> Args::Parse(const VerbSpec& spec, const std::vector<std::st
   bool only_positional = false;
   for (size_t i = 0; i < argv.size(); ++i) {
     const std::string& a = argv[i];
+    if (a == "-h" && !only_positional) {
+      args.help_ = true;
+      continue;
+    }
     if (only_positional || a.size() < 2 || a.compare(0, 2, "--") != 0) {
       args.positional_.push_back(a);
       continue;

@@ -32,7 +32,7 @@ struct VerbSpec {
 
 class Args {
  public:
-  // argv excludes the program and verb. "--help" anywhere sets help().
+  // argv excludes the program and verb. "--help" (or "-h") anywhere sets help().
   static absl::StatusOr<Args> Parse(const VerbSpec& spec, const std::vector<std::string>& argv);
 
   bool help() const { return help_; }
