@@ -167,10 +167,6 @@ std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const Se
 std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const SearchOptions& options) const {
   if (options.top_n <= 0) return {};
   const size_t top_n = static_cast<size_t>(options.top_n);
-  // Score the motions in the order of their bounds, best first, and stop at
-  // the first whose bound is below the N-th best exact score: neither it nor
-  // any after it can enter the top N (not even on a tie, which the id breaks).
-  const std::vector<float> bounds = ScoreBounds(query, options);
   std::vector<uint32_t> order;
   order.reserve(shard_.motions.size());
   for (size_t m = 0; m < shard_.motions.size(); ++m) {
@@ -179,12 +175,20 @@ std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const S
       order.push_back(static_cast<uint32_t>(m));
     }
   }
-  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return bounds[a] > bounds[b]; });
+  // Score the motions in the order of their bounds, best first, and stop at
+  // the first whose bound is below the N-th best exact score: neither it nor
+  // any after it can enter the top N (not even on a tie, which the id breaks).
+  // When every motion makes the top N (a whole ranking), bounds cannot prune.
+  std::vector<float> bounds;
+  if (order.size() > top_n) {
+    bounds = ScoreBounds(query, options);
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return bounds[a] > bounds[b]; });
+  }
   // A heap whose front is the worst of the best N so far.
   std::vector<SearchHit> best;
   best.reserve(std::min(top_n, order.size()) + 1);
   for (uint32_t m : order) {
-    if (best.size() == top_n && bounds[m] < best.front().score) break;
+    if (!bounds.empty() && best.size() == top_n && bounds[m] < best.front().score) break;
     SearchHit hit = Score(m, query, options);
     if (best.size() == top_n && !HitBefore(hit, best.front())) continue;
     best.push_back(std::move(hit));
