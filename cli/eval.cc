@@ -228,18 +228,14 @@ const TsvRow* ManifestRowFor(const std::string& source_path, const std::vector<T
   return best;
 }
 
-// The index's takes. Search ranks every take it does not exclude (an empty
-// query scores them all 0), so one search of them all lists the index.
-absl::StatusOr<std::vector<SearchHit>> IndexedTakes(const EmbeddedIndex& index) {
-  SearchOptions all;
-  all.top_n = index.num_motions();
-  std::vector<SearchHit> hits = index.Search(EncodedQuery{}, all);
-  if (static_cast<int>(hits.size()) != index.num_motions()) {
-    return absl::InternalError(
-        absl::StrCat("listing the index gave ", hits.size(), " of its ", index.num_motions(), " takes"));
+// The index's takes, by id (each shard holds its own sorted by id).
+std::vector<MotionInfo> IndexedTakes(const EmbeddedIndex& index) {
+  std::vector<MotionInfo> takes;
+  for (const auto& shard : index.shards()) {
+    for (const EncodedMotion& m : shard->shard().motions) takes.push_back(m.info);
   }
-  std::sort(hits.begin(), hits.end(), [](const SearchHit& a, const SearchHit& b) { return a.motion_id < b.motion_id; });
-  return hits;
+  std::sort(takes.begin(), takes.end(), [](const MotionInfo& a, const MotionInfo& b) { return a.id < b.id; });
+  return takes;
 }
 
 absl::StatusOr<Experiment> MakeExperiment(const EmbeddedIndex& index, const std::string& data_dir, int top) {
@@ -249,22 +245,20 @@ absl::StatusOr<Experiment> MakeExperiment(const EmbeddedIndex& index, const std:
   absl::StatusOr<std::vector<TsvRow>> subset =
       ReadTsv((fs::path(data_dir) / "subset_5class.tsv").string(), {"file", "skeleton"});
   if (!subset.ok()) return subset.status();
-  absl::StatusOr<std::vector<SearchHit>> indexed = IndexedTakes(index);
-  if (!indexed.ok()) return indexed.status();
 
   Experiment ex;
   ex.top = top;
   std::map<std::string, int> by_file;  // manifest file -> take
-  for (const SearchHit& h : *indexed) {
-    Take take{h.motion_id, h.source_path, ""};
-    if (const TsvRow* row = ManifestRowFor(h.source_path, *manifest)) {
+  for (const MotionInfo& info : IndexedTakes(index)) {
+    Take take{info.id, info.source_path, ""};
+    if (const TsvRow* row = ManifestRowFor(info.source_path, *manifest)) {
       // Load from the data folder, wherever a prebuilt index was built from.
       take.path = (fs::path(data_dir) / row->at("file")).string();
       take.category = row->at("category");
       by_file[row->at("file")] = static_cast<int>(ex.takes.size());
       ++ex.category_size[take.category];
     } else {
-      Warn(absl::StrCat(h.source_path, " is not in manifest.tsv: it counts as a miss for every query"));
+      Warn(absl::StrCat(info.source_path, " is not in manifest.tsv: it counts as a miss for every query"));
     }
     ex.takes.push_back(std::move(take));
   }
