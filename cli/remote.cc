@@ -58,10 +58,10 @@ absl::Status WithServer(const std::string& server, const grpc::Status& status) {
 absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool strict) {
   v1::SearchRequest request;
   for (const std::string& path : plan.rig_map_paths) {
-    // Parsed here too, so that a bad map is reported against its file.
-    if (absl::StatusOr<RigMap> map = ReadRigMapFile(path); !map.ok()) return map.status();
     absl::StatusOr<std::string> text = ReadFileToString(path, int64_t{1} << 20);
     if (!text.ok()) return text.status();
+    // Parsed here too, so that a bad map is reported against its file.
+    if (absl::StatusOr<RigMap> map = ParseRigMap(*text, path); !map.ok()) return map.status();
     request.add_rig_maps(*std::move(text));
   }
   if (plan.single) {
