@@ -21,15 +21,20 @@
 
 namespace motionsearch {
 
-struct EncodedQuery {
-  std::array<std::vector<int32_t>, kNumBodyNodes> lists;
-  bool operator==(const EncodedQuery&) const = default;
-};
-
 // Frames [begin, end) of a take, in its own frame numbers.
 struct FrameRange {
   int begin = 0;
   int end = 0;
+  bool operator==(const FrameRange&) const = default;
+};
+
+struct EncodedQuery {
+  std::array<std::vector<int32_t>, kNumBodyNodes> lists;
+  // Beside each list, where each of its segments lies in the query's own
+  // frames (the file's, or the stored take's): how a hit reports the part of
+  // the query it matched. Empty when unknown (a query built by hand).
+  std::array<std::vector<FrameRange>, kNumBodyNodes> frames;
+  bool operator==(const EncodedQuery&) const = default;
 };
 
 // Parses "A:B" (end exclusive; either side may be empty for the take's start or end).

@@ -27,10 +27,22 @@
 
 namespace motionsearch {
 
+// How a motion's list is scored against the query's (docs/scoring.md).
+enum class MatchMode {
+  // The best-matching region: the contiguous stretch of the motion's list
+  // whose Algorithm 2 gains sum highest, as a similarity in [0, 1] (1: the
+  // region matches the whole query as the query matches itself).
+  kSubsequence,
+  // The paper's Algorithm 2 as printed: its score summed over the whole
+  // list and divided by the list's length.
+  kWhole,
+};
+
 struct MatchParams {
   float max_tolerance = 0.02f;  // the paper's MaxTolerance
   int min_con_num = 5;          // the paper's MinConNum
   float alpha = 0.5f;           // parent's own share in propagation
+  MatchMode mode = MatchMode::kSubsequence;
 };
 
 // Row-major K x K dissimilarities in [0, 1], symmetric (d(a, b) = d(b, a)

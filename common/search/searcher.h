@@ -28,8 +28,17 @@ struct SearchOptions {
   // Per node; 0 switches a node off (it scores 0). Default 1 everywhere.
   std::array<float, kNumBodyNodes> weights;
   MatchParams match;
-  // Motions left out of the ranking (e.g. the query's own take).
+  // Motions left out of the ranking.
   std::vector<std::string> exclude_ids;
+  // Regions left out: a hit of `motion_id` may not overlap `frames` (the
+  // query's own range in its own take), but the take's other parts can be
+  // found. In whole-take mode, where a hit is the whole take, the take is
+  // left out.
+  struct ExcludedRegion {
+    std::string motion_id;
+    FrameRange frames;
+  };
+  std::vector<ExcludedRegion> exclude_regions;
 
   SearchOptions() { weights.fill(1.0f); }
 };
@@ -39,6 +48,7 @@ struct SearchHit {
   std::string source_path;
   float score = 0;                         // the propagated whole_body score
   FrameRange frames;                       // where the query matched best, in the take's frames
+  FrameRange query_frames;                 // the part of the query that matched there, in its frames
   std::array<float, kNumBodyNodes> node_scores{};  // after propagation
   int shard = 0;
 };
