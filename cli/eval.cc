@@ -706,8 +706,9 @@ int RunEval(const std::vector<std::string>& argv) {
   const double load_seconds = Since(load_start);
   run.library_id = (*index)->library().id();
   run.params = (*index)->library().params();
-  MatchParams match;
-  if (absl::Status st = ParseMatchFlags(*args, &match); !st.ok()) return Fail(st.message(), 2);
+  absl::StatusOr<MatchOverrides> overrides = ParseMatchFlags(*args);
+  if (!overrides.ok()) return Fail(overrides.status().message(), 2);
+  const MatchParams match = overrides->Over((*index)->match_defaults());
   absl::StatusOr<Experiment> ex = MakeExperiment(**index, run.data_dir, top);
   if (!ex.ok()) return Fail(ex.status().message());
   run.ex = *std::move(ex);

@@ -1,30 +1,66 @@
 #include "cli/match_flags.h"
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/numbers.h"
+#include "common/search/match_defaults.h"
 
 namespace motionsearch::cli {
 
+MatchParams MatchOverrides::Over(MatchParams defaults) const {
+  if (mode) defaults.mode = *mode;
+  if (max_tolerance) defaults.max_tolerance = *max_tolerance;
+  if (min_con_num) defaults.min_con_num = *min_con_num;
+  if (alpha) defaults.alpha = *alpha;
+  return defaults;
+}
+
 VerbSpec WithMatchFlags(VerbSpec spec) {
-  spec.flags.insert(spec.flags.end(), {{"max-tolerance", "X", "the paper's MaxTolerance: a quasi-match's largest dissimilarity (default 0.02)"},
-          {"min-con-num", "N", "the paper's MinConNum: consecutive quasi-matches before they score (default 5)"},
-          {"alpha", "A", "the parent's own share in score propagation (default 0.5)"}});
+  spec.flags.insert(spec.flags.end(),
+                    {{"match", "MODE", "subsequence (rank takes by their best-matching region) or whole (the paper's "
+                                       "whole-take scoring); default: the index's (docs/scoring.md)"},
+                     {"max-tolerance", "X", "the paper's MaxTolerance: a quasi-match's largest dissimilarity"},
+                     {"min-con-num", "N", "the paper's MinConNum: consecutive quasi-matches before they score"},
+                     {"alpha", "A", "the parent's own share in score propagation"},
+                     {"paper", "", "the paper's reproduction: --match whole --max-tolerance 0.02 --min-con-num 5 "
+                                   "--alpha 0.5, under any of those flags"}});
   return spec;
 }
 
-absl::Status ParseMatchFlags(const Args& args, MatchParams* match) {
-  if (std::optional<std::string> v = args.Get("max-tolerance");
-      v && (!absl::SimpleAtof(*v, &match->max_tolerance) || !(match->max_tolerance >= 0) || match->max_tolerance > 1)) {
-    return absl::InvalidArgumentError("--max-tolerance takes a number from 0 to 1");
+namespace {
+
+absl::Status ParseUnit(const Args& args, const char* flag, std::optional<float>* out) {
+  std::optional<std::string> v = args.Get(flag);
+  if (!v) return absl::OkStatus();
+  float x;
+  if (!absl::SimpleAtof(*v, &x) || !(x >= 0) || x > 1) {
+    return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes a number from 0 to 1"));
   }
-  if (std::optional<std::string> v = args.Get("min-con-num");
-      v && (!absl::SimpleAtoi(*v, &match->min_con_num) || match->min_con_num < 1)) {
-    return absl::InvalidArgumentError("--min-con-num takes a whole number of at least 1");
-  }
-  if (std::optional<std::string> v = args.Get("alpha");
-      v && (!absl::SimpleAtof(*v, &match->alpha) || !(match->alpha >= 0) || match->alpha > 1)) {
-    return absl::InvalidArgumentError("--alpha takes a number from 0 to 1");
-  }
+  *out = x;
   return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<MatchOverrides> ParseMatchFlags(const Args& args) {
+  MatchOverrides out;
+  if (args.Has("paper")) {
+    const MatchParams paper = PaperMatchParams();
+    out = {paper.mode, paper.max_tolerance, paper.min_con_num, paper.alpha};
+  }
+  if (std::optional<std::string> v = args.Get("match")) {
+    out.mode = MatchModeFromName(*v);
+    if (!out.mode) return absl::InvalidArgumentError("--match takes subsequence or whole");
+  }
+  if (absl::Status st = ParseUnit(args, "max-tolerance", &out.max_tolerance); !st.ok()) return st;
+  if (std::optional<std::string> v = args.Get("min-con-num")) {
+    int n;
+    if (!absl::SimpleAtoi(*v, &n) || n < 1) {
+      return absl::InvalidArgumentError("--min-con-num takes a whole number of at least 1");
+    }
+    out.min_con_num = n;
+  }
+  if (absl::Status st = ParseUnit(args, "alpha", &out.alpha); !st.ok()) return st;
+  return out;
 }
 
 }  // namespace motionsearch::cli

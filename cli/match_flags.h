@@ -1,20 +1,33 @@
 // The query-time constants of Algorithm 2 and propagation as flags, shared
-// by the verbs that search (query, eval).
+// by the verbs that search (query, eval, tune). Flags override the index's
+// defaults (common/search/match_defaults.h) field by field, so a query that
+// names none uses what the index says, wherever it runs.
 #ifndef MOTIONSEARCH_CLI_MATCH_FLAGS_H_
 #define MOTIONSEARCH_CLI_MATCH_FLAGS_H_
 
-#include <vector>
+#include <optional>
 
-#include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "cli/args.h"
 #include "common/search/scoring.h"
 
 namespace motionsearch::cli {
 
-// `spec` with --max-tolerance, --min-con-num and --alpha added.
+// What the flags set; unset fields keep the defaults they are laid over.
+struct MatchOverrides {
+  std::optional<MatchMode> mode;
+  std::optional<float> max_tolerance;
+  std::optional<int> min_con_num;
+  std::optional<float> alpha;
+
+  MatchParams Over(MatchParams defaults) const;
+};
+
+// `spec` with --match, --max-tolerance, --min-con-num, --alpha and --paper added.
 VerbSpec WithMatchFlags(VerbSpec spec);
-// Overrides the fields of `match` that the flags give; InvalidArgument on a bad value.
-absl::Status ParseMatchFlags(const Args& args, MatchParams* match);
+// InvalidArgument on a bad value. --paper sets all four to the paper's
+// reproduction, then the other flags override it.
+absl::StatusOr<MatchOverrides> ParseMatchFlags(const Args& args);
 
 }  // namespace motionsearch::cli
 

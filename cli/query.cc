@@ -14,6 +14,7 @@
 #include "cli/remote.h"
 #include "cli/verbs.h"
 #include "common/import/import.h"
+#include "common/search/match_defaults.h"
 #include "common/search/searcher.h"
 #include "common/search/weights.h"
 #include "proto/wire.h"
@@ -44,7 +45,8 @@ const VerbSpec kSpec = WithMatchFlags({
      {"top", "N", "how many results (default 10)"},
      {"weights", "NODE=W,...", "per-node weights (default 1 each)"},
      {"preset", "NAME", "weights preset: upper-body, lower-body, arms, legs"},
-     {"include-self", "", "with --motion, keep the query's own take in the results"},
+     {"include-self", "", "with --motion, keep the query's own frames in the results (by default hits\n"
+                          "overlapping them are left out; the take's other parts can be found)"},
      {"rig-map", "MAP", "a rig map file for a query on another rig; repeatable"},
      {"json", "", "print the results as JSON"}}});
 
@@ -65,7 +67,9 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
   if (args.Has("frames") && args.Has("part")) {
     return absl::InvalidArgumentError("--frames goes with --bvh or --motion; use SOURCE@A:B");
   }
-  if (absl::Status st = ParseMatchFlags(args, &plan.options.match); !st.ok()) return st;
+  absl::StatusOr<MatchOverrides> match = ParseMatchFlags(args);
+  if (!match.ok()) return match.status();
+  plan.match = *match;
   if (std::optional<std::string> v = args.Get("top");
       v && (!absl::SimpleAtoi(*v, &plan.options.top_n) || plan.options.top_n < 1 || plan.options.top_n > 100000)) {
     return absl::InvalidArgumentError("--top takes a whole number from 1 to 100000");
@@ -106,25 +110,40 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
 nlohmann::json HitJson(int rank, const SearchHit& h) {
   nlohmann::json nodes;
   for (int n = 0; n < kNumBodyNodes; ++n) nodes[std::string(NodeName(NodeAt(n)))] = h.node_scores[n];
-  return {{"rank", rank},         {"motion_id", h.motion_id}, {"source", h.source_path},
-          {"score", h.score},     {"frames", {h.frames.begin, h.frames.end}}, {"shard", h.shard},
+  return {{"rank", rank},
+          {"motion_id", h.motion_id},
+          {"source", h.source_path},
+          {"score", h.score},
+          {"frames", {h.frames.begin, h.frames.end}},
+          {"query_frames", {h.query_frames.begin, h.query_frames.end}},
+          {"shard", h.shard},
           {"node_scores", nodes}};
 }
 
-nlohmann::json ResultsJson(const std::vector<SearchHit>& hits, int searched) {
-  nlohmann::json out = {{"searched", searched}, {"results", nlohmann::json::array()}};
+nlohmann::json MatchJson(const MatchParams& m) {
+  return {{"mode", std::string(MatchModeName(m.mode))},
+          {"max_tolerance", m.max_tolerance},
+          {"min_con_num", m.min_con_num},
+          {"alpha", m.alpha}};
+}
+
+nlohmann::json ResultsJson(const std::vector<SearchHit>& hits, int searched, const MatchParams& match) {
+  nlohmann::json out = {{"searched", searched}, {"match", MatchJson(match)}, {"results", nlohmann::json::array()}};
   for (size_t i = 0; i < hits.size(); ++i) out["results"].push_back(HitJson(static_cast<int>(i) + 1, hits[i]));
   return out;
 }
 
-void PrintHits(const std::vector<SearchHit>& hits, int searched) {
-  absl::PrintF("%d results of %d takes\n", hits.size(), searched);
-  absl::PrintF("%4s  %-22s %9s %13s %9s %9s %5s  %s\n", "rank", "motion", "score", "frames", "upper", "lower", "shard",
-               "source");
+std::string RangeText(const FrameRange& r) { return absl::StrFormat("%d:%d", r.begin, r.end); }
+
+void PrintHits(const std::vector<SearchHit>& hits, int searched, const MatchParams& match) {
+  absl::PrintF("%d results of %d takes (match %s, max-tolerance %g, min-con-num %d, alpha %g)\n", hits.size(),
+               searched, MatchModeName(match.mode), match.max_tolerance, match.min_con_num, match.alpha);
+  absl::PrintF("%4s  %-22s %7s %13s %13s %6s %6s %5s  %s\n", "rank", "motion", "score", "frames", "query frames",
+               "upper", "lower", "shard", "source");
   for (size_t i = 0; i < hits.size(); ++i) {
     const SearchHit& h = hits[i];
-    absl::PrintF("%4d  %-22s %9.4f %13s %9.4f %9.4f %5d  %s\n", i + 1, h.motion_id, h.score,
-                 absl::StrFormat("%d:%d", h.frames.begin, h.frames.end), h.node_scores[NodeIndex(BodyNode::kUpperBody)],
+    absl::PrintF("%4d  %-22s %7.4f %13s %13s %6.3f %6.3f %5d  %s\n", i + 1, h.motion_id, h.score, RangeText(h.frames),
+                 RangeText(h.query_frames), h.node_scores[NodeIndex(BodyNode::kUpperBody)],
                  h.node_scores[NodeIndex(BodyNode::kLowerBody)], h.shard, h.source_path);
   }
 }
@@ -155,10 +174,13 @@ int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
   absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(plan.rig_map_paths);
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());
   QueryContext ctx{index->get(), *std::move(rig_maps)};
+  plan.options.match = plan.match.Over((*index)->match_defaults());
   absl::StatusOr<EncodedQuery> query;
   if (plan.single) {
     query = FromSource(ctx, *plan.single);
-    if (plan.single->stored && !plan.include_self) plan.options.exclude_ids.push_back(plan.single->name);
+    if (plan.single->stored && !plan.include_self) {
+      plan.options.exclude_regions.push_back(OwnRegion(plan.single->name, plan.single->range));
+    }
   } else {
     std::vector<QueryPart> parts;
     for (const auto& [node, source] : plan.parts) {
@@ -172,9 +194,9 @@ int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
 
   const std::vector<SearchHit> hits = (*index)->Search(*query, plan.options);
   if (json) {
-    std::cout << ResultsJson(hits, (*index)->num_motions()).dump(2) << "\n";
+    std::cout << ResultsJson(hits, (*index)->num_motions(), plan.options.match).dump(2) << "\n";
   } else {
-    PrintHits(hits, (*index)->num_motions());
+    PrintHits(hits, (*index)->num_motions(), plan.options.match);
   }
   return 0;
 }
@@ -192,16 +214,18 @@ int RunRemote(const RemoteOptions& remote, const QueryPlan& plan, bool json) {
     if (!hit.ok()) return Fail(absl::StrCat(remote.server, " sent a malformed result: ", hit.status().message()));
     hits.push_back(*std::move(hit));
   }
+  absl::StatusOr<MatchParams> match = wire::MatchFromWire(response->match(), MatchParams{});
+  if (!match.ok()) return Fail(absl::StrCat(remote.server, " sent malformed match constants: ", match.status().message()));
   for (const std::string& e : response->shard_errors()) absl::FPrintF(stderr, "motionsearch query: %s\n", e);
   if (json) {
-    nlohmann::json out = ResultsJson(hits, response->motions_searched());
+    nlohmann::json out = ResultsJson(hits, response->motions_searched(), *match);
     out["shards_total"] = response->shards_total();
     out["shards_answered"] = response->shards_answered();
     out["partial"] = response->partial();
     out["shard_errors"] = std::vector<std::string>(response->shard_errors().begin(), response->shard_errors().end());
     std::cout << out.dump(2) << "\n";
   } else {
-    PrintHits(hits, response->motions_searched());
+    PrintHits(hits, response->motions_searched(), *match);
     absl::PrintF("shards answered %d of %d%s\n", response->shards_answered(), response->shards_total(),
                  response->partial() ? " PARTIAL" : "");
   }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "cli/match_flags.h"
 #include "common/body/hierarchy.h"
 #include "common/search/query.h"
 #include "common/search/searcher.h"
@@ -29,7 +30,8 @@ absl::StatusOr<QuerySource> ParseQuerySource(std::string text);
 struct QueryPlan {
   std::optional<QuerySource> single;                      // --bvh or --motion, with --frames
   std::vector<std::pair<BodyNode, QuerySource>> parts;    // --part, in order
-  SearchOptions options;                                  // --top, --preset, --weights, match flags
+  SearchOptions options;                                  // --top, --preset, --weights
+  MatchOverrides match;                                   // over the index's defaults
   bool include_self = false;
   std::vector<std::string> rig_map_paths;
 };

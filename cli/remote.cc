@@ -75,7 +75,12 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   request.set_top_n(plan.options.top_n);
   // The weights as the CLI worked them out (preset, then --weights), all 18.
   wire::WeightsToWire(plan.options.weights, request.mutable_weights());
-  wire::ToWire(plan.options.match, request.mutable_match());
+  // Only the constants the flags set: the coordinator applies its index's defaults to the rest.
+  v1::MatchParams* match = request.mutable_match();
+  if (plan.match.mode) match->set_mode(wire::ModeToWire(*plan.match.mode));
+  if (plan.match.max_tolerance) match->set_max_tolerance(*plan.match.max_tolerance);
+  if (plan.match.min_con_num) match->set_min_con_num(*plan.match.min_con_num);
+  if (plan.match.alpha) match->set_alpha(*plan.match.alpha);
   request.set_include_self(plan.include_self);
   request.set_strict(strict);
   return request;

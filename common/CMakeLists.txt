@@ -31,6 +31,7 @@ add_library(motionsearch_common STATIC
   search/searcher.cc
   search/weights.cc
   search/query_check.cc
+  search/match_defaults.cc
   eval/metrics.cc
   eval/baselines.cc
 )

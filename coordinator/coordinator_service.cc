@@ -145,11 +145,11 @@ grpc::Status CoordinatorService::Search(grpc::ServerContext* context, const v1::
 
 absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::SearchRequest& request,
                                           v1::SearchResponse* response) {
-  absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromRequest(request);
+  absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromRequest(request, options_.match_defaults);
   if (!options.ok()) return options.status();
   absl::StatusOr<std::vector<RigMap>> rig_maps = RigMapsFor(request);
   if (!rig_maps.ok()) return rig_maps.status();
-  absl::StatusOr<EncodedQuery> query = EncodeQuery(scope, request, *rig_maps, &options->exclude_ids);
+  absl::StatusOr<EncodedQuery> query = EncodeQuery(scope, request, *rig_maps, &*options);
   if (!query.ok()) return query.status();
   if (absl::Status st = CheckEncodedQuery(*query, *library_); !st.ok()) return st;
 
@@ -172,20 +172,25 @@ absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::Sear
                                                absl::StrJoin(response->shard_errors(), "; ")));
   }
   response->set_library_id(library_->id());
+  wire::ToWire(options->match, response->mutable_match());
   return absl::OkStatus();
 }
 
 absl::StatusOr<EncodedQuery> CoordinatorService::EncodeQuery(const CallScope& scope, const v1::SearchRequest& request,
                                                              const std::vector<RigMap>& rig_maps,
-                                                             std::vector<std::string>* exclude_ids) {
+                                                             SearchOptions* options) {
   if (request.has_query() == (request.parts_size() > 0)) {
     return absl::InvalidArgumentError("give exactly one of query (one source) and parts (a hybrid query)");
   }
   if (request.has_query()) {
     const v1::MotionSource& source = request.query();
-    // As `motionsearch query --motion ID` does: the query's own take would rank first.
-    if (source.has_motion_id() && !request.include_self()) exclude_ids->push_back(source.motion_id());
-    return EncodeSource(scope, source, "query", rig_maps);
+    absl::StatusOr<EncodedQuery> query = EncodeSource(scope, source, "query", rig_maps);
+    // As `motionsearch query --motion ID` does: the query's own frames would rank first.
+    if (query.ok() && source.has_motion_id() && !request.include_self()) {
+      absl::StatusOr<std::optional<FrameRange>> frames = wire::FramesFromWire(source);  // checked by EncodeSource
+      options->exclude_regions.push_back(OwnRegion(source.motion_id(), *frames));
+    }
+    return query;
   }
   std::vector<QueryPart> parts;
   for (int i = 0; i < request.parts_size(); ++i) {

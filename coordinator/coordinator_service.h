@@ -33,6 +33,8 @@ struct CoordinatorOptions {
   std::chrono::milliseconds attempt_timeout{2000};    // per shard attempt while another replica remains
   int max_message_mb = 64;
   std::vector<RigMap> rig_maps;  // --rig-map, tried after a request's own rig_maps
+  // For the match constants a request leaves unset: the index's defaults.
+  MatchParams match_defaults;
 };
 
 class CoordinatorService final : public v1::MotionSearch::Service {
@@ -72,9 +74,10 @@ class CoordinatorService final : public v1::MotionSearch::Service {
   void DoClusterStatus(const CallScope& scope, v1::ClusterStatus* response);
 
   // The query's lists: a source, or the hybrid of the parts. Adds the
-  // query's own take to `exclude_ids` unless the request includes it.
+  // query's own frames in its own take to `options`' excluded regions unless
+  // the request includes them.
   absl::StatusOr<EncodedQuery> EncodeQuery(const CallScope& scope, const v1::SearchRequest& request,
-                                           const std::vector<RigMap>& rig_maps, std::vector<std::string>* exclude_ids);
+                                           const std::vector<RigMap>& rig_maps, SearchOptions* options);
   absl::StatusOr<EncodedQuery> EncodeSource(const CallScope& scope, const v1::MotionSource& source,
                                             const std::string& field, const std::vector<RigMap>& rig_maps);
   absl::StatusOr<EncodedQuery> EncodeFile(const v1::MotionFile& file, const std::optional<FrameRange>& frames,

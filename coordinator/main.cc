@@ -1,6 +1,7 @@
 // motionsearch-coordinator: the cluster's public gRPC server
 // (motionsearch.v1.MotionSearch, plus health and reflection).
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -9,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "cli/args.h"
+#include "common/search/match_defaults.h"
 #include "coordinator/coordinator_service.h"
 #include "coordinator/topology.h"
 #include "rpc/serve.h"
@@ -84,6 +86,11 @@ int Run(const std::vector<std::string>& argv) {
   options.rig_maps = *std::move(rig_maps);
   absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(*library_path);
   if (!library.ok()) return Fail(library.status().message());
+  // The index's query defaults sit beside its library (match_defaults.h).
+  absl::StatusOr<MatchParams> defaults =
+      ReadMatchDefaults(std::filesystem::path(*library_path).parent_path().string());
+  if (!defaults.ok()) return Fail(defaults.status().message());
+  options.match_defaults = *defaults;
   absl::FPrintF(stderr, "motionsearch-coordinator: library %s, %d shards (%s)\n", library->id(), topology->num_shards(),
                 DescribeTopology(*topology));
 

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "common/search/match_defaults.h"
 
 namespace motionsearch::wire {
 namespace {
@@ -12,20 +13,6 @@ absl::Status CheckNodeCount(int count, absl::string_view field) {
   if (count == kNumBodyNodes) return absl::OkStatus();
   return absl::InvalidArgumentError(
       absl::StrCat(field, " must have ", kNumBodyNodes, " entries, one per body node, found ", count));
-}
-
-absl::Status CheckUnitRange(float value, absl::string_view field) {
-  if (value >= 0 && value <= 1) return absl::OkStatus();  // false for NaN
-  return absl::InvalidArgumentError(absl::StrCat(field, " must be from 0 to 1, found ", value));
-}
-
-absl::Status CheckMatch(const MatchParams& m) {
-  if (absl::Status st = CheckUnitRange(m.max_tolerance, "max_tolerance"); !st.ok()) return st;
-  if (absl::Status st = CheckUnitRange(m.alpha, "alpha"); !st.ok()) return st;
-  if (m.min_con_num < 1) {
-    return absl::InvalidArgumentError(absl::StrCat("min_con_num must be at least 1, found ", m.min_con_num));
-  }
-  return absl::OkStatus();
 }
 
 absl::Status CheckTopN(int top_n) {
@@ -87,6 +74,8 @@ void ToWire(const SearchHit& hit, v1::SearchHit* out) {
   out->mutable_frames()->set_end(hit.frames.end);
   out->mutable_node_scores()->Assign(hit.node_scores.begin(), hit.node_scores.end());
   out->set_shard(hit.shard);
+  out->mutable_query_frames()->set_begin(hit.query_frames.begin);
+  out->mutable_query_frames()->set_end(hit.query_frames.end);
 }
 
 absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
@@ -101,6 +90,7 @@ absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
   out.frames = {hit.frames().begin(), hit.frames().end()};
   std::copy(hit.node_scores().begin(), hit.node_scores().end(), out.node_scores.begin());
   out.shard = hit.shard();
+  out.query_frames = {hit.query_frames().begin(), hit.query_frames().end()};
   return out;
 }
 
@@ -139,10 +129,19 @@ absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion) {
 
 void ToWire(const EncodedQuery& query, v1::EncodedQuery* out) {
   out->clear_lists();
-  for (const std::vector<int32_t>& list : query.lists) {
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const std::vector<int32_t>& list = query.lists[n];
+    const bool framed = query.frames[n].size() == list.size();
     v1::PatternList* w = out->add_lists();
     w->mutable_entries()->Reserve(static_cast<int>(list.size()));
-    for (int32_t p : list) w->add_entries()->set_pattern(p);
+    for (size_t i = 0; i < list.size(); ++i) {
+      v1::PatternEntry* e = w->add_entries();
+      e->set_pattern(list[i]);
+      if (framed) {
+        e->set_begin(query.frames[n][i].begin);
+        e->set_end(query.frames[n][i].end);
+      }
+    }
   }
 }
 
@@ -151,23 +150,50 @@ absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query) {
   EncodedQuery out;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     out.lists[n].reserve(query.lists(n).entries_size());
-    for (const v1::PatternEntry& e : query.lists(n).entries()) out.lists[n].push_back(e.pattern());
+    bool framed = true;
+    for (const v1::PatternEntry& e : query.lists(n).entries()) {
+      out.lists[n].push_back(e.pattern());
+      if (e.begin() < 0 || e.end() < e.begin()) {
+        return absl::InvalidArgumentError(absl::StrCat("query lists[", n, "]: segment frames ", e.begin(), ":",
+                                                       e.end(), " are not a range"));
+      }
+      framed = framed && e.end() > e.begin();
+      out.frames[n].push_back({e.begin(), e.end()});
+    }
+    if (!framed) out.frames[n].clear();  // unknown frames travel as 0:0
   }
   return out;
+}
+
+v1::MatchMode ModeToWire(MatchMode mode) {
+  return mode == MatchMode::kWhole ? v1::MATCH_MODE_WHOLE : v1::MATCH_MODE_SUBSEQUENCE;
+}
+
+static absl::StatusOr<MatchMode> ModeFromWire(int mode, MatchMode unspecified) {
+  switch (mode) {
+    case v1::MATCH_MODE_UNSPECIFIED: return unspecified;
+    case v1::MATCH_MODE_SUBSEQUENCE: return MatchMode::kSubsequence;
+    case v1::MATCH_MODE_WHOLE: return MatchMode::kWhole;
+  }
+  return absl::InvalidArgumentError(absl::StrCat("mode must be MATCH_MODE_SUBSEQUENCE or MATCH_MODE_WHOLE, found ", mode));
 }
 
 void ToWire(const MatchParams& match, v1::MatchParams* out) {
   out->set_max_tolerance(match.max_tolerance);
   out->set_min_con_num(match.min_con_num);
   out->set_alpha(match.alpha);
+  out->set_mode(ModeToWire(match.mode));
 }
 
-absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match) {
-  MatchParams out;
+absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match, const MatchParams& defaults) {
+  MatchParams out = defaults;
   if (match.has_max_tolerance()) out.max_tolerance = match.max_tolerance();
   if (match.has_min_con_num()) out.min_con_num = match.min_con_num();
   if (match.has_alpha()) out.alpha = match.alpha();
-  if (absl::Status st = CheckMatch(out); !st.ok()) return absl::InvalidArgumentError(absl::StrCat("match.", st.message()));
+  absl::StatusOr<MatchMode> mode = ModeFromWire(match.mode(), defaults.mode);
+  if (!mode.ok()) return absl::InvalidArgumentError(absl::StrCat("match.", mode.status().message()));
+  out.mode = *mode;
+  if (absl::Status st = ValidateMatchParams(out); !st.ok()) return absl::InvalidArgumentError(absl::StrCat("match.", st.message()));
   return out;
 }
 
@@ -182,7 +208,15 @@ void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out) {
   out->set_max_tolerance(options.match.max_tolerance);
   out->set_min_con_num(options.match.min_con_num);
   out->set_alpha(options.match.alpha);
+  out->set_mode(ModeToWire(options.match.mode));
   out->mutable_exclude_ids()->Assign(options.exclude_ids.begin(), options.exclude_ids.end());
+  out->clear_exclude_regions();
+  for (const SearchOptions::ExcludedRegion& r : options.exclude_regions) {
+    v1::ExcludedRegion* w = out->add_exclude_regions();
+    w->set_motion_id(r.motion_id);
+    w->mutable_frames()->set_begin(r.frames.begin);
+    w->mutable_frames()->set_end(r.frames.end);
+  }
 }
 
 absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request) {
@@ -200,13 +234,24 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
       out.weights[n] = w;
     }
   }
-  out.match = {request.max_tolerance(), request.min_con_num(), request.alpha()};
-  if (absl::Status st = CheckMatch(out.match); !st.ok()) return st;
+  absl::StatusOr<MatchMode> mode = ModeFromWire(request.mode(), MatchMode::kSubsequence);
+  if (!mode.ok()) return mode.status();
+  out.match = {request.max_tolerance(), request.min_con_num(), request.alpha(), *mode};
+  if (absl::Status st = ValidateMatchParams(out.match); !st.ok()) return st;
   out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
+  for (const v1::ExcludedRegion& r : request.exclude_regions()) {
+    const v1::FrameRange& f = r.frames();
+    if (f.begin() < 0 || f.end() <= f.begin()) {
+      return absl::InvalidArgumentError(absl::StrCat("exclude_regions: frames ", f.begin(), ":", f.end(), " of '",
+                                                     r.motion_id(), "' are not a range (0 <= begin < end)"));
+    }
+    out.exclude_regions.push_back({r.motion_id(), {f.begin(), f.end()}});
+  }
   return out;
 }
 
-absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request) {
+absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request,
+                                                       const MatchParams& defaults) {
   SearchOptions out;
   if (request.top_n() != 0) {
     if (absl::Status st = CheckTopN(request.top_n()); !st.ok()) return st;
@@ -222,7 +267,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& 
       return absl::InvalidArgumentError(absl::StrCat("weights: ", st.message()));
     }
   }
-  absl::StatusOr<MatchParams> match = MatchFromWire(request.match());
+  absl::StatusOr<MatchParams> match = MatchFromWire(request.match(), defaults);
   if (!match.ok()) return match.status();
   out.match = *match;
   out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());

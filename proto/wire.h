@@ -51,25 +51,28 @@ absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion);
 void ToWire(const EncodedQuery& query, v1::EncodedQuery* out);
 absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query);
 
+v1::MatchMode ModeToWire(MatchMode mode);
 void ToWire(const MatchParams& match, v1::MatchParams* out);
-// Absent fields keep the paper's values.
-absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match);
+// Absent fields (and MATCH_MODE_UNSPECIFIED) keep `defaults`, the index's.
+absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match, const MatchParams& defaults);
 
 // All 18 nodes by name.
 void WeightsToWire(const NodeWeights& weights, google::protobuf::Map<std::string, float>* out);
 
 // What a shard needs besides the library id and the query: top_n, the 18
-// weights, the match parameters and the excluded ids.
+// weights, the match parameters (mode included) and the excluded ids and
+// regions.
 void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out);
 // Checks top_n in [1, 100000], weights 18 long (or empty: all 1) and each in
 // [0, kMaxNodeWeight], and the match parameters' ranges.
 absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request);
 
 // The options of a public SearchRequest: top_n (0 = 10), the preset, then
-// the weights map, the match parameters and exclude_ids, as `motionsearch
-// query` reads its flags. The query's own take (include_self) is the
-// caller's to add, since only it knows the query.
-absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request);
+// the weights map, the match parameters over `defaults` and exclude_ids, as
+// `motionsearch query` reads its flags. The query's own region
+// (include_self) is the caller's to add, since only it knows the query.
+absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request,
+                                                       const MatchParams& defaults);
 
 // The largest top_n on the wire, as for the CLI's --top.
 inline constexpr int kMaxTopN = 100000;

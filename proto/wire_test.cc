@@ -23,6 +23,7 @@ SearchHit SampleHit() {
   h.source_path = "/data/walk_01.bvh";
   h.score = 1.0f / 3.0f;
   h.frames = {12, 345};
+  h.query_frames = {7, 99};
   for (int n = 0; n < kNumBodyNodes; ++n) h.node_scores[n] = kOddFloats[n % std::size(kOddFloats)] * (n + 1);
   h.shard = 3;
   return h;
@@ -53,6 +54,7 @@ TEST(WireHitTest, RoundTripIsBitExact) {
   EXPECT_TRUE(SameBits(back->score, h.score));
   EXPECT_EQ(back->frames.begin, 12);
   EXPECT_EQ(back->frames.end, 345);
+  EXPECT_EQ(back->query_frames, h.query_frames);
   EXPECT_EQ(back->shard, 3);
   for (int n = 0; n < kNumBodyNodes; ++n) EXPECT_TRUE(SameBits(back->node_scores[n], h.node_scores[n])) << n;
 }
@@ -86,12 +88,16 @@ TEST(WireMotionTest, RoundTripKeepsEveryListAndTheShard) {
 TEST(WireQueryTest, RoundTripAndListCount) {
   EncodedQuery q;
   q.lists[0] = {3, 1, 4};
-  q.lists[17] = {1, 5};
+  q.frames[0] = {{0, 5}, {5, 9}, {9, 20}};
+  q.lists[17] = {1, 5};  // frames unknown
   v1::EncodedQuery w;
   ToWire(q, &w);
   absl::StatusOr<EncodedQuery> back = QueryFromWire(w);
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(*back, q);
+  v1::EncodedQuery reversed = w;
+  reversed.mutable_lists(0)->mutable_entries(1)->set_begin(12);
+  EXPECT_THAT(QueryFromWire(reversed).status().message(), HasSubstr("segment frames 12:9 are not a range"));
   w.add_lists();
   EXPECT_THAT(QueryFromWire(w).status().message(), HasSubstr("query lists must have 18 entries"));
 }
@@ -121,8 +127,9 @@ TEST(WireOptionsTest, ShardRequestRoundTrip) {
   o.top_n = 25;
   o.weights[4] = 0;
   o.weights[9] = 2.5f;
-  o.match = {0.03f, 4, 0.25f};
+  o.match = {0.03f, 4, 0.25f, MatchMode::kWhole};
   o.exclude_ids = {"a", "b"};
+  o.exclude_regions = {{"c", {10, 20}}};
   v1::ShardSearchRequest w;
   ToWire(o, &w);
   absl::StatusOr<SearchOptions> back = SearchOptionsFromWire(w);
@@ -132,7 +139,11 @@ TEST(WireOptionsTest, ShardRequestRoundTrip) {
   EXPECT_EQ(back->match.max_tolerance, 0.03f);
   EXPECT_EQ(back->match.min_con_num, 4);
   EXPECT_EQ(back->match.alpha, 0.25f);
+  EXPECT_EQ(back->match.mode, MatchMode::kWhole);
   EXPECT_EQ(back->exclude_ids, o.exclude_ids);
+  ASSERT_EQ(back->exclude_regions.size(), 1u);
+  EXPECT_EQ(back->exclude_regions[0].motion_id, "c");
+  EXPECT_EQ(back->exclude_regions[0].frames, (FrameRange{10, 20}));
 }
 
 TEST(WireOptionsTest, ShardRequestChecksEveryBound) {
@@ -158,23 +169,40 @@ TEST(WireOptionsTest, ShardRequestChecksEveryBound) {
   expect_bad([](v1::ShardSearchRequest* r) { r->set_min_con_num(0); }, "min_con_num");
   expect_bad([](v1::ShardSearchRequest* r) { r->set_max_tolerance(1.5f); }, "max_tolerance");
   expect_bad([](v1::ShardSearchRequest* r) { r->set_alpha(std::nanf("")); }, "alpha");
+  expect_bad([](v1::ShardSearchRequest* r) { r->set_mode(static_cast<v1::MatchMode>(9)); }, "mode must be");
+  expect_bad(
+      [](v1::ShardSearchRequest* r) {
+        v1::ExcludedRegion* e = r->add_exclude_regions();
+        e->set_motion_id("x");
+        e->mutable_frames()->set_begin(5);
+        e->mutable_frames()->set_end(5);
+      },
+      "exclude_regions: frames 5:5");
 }
 
 TEST(WireOptionsTest, PublicRequestAppliesPresetThenWeightsAsTheCliDoes) {
   v1::SearchRequest r;
-  absl::StatusOr<SearchOptions> defaults = SearchOptionsFromRequest(r);
+  // The index's defaults fill every match field the request leaves unset.
+  MatchParams index_defaults;
+  index_defaults.max_tolerance = 0.125f;
+  index_defaults.min_con_num = 3;
+  index_defaults.alpha = 0.25f;
+  index_defaults.mode = MatchMode::kWhole;
+  absl::StatusOr<SearchOptions> defaults = SearchOptionsFromRequest(r, index_defaults);
   ASSERT_TRUE(defaults.ok());
   EXPECT_EQ(defaults->top_n, 10);
   EXPECT_EQ(defaults->weights, SearchOptions().weights);
-  EXPECT_EQ(defaults->match.max_tolerance, MatchParams().max_tolerance);
-  EXPECT_EQ(defaults->match.min_con_num, MatchParams().min_con_num);
+  EXPECT_EQ(defaults->match.max_tolerance, 0.125f);
+  EXPECT_EQ(defaults->match.min_con_num, 3);
+  EXPECT_EQ(defaults->match.mode, MatchMode::kWhole);
 
   r.set_top_n(3);
   r.set_preset("upper-body");
   (*r.mutable_weights())["head"] = 0.5f;
   (*r.mutable_weights())["left_foot"] = 2;
   r.mutable_match()->set_min_con_num(2);
-  absl::StatusOr<SearchOptions> o = SearchOptionsFromRequest(r);
+  r.mutable_match()->set_mode(v1::MATCH_MODE_SUBSEQUENCE);
+  absl::StatusOr<SearchOptions> o = SearchOptionsFromRequest(r, index_defaults);
   ASSERT_TRUE(o.ok()) << o.status();
   NodeWeights expected = *WeightsPreset("upper-body");
   expected[NodeIndex(BodyNode::kHead)] = 0.5f;
@@ -182,20 +210,24 @@ TEST(WireOptionsTest, PublicRequestAppliesPresetThenWeightsAsTheCliDoes) {
   EXPECT_EQ(o->weights, expected);
   EXPECT_EQ(o->top_n, 3);
   EXPECT_EQ(o->match.min_con_num, 2);
-  EXPECT_EQ(o->match.alpha, MatchParams().alpha);
+  EXPECT_EQ(o->match.mode, MatchMode::kSubsequence);
+  EXPECT_EQ(o->match.alpha, 0.25f);
 
   v1::SearchRequest bad = r;
   bad.set_preset("tail");
-  EXPECT_THAT(SearchOptionsFromRequest(bad).status().message(), HasSubstr("preset: unknown preset 'tail'"));
+  EXPECT_THAT(SearchOptionsFromRequest(bad, index_defaults).status().message(), HasSubstr("preset: unknown preset 'tail'"));
   bad = r;
   (*bad.mutable_weights())["elbow"] = 1;
-  EXPECT_THAT(SearchOptionsFromRequest(bad).status().message(), HasSubstr("weights: unknown body node 'elbow'"));
+  EXPECT_THAT(SearchOptionsFromRequest(bad, index_defaults).status().message(), HasSubstr("weights: unknown body node 'elbow'"));
   bad = r;
   bad.set_top_n(-4);
-  EXPECT_EQ(SearchOptionsFromRequest(bad).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(SearchOptionsFromRequest(bad, index_defaults).status().code(), absl::StatusCode::kInvalidArgument);
   bad = r;
   bad.mutable_match()->set_alpha(2);
-  EXPECT_THAT(SearchOptionsFromRequest(bad).status().message(), HasSubstr("match.alpha must be from 0 to 1"));
+  EXPECT_THAT(SearchOptionsFromRequest(bad, index_defaults).status().message(), HasSubstr("match.alpha must be from 0 to 1"));
+  bad = r;
+  bad.mutable_match()->set_mode(static_cast<v1::MatchMode>(7));
+  EXPECT_THAT(SearchOptionsFromRequest(bad, index_defaults).status().message(), HasSubstr("match.mode must be"));
 }
 
 TEST(WireOptionsTest, WeightsMapNamesAllEighteenNodes) {
@@ -203,7 +235,7 @@ TEST(WireOptionsTest, WeightsMapNamesAllEighteenNodes) {
   v1::SearchRequest r;
   WeightsToWire(w, r.mutable_weights());
   EXPECT_EQ(r.weights_size(), kNumBodyNodes);
-  absl::StatusOr<SearchOptions> o = SearchOptionsFromRequest(r);
+  absl::StatusOr<SearchOptions> o = SearchOptionsFromRequest(r, MatchParams{});
   ASSERT_TRUE(o.ok());
   EXPECT_EQ(o->weights, w);
 }

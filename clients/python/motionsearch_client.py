@@ -135,9 +135,10 @@ class Hit:
     motion_id: str
     source_path: str
     score: float
-    frames: tuple  # (begin, end), end exclusive
+    frames: tuple  # (begin, end), end exclusive: where the query matched, in the take's frames
     shard: int
     node_scores: dict  # body node name -> score, all 18
+    query_frames: tuple = (0, 0)  # the part of the query that matched there, in the query's frames
 
 
 @dataclasses.dataclass
@@ -149,6 +150,7 @@ class SearchResult:
     shard_errors: list
     motions_searched: int
     library_id: str
+    match: dict = dataclasses.field(default_factory=dict)  # the constants the answer used
 
 
 @dataclasses.dataclass
@@ -264,13 +266,15 @@ class Client:
 
     def search(self, motion_id=None, file=None, frames=None, parts=None, top=10, weights=None, preset="",
                exclude_ids=(), include_self=False, strict=False, rig_maps=(), max_tolerance=None,
-               min_con_num=None, alpha=None, asf_file=None, timeout=None):
+               min_con_num=None, alpha=None, mode=None, asf_file=None, timeout=None):
         """Ranks the indexed takes against a query. The query is a take in the index (motion_id),
         a motion file (file), either with frames=(begin, end); or a hybrid: parts=[(node,
         source), ...] where source is a dict of motion_source's arguments, e.g.
         ("upper_body", {"motion_id": "punch_01"}). weights: {node: weight}, applied after preset
         ("upper-body", "lower-body", "arms", "legs"). rig_maps: rig map files for a query file on
-        another rig. strict: fail rather than answer without every shard."""
+        another rig. strict: fail rather than answer without every shard. mode: "subsequence" or
+        "whole"; it and the match constants default to the index's (the answer's `match` says which
+        were used)."""
         pb = self.pb
         req = pb.SearchRequest(top_n=top, preset=preset, exclude_ids=list(exclude_ids), include_self=include_self,
                                strict=strict)
@@ -292,15 +296,24 @@ class Client:
             req.match.min_con_num = min_con_num
         if alpha is not None:
             req.match.alpha = alpha
+        if mode is not None:
+            modes = {"subsequence": pb.MATCH_MODE_SUBSEQUENCE, "whole": pb.MATCH_MODE_WHOLE}
+            if mode not in modes:
+                raise ValueError(f"mode must be subsequence or whole, not {mode!r}")
+            req.match.mode = modes[mode]
         resp = self._call("Search", req, timeout)
         nodes = self.node_names(timeout) if resp.hits else []
         hits = [Hit(rank=i + 1, motion_id=h.motion_id, source_path=h.source_path, score=h.score,
                     frames=(h.frames.begin, h.frames.end), shard=h.shard,
-                    node_scores=dict(zip(nodes, h.node_scores)))
+                    node_scores=dict(zip(nodes, h.node_scores)),
+                    query_frames=(h.query_frames.begin, h.query_frames.end))
                 for i, h in enumerate(resp.hits)]
+        m = resp.match
+        match = {"mode": "whole" if m.mode == pb.MATCH_MODE_WHOLE else "subsequence",
+                 "max_tolerance": m.max_tolerance, "min_con_num": m.min_con_num, "alpha": m.alpha}
         return SearchResult(hits=hits, shards_total=resp.shards_total, shards_answered=resp.shards_answered,
                             partial=resp.partial, shard_errors=list(resp.shard_errors),
-                            motions_searched=resp.motions_searched, library_id=resp.library_id)
+                            motions_searched=resp.motions_searched, library_id=resp.library_id, match=match)
 
     def status(self, timeout=None):
         """The cluster's status: every shard's replicas, whether each serves, the totals."""
@@ -386,7 +399,14 @@ def main(argv=None):
     s.add_argument("--top", type=int, default=10, help="how many results (default 10)")
     s.add_argument("--preset", default="", help="upper-body, lower-body, arms or legs")
     s.add_argument("--weights", metavar="NODE=W,...", type=_weights, action="append", default=[])
-    s.add_argument("--include-self", action="store_true", help="with --motion, keep the query's own take")
+    s.add_argument("--include-self", action="store_true",
+                   help="with --motion, keep the query's own frames (by default hits overlapping them are left out)")
+    s.add_argument("--match", choices=["subsequence", "whole"],
+                   help="subsequence: rank takes by their best-matching region; whole: the paper's whole-take "
+                        "scoring (default: the index's)")
+    s.add_argument("--max-tolerance", type=float, help="the paper's MaxTolerance (default: the index's)")
+    s.add_argument("--min-con-num", type=int, help="the paper's MinConNum (default: the index's)")
+    s.add_argument("--alpha", type=float, help="the parent's own share in propagation (default: the index's)")
     s.add_argument("--strict", action="store_true", help="fail rather than answer without every shard")
     s.add_argument("--rig-map", metavar="MAP", action="append", default=[], help="rig map file for the query file")
     sub.add_parser("status", help="the cluster's shards and replicas")
@@ -404,19 +424,24 @@ def main(argv=None):
                     weights.update(w)
                 r = c.search(motion_id=args.motion, file=args.bvh, frames=args.frames, parts=args.part, top=args.top,
                              preset=args.preset, weights=weights, include_self=args.include_self, strict=args.strict,
-                             rig_maps=args.rig_map)
+                             rig_maps=args.rig_map, mode=args.match, max_tolerance=args.max_tolerance,
+                             min_con_num=args.min_con_num, alpha=args.alpha)
                 if args.json:
                     print(json.dumps(dataclasses.asdict(r), indent=2))
                 else:
+                    m = r.match
                     print(f"{len(r.hits)} results of {r.motions_searched} takes; {r.shards_answered} of "
-                          f"{r.shards_total} shards answered{' (PARTIAL)' if r.partial else ''}")
+                          f"{r.shards_total} shards answered{' (PARTIAL)' if r.partial else ''} (match {m['mode']}, "
+                          f"max-tolerance {m['max_tolerance']:g}, min-con-num {m['min_con_num']}, "
+                          f"alpha {m['alpha']:g})")
                     for e in r.shard_errors:
                         print(f"  {e}")
-                    print(f"{'rank':>4}  {'motion':<22} {'score':>9} {'frames':>13} {'upper':>9} {'lower':>9} "
-                          f"{'shard':>5}  source")
+                    print(f"{'rank':>4}  {'motion':<22} {'score':>7} {'frames':>13} {'query frames':>13} {'upper':>6} "
+                          f"{'lower':>6} {'shard':>5}  source")
                     for h in r.hits:
-                        print(f"{h.rank:>4}  {h.motion_id:<22} {h.score:>9.4f} {f'{h.frames[0]}:{h.frames[1]}':>13} "
-                              f"{h.node_scores.get('upper_body', 0):>9.4f} {h.node_scores.get('lower_body', 0):>9.4f} "
+                        print(f"{h.rank:>4}  {h.motion_id:<22} {h.score:>7.4f} {f'{h.frames[0]}:{h.frames[1]}':>13} "
+                              f"{f'{h.query_frames[0]}:{h.query_frames[1]}':>13} "
+                              f"{h.node_scores.get('upper_body', 0):>6.3f} {h.node_scores.get('lower_body', 0):>6.3f} "
                               f"{h.shard:>5}  {h.source_path}")
             elif args.verb == "status":
                 st = c.status()

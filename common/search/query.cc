@@ -63,7 +63,13 @@ absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const Resolve
   absl::StatusOr<EncodedMotion> encoded =
       EncodeMotion(whole ? motion : SliceFrames(motion, r->begin, r->end), rig, library);
   if (!encoded.ok()) return encoded.status();
-  return QueryFromEncoded(*encoded, std::nullopt);
+  absl::StatusOr<EncodedQuery> query = QueryFromEncoded(*encoded, std::nullopt);
+  if (!query.ok()) return query.status();
+  // Segment frames count from the slice's start; report them in the file's.
+  for (std::vector<FrameRange>& frames : query->frames) {
+    for (FrameRange& f : frames) f = {f.begin + r->begin, f.end + r->begin};
+  }
+  return query;
 }
 
 absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const std::optional<FrameRange>& range) {
@@ -72,7 +78,10 @@ absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const
   EncodedQuery q;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     for (const PatternEntry& e : motion.lists[n]) {
-      if (e.end > r->begin && e.begin < r->end) q.lists[n].push_back(e.pattern);
+      if (e.end > r->begin && e.begin < r->end) {
+        q.lists[n].push_back(e.pattern);
+        q.frames[n].push_back({e.begin, e.end});
+      }
     }
   }
   return q;
@@ -85,7 +94,10 @@ EncodedQuery HybridQuery(const std::vector<QueryPart>& parts) {
     for (const QueryPart& p : parts) {
       if (IsUnder(NodeAt(n), p.node) && (best == nullptr || NodeLevel(p.node) > NodeLevel(best->node))) best = &p;
     }
-    if (best != nullptr) q.lists[n] = best->query.lists[n];
+    if (best != nullptr) {
+      q.lists[n] = best->query.lists[n];
+      q.frames[n] = best->query.frames[n];
+    }
   }
   return q;
 }

@@ -1,6 +1,8 @@
 #include "common/search/scoring.h"
 
 #include <algorithm>
+#include <array>
+#include <limits>
 
 namespace motionsearch {
 
@@ -26,8 +28,55 @@ std::vector<int> QuasiFailure(absl::Span<const int32_t> query, const Dissimilari
 
 namespace {
 
+// kSubsequence's maximum-subarray scan over the motion entries' gains,
+// fed one entry at a time as Algorithm 2's loop finishes it. A stretch whose
+// sum falls below 0 can only lower any region that keeps it, so the next
+// entry starts a new one (Kadane). A sum of exactly 0 keeps the stretch: a
+// run's first MinConNum - 1 matches gain 0 and belong to its region.
+class BestRegion {
+ public:
+  // Entry `i` gained `gain`; `matched_at` is the query position its
+  // quasi-match met, or -1.
+  void Add(int i, double gain, int matched_at) {
+    if (!open_ || sum_ < 0) {
+      open_ = true;
+      sum_ = 0;
+      begin_ = i;
+      query_begin_ = std::numeric_limits<int>::max();
+      query_end_ = 0;
+    }
+    sum_ += gain;
+    if (matched_at >= 0) {
+      query_begin_ = std::min(query_begin_, matched_at);
+      query_end_ = std::max(query_end_, matched_at + 1);
+    }
+    if (sum_ > best_) {
+      best_ = sum_;
+      best_region_ = {begin_, i + 1, query_begin_, query_end_};
+    }
+  }
+  // A stretch of entries that each lost, with no match: only lowers the sum.
+  void Lose(double loss) { sum_ -= loss; }
+  double best() const { return best_; }
+  void Fill(ListScore* out) const {
+    out->region_begin = best_region_[0];
+    out->region_end = best_region_[1];
+    out->query_begin = best_region_[2];
+    out->query_end = best_region_[3];
+  }
+
+ private:
+  bool open_ = false;
+  double sum_ = 0;
+  int begin_ = 0, query_begin_ = 0, query_end_ = 0;
+  double best_ = 0;
+  std::array<int, 4> best_region_{};  // motion [begin, end), query [begin, end)
+};
+
 // Algorithm 2's loop over any lookup d(motion pattern, query position), so
 // that the plain and the table-driven entry points cannot drift apart.
+// `score` sums the steps as printed (kWhole); beside it, each motion entry's
+// gain goes to the best-region scan (kSubsequence), in the same steps.
 template <typename Dissimilarity>
 ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const int> fail, const Dissimilarity& dis,
                     float weight, const MatchParams& params) {
@@ -35,7 +84,11 @@ ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const in
   if (motion.empty() || m == 0) return out;
   const int n = static_cast<int>(motion.size());
   const int needed = std::min(params.min_con_num, m);
+  const bool whole = params.mode == MatchMode::kWhole;
+  const float reward = whole ? weight : 1.0f;
   double score = 0;
+  BestRegion region;
+  double entry_gain = 0;  // of motion entry i, so far
   int run = 0, i = 0, j = 0;
   while (i < n) {
     if (j == 0 && needed > 0) {
@@ -43,13 +96,25 @@ ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const in
       // costs its dissimilarity and moves on to the next entry, nothing else
       // (the run is broken and stays short of `needed`). Same steps, same order.
       const int start = i;
-      for (float d0; i < n && (d0 = dis(motion[i], 0)) > params.max_tolerance; ++i) score -= d0;
-      if (i > start) run = 0;
+      double lost = 0;
+      for (float d0; i < n && (d0 = dis(motion[i], 0)) > params.max_tolerance; ++i) {
+        score -= d0;
+        lost += d0;
+      }
+      if (i > start) {
+        run = 0;
+        // The entry before the stretch may have had failed steps already
+        // (entry_gain), the stretch's entries none.
+        region.Add(start, entry_gain - dis(motion[start], 0), -1);
+        region.Lose(lost - dis(motion[start], 0));
+        entry_gain = 0;
+      }
       if (i == n) break;
     }
     const float d = dis(motion[i], j);
     if (d <= params.max_tolerance) {
       ++run;
+      const int matched_at = j;
       ++i;
       ++j;
       if (run > out.run_end - out.run_begin) {
@@ -57,19 +122,32 @@ ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const in
         out.run_end = i;
       }
       if (j == m) j = fail[m];  // whole query matched: continue from its border
+      if (run >= needed) {
+        score += reward;
+        entry_gain += reward;
+      }
+      region.Add(i - 1, entry_gain, matched_at);
+      entry_gain = 0;
     } else {
       run = 0;
       score -= d;
+      entry_gain -= d;
       if (fail[j] < 0) {
+        region.Add(i, entry_gain, -1);
+        entry_gain = 0;
         ++i;
         j = 0;
       } else {
         j = fail[j];
       }
     }
-    if (run >= needed) score += weight;
   }
-  out.score = static_cast<float>(score / n);
+  if (whole) {
+    out.score = static_cast<float>(score / n);
+  } else {
+    region.Fill(&out);
+    out.score = static_cast<float>(std::min(1.0, region.best() / SelfGain(m, params)));
+  }
   return out;
 }
 
@@ -113,6 +191,23 @@ std::array<float, kNumBodyNodes> Propagate(const std::array<float, kNumBodyNodes
     }
   }
   return out;
+}
+
+std::array<float, kNumBodyNodes> PropagateSimilarity(const std::array<float, kNumBodyNodes>& similarity,
+                                                     const std::array<float, kNumBodyNodes>& weights, float alpha) {
+  std::array<float, kNumBodyNodes> weighted;
+  for (int n = 0; n < kNumBodyNodes; ++n) weighted[n] = weights[n] * similarity[n];
+  const std::array<float, kNumBodyNodes> reached = Propagate(weighted, alpha);
+  const std::array<float, kNumBodyNodes> perfect = Propagate(weights, alpha);
+  std::array<float, kNumBodyNodes> out{};
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    if (perfect[n] > 0) out[n] = std::min(1.0f, reached[n] / perfect[n]);
+  }
+  return out;
+}
+
+int SelfGain(int query_length, const MatchParams& params) {
+  return std::max(1, query_length - std::min(params.min_con_num, query_length) + 1);
 }
 
 }  // namespace motionsearch

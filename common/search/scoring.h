@@ -61,14 +61,34 @@ struct DissimilarityMap {
 std::vector<int> QuasiFailure(absl::Span<const int32_t> query, const DissimilarityMap& map, float max_tolerance);
 
 struct ListScore {
+  // kWhole: Algorithm 2's score. kSubsequence: the best region's similarity
+  // in [0, 1].
   float score = 0;
-  // The longest run of consecutive quasi-matches, as motion list positions [begin, end).
+  // The longest run of consecutive quasi-matches, as motion list positions
+  // [begin, end): where kWhole reports a hit.
   int run_begin = 0;
   int run_end = 0;
+  // kSubsequence: the best region, as motion list positions [begin, end),
+  // and the query positions its quasi-matches met, [begin, end). Empty
+  // (begin == end) when no region gains anything.
+  int region_begin = 0;
+  int region_end = 0;
+  int query_begin = 0;
+  int query_end = 0;
 };
 
 // Algorithm 2 for one node: the motion's list `motion`, the query's list
 // `query` with its failure links `fail` (QuasiFailure), and the node weight.
+//
+// kWhole scores it as printed. kSubsequence runs the same loop with a gain
+// of 1 per rewarded quasi-match (the node weight acts in propagation
+// instead, PropagateSimilarity), collects each motion entry's gain (the
+// reward of its match, less the dissimilarities of its failed comparisons),
+// and takes the contiguous stretch of entries whose gains sum highest
+// (Kadane's maximum subarray). Its sum over the query's self-gain, the sum
+// a list gets against itself (|q| - min(MinConNum, |q|) + 1), clamped to
+// [0, 1], is the node's similarity: 1 for the query itself and for any
+// region that quasi-matches all of it, whatever the motion's length.
 ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
                     const DissimilarityMap& map, float weight, const MatchParams& params);
 
@@ -92,6 +112,19 @@ ListScore ScoreListWithTable(absl::Span<const int32_t> motion, const QueryTable&
 // Similarity propagation: leaves keep their score; every other node becomes
 // alpha * own + (1 - alpha) * mean(children), children first.
 std::array<float, kNumBodyNodes> Propagate(const std::array<float, kNumBodyNodes>& own, float alpha);
+
+// kSubsequence's propagation, which keeps scores in [0, 1] with 1 for the
+// query itself under any weights: node n scores
+// Propagate(weights * similarity)[n] / Propagate(weights)[n], the weighted
+// share of a perfect match that reaches n (0 where no weight reaches it).
+// With every weight 1 it is Propagate(similarity). Monotone in every
+// similarity for alpha in [0, 1], as the score bound needs.
+std::array<float, kNumBodyNodes> PropagateSimilarity(const std::array<float, kNumBodyNodes>& similarity,
+                                                     const std::array<float, kNumBodyNodes>& weights, float alpha);
+
+// What a quasi-match run over a whole query of `query_length` entries gains
+// in kSubsequence: the divisor of its similarity (at least 1).
+int SelfGain(int query_length, const MatchParams& params);
 
 }  // namespace motionsearch
 

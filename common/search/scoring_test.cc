@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <climits>
 #include <cstdint>
 #include <cstdlib>
 #include <numeric>
@@ -129,6 +130,59 @@ ListScore ReferenceScoreList(const List& S, const List& Q, const OwnedMap& DM, f
   return out;
 }
 
+// kSubsequence the slow way: the same loop with a reward of 1, each step's
+// gain booked to the motion entry it compares (a reward to the entry just
+// matched), then every region [a, b) tried. `matched_at[i]` is the query
+// position entry i matched, or -1.
+struct ReferenceRegions {
+  std::vector<double> gains;
+  std::vector<int> matched_at;
+  double best = 0;
+  int best_begin = 0, best_end = 0;
+  double score = 0;  // min(1, best / self-gain)
+};
+
+ReferenceRegions ReferenceSubsequence(const List& S, const List& Q, const OwnedMap& DM, const MatchParams& p) {
+  ReferenceRegions out;
+  if (S.empty() || Q.empty()) return out;
+  const std::vector<int> nextval = ReferenceFailure(Q, DM, p.max_tolerance);
+  const int length_s = static_cast<int>(S.size()), length_q = static_cast<int>(Q.size());
+  const int min_con_num = std::min(p.min_con_num, length_q);
+  out.gains.assign(length_s, 0.0);
+  out.matched_at.assign(length_s, -1);
+  int MatchCount = 0, i = 0, j = 0;
+  while (i < length_s) {
+    int booked = i;
+    if (DM.at(S[i], Q[j]) <= p.max_tolerance) {
+      out.matched_at[i] = j;
+      MatchCount = MatchCount + 1, i = i + 1, j = j + 1;
+      if (j == length_q) j = nextval[length_q];
+    } else {
+      MatchCount = 0;
+      out.gains[i] -= DM.at(S[i], Q[j]);
+      if (nextval[j] == -1) {
+        i = i + 1, j = 0;
+      } else {
+        j = nextval[j];
+      }
+    }
+    if (MatchCount >= min_con_num) out.gains[booked] += 1;
+  }
+  for (int a = 0; a < length_s; ++a) {
+    double sum = 0;
+    for (int b = a; b < length_s; ++b) {
+      sum += out.gains[b];
+      if (sum > out.best + 1e-12) {
+        out.best = sum;
+        out.best_begin = a;
+        out.best_end = b + 1;
+      }
+    }
+  }
+  out.score = std::min(1.0, out.best / SelfGain(length_q, p));
+  return out;
+}
+
 // Propagation by explicit recursion over the tree: a leaf keeps its own
 // score; a parent mixes its own with the mean of its (propagated) children.
 // In double, so it differs from the float implementation by rounding only.
@@ -218,8 +272,9 @@ List RandomMotion(const List& q, int k, int max_len, std::mt19937& rng) {
   return s;
 }
 
-MatchParams RandomParams(std::mt19937& rng) {
+MatchParams RandomParams(std::mt19937& rng, MatchMode mode = MatchMode::kWhole) {
   MatchParams p;
+  p.mode = mode;
   p.min_con_num = Uniform(rng, 1, 7);
   p.alpha = std::uniform_real_distribution<float>(0.f, 1.f)(rng);
   return p;  // max_tolerance stays the paper's 0.02
@@ -301,6 +356,49 @@ TEST(ScoreListTest, MatchesReferenceOnRandomInputs) {
   EXPECT_GT(rewarded, 5000);
   EXPECT_GT(wrapped, 1000);
   EXPECT_GT(mismatched, 5000);
+}
+
+// kSubsequence against brute force: the similarity, and a region whose gains
+// sum to the best any region reaches, with the query positions it met.
+TEST(ScoreListTest, SubsequenceMatchesBruteForceRegionsOnRandomInputs) {
+  std::mt19937 rng(23);
+  int perfect = 0, partial = 0, none = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    const MatchParams params = RandomParams(rng, MatchMode::kSubsequence);
+    const OwnedMap map = RandomMap(Uniform(rng, 1, 6), Uniform(rng, 0, 1) ? 0.3 : 0.0, params.max_tolerance, rng);
+    const List q = RandomQuery(map.size, 30, rng);
+    const List s = RandomMotion(q, map.size, 60, rng);
+    const float weight = RandomWeight(rng);  // no effect on the similarity
+    const std::vector<int> fail = QuasiFailure(q, map.view(), params.max_tolerance);
+    const ReferenceRegions ref = ReferenceSubsequence(s, q, map, params);
+    const ListScore fast = ScoreListWithTable(s, MakeQueryTable(q, map.view()), fail, weight, params);
+    const std::string input = absl::StrFormat("motion %s query %s min_con_num %d", Show(s), Show(q), params.min_con_num);
+    ASSERT_NEAR(fast.score, ref.score, 1e-6) << input;
+    ASSERT_EQ(Show(ScoreList(s, q, fail, map.view(), weight, params)), Show(fast)) << input;
+    ASSERT_GE(fast.score, 0.f);
+    ASSERT_LE(fast.score, 1.f);
+    if (ref.best <= 0) {
+      EXPECT_EQ(fast.region_end, fast.region_begin) << input;
+      ++none;
+      continue;
+    }
+    double sum = 0;
+    int qb = INT_MAX, qe = 0;
+    for (int i = fast.region_begin; i < fast.region_end; ++i) {
+      sum += ref.gains[i];
+      if (ref.matched_at[i] >= 0) {
+        qb = std::min(qb, ref.matched_at[i]);
+        qe = std::max(qe, ref.matched_at[i] + 1);
+      }
+    }
+    ASSERT_NEAR(sum, ref.best, 1e-9) << input << " region " << fast.region_begin << ":" << fast.region_end;
+    EXPECT_EQ(fast.query_begin, qb) << input;
+    EXPECT_EQ(fast.query_end, qe) << input;
+    ++(fast.score == 1.f ? perfect : partial);
+  }
+  EXPECT_GT(perfect, 2000);
+  EXPECT_GT(partial, 2000);
+  EXPECT_GT(none, 500);
 }
 
 TEST(PropagateTest, MatchesRecursiveReference) {
@@ -442,7 +540,39 @@ struct ReferenceHit {
   double score = 0;
   std::array<double, kNumBodyNodes> node_scores{};
   FrameRange frames;
+  FrameRange query_frames;
 };
+
+// kSubsequence's node score of motion list `s`, outside the entries that
+// overlap `excluded` when given: the better side, each side scored alone.
+// Sets `region` (list positions) and `qrange` (query positions).
+double ReferenceNodeSimilarity(const std::vector<PatternEntry>& entries, const List& q, const OwnedMap& map,
+                               const MatchParams& p, const FrameRange* excluded, std::pair<int, int>* region,
+                               std::pair<int, int>* qrange) {
+  List all;
+  for (const PatternEntry& e : entries) all.push_back(e.pattern);
+  std::vector<std::pair<int, int>> sides = {{0, static_cast<int>(all.size())}};
+  if (excluded != nullptr) {
+    int a = 0;
+    while (a < static_cast<int>(entries.size()) && entries[a].end <= excluded->begin) ++a;
+    int b = a;
+    while (b < static_cast<int>(entries.size()) && entries[b].begin < excluded->end) ++b;
+    sides = {{0, a}, {b, static_cast<int>(all.size())}};
+  }
+  double best = -1;
+  for (auto [from, to] : sides) {
+    const ReferenceRegions r = ReferenceSubsequence(List(all.begin() + from, all.begin() + to), q, map, p);
+    if (r.score <= best) continue;
+    best = r.score;
+    *region = {from + r.best_begin, from + r.best_end};
+    int qb = INT_MAX, qe = 0;
+    for (int i = r.best_begin; i < r.best_end; ++i) {
+      if (r.matched_at[i] >= 0) qb = std::min(qb, r.matched_at[i]), qe = std::max(qe, r.matched_at[i] + 1);
+    }
+    *qrange = {qb, qe};
+  }
+  return best;
+}
 
 // Algorithm 1 the slow way: every take, every active node, the reference
 // scorer and propagation; ranked by score, then id.
@@ -455,26 +585,63 @@ std::vector<ReferenceHit> ReferenceSearch(const PatternLibrary& lib, const std::
   std::iota(top_down.begin(), top_down.end(), 0);
   std::stable_sort(top_down.begin(), top_down.end(),
                    [](int a, int b) { return NodeLevel(NodeAt(a)) < NodeLevel(NodeAt(b)); });
+  const bool whole = options.match.mode == MatchMode::kWhole;
+  // The query's whole extent, over the active nodes that know their frames.
+  FrameRange query_extent{0, 0};
+  bool any_frames = false;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const bool active = options.weights[n] > 0 && (whole || !query.lists[n].empty());
+    if (!active || query.frames[n].empty()) continue;
+    const FrameRange f{query.frames[n].front().begin, query.frames[n].back().end};
+    query_extent = any_frames ? FrameRange{std::min(query_extent.begin, f.begin), std::max(query_extent.end, f.end)} : f;
+    any_frames = true;
+  }
   std::vector<ReferenceHit> hits;
   for (const EncodedMotion& m : motions) {
     if (std::count(options.exclude_ids.begin(), options.exclude_ids.end(), m.info.id)) continue;
-    std::array<float, kNumBodyNodes> own{};
-    std::array<ListScore, kNumBodyNodes> scores{};
+    const FrameRange* excluded = nullptr;
+    for (const SearchOptions::ExcludedRegion& r : options.exclude_regions) {
+      if (r.motion_id == m.info.id) excluded = &r.frames;
+    }
+    if (whole && excluded != nullptr) continue;
+    std::array<float, kNumBodyNodes> own{}, weights{};
+    std::array<std::pair<int, int>, kNumBodyNodes> region{}, qrange{};
     for (int n = 0; n < kNumBodyNodes; ++n) {
       if (options.weights[n] <= 0) continue;  // a switched-off node scores 0
       List s;
       for (const PatternEntry& e : m.lists[n]) s.push_back(e.pattern);
-      scores[n] = ReferenceScoreList(s, query.lists[n], maps[n], options.weights[n], options.match);
-      own[n] = scores[n].score;
+      if (whole) {
+        const ListScore r = ReferenceScoreList(s, query.lists[n], maps[n], options.weights[n], options.match);
+        own[n] = r.score;
+        region[n] = {r.run_begin, r.run_end};
+        weights[n] = options.weights[n];
+      } else {
+        own[n] = static_cast<float>(ReferenceNodeSimilarity(m.lists[n], query.lists[n], maps[n], options.match,
+                                                            excluded, &region[n], &qrange[n]));
+        weights[n] = query.lists[n].empty() ? 0.f : options.weights[n];
+      }
     }
     ReferenceHit hit;
     hit.id = m.info.id;
-    hit.node_scores = ReferencePropagate(own, options.match.alpha);
+    if (whole) {
+      hit.node_scores = ReferencePropagate(own, options.match.alpha);
+    } else {
+      std::array<float, kNumBodyNodes> weighted;
+      for (int n = 0; n < kNumBodyNodes; ++n) weighted[n] = weights[n] * own[n];
+      const std::array<double, kNumBodyNodes> reached = ReferencePropagate(weighted, options.match.alpha);
+      const std::array<double, kNumBodyNodes> perfect = ReferencePropagate(weights, options.match.alpha);
+      for (int n = 0; n < kNumBodyNodes; ++n) hit.node_scores[n] = perfect[n] > 0 ? reached[n] / perfect[n] : 0;
+    }
     hit.score = hit.node_scores[NodeIndex(BodyNode::kWholeBody)];
     hit.frames = {0, m.info.num_frames};
+    hit.query_frames = query_extent;
     for (int n : top_down) {
-      if (options.weights[n] > 0 && scores[n].run_end > scores[n].run_begin) {
-        hit.frames = {m.lists[n][scores[n].run_begin].begin, m.lists[n][scores[n].run_end - 1].end};
+      if (weights[n] > 0 && region[n].second > region[n].first) {
+        hit.frames = {m.lists[n][region[n].first].begin, m.lists[n][region[n].second - 1].end};
+        if (!whole) {
+          const auto& qf = query.frames[n];
+          hit.query_frames = qf.empty() ? FrameRange{} : FrameRange{qf[qrange[n].first].begin, qf[qrange[n].second - 1].end};
+        }
         break;
       }
     }
@@ -488,11 +655,16 @@ std::vector<ReferenceHit> ReferenceSearch(const PatternLibrary& lib, const std::
 
 SearchOptions RandomOptions(const std::vector<EncodedMotion>& motions, std::mt19937& rng) {
   SearchOptions options;
-  options.match = RandomParams(rng);
+  options.match = RandomParams(rng, Uniform(rng, 0, 1) ? MatchMode::kWhole : MatchMode::kSubsequence);
   if (Uniform(rng, 0, 1)) {
     for (float& w : options.weights) w = RandomWeight(rng);
   }
   if (Uniform(rng, 0, 2) == 0) options.exclude_ids.push_back(motions[Uniform(rng, 0, motions.size() - 1)].info.id);
+  if (Uniform(rng, 0, 2) == 0) {
+    const EncodedMotion& m = motions[Uniform(rng, 0, motions.size() - 1)];
+    const int begin = Uniform(rng, 0, m.info.num_frames - 1);
+    options.exclude_regions.push_back({m.info.id, {begin, Uniform(rng, begin + 1, m.info.num_frames)}});
+  }
   return options;
 }
 
@@ -514,6 +686,7 @@ void ExpectSameHits(const std::vector<SearchHit>& a, const std::vector<SearchHit
     EXPECT_EQ(a[r].node_scores, b[r].node_scores) << "rank " << r;
     EXPECT_EQ(a[r].frames.begin, b[r].frames.begin) << "rank " << r;
     EXPECT_EQ(a[r].frames.end, b[r].frames.end) << "rank " << r;
+    EXPECT_EQ(a[r].query_frames, b[r].query_frames) << "rank " << r;
     EXPECT_EQ(a[r].source_path, b[r].source_path) << "rank " << r;
   }
 }
@@ -543,6 +716,7 @@ TEST(ShardSearcherTest, RanksAsBruteForceReference) {
       }
       EXPECT_EQ(hits[r].frames.begin, ref[r].frames.begin) << ref[r].id;
       EXPECT_EQ(hits[r].frames.end, ref[r].frames.end) << ref[r].id;
+      EXPECT_EQ(hits[r].query_frames, ref[r].query_frames) << ref[r].id;
       EXPECT_EQ(hits[r].source_path, "/data/" + ref[r].id + ".bvh");
     }
     // top_n cuts the same ranking.
@@ -637,9 +811,11 @@ OwnedMap DistinctMap() {
   return map;
 }
 
-ListScore Score(const List& s, const List& q, const OwnedMap& map, float weight = 1.f, int min_con_num = 5) {
+ListScore Score(const List& s, const List& q, const OwnedMap& map, float weight = 1.f, int min_con_num = 5,
+                MatchMode mode = MatchMode::kWhole) {
   MatchParams p;
   p.min_con_num = min_con_num;
+  p.mode = mode;
   return ScoreList(s, q, QuasiFailure(q, map.view(), p.max_tolerance), map.view(), weight, p);
 }
 
@@ -736,6 +912,133 @@ TEST(ScoreListTest, QuasiMatchesCountAsMatches) {
   OwnedMap map = DistinctMap();
   map.values[1 * 6 + 2] = map.values[2 * 6 + 1] = 0.02f;  // 1 ~ 2, exactly at MaxTolerance
   EXPECT_FLOAT_EQ(Score({0, 2, 2}, {0, 1, 2}, map, 1.f, 3).score, 1.f / 3);
+}
+
+// ---------------------------------------------------------------------------
+// kSubsequence: the best region, readable scores, self-exclusion by region.
+// ---------------------------------------------------------------------------
+
+ListScore Subsequence(const List& s, const List& q, const OwnedMap& map, int min_con_num = 5) {
+  return Score(s, q, map, 1.f, min_con_num, MatchMode::kSubsequence);
+}
+
+TEST(SubsequenceTest, TheQueryItselfScoresOneAndSoDoesATakeThatHoldsIt) {
+  const OwnedMap map = DistinctMap();
+  const List q = {0, 1, 2, 3, 4, 5, 2};
+  const ListScore self = Subsequence(q, q, map);
+  EXPECT_EQ(self.score, 1.f);
+  EXPECT_EQ(self.region_begin, 0);  // the run's first MinConNum - 1 matches gain 0 but belong to it
+  EXPECT_EQ(self.region_end, 7);
+  EXPECT_EQ(self.query_begin, 0);
+  EXPECT_EQ(self.query_end, 7);
+  // Inside a long take of other patterns: the same score whatever the
+  // take's length, and the region is where the query lies.
+  List take(40, 5);
+  take.insert(take.begin() + 25, q.begin(), q.end());
+  const ListScore inside = Subsequence(take, q, map);
+  EXPECT_EQ(inside.score, 1.f);
+  EXPECT_EQ(inside.region_begin, 25);
+  EXPECT_EQ(inside.region_end, 32);
+  // The paper's whole-take score of the same take is diluted by its length.
+  EXPECT_LT(Score(take, q, map).score, Score(q, q, map).score);
+}
+
+TEST(SubsequenceTest, APartialMatchScoresItsShareOfTheQuery) {
+  const OwnedMap map = DistinctMap();
+  const List q = {0, 1, 2, 3, 4, 5};
+  // The first 4 of 6 with MinConNum 2: rewards at matches 2..4 of the
+  // self-gain 6 - 2 + 1 = 5.
+  const ListScore half = Subsequence({5, 5, 0, 1, 2, 3, 5}, q, map, 2);
+  EXPECT_FLOAT_EQ(half.score, 3.f / 5);
+  EXPECT_EQ(half.region_begin, 2);
+  EXPECT_EQ(half.region_end, 6);
+  EXPECT_EQ(half.query_begin, 0);
+  EXPECT_EQ(half.query_end, 4);
+  // Nothing matches: 0, and no region.
+  const ListScore none = Subsequence({5, 5, 5}, {0, 1}, map, 2);
+  EXPECT_EQ(none.score, 0.f);
+  EXPECT_EQ(none.region_end, none.region_begin);
+}
+
+TEST(SubsequenceTest, ARegionBridgesAShortGapWhenBothSidesGainMore) {
+  const OwnedMap map = DistinctMap();
+  const List q = {0, 1, 2, 3, 4, 5, 0, 1, 2, 3};
+  // Two halves of the query around one foreign pattern: with MinConNum 1
+  // each half gains 5 and the gap costs at most 1, so one region spans both.
+  List s = {0, 1, 2, 3, 4};
+  s.push_back(2);
+  s.insert(s.end(), {5, 0, 1, 2, 3});
+  const ListScore bridged = Subsequence(s, q, map, 1);
+  EXPECT_EQ(bridged.region_begin, 0);
+  EXPECT_EQ(bridged.region_end, 11);
+  EXPECT_GT(bridged.score, 0.5f);
+  EXPECT_LT(bridged.score, 1.f);
+}
+
+TEST(PropagateSimilarityTest, PerfectMatchIsOneUnderAnyWeightsAndScoresStayInUnitRange) {
+  std::mt19937 rng(29);
+  std::uniform_real_distribution<float> unit(0.f, 1.f);
+  for (int trial = 0; trial < 2000; ++trial) {
+    std::array<float, kNumBodyNodes> weights, ones, some;
+    for (int n = 0; n < kNumBodyNodes; ++n) {
+      weights[n] = Uniform(rng, 0, 3) == 0 ? 0.f : RandomWeight(rng);
+      ones[n] = 1.f;
+      some[n] = unit(rng);
+    }
+    const float alpha = unit(rng);
+    const std::array<float, kNumBodyNodes> perfect = PropagateSimilarity(ones, weights, alpha);
+    const std::array<float, kNumBodyNodes> reach = Propagate(weights, alpha);
+    const std::array<float, kNumBodyNodes> partial = PropagateSimilarity(some, weights, alpha);
+    for (int n = 0; n < kNumBodyNodes; ++n) {
+      EXPECT_EQ(perfect[n], reach[n] > 0 ? 1.f : 0.f) << NodeName(NodeAt(n));
+      EXPECT_GE(partial[n], 0.f);
+      EXPECT_LE(partial[n], 1.f);
+    }
+  }
+  // All weights 1: the paper's propagation of the similarities.
+  std::array<float, kNumBodyNodes> ones, sim;
+  ones.fill(1.f);
+  for (int n = 0; n < kNumBodyNodes; ++n) sim[n] = 0.05f * n;
+  const std::array<float, kNumBodyNodes> a = PropagateSimilarity(sim, ones, 0.3f), b = Propagate(sim, 0.3f);
+  for (int n = 0; n < kNumBodyNodes; ++n) EXPECT_NEAR(a[n], b[n], 1e-6) << NodeName(NodeAt(n));
+}
+
+TEST(ShardSearcherTest, SubsequenceSelfQueryScoresOneAndItsExcludedRegionLeavesTheRestOfTheTake) {
+  std::mt19937 rng(31);
+  const PatternLibrary lib = SyntheticLibrary(rng);
+  std::vector<EncodedMotion> motions = SyntheticMotions(lib, rng);
+  // Take 0 holds the same stretch twice: frames 0:100 and 100:200 alike.
+  EncodedMotion& twice = motions[0];
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    std::vector<PatternEntry> first = Segments(RandomQuery(lib.num_patterns(NodeAt(n)), 12, rng), 100, rng);
+    if (first.empty()) first = Segments({0}, 100, rng);
+    twice.lists[n] = first;
+    for (PatternEntry e : first) twice.lists[n].push_back({e.pattern, e.begin + 100, e.end + 100});
+  }
+  const ShardSearcher searcher(&lib, MakeShard(motions, 0, 1));
+  const EncodedQuery query = QueryFromEncoded(twice, FrameRange{0, 100}).value();
+  SearchOptions options;
+  options.top_n = 5;
+  const std::vector<SearchHit> with_self = searcher.Search(query, options);
+  ASSERT_FALSE(with_self.empty());
+  EXPECT_EQ(with_self[0].score, 1.f);
+  EXPECT_EQ(with_self[0].motion_id, twice.info.id) << "ties at 1 rank by id; take-000 is first";
+  for (float s : with_self[0].node_scores) EXPECT_EQ(s, 1.f);
+  EXPECT_EQ(with_self[0].query_frames, (FrameRange{0, 100}));
+
+  options.exclude_regions = {OwnRegion(twice.info.id, FrameRange{0, 100})};
+  const std::vector<SearchHit> without = searcher.Search(query, options);
+  const auto other = std::find_if(without.begin(), without.end(),
+                                  [&](const SearchHit& h) { return h.motion_id == twice.info.id; });
+  ASSERT_NE(other, without.end()) << "the take's other copy is still found";
+  EXPECT_EQ(other->score, 1.f);
+  EXPECT_GE(other->frames.begin, 100);
+  EXPECT_LE(other->frames.end, 200);
+  // A query of the whole take leaves all of it out.
+  options.exclude_regions = {OwnRegion(twice.info.id, std::nullopt)};
+  for (const SearchHit& h : searcher.Search(QueryFromEncoded(twice, std::nullopt).value(), options)) {
+    EXPECT_NE(h.motion_id, twice.info.id);
+  }
 }
 
 TEST(ShardSearcherTest, ZeroWeightNodeScoresZero) {

@@ -5,24 +5,75 @@
 #include <filesystem>
 #include <limits>
 
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "common/index/manifest.h"
+#include "common/search/match_defaults.h"
 #include "common/search/query_check.h"
 
 namespace motionsearch {
 namespace {
 
-// Where the query matched best: the longest quasi-matching run of the
-// highest active node that has one (whole_body first, as the ranking uses
-// it); the whole take when nothing matched.
-FrameRange BestRange(const EncodedMotion& m, const std::array<ListScore, kNumBodyNodes>& scores,
-                     const SearchOptions& options) {
+// The frames of query positions [begin, end) of node n, or {0, 0} when the
+// query's frames are unknown.
+FrameRange QueryFrames(const PreparedQuery& query, int n, int begin, int end) {
+  const std::vector<FrameRange>& frames = query.query_frames[n];
+  if (begin >= end || end > static_cast<int>(frames.size())) return {};
+  return {frames[begin].begin, frames[end - 1].end};
+}
+
+// All of the query's frames that any active node's list covers.
+FrameRange WholeQueryFrames(const PreparedQuery& query) {
+  FrameRange out{0, 0};
+  bool any = false;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const std::vector<FrameRange>& frames = query.query_frames[n];
+    if (query.active_weights[n] <= 0 || frames.empty()) continue;
+    out = any ? FrameRange{std::min(out.begin, frames.front().begin), std::max(out.end, frames.back().end)}
+              : FrameRange{frames.front().begin, frames.back().end};
+    any = true;
+  }
+  return out;
+}
+
+// Where the query matched: the region of the highest active node that has
+// one (whole_body first, as the ranking uses it) — in kWhole its longest
+// quasi-matching run, in kSubsequence its best region; the whole take when
+// nothing matched.
+void SetRanges(const EncodedMotion& m, const std::array<ListScore, kNumBodyNodes>& scores,
+               const PreparedQuery& query, MatchMode mode, SearchHit* hit) {
+  const bool whole = mode == MatchMode::kWhole;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     const ListScore& s = scores[n];
-    if (options.weights[n] <= 0 || s.run_end <= s.run_begin) continue;
-    return {m.lists[n][s.run_begin].begin, m.lists[n][s.run_end - 1].end};
+    const int begin = whole ? s.run_begin : s.region_begin, end = whole ? s.run_end : s.region_end;
+    if (query.active_weights[n] <= 0 || end <= begin) continue;
+    hit->frames = {m.lists[n][begin].begin, m.lists[n][end - 1].end};
+    hit->query_frames = whole ? WholeQueryFrames(query) : QueryFrames(query, n, s.query_begin, s.query_end);
+    return;
   }
-  return {0, m.info.num_frames};
+  hit->frames = {0, m.info.num_frames};
+  hit->query_frames = WholeQueryFrames(query);
+}
+
+// The motion list positions [begin, end) of the entries that overlap `frames`.
+std::pair<int, int> EntriesOverlapping(absl::Span<const PatternEntry> list, const FrameRange& frames) {
+  int begin = 0;
+  while (begin < static_cast<int>(list.size()) && list[begin].end <= frames.begin) ++begin;
+  int end = begin;
+  while (end < static_cast<int>(list.size()) && list[end].begin < frames.end) ++end;
+  return {begin, end};
+}
+
+// kSubsequence's score of `list` outside positions [blocked.first,
+// blocked.second): the better side's best region, in the whole list's positions.
+ListScore ScoreOutside(absl::Span<const int32_t> list, std::pair<int, int> blocked, const QueryTable& table,
+                       absl::Span<const int> fail, float weight, const MatchParams& params) {
+  ListScore before = ScoreListWithTable(list.subspan(0, blocked.first), table, fail, weight, params);
+  ListScore after = ScoreListWithTable(list.subspan(blocked.second), table, fail, weight, params);
+  if (after.score <= before.score) return before;
+  after.region_begin += blocked.second;
+  after.region_end += blocked.second;
+  return after;
 }
 
 }  // namespace
@@ -30,6 +81,15 @@ FrameRange BestRange(const EncodedMotion& m, const std::array<ListScore, kNumBod
 bool HitBefore(const SearchHit& a, const SearchHit& b) {
   if (a.score != b.score) return a.score > b.score;
   return a.motion_id < b.motion_id;
+}
+
+SearchOptions::ExcludedRegion OwnRegion(const std::string& id, const std::optional<FrameRange>& range) {
+  FrameRange frames{0, std::numeric_limits<int>::max()};  // to the take's end, whatever its length
+  if (range) {
+    frames.begin = range->begin;
+    if (range->end >= 0) frames.end = range->end;
+  }
+  return {id, frames};
 }
 
 std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int n) {
@@ -77,7 +137,12 @@ namespace {
 // step adds at most the weight, failing steps subtract). If it matches
 // none, every step at that entry fails and the failure chain ends with
 // query position 0, so the entry adds at most -d(pattern, query[0]).
-std::vector<double> EntryGains(const QueryTable& table, float weight, float max_tolerance) {
+//
+// In kSubsequence a region's sum is at most its entries' positive gains,
+// and only an entry whose pattern quasi-matches some query position gains
+// (at most 1), so the gain is 1 for those and 0 for the others.
+std::vector<double> EntryGains(const QueryTable& table, float weight, const MatchParams& params) {
+  const float max_tolerance = params.max_tolerance;
   if (table.query_length == 0) return {};
   // The least dissimilarity of every pattern to any query position, row by row.
   std::vector<float> least(table.row(0), table.row(0) + table.num_patterns);
@@ -87,7 +152,11 @@ std::vector<double> EntryGains(const QueryTable& table, float weight, float max_
   }
   std::vector<double> gains(table.num_patterns);
   for (int p = 0; p < table.num_patterns; ++p) {
-    gains[p] = least[p] <= max_tolerance ? weight : -static_cast<double>(table.at(p, 0));
+    if (params.mode == MatchMode::kWhole) {
+      gains[p] = least[p] <= max_tolerance ? weight : -static_cast<double>(table.at(p, 0));
+    } else {
+      gains[p] = least[p] <= max_tolerance ? 1.0 : 0.0;
+    }
   }
   return gains;
 }
@@ -99,12 +168,31 @@ PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& qu
   for (int n = 0; n < kNumBodyNodes; ++n) {
     const DissimilarityMap map{library.DissimilarityRow(NodeAt(n), 0), library.num_patterns(NodeAt(n))};
     out.fail[n] = QuasiFailure(query.lists[n], map, options.match.max_tolerance);
+    out.query_frames[n] = query.frames[n];
     if (options.weights[n] <= 0) continue;
+    const bool subsequence = options.match.mode == MatchMode::kSubsequence;
+    out.active_weights[n] = subsequence && query.lists[n].empty() ? 0.0f : options.weights[n];
     out.tables[n] = MakeQueryTable(query.lists[n], map);
-    out.entry_gains[n] = EntryGains(out.tables[n], options.weights[n], options.match.max_tolerance);
+    out.entry_gains[n] = EntryGains(out.tables[n], options.weights[n], options.match);
   }
   return out;
 }
+
+namespace {
+
+// The propagated node scores of a motion whose nodes score `own`.
+std::array<float, kNumBodyNodes> NodeScores(const std::array<float, kNumBodyNodes>& own, const PreparedQuery& query,
+                                            const SearchOptions& options) {
+  if (options.match.mode == MatchMode::kWhole) return Propagate(own, options.match.alpha);
+  return PropagateSimilarity(own, query.active_weights, options.match.alpha);
+}
+
+float WholeBodyScore(const std::array<float, kNumBodyNodes>& own, const PreparedQuery& query,
+                     const SearchOptions& options) {
+  return NodeScores(own, query, options)[NodeIndex(BodyNode::kWholeBody)];
+}
+
+}  // namespace
 
 std::vector<float> ShardSearcher::ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const {
   const size_t num_motions = shard_.motions.size();
@@ -122,40 +210,49 @@ std::vector<float> ShardSearcher::ScoreBounds(const PreparedQuery& query, const 
     // bound above it. The cast to float is monotone, and so is propagation
     // (below), so the float bound stays above the float score.
     const double margin = 1e-9 * std::max(1.0f, options.weights[n]);
+    const bool whole = options.match.mode == MatchMode::kWhole;
+    // kSubsequence: a region sums to at most the matchable entries' count,
+    // and the similarity divides that by the query's self-gain.
+    const double self_gain = SelfGain(query.tables[n].query_length, options.match);
     const NodeLists& l = lists_[n];
     for (size_t m = 0; m < num_motions; ++m) {
       const uint32_t length = l.offsets[m + 1] - l.offsets[m];
       if (length == 0) continue;
       double sum = 0;
       for (uint32_t c = l.count_offsets[m]; c < l.count_offsets[m + 1]; ++c) sum += gains[l.distinct[c]] * l.counts[c];
-      own[m][n] = static_cast<float>(sum / length + margin);
+      own[m][n] = whole ? static_cast<float>(sum / length + margin)
+                        : static_cast<float>(std::min(1.0, sum / self_gain + margin));
     }
   }
   std::vector<float> bounds(num_motions);
-  for (size_t m = 0; m < num_motions; ++m) {
-    bounds[m] = Propagate(own[m], options.match.alpha)[NodeIndex(BodyNode::kWholeBody)];
-  }
+  for (size_t m = 0; m < num_motions; ++m) bounds[m] = WholeBodyScore(own[m], query, options);
   return bounds;
 }
 
-SearchHit ShardSearcher::Score(size_t m, const PreparedQuery& query, const SearchOptions& options) const {
+SearchHit ShardSearcher::Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
+                                const FrameRange* excluded) const {
+  const EncodedMotion& motion = shard_.motions[m];
   std::array<ListScore, kNumBodyNodes> scores;
   std::array<float, kNumBodyNodes> own;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     const NodeLists& l = lists_[n];
     const absl::Span<const int32_t> list(l.patterns.data() + l.offsets[m], l.offsets[m + 1] - l.offsets[m]);
-    scores[n] = options.weights[n] > 0
-                    ? ScoreListWithTable(list, query.tables[n], query.fail[n], options.weights[n], options.match)
-                    : ListScore{};
+    if (options.weights[n] <= 0) {
+      scores[n] = ListScore{};
+    } else if (excluded != nullptr) {
+      scores[n] = ScoreOutside(list, EntriesOverlapping(motion.lists[n], *excluded), query.tables[n], query.fail[n],
+                               options.weights[n], options.match);
+    } else {
+      scores[n] = ScoreListWithTable(list, query.tables[n], query.fail[n], options.weights[n], options.match);
+    }
     own[n] = scores[n].score;
   }
-  const EncodedMotion& motion = shard_.motions[m];
   SearchHit hit;
   hit.motion_id = motion.info.id;
   hit.source_path = motion.info.source_path;
-  hit.node_scores = Propagate(own, options.match.alpha);
+  hit.node_scores = NodeScores(own, query, options);
   hit.score = hit.node_scores[NodeIndex(BodyNode::kWholeBody)];
-  hit.frames = BestRange(motion, scores, options);
+  SetRanges(motion, scores, query, options.match.mode, &hit);
   hit.shard = shard_.shard;
   return hit;
 }
@@ -167,10 +264,23 @@ std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const Se
 std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const SearchOptions& options) const {
   if (options.top_n <= 0) return {};
   const size_t top_n = static_cast<size_t>(options.top_n);
+  // Excluded regions, by motion: in kWhole a hit is the whole take, so a
+  // take with an excluded region is left out, as an excluded id is.
+  const bool whole = options.match.mode == MatchMode::kWhole;
+  absl::flat_hash_map<uint32_t, FrameRange> excluded;
+  for (const SearchOptions::ExcludedRegion& r : options.exclude_regions) {
+    if (const EncodedMotion* motion = FindMotion(r.motion_id)) {
+      excluded[static_cast<uint32_t>(motion - shard_.motions.data())] = r.frames;
+    }
+  }
   std::vector<uint32_t> order;
   order.reserve(shard_.motions.size());
   for (size_t m = 0; m < shard_.motions.size(); ++m) {
     const std::string& id = shard_.motions[m].info.id;
+    if (const auto r = excluded.find(m); r != excluded.end()) {
+      // Left out whole when its region covers the take, or a hit is the take.
+      if (whole || (r->second.begin <= 0 && r->second.end >= shard_.motions[m].info.num_frames)) continue;
+    }
     if (std::find(options.exclude_ids.begin(), options.exclude_ids.end(), id) == options.exclude_ids.end()) {
       order.push_back(static_cast<uint32_t>(m));
     }
@@ -189,7 +299,8 @@ std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const S
   best.reserve(std::min(top_n, order.size()) + 1);
   for (uint32_t m : order) {
     if (!bounds.empty() && best.size() == top_n && bounds[m] < best.front().score) break;
-    SearchHit hit = Score(m, query, options);
+    const auto region = excluded.find(m);
+    SearchHit hit = Score(m, query, options, region == excluded.end() ? nullptr : &region->second);
     if (best.size() == top_n && !HitBefore(hit, best.front())) continue;
     best.push_back(std::move(hit));
     std::push_heap(best.begin(), best.end(), HitBefore);
@@ -222,7 +333,10 @@ absl::StatusOr<std::unique_ptr<EmbeddedIndex>> EmbeddedIndex::Load(const std::st
     return absl::FailedPreconditionError(absl::StrCat(dir, ": the manifest names library ", manifest->library_id,
                                                       " but ", manifest->library_path, " is ", library->id()));
   }
+  absl::StatusOr<MatchParams> defaults = ReadMatchDefaults(dir);
+  if (!defaults.ok()) return defaults.status();
   auto index = std::unique_ptr<EmbeddedIndex>(new EmbeddedIndex());
+  index->match_defaults_ = *defaults;
   index->library_ = std::make_unique<PatternLibrary>(*std::move(library));
   for (int s = 0; s < manifest->num_shards(); ++s) {
     if (only_shard && s != *only_shard) continue;

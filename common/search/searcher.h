@@ -55,6 +55,10 @@ struct SearchHit {
 
 // Ranks `a` before `b`.
 bool HitBefore(const SearchHit& a, const SearchHit& b);
+
+// What a query of stored take `id` (its frames `range`, or all of it) leaves
+// out of its own results: hits overlapping those frames of that take.
+SearchOptions::ExcludedRegion OwnRegion(const std::string& id, const std::optional<FrameRange>& range);
 // The top n of several ranked lists.
 std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int n);
 
@@ -66,6 +70,11 @@ struct PreparedQuery {
   std::array<std::vector<int>, kNumBodyNodes> fail;
   std::array<QueryTable, kNumBodyNodes> tables;  // empty for switched-off nodes
   std::array<std::vector<double>, kNumBodyNodes> entry_gains;
+  // The weights as they act: the options' weights, 0 on nodes whose query
+  // list is empty (they have nothing to match, so in kSubsequence they
+  // cannot count against a perfect match).
+  std::array<float, kNumBodyNodes> active_weights{};
+  std::array<std::vector<FrameRange>, kNumBodyNodes> query_frames;  // EncodedQuery::frames
 };
 PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& query, const SearchOptions& options);
 
@@ -105,8 +114,10 @@ class ShardSearcher : public MotionSearcher {
   };
   // Upper bounds of every motion's whole_body score for one query.
   std::vector<float> ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const;
-  // Motion m's exact hit.
-  SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options) const;
+  // Motion m's exact hit; with `excluded` (kSubsequence), its best region
+  // outside those frames.
+  SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
+                  const FrameRange* excluded) const;
   std::array<NodeLists, kNumBodyNodes> lists_;
 };
 
@@ -122,11 +133,14 @@ class EmbeddedIndex : public MotionSearcher {
   const EncodedMotion* FindMotion(const std::string& id) const override;
   int num_motions() const override;
   const PatternLibrary& library() const { return *library_; }
+  // The folder's query defaults (match_defaults.h), for queries that name no constants.
+  const MatchParams& match_defaults() const { return match_defaults_; }
   const std::vector<std::unique_ptr<ShardSearcher>>& shards() const { return shards_; }
 
  private:
   std::unique_ptr<PatternLibrary> library_;
   std::vector<std::unique_ptr<ShardSearcher>> shards_;
+  MatchParams match_defaults_;
 };
 
 }  // namespace motionsearch

@@ -69,6 +69,8 @@ void ExpectSameHits(const google::protobuf::RepeatedPtrField<v1::SearchHit>& got
     EXPECT_TRUE(SameBits(g.score(), w.score)) << g.score() << " vs " << w.score;
     EXPECT_EQ(g.frames().begin(), w.frames.begin);
     EXPECT_EQ(g.frames().end(), w.frames.end);
+    EXPECT_EQ(g.query_frames().begin(), w.query_frames.begin);
+    EXPECT_EQ(g.query_frames().end(), w.query_frames.end);
     EXPECT_EQ(g.shard(), w.shard);
     ASSERT_EQ(g.node_scores_size(), kNumBodyNodes);
     for (int n = 0; n < kNumBodyNodes; ++n) EXPECT_TRUE(SameBits(g.node_scores(n), w.node_scores[n])) << NodeName(NodeAt(n));
@@ -208,6 +210,7 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     v1::SearchRequest request;
     EncodedQuery query;
     SearchOptions options;
+    std::string must_find;  // a take the answer must hold
   };
   std::vector<Case> cases;
   {
@@ -218,6 +221,29 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     c.query = StoredQuery("walk_01");
     c.options.top_n = 100;
     c.options.exclude_ids = {"walk_01"};
+    cases.push_back(c);
+  }
+  {
+    Case c;
+    c.name = "frame range by id: its own frames left out, the rest of its take kept";
+    *c.request.mutable_query() = StoredSource("walk_01", FrameRange{0, 60});
+    c.request.set_top_n(100);
+    c.query = StoredQuery("walk_01", FrameRange{0, 60});
+    c.options.top_n = 100;
+    c.options.exclude_regions = {OwnRegion("walk_01", FrameRange{0, 60})};
+    c.must_find = "walk_01";
+    cases.push_back(c);
+  }
+  {
+    Case c;
+    c.name = "whole-take mode (the paper's) with its constants";
+    *c.request.mutable_query() = StoredSource("kick_01");
+    c.request.mutable_match()->set_mode(v1::MATCH_MODE_WHOLE);
+    c.request.set_top_n(100);
+    c.query = StoredQuery("kick_01");
+    c.options.top_n = 100;
+    c.options.match.mode = MatchMode::kWhole;
+    c.options.exclude_ids = {"kick_01"};
     cases.push_back(c);
   }
   {
@@ -298,6 +324,11 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     const std::vector<SearchHit> want = index_->Search(c.query, c.options);
     ASSERT_FALSE(want.empty());
     ExpectSameHits(response.hits(), want);
+    if (!c.must_find.empty()) {
+      EXPECT_TRUE(std::any_of(want.begin(), want.end(), [&](const SearchHit& h) { return h.motion_id == c.must_find; }));
+    }
+    EXPECT_EQ(response.match().mode(), wire::ModeToWire(c.options.match.mode));
+    EXPECT_EQ(response.match().min_con_num(), c.options.match.min_con_num);
   }
 }
 

@@ -124,6 +124,10 @@ def compare(f, what, got, want):
             f"{got.shard_errors})")
     f.check(got.motions_searched == want["searched"],
             f"{what}: motions_searched {got.motions_searched}, the embedded index searched {want['searched']}")
+    m, wm = got.match, want["match"]
+    f.check(m["mode"] == wm["mode"] and m["min_con_num"] == wm["min_con_num"]
+            and same_float(m["max_tolerance"], wm["max_tolerance"]) and same_float(m["alpha"], wm["alpha"]),
+            f"{what}: the answer used {m}, the embedded index {wm}")
     got_ids, want_ids = [h.motion_id for h in got.hits], [r["motion_id"] for r in expected]
     if not f.check(got_ids == want_ids, f"{what}: ranking {got_ids}, expected {want_ids}"):
         return
@@ -131,6 +135,8 @@ def compare(f, what, got, want):
         f.check(h.rank == r["rank"], f"{what}: {h.motion_id}: rank {h.rank}, expected {r['rank']}")
         f.check(same_float(h.score, r["score"]), f"{what}: {h.motion_id}: score {h.score!r}, expected {r['score']!r}")
         f.check(list(h.frames) == r["frames"], f"{what}: {h.motion_id}: frames {h.frames}, expected {r['frames']}")
+        f.check(list(h.query_frames) == r["query_frames"],
+                f"{what}: {h.motion_id}: query frames {h.query_frames}, expected {r['query_frames']}")
         f.check(h.shard == r["shard"], f"{what}: {h.motion_id}: shard {h.shard}, expected {r['shard']}")
         f.check(h.source_path == r["source"],
                 f"{what}: {h.motion_id}: source {h.source_path!r}, expected {r['source']!r}")
@@ -244,6 +250,11 @@ def run(args, work, f):
              ["--part", "upper_body=motion:punch_01", "--part", f"lower_body={walk}@0:300", "--top", "5"]),
             ("search --motion run_03 (every take)", dict(motion_id="run_03", top=1000),
              ["--motion", "run_03", "--top", "1000"]),
+            ("search --motion walk_01 --frames 0:120 (the rest of its take can be found)",
+             dict(motion_id="walk_01", frames=(0, 120), top=20), ["--motion", "walk_01", "--frames", "0:120", "--top", "20"]),
+            ("search --motion kick_02 --match whole --min-con-num 2 --alpha 0.3",
+             dict(motion_id="kick_02", mode="whole", min_con_num=2, alpha=0.3, top=6),
+             ["--motion", "kick_02", "--match", "whole", "--min-con-num", "2", "--alpha", "0.3", "--top", "6"]),
         ]
         for what, kwargs, cli_args in cases:
             got = client.search(**kwargs)
@@ -280,7 +291,7 @@ def run(args, work, f):
                     f"client CLI search --json: {[h['motion_id'] for h in got['hits']]}")
         out = subprocess.run([sys.executable, script, "--server", server, "search", "--motion", "walk_01", "--top", "5"],
                              capture_output=True, text=True, timeout=60)
-        rows = [m.group(1) for m in (re.match(r"\s*\d+\s+(\S+)\s+-?\d+\.\d+\s+\d+:\d+\s", l)
+        rows = [m.group(1) for m in (re.match(r"\s*\d+\s+(\S+)\s+-?\d+\.\d+\s+\d+:\d+\s+\d+:\d+\s", l)
                                      for l in out.stdout.splitlines()) if m]
         f.check(out.returncode == 0 and rows == [r["motion_id"] for r in want["results"]],
                 f"client CLI search: exit {out.returncode}, printed\n{out.stdout}{out.stderr}")

@@ -1,0 +1,97 @@
+#include "common/search/match_defaults.h"
+
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "common/util/files.h"
+
+namespace motionsearch {
+
+MatchParams BuiltInMatchDefaults() {
+  MatchParams p;
+  p.mode = MatchMode::kSubsequence;
+  return p;
+}
+
+MatchParams PaperMatchParams() {
+  MatchParams p;
+  p.max_tolerance = 0.02f;
+  p.min_con_num = 5;
+  p.alpha = 0.5f;
+  p.mode = MatchMode::kWhole;
+  return p;
+}
+
+absl::string_view MatchModeName(MatchMode mode) { return mode == MatchMode::kWhole ? "whole" : "subsequence"; }
+
+std::optional<MatchMode> MatchModeFromName(absl::string_view name) {
+  if (name == "subsequence") return MatchMode::kSubsequence;
+  if (name == "whole") return MatchMode::kWhole;
+  return std::nullopt;
+}
+
+absl::Status ValidateMatchParams(const MatchParams& p) {
+  if (!(p.max_tolerance >= 0 && p.max_tolerance <= 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("max_tolerance must be from 0 to 1, found ", p.max_tolerance));
+  }
+  if (!(p.alpha >= 0 && p.alpha <= 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("alpha must be from 0 to 1, found ", p.alpha));
+  }
+  if (p.min_con_num < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("min_con_num must be at least 1, found ", p.min_con_num));
+  }
+  return absl::OkStatus();
+}
+
+std::string MatchDefaultsPath(const std::string& index_dir) {
+  return (std::filesystem::path(index_dir) / "query-defaults.json").string();
+}
+
+absl::StatusOr<MatchParams> ParseMatchDefaults(absl::string_view text, absl::string_view file) {
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  const auto bad = [&](absl::string_view what) {
+    return absl::InvalidArgumentError(absl::StrCat(file, ": ", what));
+  };
+  if (!j.is_object()) return bad("expected a JSON object of match constants");
+  MatchParams p = BuiltInMatchDefaults();
+  for (const auto& [key, value] : j.items()) {
+    if (key == "mode") {
+      const std::optional<MatchMode> mode = value.is_string() ? MatchModeFromName(value.get<std::string>()) : std::nullopt;
+      if (!mode) return bad("\"mode\" must be \"subsequence\" or \"whole\"");
+      p.mode = *mode;
+    } else if (key == "max_tolerance" || key == "alpha") {
+      if (!value.is_number()) return bad(absl::StrCat("\"", key, "\" must be a number"));
+      (key == "alpha" ? p.alpha : p.max_tolerance) = value.get<float>();
+    } else if (key == "min_con_num") {
+      if (!value.is_number_integer()) return bad("\"min_con_num\" must be an integer");
+      p.min_con_num = value.get<int>();
+    } else if (key != "note") {
+      return bad(absl::StrCat("unknown key \"", key, "\" (expected mode, max_tolerance, min_con_num, alpha, note)"));
+    }
+  }
+  if (absl::Status st = ValidateMatchParams(p); !st.ok()) return bad(st.message());
+  return p;
+}
+
+absl::StatusOr<MatchParams> ReadMatchDefaults(const std::string& index_dir) {
+  const std::string path = MatchDefaultsPath(index_dir);
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return BuiltInMatchDefaults();
+  absl::StatusOr<std::string> text = ReadFileToString(path, int64_t{1} << 16);
+  if (!text.ok()) return text.status();
+  return ParseMatchDefaults(*text, path);
+}
+
+absl::Status WriteMatchDefaults(const std::string& index_dir, const MatchParams& params, absl::string_view note) {
+  if (absl::Status st = ValidateMatchParams(params); !st.ok()) return st;
+  nlohmann::json j = {{"mode", std::string(MatchModeName(params.mode))},
+                      {"max_tolerance", params.max_tolerance},
+                      {"min_con_num", params.min_con_num},
+                      {"alpha", params.alpha}};
+  if (!note.empty()) j["note"] = std::string(note);
+  return WriteFileAtomically(MatchDefaultsPath(index_dir), j.dump(2) + "\n");
+}
+
+}  // namespace motionsearch
