@@ -1,29 +1,23 @@
-// motionsearch eval: the accuracy experiment (DESIGN.md section 7, the
-// paper's section 5.2). Every CMU31 take of subset_5class.tsv is a query
-// against an index of all takes of the data folder, its own take left out,
-// by our method and by the two baselines of common/eval/baselines.h; the
-// report gives per category the true-positive ratio of the top N, mean
-// average precision, and each method's query latency.
+// motionsearch eval: the accuracy experiment (docs/evaluation.md). This file
+// is the command: flags, building or loading the index, wiring the methods
+// of common/eval, and the report (text or JSON). The experiment itself is
+// common/eval/experiment.h.
 #include <stdlib.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <functional>
 #include <iostream>
-#include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
-#include <set>
 #include <thread>
 
 #include <nlohmann/json.hpp>
 
-#include "absl/container/flat_hash_map.h"
-#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
@@ -31,13 +25,12 @@
 #include "cli/match_flags.h"
 #include "cli/progress.h"
 #include "cli/verbs.h"
-#include "common/eval/baselines.h"
-#include "common/eval/metrics.h"
-#include "common/import/import.h"
+#include "common/eval/eval_set.h"
+#include "common/eval/excerpts.h"
+#include "common/eval/experiment.h"
+#include "common/eval/methods.h"
 #include "common/index/index_builder.h"
-#include "common/library/segment_vectors.h"
 #include "common/search/searcher.h"
-#include "common/util/parallel.h"
 
 namespace motionsearch::cli {
 namespace {
@@ -48,34 +41,34 @@ using Clock = std::chrono::steady_clock;
 const VerbSpec kSpec = WithMatchFlags({
     "eval",
     "[--data DIR] [--index DIR | --params FILE] [--rig-map MAP]... [--top N] [--threads T]\n"
-    "  [--methods ours,dtw,window-nn] [--json]",
-    "The accuracy experiment (DESIGN.md section 7, the paper's section 5.2). Every take of\n"
+    "  [--methods ours,ours-paper,dtw,window-nn] [--excerpts-per-take K] [--seed S] [--fast] [--json]",
+    "The accuracy experiment (docs/evaluation.md). Category queries: every take of\n"
     "subset_5class.tsv on the CMU31 skeleton queries the index of all takes of the data folder\n"
-    "(*.bvh there and in iclone_cc/), its own take left out. Per category: the true-positive ratio\n"
-    "of the top N = min(--top, category size - 1) and the mean average precision over the whole\n"
-    "ranking, for our method and two baselines over joint angles (DTW; nearest neighbours over 1 s\n"
-    "windows), with each method's query latency. Without --index an index is built in a temporary\n"
-    "folder. The index also fixes the takes every method searches and the canonical rate the\n"
-    "baselines start from. Takes whose rig cannot be mapped are left out with a warning (the iClone\n"
-    "takes need --rig-map rigs/iclone_cc.rigmap).",
-    {{"data", "DIR", "the CMU data folder (default: $MS_CMU_DATA, else ../shared/data/cmu)"},
+    "(*.bvh there and in iclone_cc/), its own take left out; per category the true-positive ratio\n"
+    "of the top N = min(--top, category size - 1), the mean average precision, and the cross-subject\n"
+    "ratio (the query's own performer's takes removed). Excerpt queries: K excerpts of 2-5 s of every\n"
+    "CMU31 take of at least 10 s, asked for by id and range, as a file, and as a file at 0.75x and\n"
+    "1.33x tempo: is the source at rank 1 (top 3 for the tempo changes), and does the reported range\n"
+    "overlap the excerpt (IoU >= 0.5). Methods: ours (the default search; the match flags apply to\n"
+    "it), ours-paper (Algorithm 2 over whole takes with the paper's constants), and two baselines\n"
+    "over joint angles (DTW; nearest neighbours over 1 s windows), each with its latency. Without\n"
+    "--index an index is built in a temporary folder. Takes whose rig cannot be mapped are left\n"
+    "out with a warning (the iClone takes need --rig-map rigs/iclone_cc.rigmap).",
+    {{"data", "DIR", "the CMU data folder (default: $MS_CMU_DATA, else the one beside the project, as the tests find it)"},
      {"index", "DIR", "evaluate this index instead of building one"},
      {"params", "FILE", "parameters of the index to build (docs/calibration.md); defaults otherwise"},
      {"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
      {"top", "N", "N of the true-positive ratio, capped at category size - 1 (default 20)"},
      {"threads", "T", "worker threads (default: all cores)"},
-     {"methods", "LIST", "comma-separated subset of ours, dtw, window-nn (default all)"},
+     {"methods", "LIST", "comma-separated subset of ours, ours-paper, dtw, window-nn (default all)"},
+     {"excerpts-per-take", "K", "excerpts drawn from each long take (default 2; 1 with --fast; 0: none)"},
+     {"seed", "S", "the seed the excerpts are drawn with (default 1)"},
+     {"fast", "", "every 4th category query of each category and 1 excerpt per take (the CI run)"},
      {"json", "", "print the results as JSON"}}});
 
-// The baselines' settings (DESIGN.md section 7).
-constexpr double kBaselineFps = 10;
-constexpr double kBaselineVarianceKept = 0.95;
-constexpr int kBaselineMaxDims = 24;  // Forbes & Fiume compare poses in a PCA space of about this size
-constexpr double kDtwBand = 0.2;
-constexpr double kWindowSeconds = 1.0;
-constexpr double kHopSeconds = 0.5;
-const std::vector<std::string> kMethods = {"ours", "dtw", "window-nn"};
-const std::vector<std::string> kCategories = {"walk", "run", "jump", "kick", "basketball"};
+const std::vector<std::string> kMethods = {"ours", "ours-paper", "dtw", "window-nn"};
+// --fast keeps every kFastQueryStride-th category query of each category.
+constexpr int kFastQueryStride = 4;
 
 int Fail(absl::string_view message, int code = 1) {
   absl::FPrintF(stderr, "motionsearch eval: %s\n", message);
@@ -99,38 +92,8 @@ absl::StatusOr<std::string> ResolveDataDir(const Args& args) {
   }
   const fs::path fallback = fs::current_path(ec) / "../shared/data/cmu";
   if (fs::is_directory(fallback, ec)) return fallback.lexically_normal().string();
-  return absl::NotFoundError(absl::StrCat("no data folder: $MS_CMU_DATA is not set and ../shared/data/cmu (from ",
-                                          fs::current_path(ec).string(), ") does not exist; pass --data DIR"));
-}
-
-// A tab-separated table with a header line: one map from column to value per row.
-using TsvRow = std::map<std::string, std::string>;
-absl::StatusOr<std::vector<TsvRow>> ReadTsv(const std::string& path, const std::vector<std::string>& required) {
-  absl::StatusOr<std::string> text = ReadFileToString(path, int64_t{1} << 24);
-  if (!text.ok()) return text.status();
-  std::vector<std::string> lines = absl::StrSplit(*text, '\n', absl::SkipWhitespace());
-  if (lines.empty()) return absl::InvalidArgumentError(absl::StrCat(path, ": empty"));
-  for (std::string& line : lines) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-  }
-  const std::vector<std::string> header = absl::StrSplit(lines[0], '\t');
-  for (const std::string& column : required) {
-    if (std::find(header.begin(), header.end(), column) == header.end()) {
-      return absl::InvalidArgumentError(absl::StrCat(path, ": no column '", column, "'"));
-    }
-  }
-  std::vector<TsvRow> rows;
-  for (size_t i = 1; i < lines.size(); ++i) {
-    const std::vector<std::string> cells = absl::StrSplit(lines[i], '\t');
-    if (cells.size() != header.size()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(path, ":", i + 1, ": ", cells.size(), " columns, the header has ", header.size()));
-    }
-    TsvRow row;
-    for (size_t c = 0; c < header.size(); ++c) row[header[c]] = cells[c];
-    rows.push_back(std::move(row));
-  }
-  return rows;
+  return absl::NotFoundError(absl::StrCat("no data folder: $MS_CMU_DATA is not set and ", fallback.string(),
+                                          " does not exist; pass --data DIR"));
 }
 
 // Every take of the data folder: *.bvh in it and in iclone_cc/. Not
@@ -198,428 +161,13 @@ absl::StatusOr<IndexSource> BuildTemporaryIndex(const std::string& data_dir, con
   return source;
 }
 
-// A take of the experiment.
-struct Take {
-  std::string id;        // in the index
-  std::string path;      // the file the baselines load
-  std::string category;  // from manifest.tsv; "" for a take it does not list
-};
-
-struct Experiment {
-  std::vector<Take> takes;                   // every take of the index, in id order
-  std::vector<int> queries;                  // indices into takes
-  std::map<std::string, int> category_size;  // indexed takes per category
-  int top = 20;
-};
-
-// The manifest file naming `source_path`: the longest manifest path that is
-// a suffix of it, so that iclone_cc/06_01.bvh is told from a 06_01.bvh at the top.
-const TsvRow* ManifestRowFor(const std::string& source_path, const std::vector<TsvRow>& manifest) {
-  const std::string path = "/" + fs::path(source_path).lexically_normal().generic_string();
-  const TsvRow* best = nullptr;
-  size_t best_size = 0;
-  for (const TsvRow& row : manifest) {
-    const std::string file = "/" + row.at("file");
-    if (file.size() > best_size && absl::EndsWith(path, file)) {
-      best = &row;
-      best_size = file.size();
-    }
-  }
-  return best;
-}
-
-// The index's takes, by id (each shard holds its own sorted by id).
+// The index's takes (each shard holds its own).
 std::vector<MotionInfo> IndexedTakes(const EmbeddedIndex& index) {
   std::vector<MotionInfo> takes;
   for (const auto& shard : index.shards()) {
     for (const EncodedMotion& m : shard->shard().motions) takes.push_back(m.info);
   }
-  std::sort(takes.begin(), takes.end(), [](const MotionInfo& a, const MotionInfo& b) { return a.id < b.id; });
   return takes;
-}
-
-absl::StatusOr<Experiment> MakeExperiment(const EmbeddedIndex& index, const std::string& data_dir, int top) {
-  absl::StatusOr<std::vector<TsvRow>> manifest =
-      ReadTsv((fs::path(data_dir) / "manifest.tsv").string(), {"file", "category"});
-  if (!manifest.ok()) return manifest.status();
-  absl::StatusOr<std::vector<TsvRow>> subset =
-      ReadTsv((fs::path(data_dir) / "subset_5class.tsv").string(), {"file", "skeleton"});
-  if (!subset.ok()) return subset.status();
-
-  Experiment ex;
-  ex.top = top;
-  std::map<std::string, int> by_file;  // manifest file -> take
-  for (const MotionInfo& info : IndexedTakes(index)) {
-    Take take{info.id, info.source_path, ""};
-    if (const TsvRow* row = ManifestRowFor(info.source_path, *manifest)) {
-      // Load from the data folder, wherever a prebuilt index was built from.
-      take.path = (fs::path(data_dir) / row->at("file")).string();
-      take.category = row->at("category");
-      by_file[row->at("file")] = static_cast<int>(ex.takes.size());
-      ++ex.category_size[take.category];
-    } else {
-      Warn(absl::StrCat(info.source_path, " is not in manifest.tsv: it counts as a miss for every query"));
-    }
-    ex.takes.push_back(std::move(take));
-  }
-  for (const TsvRow& row : *subset) {
-    if (row.at("skeleton") != "CMU31") continue;
-    const auto it = by_file.find(row.at("file"));
-    if (it == by_file.end()) {
-      Warn(absl::StrCat(row.at("file"), " of subset_5class.tsv is not in the index: not queried"));
-    } else if (ex.category_size[ex.takes[it->second].category] < 2) {
-      Warn(absl::StrCat(row.at("file"), ": no other take of its category is indexed: not queried"));
-    } else {
-      ex.queries.push_back(it->second);
-    }
-  }
-  if (ex.queries.empty()) return absl::NotFoundError("no CMU31 take of subset_5class.tsv is in the index");
-  return ex;
-}
-
-// Every take's joint angles at the library's canonical rate, sampled to the
-// baselines' rate (rows = frames, all 243 columns).
-absl::StatusOr<std::vector<Eigen::MatrixXf>> BaselineFrames(const Experiment& ex, const std::vector<RigMap>& rig_maps,
-                                                            const IndexParams& params, int threads) {
-  std::vector<Eigen::MatrixXf> frames(ex.takes.size());
-  std::vector<absl::Status> status(ex.takes.size());
-  ParallelFor(static_cast<int64_t>(ex.takes.size()), threads, [&](int64_t i) {
-    absl::StatusOr<Motion> motion = LoadMotion(ex.takes[i].path);
-    if (!motion.ok()) {
-      status[i] = motion.status();
-      return;
-    }
-    absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
-    if (!rig.ok()) {
-      status[i] = absl::InvalidArgumentError(absl::StrCat(ex.takes[i].path, ": ", rig.status().message()));
-      return;
-    }
-    frames[i] = SampleFrames(CanonicalFeatures(*motion, *rig, params), params.canonical_fps, kBaselineFps);
-  });
-  for (const absl::Status& s : status) {
-    if (!s.ok()) {
-      return absl::Status(s.code(), absl::StrCat("a take of the index cannot be loaded for the baselines (pass the "
-                                                 "--rig-map the index was built with): ",
-                                                 s.message()));
-    }
-  }
-  return frames;
-}
-
-// One query's ranking (take indices, best first, the query left out) and
-// the wall time of the method's search call that produced it.
-struct Ranked {
-  std::vector<int> order;
-  double seconds = 0;
-};
-using RankFn = std::function<Ranked(int query)>;
-
-struct QueryResult {
-  int take = 0;
-  int n = 0;  // N of the TP ratio
-  double tp = 0, ap = 0, seconds = 0;
-  std::vector<int> top;  // the first N results
-};
-
-struct MethodResult {
-  std::string name;
-  std::string settings;  // what the method is, in one line
-  std::string timed;     // what the latency covers
-  double precompute_seconds = 0;
-  std::vector<QueryResult> queries;  // in Experiment::queries order
-};
-
-QueryResult Score(const Experiment& ex, int query, Ranked ranked) {
-  const std::string& category = ex.takes[query].category;
-  std::vector<bool> relevance;
-  relevance.reserve(ranked.order.size());
-  for (int t : ranked.order) relevance.push_back(ex.takes[t].category == category);
-  const int relevant = ex.category_size.at(category) - 1;  // the query's own take is left out
-  QueryResult r;
-  r.take = query;
-  r.n = std::min(ex.top, relevant);
-  r.tp = TruePositiveRatio(relevance, r.n);
-  r.ap = AveragePrecision(relevance, relevant);
-  r.seconds = ranked.seconds;
-  r.top.assign(ranked.order.begin(), ranked.order.begin() + std::min<size_t>(r.n, ranked.order.size()));
-  return r;
-}
-
-// Runs every query on `threads` threads. Each query's result depends only on
-// the query, so the figures do not depend on the thread count.
-std::vector<QueryResult> RunQueries(const std::string& name, const RankFn& rank, const Experiment& ex, int threads) {
-  std::vector<QueryResult> out(ex.queries.size());
-  ProgressBar bar(true);
-  std::mutex mu;
-  int64_t done = 0;
-  ParallelFor(static_cast<int64_t>(ex.queries.size()), threads, [&](int64_t i) {
-    out[i] = Score(ex, ex.queries[i], rank(ex.queries[i]));
-    std::lock_guard<std::mutex> lock(mu);
-    bar.Update(name, ++done, static_cast<int64_t>(ex.queries.size()));
-  });
-  bar.Finish();
-  return out;
-}
-
-absl::StatusOr<MethodResult> RunOurs(const EmbeddedIndex& index, const Experiment& ex, int threads,
-                                     const MatchParams& match) {
-  MethodResult m{"ours", "", "", 0, {}};
-  m.settings = absl::StrFormat("the index's pattern lists; MaxTolerance %g, MinConNum %d, alpha %g",
-                               match.max_tolerance, match.min_con_num, match.alpha);
-  m.timed = absl::StrFormat("EmbeddedIndex::Search over all %d takes, ranked", ex.takes.size());
-  absl::flat_hash_map<std::string, int> take_of;
-  for (size_t t = 0; t < ex.takes.size(); ++t) take_of[ex.takes[t].id] = static_cast<int>(t);
-  // The stored takes' own lists, as `motionsearch query --motion ID` uses them.
-  absl::flat_hash_map<int, EncodedQuery> queries;
-  for (int q : ex.queries) {
-    absl::StatusOr<EncodedQuery> query = QueryFromEncoded(*index.FindMotion(ex.takes[q].id), std::nullopt);
-    if (!query.ok()) return query.status();
-    queries[q] = *std::move(query);
-  }
-  const RankFn rank = [&](int q) {
-    SearchOptions options;
-    options.top_n = static_cast<int>(ex.takes.size());  // the whole ranking, for average precision
-    options.exclude_ids = {ex.takes[q].id};
-    options.match = match;
-    Ranked r;
-    const Clock::time_point start = Clock::now();
-    const std::vector<SearchHit> hits = index.Search(queries.at(q), options);
-    r.seconds = Since(start);
-    for (const SearchHit& h : hits) r.order.push_back(take_of.at(h.motion_id));
-    return r;
-  };
-  m.queries = RunQueries(m.name, rank, ex, threads);
-  return m;
-}
-
-// Ranks the takes by a baseline's distances to take q, timing the call.
-template <typename Baseline>
-RankFn RankByBaseline(const Baseline& baseline, const ProjectedTakes& frames) {
-  return [&baseline, &frames](int q) {
-    Ranked r;
-    const Clock::time_point start = Clock::now();
-    r.order = RankByDistance(baseline.Distances(frames.takes[q]), q);
-    r.seconds = Since(start);
-    return r;
-  };
-}
-
-MethodResult RunDtw(const ProjectedTakes& frames, const Experiment& ex, int threads) {
-  MethodResult m{"dtw", "", "", 0, {}};
-  m.settings = absl::StrFormat(
-      "DTW of whole takes, Sakoe-Chiba band %g%% of the longer take + the length difference, "
-      "Euclidean frame cost, path cost / path length",
-      100 * kDtwBand);
-  m.timed = absl::StrFormat("DTW to all %d takes, ranked", ex.takes.size());
-  const Clock::time_point start = Clock::now();
-  const DtwBaseline dtw(frames.takes, kDtwBand);
-  m.precompute_seconds = Since(start);
-  m.queries = RunQueries(m.name, RankByBaseline(dtw, frames), ex, threads);
-  return m;
-}
-
-MethodResult RunWindowNn(const ProjectedTakes& frames, const Experiment& ex, int threads) {
-  const int window = static_cast<int>(std::lround(kWindowSeconds * kBaselineFps));
-  const int hop = static_cast<int>(std::lround(kHopSeconds * kBaselineFps));
-  MethodResult m{"window-nn", "", "", 0, {}};
-  const Clock::time_point start = Clock::now();
-  const WindowNnBaseline nn(frames.takes, window, hop);
-  m.precompute_seconds = Since(start);
-  m.settings = absl::StrFormat(
-      "windows of %g s (%d frames) every %g s, flattened to %d dims; distance = mean over the query's "
-      "windows of the distance to the take's nearest window",
-      kWindowSeconds, window, kHopSeconds, window * frames.pca.output_dims());
-  m.timed = absl::StrFormat("windowing the query, exact distances to all %d windows of %d takes, ranked",
-                            nn.num_windows(), ex.takes.size());
-  m.queries = RunQueries(m.name, RankByBaseline(nn, frames), ex, threads);
-  return m;
-}
-
-// Mean figures of a group of queries.
-struct Summary {
-  int queries = 0;
-  double tp = 0, map = 0;
-};
-
-Summary Summarize(const std::vector<const QueryResult*>& results) {
-  std::vector<double> tp, ap;
-  for (const QueryResult* r : results) {
-    tp.push_back(r->tp);
-    ap.push_back(r->ap);
-  }
-  return {static_cast<int>(results.size()), Mean(tp), Mean(ap)};
-}
-
-// The five categories in the paper's order, then any other that has queries.
-std::vector<std::string> ReportCategories(const Experiment& ex) {
-  std::vector<std::string> out = kCategories;
-  std::set<std::string> others;
-  for (int q : ex.queries) {
-    if (std::find(out.begin(), out.end(), ex.takes[q].category) == out.end()) others.insert(ex.takes[q].category);
-  }
-  out.insert(out.end(), others.begin(), others.end());
-  return out;
-}
-
-struct MethodReport {
-  std::vector<std::pair<std::string, Summary>> categories;
-  Summary mean_of_categories;  // queries = categories with queries
-  Summary mean_of_queries;
-  double median_ms = 0, p99_ms = 0;
-};
-
-MethodReport Report(const MethodResult& m, const Experiment& ex) {
-  MethodReport r;
-  std::vector<double> tp, map, ms;
-  std::vector<const QueryResult*> all;
-  for (const std::string& c : ReportCategories(ex)) {
-    std::vector<const QueryResult*> in;
-    for (const QueryResult& q : m.queries) {
-      if (ex.takes[q.take].category == c) in.push_back(&q);
-    }
-    const Summary s = Summarize(in);
-    r.categories.push_back({c, s});
-    if (s.queries == 0) continue;
-    tp.push_back(s.tp);
-    map.push_back(s.map);
-  }
-  for (const QueryResult& q : m.queries) {
-    all.push_back(&q);
-    ms.push_back(1e3 * q.seconds);
-  }
-  r.mean_of_categories = {static_cast<int>(tp.size()), Mean(tp), Mean(map)};
-  r.mean_of_queries = Summarize(all);
-  r.median_ms = Percentile(ms, 50);
-  r.p99_ms = Percentile(ms, 99);
-  return r;
-}
-
-std::string Levels(const std::array<double, 5>& per_level) {
-  return absl::StrFormat("%g/%g/%g/%g", per_level[1], per_level[2], per_level[3], per_level[4]);
-}
-
-std::string OursParams(const IndexParams& p) {
-  return absl::StrFormat(
-      "canonical fps %g; segment thresholds R (levels 1-4) %s; cluster max error (deg, levels 1-4) %s;\n"
-      "  frame PCA %g%% variance / %d dims; segment PCA %g%% / %d dims",
-      p.canonical_fps, Levels(p.segment_threshold), Levels(p.cluster_max_error), 100 * p.frame_variance_kept,
-      p.frame_max_dims, 100 * p.segment_variance_kept, p.segment_max_dims);
-}
-
-std::string BaselineFramesText(const ProjectedTakes& frames, const IndexParams& p) {
-  return absl::StrFormat(
-      "joint angles (%d columns) at the canonical %g fps, sampled to %g fps, one PCA of all takes' frames "
-      "(%g%% variance, at most %d dims) -> %d dims",
-      kFeatureColumns, p.canonical_fps, kBaselineFps, 100 * kBaselineVarianceKept, kBaselineMaxDims,
-      frames.pca.output_dims());
-}
-
-struct Run {
-  std::string data_dir;
-  IndexSource index;
-  std::string library_id;
-  IndexParams params;
-  std::string baseline_frames;  // empty when no baseline ran
-  double baseline_frames_seconds = 0;
-  int threads = 1;
-  Experiment ex;
-  std::vector<MethodResult> methods;
-};
-
-std::string Figure(double v) { return std::isnan(v) ? "-" : absl::StrFormat("%.3f", v); }
-
-void PrintReport(const Run& run) {
-  const Experiment& ex = run.ex;
-  absl::PrintF("motionsearch eval: %d queries (CMU31 takes of subset_5class.tsv) against %d takes of %s\n",
-               ex.queries.size(), ex.takes.size(), run.data_dir);
-  absl::PrintF("N = min(%d, category size - 1); the query's own take left out; threads %d\n\n", ex.top, run.threads);
-  absl::PrintF("index: %s", run.index.description);
-  if (run.index.build_seconds > 0) absl::PrintF(", built in %.1f s", run.index.build_seconds);
-  absl::PrintF("; library %s\n", run.library_id);
-  if (!run.index.left_out.empty()) {
-    absl::PrintF("  %d takes left out, that could not be indexed (the warnings on stderr say why)\n",
-                 run.index.left_out.size());
-  }
-  absl::PrintF("  %s\n", OursParams(run.params));
-  if (!run.baseline_frames.empty()) {
-    absl::PrintF("baselines' frames: %s (%.1f s)\n", run.baseline_frames, run.baseline_frames_seconds);
-  }
-  for (const MethodResult& m : run.methods) absl::PrintF("%-10s %s\n", m.name, m.settings);
-
-  absl::PrintF("\n%-10s %-20s %7s %6s %4s %7s %7s\n", "method", "category", "queries", "takes", "N", "TP@N", "mAP");
-  std::vector<MethodReport> reports;
-  for (const MethodResult& m : run.methods) {
-    const MethodReport r = Report(m, ex);
-    for (const auto& [category, s] : r.categories) {
-      const int size = ex.category_size.count(category) ? ex.category_size.at(category) : 0;
-      // A category without queries (none of its CMU31 takes indexed) shows dashes, not NaN.
-      absl::PrintF("%-10s %-20s %7d %6d %4d %7s %7s\n", m.name, category, s.queries, size,
-                   std::min(ex.top, std::max(0, size - 1)), Figure(s.tp), Figure(s.map));
-    }
-    absl::PrintF("%-10s %-20s %7d %6s %4s %7.3f %7.3f\n", m.name, "mean of categories", r.mean_of_categories.queries,
-                 "", "", r.mean_of_categories.tp, r.mean_of_categories.map);
-    absl::PrintF("%-10s %-20s %7d %6s %4s %7.3f %7.3f\n\n", m.name, "mean of queries", r.mean_of_queries.queries, "",
-                 "", r.mean_of_queries.tp, r.mean_of_queries.map);
-    reports.push_back(r);
-  }
-  absl::PrintF(
-      "latency per query (ms): wall time of the method's search call, %d queries at a time, after the\n"
-      "precomputation (not timed: loading the index, encoding the query; features, PCA and windows)\n",
-      run.threads);
-  for (size_t i = 0; i < run.methods.size(); ++i) {
-    const MethodResult& m = run.methods[i];
-    absl::PrintF("  %-10s median %9.3f  p99 %9.3f   %s; precomputed in %.2f s\n", m.name, reports[i].median_ms,
-                 reports[i].p99_ms, m.timed, m.precompute_seconds);
-  }
-}
-
-nlohmann::json SummaryJson(const Summary& s) { return {{"queries", s.queries}, {"tp", s.tp}, {"map", s.map}}; }
-
-nlohmann::json ReportJson(const Run& run) {
-  const Experiment& ex = run.ex;
-  nlohmann::json methods = nlohmann::json::object();
-  for (const MethodResult& m : run.methods) {
-    const MethodReport r = Report(m, ex);
-    nlohmann::json categories = nlohmann::json::array();
-    for (const auto& [category, s] : r.categories) {
-      nlohmann::json c = SummaryJson(s);
-      c["category"] = category;
-      c["takes"] = ex.category_size.count(category) ? ex.category_size.at(category) : 0;
-      categories.push_back(c);
-    }
-    nlohmann::json queries = nlohmann::json::array();
-    for (const QueryResult& q : m.queries) {
-      std::vector<std::string> top;
-      for (int t : q.top) top.push_back(ex.takes[t].id);
-      queries.push_back({{"motion_id", ex.takes[q.take].id},
-                         {"category", ex.takes[q.take].category},
-                         {"n", q.n},
-                         {"tp", q.tp},
-                         {"ap", q.ap},
-                         {"ms", 1e3 * q.seconds},
-                         {"top", top}});
-    }
-    methods[m.name] = {{"settings", m.settings},
-                       {"categories", categories},
-                       {"mean_of_categories", SummaryJson(r.mean_of_categories)},
-                       {"mean_of_queries", SummaryJson(r.mean_of_queries)},
-                       {"latency_ms", {{"median", r.median_ms}, {"p99", r.p99_ms}, {"timed", m.timed}}},
-                       {"precompute_seconds", m.precompute_seconds},
-                       {"queries", queries}};
-  }
-  return {{"data", run.data_dir},
-          {"index",
-           {{"source", run.index.description},
-            {"build_seconds", run.index.build_seconds},
-            {"left_out", run.index.left_out},
-            {"library_id", run.library_id}}},
-          {"params", nlohmann::json::parse(IndexParamsToJson(run.params))},
-          {"baseline_frames", run.baseline_frames},
-          {"top", ex.top},
-          {"threads", run.threads},
-          {"takes", ex.takes.size()},
-          {"queries", ex.queries.size()},
-          {"methods", methods}};
 }
 
 absl::StatusOr<std::vector<std::string>> ParseMethods(const std::optional<std::string>& text) {
@@ -627,7 +175,8 @@ absl::StatusOr<std::vector<std::string>> ParseMethods(const std::optional<std::s
   std::vector<std::string> out;
   for (absl::string_view m : absl::StrSplit(*text, ',', absl::SkipEmpty())) {
     if (std::find(kMethods.begin(), kMethods.end(), m) == kMethods.end()) {
-      return absl::InvalidArgumentError(absl::StrCat("--methods: unknown method '", m, "' (ours, dtw, window-nn)"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("--methods: unknown method '", m, "' (", absl::StrJoin(kMethods, ", "), ")"));
     }
     if (std::find(out.begin(), out.end(), m) == out.end()) out.push_back(std::string(m));
   }
@@ -635,17 +184,308 @@ absl::StatusOr<std::vector<std::string>> ParseMethods(const std::optional<std::s
   return out;
 }
 
-// The baselines' precomputation: every take's frames, projected by one PCA.
-absl::StatusOr<ProjectedTakes> PrepareBaselines(Run& run, const std::vector<RigMap>& rig_maps) {
-  const Clock::time_point start = Clock::now();
-  absl::StatusOr<std::vector<Eigen::MatrixXf>> frames = BaselineFrames(run.ex, rig_maps, run.params, run.threads);
-  if (!frames.ok()) return frames.status();
-  ProjectedTakes projected = ProjectTakes(*frames, kBaselineVarianceKept, kBaselineMaxDims);
-  run.baseline_frames = BaselineFramesText(projected, run.params);
-  run.baseline_frames_seconds = Since(start);
-  absl::FPrintF(stderr, "motionsearch eval: baselines' frames of %d takes in %.1f s\n", run.ex.takes.size(),
-                run.baseline_frames_seconds);
-  return projected;
+// What the flags ask for, checked.
+struct EvalFlags {
+  int threads = 1;
+  int top = 20;
+  std::vector<std::string> methods;
+  int excerpts_per_take = 2;
+  uint64_t seed = 1;
+  bool fast = false;
+  bool json = false;
+  MatchParams match;  // ours'
+};
+
+absl::StatusOr<EvalFlags> ParseFlags(const Args& args) {
+  EvalFlags f;
+  f.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (std::optional<std::string> v = args.Get("threads");
+      v && (!absl::SimpleAtoi(*v, &f.threads) || f.threads < 1 || f.threads > 256)) {
+    return absl::InvalidArgumentError("--threads takes a whole number from 1 to 256");
+  }
+  if (std::optional<std::string> v = args.Get("top"); v && (!absl::SimpleAtoi(*v, &f.top) || f.top < 1 || f.top > 100000)) {
+    return absl::InvalidArgumentError("--top takes a whole number from 1 to 100000");
+  }
+  absl::StatusOr<std::vector<std::string>> methods = ParseMethods(args.Get("methods"));
+  if (!methods.ok()) return methods.status();
+  f.methods = *std::move(methods);
+  f.fast = args.Has("fast");
+  f.json = args.Has("json");
+  if (f.fast) f.excerpts_per_take = 1;
+  if (std::optional<std::string> v = args.Get("excerpts-per-take");
+      v && (!absl::SimpleAtoi(*v, &f.excerpts_per_take) || f.excerpts_per_take < 0 || f.excerpts_per_take > 100)) {
+    return absl::InvalidArgumentError("--excerpts-per-take takes a whole number from 0 to 100");
+  }
+  if (std::optional<std::string> v = args.Get("seed"); v && !absl::SimpleAtoi(*v, &f.seed)) {
+    return absl::InvalidArgumentError("--seed takes a whole number from 0 to 2^64 - 1");
+  }
+  f.match = SearchOptions().match;  // ours is the default search, with the match flags given
+  if (absl::Status st = ParseMatchFlags(args, &f.match); !st.ok()) return st;
+  return f;
+}
+
+// Everything the report shows.
+struct Run {
+  std::string data_dir;
+  IndexSource index;
+  std::string library_id;
+  IndexParams params;
+  EvalFlags flags;
+  EvalSet set;
+  std::vector<int> queries;  // the category queries run
+  ExcerptPlan plan;
+  std::vector<Excerpt> excerpts;
+  double excerpt_prepare_seconds = 0;
+  std::string baseline_frames;  // empty when no baseline ran
+  double baseline_frames_seconds = 0;
+  std::vector<MethodRun> methods;
+  std::vector<CategoryReport> categories;                                  // per method
+  std::vector<std::array<ExcerptFigures, kNumExcerptWays>> excerpt_figures;  // per method, by way
+  double total_seconds = 0;
+};
+
+int LongTakes(const Run& run) {
+  int n = 0;
+  for (size_t e = 0; e < run.excerpts.size(); ++e) n += e == 0 || run.excerpts[e].take != run.excerpts[e - 1].take;
+  return n;
+}
+
+std::string Figure(double v) { return std::isnan(v) ? "-" : absl::StrFormat("%.3f", v); }
+std::string Ms(double v) { return std::isnan(v) ? "-" : absl::StrFormat("%.2f", v); }
+
+void PrintHeader(const Run& run) {
+  absl::PrintF("motionsearch eval%s: %d category queries (CMU31 takes of subset_5class.tsv%s) and %d excerpts "
+               "(%d of each of %d CMU31 takes of >= %g s, seed %d) against %d takes of %s; threads %d\n",
+               run.flags.fast ? " --fast" : "", run.queries.size(),
+               run.flags.fast ? absl::StrFormat(", every %d-th of each category", kFastQueryStride) : "",
+               run.excerpts.size(), run.plan.per_take, LongTakes(run), run.plan.min_take_seconds, run.plan.seed,
+               run.set.takes.size(), run.data_dir, run.flags.threads);
+  absl::PrintF("index: %s", run.index.description);
+  if (run.index.build_seconds > 0) absl::PrintF(", built in %.1f s", run.index.build_seconds);
+  absl::PrintF("; library %s\n", run.library_id);
+  if (!run.index.left_out.empty()) {
+    absl::PrintF("  %d takes left out, that could not be indexed (the warnings on stderr say why)\n",
+                 run.index.left_out.size());
+  }
+  if (!run.baseline_frames.empty()) {
+    absl::PrintF("baselines' frames: %s (%.1f s)\n", run.baseline_frames, run.baseline_frames_seconds);
+  }
+  for (const MethodRun& m : run.methods) absl::PrintF("%-10s %s\n", m.name, m.settings);
+}
+
+const ExcerptFigures& Way(const Run& run, size_t method, ExcerptWay way) {
+  return run.excerpt_figures[method][static_cast<int>(way)];
+}
+
+void PrintHeadline(const Run& run) {
+  absl::PrintF(
+      "\nheadline: TP@N, mAP and cross-subject TP@N' as the mean over categories; excerpts sent as files: "
+      "source at rank 1 and localized (IoU >= %g); tempo-changed: source in the top 3 (0.75x / 1.33x)\n",
+      kLocalizedIou);
+  absl::PrintF("%-10s %7s %7s %7s %9s %9s %9s %9s\n", "method", "TP@N", "mAP", "cross", "rank-1", "localized",
+               "top3@.75", "top3@1.33");
+  for (size_t i = 0; i < run.methods.size(); ++i) {
+    const CategoryFigures& c = run.categories[i].mean_of_categories;
+    const ExcerptFigures& file = Way(run, i, ExcerptWay::kByFile);
+    absl::PrintF("%-10s %7s %7s %7s %9s %9s %9s %9s\n", run.methods[i].name, Figure(c.tp), Figure(c.map),
+                 Figure(c.cross_tp), Figure(file.rank1), Figure(file.localized),
+                 Figure(Way(run, i, ExcerptWay::kSlower).top3), Figure(Way(run, i, ExcerptWay::kFaster).top3));
+  }
+}
+
+void PrintCategoryRow(const std::string& method, const CategoryFigures& f, bool per_category) {
+  absl::PrintF("%-10s %-20s %7d %6s %4s %7s %7s %7d %7s\n", method, f.category, f.queries,
+               per_category ? absl::StrCat(f.takes) : "", per_category ? absl::StrCat(f.n) : "", Figure(f.tp),
+               Figure(f.map), f.cross_queries, Figure(f.cross_tp));
+}
+
+void PrintCategories(const Run& run) {
+  absl::PrintF(
+      "\ncategory queries: N = min(%d, category size - 1), the query's own take left out; cross: the query's "
+      "subject's takes removed, N' = min(%d, same-category takes of other subjects), queries with N' = 0 skipped\n",
+      run.flags.top, run.flags.top);
+  absl::PrintF("%-10s %-20s %7s %6s %4s %7s %7s %7s %7s\n", "method", "category", "queries", "takes", "N", "TP@N",
+               "mAP", "x-quer", "x-TP@N'");
+  for (size_t i = 0; i < run.methods.size(); ++i) {
+    const CategoryReport& r = run.categories[i];
+    for (const CategoryFigures& f : r.categories) PrintCategoryRow(run.methods[i].name, f, true);
+    PrintCategoryRow(run.methods[i].name, r.mean_of_categories, false);
+    PrintCategoryRow(run.methods[i].name, r.mean_of_queries, false);
+    absl::PrintF("\n");
+  }
+}
+
+void PrintExcerpts(const Run& run) {
+  absl::PrintF(
+      "excerpt queries: %d excerpts, asked for by id + range (the stored take's pattern lists, the source not "
+      "left out) and as files (cut and encoded afresh; also at 0.75x and 1.33x tempo); localized: IoU of the "
+      "source's reported range with the excerpt's frames >= %g\n",
+      run.excerpts.size(), kLocalizedIou);
+  absl::PrintF("%-10s %-11s %7s %7s %9s %7s %9s %8s %9s %9s\n", "method", "way", "queries", "rank-1", "localized",
+               "top-3", "top3+IoU", "mean IoU", "median ms", "p99 ms");
+  for (size_t i = 0; i < run.methods.size(); ++i) {
+    for (ExcerptWay way : kExcerptWays) {
+      const ExcerptFigures& f = Way(run, i, way);
+      absl::PrintF("%-10s %-11s %7d %7s %9s %7s %9s %8s %9s %9s\n", run.methods[i].name, ExcerptWayName(way),
+                   f.queries, Figure(f.rank1), Figure(f.localized), Figure(f.top3), Figure(f.top3_localized),
+                   Figure(f.mean_iou), Ms(f.median_ms), Ms(f.p99_ms));
+    }
+  }
+}
+
+void PrintLatency(const Run& run) {
+  absl::PrintF(
+      "\nlatency per query (ms): wall time of the method's search call, %d queries at a time, after the "
+      "precomputation (not timed: loading the index, encoding the query; features, PCA and windows). Category "
+      "queries rank every take; excerpt queries ask for the top %d\n",
+      run.flags.threads, kExcerptHits);
+  absl::PrintF("%-10s %12s %12s %12s %12s %12s\n", "method", "cat. median", "cat. p99", "exc. median", "exc. p99",
+               "precompute s");
+  for (size_t i = 0; i < run.methods.size(); ++i) {
+    std::vector<ExcerptOutcome> all;
+    for (const auto& way : run.methods[i].excerpts) all.insert(all.end(), way.begin(), way.end());
+    const ExcerptFigures excerpts = SummarizeExcerpts(all);
+    absl::PrintF("%-10s %12s %12s %12s %12s %12.2f   %s\n", run.methods[i].name, Ms(run.categories[i].median_ms),
+                 Ms(run.categories[i].p99_ms), Ms(excerpts.median_ms), Ms(excerpts.p99_ms),
+                 run.methods[i].precompute_seconds, run.methods[i].timed);
+  }
+  absl::PrintF("\ntotal %.1f s (excerpt queries prepared in %.1f s)\n", run.total_seconds,
+               run.excerpt_prepare_seconds);
+}
+
+// JSON numbers cannot be NaN: an undefined figure is null.
+nlohmann::json Number(double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); }
+
+nlohmann::json CategoryJson(const CategoryFigures& f) {
+  return {{"category", f.category}, {"queries", f.queries},          {"takes", f.takes},
+          {"n", f.n},               {"tp", Number(f.tp)},            {"map", Number(f.map)},
+          {"cross_queries", f.cross_queries}, {"cross_tp", Number(f.cross_tp)}};
+}
+
+nlohmann::json ExcerptFiguresJson(const ExcerptFigures& f) {
+  return {{"queries", f.queries},
+          {"rank1", Number(f.rank1)},
+          {"localized", Number(f.localized)},
+          {"top3", Number(f.top3)},
+          {"top3_localized", Number(f.top3_localized)},
+          {"mean_iou", Number(f.mean_iou)},
+          {"latency_ms", {{"median", Number(f.median_ms)}, {"p99", Number(f.p99_ms)}}}};
+}
+
+nlohmann::json MethodJson(const Run& run, size_t i) {
+  const MethodRun& m = run.methods[i];
+  const CategoryReport& r = run.categories[i];
+  nlohmann::json categories = nlohmann::json::array();
+  for (const CategoryFigures& f : r.categories) categories.push_back(CategoryJson(f));
+  nlohmann::json queries = nlohmann::json::array();
+  for (const CategoryOutcome& q : m.categories) {
+    std::vector<std::string> top;
+    for (int t : q.top) top.push_back(run.set.takes[t].id);
+    queries.push_back({{"motion_id", run.set.takes[q.take].id},
+                       {"category", run.set.takes[q.take].category},
+                       {"n", q.n},
+                       {"tp", Number(q.tp)},
+                       {"ap", Number(q.ap)},
+                       {"cross_n", q.cross_n},
+                       {"cross_tp", Number(q.cross_tp)},
+                       {"ms", 1e3 * q.seconds},
+                       {"top", top}});
+  }
+  nlohmann::json excerpts = nlohmann::json::object();
+  for (ExcerptWay way : kExcerptWays) {
+    nlohmann::json each = nlohmann::json::array();
+    for (const ExcerptOutcome& o : m.excerpts[static_cast<int>(way)]) {
+      each.push_back({{"rank", o.rank}, {"iou", o.iou}, {"found", {o.found.begin, o.found.end}}, {"ms", 1e3 * o.seconds}});
+    }
+    nlohmann::json w = ExcerptFiguresJson(Way(run, i, way));
+    w["excerpts"] = each;
+    excerpts[ExcerptWayName(way)] = w;
+  }
+  return {{"settings", m.settings},
+          {"categories", categories},
+          {"mean_of_categories", CategoryJson(r.mean_of_categories)},
+          {"mean_of_queries", CategoryJson(r.mean_of_queries)},
+          {"latency_ms", {{"median", Number(r.median_ms)}, {"p99", Number(r.p99_ms)}, {"timed", m.timed}}},
+          {"precompute_seconds", m.precompute_seconds},
+          {"queries", queries},
+          {"excerpts", excerpts}};
+}
+
+nlohmann::json ReportJson(const Run& run) {
+  nlohmann::json methods = nlohmann::json::object();
+  for (size_t i = 0; i < run.methods.size(); ++i) methods[run.methods[i].name] = MethodJson(run, i);
+  nlohmann::json excerpts = nlohmann::json::array();
+  for (const Excerpt& e : run.excerpts) {
+    excerpts.push_back({{"motion_id", run.set.takes[e.take].id}, {"frames", {e.frames.begin, e.frames.end}}});
+  }
+  return {{"data", run.data_dir},
+          {"fast", run.flags.fast},
+          {"index",
+           {{"source", run.index.description},
+            {"build_seconds", run.index.build_seconds},
+            {"left_out", run.index.left_out},
+            {"library_id", run.library_id}}},
+          {"params", nlohmann::json::parse(IndexParamsToJson(run.params))},
+          {"baseline_frames", run.baseline_frames},
+          {"top", run.flags.top},
+          {"threads", run.flags.threads},
+          {"takes", run.set.takes.size()},
+          {"queries", run.queries.size()},
+          {"excerpt_plan",
+           {{"seed", run.plan.seed},
+            {"per_take", run.plan.per_take},
+            {"min_take_seconds", run.plan.min_take_seconds},
+            {"seconds", {run.plan.min_seconds, run.plan.max_seconds}}}},
+          {"excerpts", excerpts},
+          {"total_seconds", run.total_seconds},
+          {"methods", methods}};
+}
+
+// Loads the index given, or builds one in `scratch`.
+absl::StatusOr<std::unique_ptr<EmbeddedIndex>> OpenIndex(const Args& args, const IndexBuildOptions& build,
+                                                         const std::string& params_name, Run& run,
+                                                         std::unique_ptr<ScratchDir>& scratch) {
+  std::string index_dir;
+  if (std::optional<std::string> v = args.Get("index")) {
+    index_dir = *v;
+    run.index.description = absl::StrCat("loaded from ", *v);
+  } else {
+    absl::StatusOr<std::unique_ptr<ScratchDir>> dir = ScratchDir::Create();
+    if (!dir.ok()) return dir.status();
+    scratch = *std::move(dir);
+    index_dir = scratch->path();
+    absl::StatusOr<IndexSource> built = BuildTemporaryIndex(run.data_dir, index_dir, build, params_name);
+    if (!built.ok()) return built.status();
+    run.index = *std::move(built);
+  }
+  return EmbeddedIndex::Load(index_dir);
+}
+
+bool Wants(const EvalFlags& flags, const std::string& method) {
+  return std::find(flags.methods.begin(), flags.methods.end(), method) != flags.methods.end();
+}
+
+// The methods asked for, in the order asked, each with its precomputation time.
+std::vector<std::pair<std::unique_ptr<EvalMethod>, double>> MakeMethods(const Run& run, const EmbeddedIndex& index,
+                                                                        const BaselineSpace* baselines,
+                                                                        double load_seconds) {
+  std::vector<std::pair<std::unique_ptr<EvalMethod>, double>> out;
+  for (const std::string& name : run.flags.methods) {
+    const Clock::time_point start = Clock::now();
+    std::unique_ptr<EvalMethod> method;
+    // Ours counts loading the index as its precomputation; each baseline, the frames they share.
+    double shared = run.baseline_frames_seconds;
+    if (name == "ours" || name == "ours-paper") {
+      method = MakeOursMethod(name, index, run.set, name == "ours" ? run.flags.match : PaperMatchParams());
+      shared = load_seconds;
+    } else if (name == "dtw") {
+      method = MakeDtwMethod(*baselines);
+    } else {
+      method = MakeWindowNnMethod(*baselines);
+    }
+    out.emplace_back(std::move(method), Since(start) + shared);
+  }
+  return out;
 }
 
 }  // namespace
@@ -654,26 +494,19 @@ int RunEval(const std::vector<std::string>& argv) {
   int exit_code = 0;
   std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code);
   if (!args) return exit_code;
+  const Clock::time_point run_start = Clock::now();
   if (args->Has("index") && args->Has("params"))
     return Fail("--params is for the index eval builds, not with --index", 2);
   Run run;
-  run.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  if (std::optional<std::string> v = args->Get("threads");
-      v && (!absl::SimpleAtoi(*v, &run.threads) || run.threads < 1 || run.threads > 256)) {
-    return Fail("--threads takes a whole number from 1 to 256", 2);
-  }
-  int top = 20;
-  if (std::optional<std::string> v = args->Get("top"); v && (!absl::SimpleAtoi(*v, &top) || top < 1 || top > 100000)) {
-    return Fail("--top takes a whole number from 1 to 100000", 2);
-  }
-  absl::StatusOr<std::vector<std::string>> methods = ParseMethods(args->Get("methods"));
-  if (!methods.ok()) return Fail(methods.status().message(), 2);
+  absl::StatusOr<EvalFlags> flags = ParseFlags(*args);
+  if (!flags.ok()) return Fail(flags.status().message(), 2);
+  run.flags = *std::move(flags);
   absl::StatusOr<std::string> data_dir = ResolveDataDir(*args);
   if (!data_dir.ok()) return Fail(data_dir.status().message());
   run.data_dir = *data_dir;
 
   IndexBuildOptions build;
-  build.threads = run.threads;
+  build.threads = run.flags.threads;
   absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());
   build.rig_maps = *std::move(rig_maps);
@@ -685,58 +518,65 @@ int RunEval(const std::vector<std::string>& argv) {
     params_name = absl::StrCat("parameters of ", *v);
   }
 
-  // The index: given, or built in a scratch folder that lives as long as this run.
+  // The index lives as long as this run (a built one in a scratch folder).
   std::unique_ptr<ScratchDir> scratch;
-  std::string index_dir;
-  if (std::optional<std::string> v = args->Get("index")) {
-    index_dir = *v;
-    run.index.description = absl::StrCat("loaded from ", *v);
-  } else {
-    absl::StatusOr<std::unique_ptr<ScratchDir>> dir = ScratchDir::Create();
-    if (!dir.ok()) return Fail(dir.status().message());
-    scratch = *std::move(dir);
-    index_dir = scratch->path();
-    absl::StatusOr<IndexSource> built = BuildTemporaryIndex(run.data_dir, index_dir, build, params_name);
-    if (!built.ok()) return Fail(built.status().message());
-    run.index = *std::move(built);
-  }
   const Clock::time_point load_start = Clock::now();
-  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(index_dir);
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = OpenIndex(*args, build, params_name, run, scratch);
   if (!index.ok()) return Fail(index.status().message());
-  const double load_seconds = Since(load_start);
+  const double load_seconds = Since(load_start) - run.index.build_seconds;
   run.library_id = (*index)->library().id();
   run.params = (*index)->library().params();
-  MatchParams match;
-  if (absl::Status st = ParseMatchFlags(*args, &match); !st.ok()) return Fail(st.message(), 2);
-  absl::StatusOr<Experiment> ex = MakeExperiment(**index, run.data_dir, top);
-  if (!ex.ok()) return Fail(ex.status().message());
-  run.ex = *std::move(ex);
+  absl::StatusOr<EvalSet> set = MakeEvalSet(IndexedTakes(**index), run.data_dir);
+  if (!set.ok()) return Fail(set.status().message());
+  run.set = *std::move(set);
+  for (const std::string& w : run.set.warnings) Warn(w);
+  run.queries = run.flags.fast ? EveryNthQueryPerCategory(run.set, kFastQueryStride) : run.set.queries;
+  run.plan.per_take = run.flags.excerpts_per_take;
+  run.plan.seed = run.flags.seed;
+  run.excerpts = DrawExcerpts(run.set.takes, run.plan);
 
-  const auto wants = [&](const std::string& m) {
-    return std::find(methods->begin(), methods->end(), m) != methods->end();
-  };
-  std::optional<ProjectedTakes> frames;
-  if (wants("dtw") || wants("window-nn")) {
-    absl::StatusOr<ProjectedTakes> f = PrepareBaselines(run, build.rig_maps);
-    if (!f.ok()) return Fail(f.status().message());
-    frames = *std::move(f);
+  std::optional<BaselineSpace> baselines;
+  if (Wants(run.flags, "dtw") || Wants(run.flags, "window-nn")) {
+    const Clock::time_point start = Clock::now();
+    absl::StatusOr<BaselineSpace> space =
+        BaselineSpace::Build(run.set, build.rig_maps, run.params, BaselineSettings(), run.flags.threads);
+    if (!space.ok()) return Fail(space.status().message());
+    baselines = *std::move(space);
+    run.baseline_frames = baselines->Describe();
+    run.baseline_frames_seconds = Since(start);
+    absl::FPrintF(stderr, "motionsearch eval: baselines' frames of %d takes in %.1f s\n", run.set.takes.size(),
+                  run.baseline_frames_seconds);
   }
-  for (const std::string& m : *methods) {
-    if (m == "ours") {
-      absl::StatusOr<MethodResult> ours = RunOurs(**index, run.ex, run.threads, match);
-      if (!ours.ok()) return Fail(ours.status().message());
-      ours->precompute_seconds = load_seconds;
-      run.methods.push_back(*std::move(ours));
-    }
-    if (m == "dtw") run.methods.push_back(RunDtw(*frames, run.ex, run.threads));
-    if (m == "window-nn") run.methods.push_back(RunWindowNn(*frames, run.ex, run.threads));
-    // The baselines share the frames and PCA; each counts their time as its own precomputation.
-    if (m != "ours") run.methods.back().precompute_seconds += run.baseline_frames_seconds;
+  const BaselineSpace* space = baselines ? &*baselines : nullptr;
+  const Clock::time_point prepare_start = Clock::now();
+  absl::StatusOr<std::vector<ExcerptQueries>> excerpt_queries =
+      PrepareExcerptQueries(run.set, run.excerpts, **index, build.rig_maps, space, run.flags.threads);
+  if (!excerpt_queries.ok()) return Fail(excerpt_queries.status().message());
+  run.excerpt_prepare_seconds = Since(prepare_start);
+
+  for (auto& [method, precompute_seconds] : MakeMethods(run, **index, space, load_seconds)) {
+    ProgressBar bar(true);
+    absl::StatusOr<MethodRun> result =
+        RunMethod(*method, run.set, run.queries, run.flags.top, *excerpt_queries, run.flags.threads,
+                  [&bar](absl::string_view stage, int64_t done, int64_t total) { bar.Update(stage, done, total); });
+    bar.Finish();
+    if (!result.ok()) return Fail(result.status().message());
+    result->precompute_seconds = precompute_seconds;
+    run.categories.push_back(SummarizeCategories(run.set, *result, run.flags.top));
+    std::array<ExcerptFigures, kNumExcerptWays> figures;
+    for (int w = 0; w < kNumExcerptWays; ++w) figures[w] = SummarizeExcerpts(result->excerpts[w]);
+    run.excerpt_figures.push_back(figures);
+    run.methods.push_back(*std::move(result));
   }
-  if (args->Has("json")) {
+  run.total_seconds = Since(run_start);
+  if (run.flags.json) {
     std::cout << ReportJson(run).dump(2) << "\n";
   } else {
-    PrintReport(run);
+    PrintHeader(run);
+    PrintHeadline(run);
+    PrintCategories(run);
+    PrintExcerpts(run);
+    PrintLatency(run);
   }
   return 0;
 }

@@ -33,6 +33,10 @@ add_library(motionsearch_common STATIC
   search/query_check.cc
   eval/metrics.cc
   eval/baselines.cc
+  eval/eval_set.cc
+  eval/excerpts.cc
+  eval/methods.cc
+  eval/experiment.cc
 )
 target_include_directories(motionsearch_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_common PUBLIC
@@ -52,4 +56,8 @@ ms_add_test(util_test util/files_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
 ms_add_test(query_check_test search/query_check_test.cc)
-ms_add_test(eval_test eval/eval_test.cc)
+ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test.cc eval/experiment_test.cc)
+if(TARGET eval_test)
+  # The experiment end to end on synthetic takes.
+  target_link_libraries(eval_test PRIVATE ms_synth)
+endif()

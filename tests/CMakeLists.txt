@@ -7,6 +7,14 @@ add_test(NAME inspect_manifest
                  $<TARGET_FILE:motionsearch> ${PROJECT_SOURCE_DIR})
 set_tests_properties(inspect_manifest PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")
 
+# The quality gate: `motionsearch eval --fast` on the real data against the
+# floors in eval_quality_floors.json (docs/evaluation.md); the bad-input checks
+# run without the data too.
+add_test(NAME eval_quality
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/eval_quality_test.py
+                 $<TARGET_FILE:motionsearch> ${PROJECT_SOURCE_DIR})
+set_tests_properties(eval_quality PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:" TIMEOUT 900)
+
 ms_add_test(index_build_test index_build_test.cc)
 if(TARGET index_build_test)
   target_link_libraries(index_build_test PRIVATE ms_synth)

@@ -70,7 +70,47 @@ double DtwColumns(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b, double ban
   return prev[m - 1] / prev_len[m - 1];
 }
 
+// Subsequence DTW over frames stored as columns: query a (n), take b (m).
+// Rolling rows of (cost, start column of the path).
+SubsequenceMatch SubsequenceColumns(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b) {
+  const int n = static_cast<int>(a.cols()), m = static_cast<int>(b.cols());
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  if (n == 0 || m == 0) return {kInf, 0, 0};
+  std::vector<double> prev(m), cur(m);
+  std::vector<int> prev_start(m), cur_start(m);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < m; ++j) {
+      const double cost = (a.col(i) - b.col(j)).norm();
+      if (i == 0) {
+        // Open start: the first query frame may begin the path at any take frame.
+        cur[j] = cost;
+        cur_start[j] = j;
+        continue;
+      }
+      // Diagonal first, then vertical, then horizontal, so ties resolve the same way every time.
+      double best = j > 0 ? prev[j - 1] : kInf;
+      int start = j > 0 ? prev_start[j - 1] : 0;
+      if (prev[j] < best) best = prev[j], start = prev_start[j];
+      if (j > 0 && cur[j - 1] < best) best = cur[j - 1], start = cur_start[j - 1];
+      cur[j] = best + cost;
+      cur_start[j] = start;
+    }
+    std::swap(prev, cur);
+    std::swap(prev_start, cur_start);
+  }
+  // Open end: the cheapest end; among equal ones the earliest.
+  int end = 0;
+  for (int j = 1; j < m; ++j) {
+    if (prev[j] < prev[end]) end = j;
+  }
+  return {prev[end] / n, prev_start[end], end + 1};
+}
+
 }  // namespace
+
+SubsequenceMatch SubsequenceDtw(const Eigen::MatrixXf& query, const Eigen::MatrixXf& take) {
+  return SubsequenceColumns(query.transpose(), take.transpose());
+}
 
 double DtwDistance(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b, double band_fraction) {
   return DtwColumns(a.transpose(), b.transpose(), band_fraction);
@@ -87,6 +127,14 @@ std::vector<double> DtwBaseline::Distances(const Eigen::MatrixXf& query) const {
   std::vector<double> out;
   out.reserve(takes_.size());
   for (const Eigen::MatrixXf& t : takes_) out.push_back(DtwColumns(q, t, band_fraction_));
+  return out;
+}
+
+std::vector<SubsequenceMatch> DtwBaseline::Subsequences(const Eigen::MatrixXf& query) const {
+  const Eigen::MatrixXf q = query.transpose();
+  std::vector<SubsequenceMatch> out;
+  out.reserve(takes_.size());
+  for (const Eigen::MatrixXf& t : takes_) out.push_back(SubsequenceColumns(q, t));
   return out;
 }
 
@@ -108,6 +156,7 @@ WindowNnBaseline::WindowNnBaseline(const std::vector<Eigen::MatrixXf>& takes, in
   std::vector<Eigen::MatrixXf> per_take;
   offsets_.push_back(0);
   for (const Eigen::MatrixXf& t : takes) {
+    take_frames_.push_back(static_cast<int>(t.rows()));
     per_take.push_back(WindowVectors(t, window_frames, hop_frames));
     offsets_.push_back(offsets_.back() + static_cast<int>(per_take.back().cols()));
   }
@@ -116,17 +165,33 @@ WindowNnBaseline::WindowNnBaseline(const std::vector<Eigen::MatrixXf>& takes, in
 }
 
 std::vector<double> WindowNnBaseline::Distances(const Eigen::MatrixXf& query) const {
+  std::vector<double> out;
+  for (const SubsequenceMatch& m : Locate(query)) out.push_back(m.distance);
+  return out;
+}
+
+std::vector<SubsequenceMatch> WindowNnBaseline::Locate(const Eigen::MatrixXf& query) const {
   const Eigen::MatrixXf q = WindowVectors(query, window_frames_, hop_frames_);
-  std::vector<double> sum(num_takes(), 0.0);
+  const int query_frames = static_cast<int>(query.rows());
+  std::vector<SubsequenceMatch> out(num_takes());
+  std::vector<float> best_pair(num_takes(), std::numeric_limits<float>::infinity());
   for (int w = 0; w < q.cols(); ++w) {
     // Direct differences rather than |a|^2 + |b|^2 - 2ab, so that identical windows give exactly 0.
     const Eigen::RowVectorXf d2 = (windows_.colwise() - q.col(w)).colwise().squaredNorm();
     for (int t = 0; t < num_takes(); ++t) {
-      sum[t] += std::sqrt(d2.segment(offsets_[t], offsets_[t + 1] - offsets_[t]).minCoeff());
+      Eigen::Index nearest = 0;
+      const float d = d2.segment(offsets_[t], offsets_[t + 1] - offsets_[t]).minCoeff(&nearest);
+      out[t].distance += std::sqrt(d);
+      if (d < best_pair[t]) {
+        best_pair[t] = d;
+        const int begin = static_cast<int>(nearest) * hop_frames_ - w * hop_frames_;
+        out[t].begin = std::clamp(begin, 0, take_frames_[t]);
+        out[t].end = std::clamp(begin + query_frames, out[t].begin, take_frames_[t]);
+      }
     }
   }
-  for (double& s : sum) s /= q.cols();
-  return sum;
+  for (SubsequenceMatch& m : out) m.distance /= q.cols();
+  return out;
 }
 
 }  // namespace motionsearch

@@ -5,7 +5,9 @@
 //  - nearest neighbours over fixed-length windows, each window flattened
 //    into one vector: what a user with a vector database would build.
 // Each is built once from every take's frames (rows = frames) and then gives
-// a query's distance to every take; smaller is more similar.
+// a query's distance to every take; smaller is more similar. For excerpt
+// queries each also says where in a take the query fits best: DTW in its
+// subsequence form (open at both ends), window-NN by its best window.
 // Thread-safety: immutable after construction; Distances may run
 // concurrently, and its result does not depend on what else runs.
 #ifndef MOTIONSEARCH_COMMON_EVAL_BASELINES_H_
@@ -41,11 +43,31 @@ ProjectedTakes ProjectTakes(const std::vector<Eigen::MatrixXf>& takes, double va
 // cells, so long and short takes compare on one scale.
 double DtwDistance(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b, double band_fraction);
 
+// Where a query fits in a take, and how well: frames [begin, end) of the take.
+struct SubsequenceMatch {
+  double distance = 0;
+  int begin = 0;
+  int end = 0;
+};
+
+// Subsequence DTW (open at both ends): the cheapest warping path that
+// aligns the whole query (rows) to any stretch of the take, with the steps
+// of DtwDistance and no band (a band about the diagonal means nothing when
+// the path may start anywhere). The first query frame may align with any
+// take frame at no cost of reaching it, and the path may end at any take
+// frame. Distance: the path's cost divided by the query's frame count, so
+// that every take is scored on one scale for one query; the range is the
+// stretch of the take the path covers. Ties resolve the same way every
+// time (the earliest end). Infinite distance when either input is empty.
+SubsequenceMatch SubsequenceDtw(const Eigen::MatrixXf& query, const Eigen::MatrixXf& take);
+
 class DtwBaseline {
  public:
   DtwBaseline(const std::vector<Eigen::MatrixXf>& takes, double band_fraction);
   // DtwDistance from `query` to every take, in take order.
   std::vector<double> Distances(const Eigen::MatrixXf& query) const;
+  // SubsequenceDtw of `query` in every take, in take order.
+  std::vector<SubsequenceMatch> Subsequences(const Eigen::MatrixXf& query) const;
   int num_takes() const { return static_cast<int>(takes_.size()); }
 
  private:
@@ -66,11 +88,18 @@ class WindowNnBaseline {
   // For every take: the mean, over the query's windows, of the Euclidean
   // distance to the take's nearest window (exact, by brute force).
   std::vector<double> Distances(const Eigen::MatrixXf& query) const;
+  // The same distances, each with where the query lies in the take by its
+  // best window: of all (query window, take window) pairs, the nearest
+  // places the query's start at the take window's start minus the query
+  // window's offset; the range is the query's length from there, clipped
+  // to the take.
+  std::vector<SubsequenceMatch> Locate(const Eigen::MatrixXf& query) const;
   int num_takes() const { return static_cast<int>(offsets_.size()) - 1; }
   int num_windows() const { return static_cast<int>(windows_.cols()); }
 
  private:
   int window_frames_, hop_frames_;
+  std::vector<int> take_frames_;  // every take's frame count
   // Every take's windows side by side; take t's are columns [offsets_[t], offsets_[t + 1]).
   Eigen::MatrixXf windows_;
   std::vector<int> offsets_;

@@ -126,6 +126,59 @@ TEST(BaselinesTest, WindowNnPrefersATimeStretchedCopy) {
   EXPECT_LT(d[1], d[2]);
 }
 
+TEST(BaselinesTest, SubsequenceDtwOfAHandWorkedPair) {
+  Eigen::MatrixXf query(2, 1), take(5, 1);
+  query << 1, 2;
+  take << 5, 1, 2, 2, 9;
+  // (0,1) (1,2) costs 0, and so does going on to (1,3): the earliest end wins.
+  SubsequenceMatch m = SubsequenceDtw(query, take);
+  EXPECT_EQ(m.distance, 0.0);
+  EXPECT_EQ(m.begin, 1);
+  EXPECT_EQ(m.end, 3);  // the earliest of the equal ends
+  // Off by one everywhere: cost 1 per query frame.
+  m = SubsequenceDtw(query, (Eigen::MatrixXf(3, 1) << 0, 3, 7).finished());
+  EXPECT_NEAR(m.distance, 1.0, 1e-9);
+  EXPECT_EQ(m.begin, 0);
+  EXPECT_EQ(m.end, 2);
+  EXPECT_TRUE(std::isinf(SubsequenceDtw(query, Eigen::MatrixXf(0, 1)).distance));
+}
+
+TEST(BaselinesTest, SubsequenceDtwFindsAStretchedPieceInsideALongerTake) {
+  // A line, then a circle, then a line; the query is the circle at another speed.
+  const Eigen::MatrixXf circle = Circle(30, 1);
+  Eigen::MatrixXf take(90, 2);
+  take << Line(30).array() + 3, circle, Line(30).array() - 3;
+  const SubsequenceMatch m = SubsequenceDtw(Circle(40, 1), take);
+  EXPECT_LT(m.distance, 0.1);
+  EXPECT_NEAR(m.begin, 30, 1);
+  EXPECT_NEAR(m.end, 60, 1);
+  // Whole-take DTW of the same pair is far worse: the lines must be aligned too.
+  EXPECT_GT(DtwDistance(Circle(40, 1), take, 0.2), 5 * m.distance);
+  const DtwBaseline dtw({Line(20), take}, 0.2);
+  const std::vector<SubsequenceMatch> all = dtw.Subsequences(Circle(40, 1));
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_EQ(all[1].distance, m.distance);
+  EXPECT_LT(all[1].distance, all[0].distance);
+}
+
+TEST(BaselinesTest, WindowNnLocatesByTheBestWindow) {
+  Eigen::MatrixXf take(60, 2);
+  take << Line(20).array() + 3, Circle(20, 1), Line(20).array() - 3;
+  const WindowNnBaseline nn({Line(30), take}, 10, 5);
+  // The query is frames 15-39 of the take, its windows the take's from 15 on: placed at 15.
+  Eigen::MatrixXf query(25, 2);
+  query << take.middleRows(15, 25);
+  const std::vector<SubsequenceMatch> where = nn.Locate(query);
+  ASSERT_EQ(where.size(), 2u);
+  EXPECT_EQ(where[1].distance, 0.0);
+  EXPECT_EQ(where[1].begin, 15);
+  EXPECT_EQ(where[1].end, 40);
+  EXPECT_GT(where[0].distance, 0.0);
+  // Clipped to the take.
+  EXPECT_LE(where[0].end, 30);
+  EXPECT_EQ(nn.Distances(query), (std::vector<double>{where[0].distance, where[1].distance}));
+}
+
 // Takes of different lengths and shapes, in 3 dims.
 std::vector<Eigen::MatrixXf> MixedTakes() {
   std::vector<Eigen::MatrixXf> takes;
