@@ -75,8 +75,10 @@ def main():
     if not os.path.isfile(os.path.join(data, "manifest.tsv")):
         for p in problems:
             print("FAIL", p)
+        if problems:  # ctest would count a "SKIPPED" line as a skip, failures and all
+            return 1
         print(f"SKIPPED: CMU data not found at {data} (set MS_CMU_DATA); the quality run is skipped")
-        return 1 if problems else 0
+        return 0
     with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "eval_quality_floors.json")) as f:
         floors = json.load(f)
     start = time.monotonic()
