@@ -9,13 +9,22 @@ Before that, and without the data too, it checks that bad input gives a clear
 error: an unknown method or a bad flag value (exit 2), a missing data folder
 (exit 1).
 
-usage: eval_quality_test.py MOTIONSEARCH_BINARY SOURCE_DIR
-Skips the quality run (exit 0, saying so) when the CMU data is absent."""
+usage: eval_quality_test.py MOTIONSEARCH_BINARY SOURCE_DIR [--reset-floors]
+Skips the quality run (exit 0, saying so) when the CMU data is absent.
+--reset-floors runs the fast eval and rewrites every floor of the floors file
+as the measured figure minus MARGIN, rounded down to 0.01: what to do, and
+commit, when a change moves the figures on purpose."""
 import json
 import os
 import subprocess
 import sys
+import math
 import time
+
+# How far under the measured figure a floor sits: about one excerpt of the
+# fast run's 66, so the gate tolerates the last bits of floating point
+# differing between machines but not a real drop.
+MARGIN = 0.02
 
 
 def check_bad_input(binary):
@@ -68,8 +77,17 @@ def check_floors(report, floors):
     return problems, lines
 
 
+def reset_floors(report, floors):
+    for method, figures in floors["methods"].items():
+        for name in figures:
+            value = lookup(report["methods"][method], name)
+            figures[name] = max(0.0, math.floor((value - MARGIN) * 100) / 100)
+    return floors
+
+
 def main():
     binary, source = sys.argv[1], sys.argv[2]
+    reset = "--reset-floors" in sys.argv[3:]
     problems = check_bad_input(binary)
     data = os.environ.get("MS_CMU_DATA") or os.path.join(source, "..", "shared", "data", "cmu")
     if not os.path.isfile(os.path.join(data, "manifest.tsv")):
@@ -79,7 +97,8 @@ def main():
             return 1
         print(f"SKIPPED: CMU data not found at {data} (set MS_CMU_DATA); the quality run is skipped")
         return 0
-    with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "eval_quality_floors.json")) as f:
+    floors_path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "eval_quality_floors.json")
+    with open(floors_path) as f:
         floors = json.load(f)
     start = time.monotonic()
     out = subprocess.run([binary, "eval", "--fast", "--json", "--data", data,
@@ -88,6 +107,11 @@ def main():
     seconds = time.monotonic() - start
     if out.returncode != 0:
         problems.append(f"eval --fast exited {out.returncode}: {out.stderr[-3000:]}")
+    elif reset:
+        with open(floors_path, "w") as f:
+            json.dump(reset_floors(json.loads(out.stdout), floors), f, indent=2)
+            f.write("\n")
+        print(f"floors rewritten in {floors_path}")
     else:
         found, lines = check_floors(json.loads(out.stdout), floors)
         problems += found
