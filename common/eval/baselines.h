@@ -1,5 +1,5 @@
 // The two baselines the accuracy experiment sets beside our method
-// (DESIGN.md section 7), both over joint-angle frames in one shared PCA space:
+// (docs/evaluation.md), both over joint-angle frames in one shared PCA space:
 //  - dynamic time warping of whole takes (the Forbes & Fiume family, who
 //    also compare motions in a PCA space of poses);
 //  - nearest neighbours over fixed-length windows, each window flattened

@@ -1,4 +1,4 @@
-// The figures of the accuracy experiment (DESIGN.md section 7, the paper's
+// The figures of the accuracy experiment (docs/evaluation.md, the paper's
 // section 5.2): the true-positive ratio of a ranking's top N, its average
 // precision, and percentiles of query latencies. A ranking is given as its
 // relevance flags in rank order (true = the result belongs to the query's
