@@ -10,7 +10,6 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <thread>
 
@@ -257,7 +256,7 @@ void PrintHeader(const Run& run) {
   absl::PrintF("motionsearch eval%s: %d category queries (CMU31 takes of subset_5class.tsv%s) and %d excerpts "
                "(%d of each of %d CMU31 takes of >= %g s, seed %d) against %d takes of %s; threads %d\n",
                run.flags.fast ? " --fast" : "", run.queries.size(),
-               run.flags.fast ? absl::StrFormat(", every %d-th of each category", kFastQueryStride) : "",
+               run.flags.fast ? absl::StrFormat(", every %dth of each category", kFastQueryStride) : "",
                run.excerpts.size(), run.plan.per_take, LongTakes(run), run.plan.min_take_seconds, run.plan.seed,
                run.set.takes.size(), run.data_dir, run.flags.threads);
   absl::PrintF("index: %s", run.index.description);

@@ -211,7 +211,6 @@ CategoryFigures Summarize(const std::vector<const CategoryOutcome*>& group) {
     tp.push_back(q->tp);
     ap.push_back(q->ap);
     if (q->cross_n > 0) cross.push_back(q->cross_tp);
-    f.n = q->n;
   }
   f.queries = static_cast<int>(group.size());
   f.tp = Mean(tp);
@@ -266,7 +265,6 @@ CategoryReport SummarizeCategories(const EvalSet& set, const MethodRun& run, int
   r.mean_of_categories.cross_tp = Mean(cross);
   r.mean_of_queries = Summarize(all);
   r.mean_of_queries.category = "mean of queries";
-  r.mean_of_queries.n = 0;
   r.median_ms = Percentile(ms, 50);
   r.p99_ms = Percentile(ms, 99);
   return r;

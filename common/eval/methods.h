@@ -13,7 +13,6 @@
 
 #include <Eigen/Core>
 
-#include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
 #include "common/body/rig_map.h"
 #include "common/eval/baselines.h"
