@@ -68,6 +68,8 @@ FrameRange BaselineSpace::SourceFrames(int t, int begin, int end) const {
   const double scale = takes_[t].fps / settings_.fps;  // source frames per row
   const int n = takes_[t].num_frames;
   const int first = std::clamp(static_cast<int>(std::lround(begin * scale)), 0, n);
+  if (end <= begin || first == n) return {first, first};
+  // Through the source frame of the last row.
   const int last = std::clamp(static_cast<int>(std::lround((end - 1) * scale)), first, n - 1);
   return {first, last + 1};
 }

@@ -46,7 +46,7 @@ class BaselineSpace {
   // The rows of take t that cover its source frames `range`: the stored
   // take's own frames, as a query by id and range uses them. At least one.
   Eigen::MatrixXf TakeRows(int t, const FrameRange& range) const;
-  // Rows [begin, end) of take t back in its source frames.
+  // Rows [begin, end) of take t back in its source frames (empty for an empty range).
   FrameRange SourceFrames(int t, int begin, int end) const;
   // All of take t's source frames.
   FrameRange WholeTake(int t) const { return {0, takes_[t].num_frames}; }
