@@ -28,6 +28,7 @@
 #include "common/eval/excerpts.h"
 #include "common/eval/experiment.h"
 #include "common/eval/methods.h"
+#include "common/eval/metrics.h"
 #include "common/index/index_builder.h"
 #include "common/search/searcher.h"
 
@@ -235,6 +236,7 @@ struct Run {
   ExcerptPlan plan;
   std::vector<Excerpt> excerpts;
   double excerpt_prepare_seconds = 0;
+  std::vector<double> file_encode_ms;  // per excerpt: encoding the cut file for ours
   std::string baseline_frames;  // empty when no baseline ran
   double baseline_frames_seconds = 0;
   std::vector<MethodRun> methods;
@@ -348,6 +350,10 @@ void PrintLatency(const Run& run) {
                  Ms(run.categories[i].p99_ms), Ms(excerpts.median_ms), Ms(excerpts.p99_ms),
                  run.methods[i].precompute_seconds, run.methods[i].timed);
   }
+  absl::PrintF(
+      "encoding an excerpt file for ours (QueryFromMotion, outside the search times above): median %s ms, "
+      "p99 %s ms\n",
+      Ms(Percentile(run.file_encode_ms, 50)), Ms(Percentile(run.file_encode_ms, 99)));
   absl::PrintF("\ntotal %.1f s (excerpt queries prepared in %.1f s)\n", run.total_seconds,
                run.excerpt_prepare_seconds);
 }
@@ -436,6 +442,8 @@ nlohmann::json ReportJson(const Run& run) {
             {"min_take_seconds", run.plan.min_take_seconds},
             {"seconds", {run.plan.min_seconds, run.plan.max_seconds}}}},
           {"excerpts", excerpts},
+          {"file_encode_ms",
+           {{"median", Number(Percentile(run.file_encode_ms, 50))}, {"p99", Number(Percentile(run.file_encode_ms, 99))}}},
           {"total_seconds", run.total_seconds},
           {"methods", methods}};
 }
@@ -552,6 +560,7 @@ int RunEval(const std::vector<std::string>& argv) {
       PrepareExcerptQueries(run.set, run.excerpts, **index, build.rig_maps, space, run.flags.threads);
   if (!excerpt_queries.ok()) return Fail(excerpt_queries.status().message());
   run.excerpt_prepare_seconds = Since(prepare_start);
+  for (const ExcerptQueries& q : *excerpt_queries) run.file_encode_ms.push_back(1e3 * q.file_encode_seconds);
 
   for (auto& [method, precompute_seconds] : MakeMethods(run, **index, space, load_seconds)) {
     ProgressBar bar(true);

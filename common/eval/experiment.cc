@@ -1,6 +1,7 @@
 #include "common/eval/experiment.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -48,17 +49,6 @@ bool IsTempoWay(ExcerptWay way) { return ExcerptWayTempo(way) != 1.0; }
 
 namespace {
 
-// A query of `motion` as a file would give it: encoded afresh, and projected for the baselines.
-absl::StatusOr<MethodQuery> FileQuery(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library,
-                                      const BaselineSpace* baselines) {
-  MethodQuery q;
-  absl::StatusOr<EncodedQuery> encoded = QueryFromMotion(motion, rig, library, std::nullopt);
-  if (!encoded.ok()) return encoded.status();
-  q.encoded = *std::move(encoded);
-  if (baselines != nullptr) q.frames = baselines->Project(motion, rig);
-  return q;
-}
-
 // The queries of the excerpts of one source take, `first` .. `last` - 1 of `excerpts`.
 absl::Status PrepareTake(const EvalSet& set, const std::vector<Excerpt>& excerpts, size_t first, size_t last,
                          const EmbeddedIndex& index, const std::vector<RigMap>& rig_maps,
@@ -88,10 +78,18 @@ absl::Status PrepareTake(const EvalSet& set, const std::vector<Excerpt>& excerpt
     const Motion cut = SliceMotion(*motion, excerpt.frames);
     for (ExcerptWay way : {ExcerptWay::kByFile, ExcerptWay::kSlower, ExcerptWay::kFaster}) {
       const double tempo = ExcerptWayTempo(way);
-      absl::StatusOr<MethodQuery> file =
-          FileQuery(tempo == 1.0 ? cut : ChangeTempo(cut, tempo), *rig, index.library(), baselines);
-      if (!file.ok()) return absl::Status(file.status().code(), absl::StrCat(take.path, ": ", file.status().message()));
-      q.ways[static_cast<int>(way)] = *std::move(file);
+      const Motion played = tempo == 1.0 ? cut : ChangeTempo(cut, tempo);
+      const auto start = std::chrono::steady_clock::now();
+      absl::StatusOr<EncodedQuery> encoded = QueryFromMotion(played, *rig, index.library(), std::nullopt);
+      if (way == ExcerptWay::kByFile) {
+        q.file_encode_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      }
+      if (!encoded.ok()) {
+        return absl::Status(encoded.status().code(), absl::StrCat(take.path, ": ", encoded.status().message()));
+      }
+      MethodQuery& file = q.ways[static_cast<int>(way)];
+      file.encoded = *std::move(encoded);
+      if (baselines != nullptr) file.frames = baselines->Project(played, *rig);
     }
   }
   return absl::OkStatus();

@@ -42,6 +42,9 @@ bool IsTempoWay(ExcerptWay way);
 struct ExcerptQueries {
   Excerpt excerpt;
   std::array<MethodQuery, kNumExcerptWays> ways;  // by ExcerptWay
+  // What encoding the cut file against the library took (QueryFromMotion):
+  // the part of an uploaded file's latency that no search call includes.
+  double file_encode_seconds = 0;
 };
 
 // Builds the queries of `excerpts`: each source file is loaded once with
