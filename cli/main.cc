@@ -16,6 +16,7 @@ constexpr char kUsage[] =
     "  query             the takes of an index (or a cluster) most similar to a query motion\n"
     "  status            a cluster's shards and replicas, as its coordinator sees them\n"
     "  eval              the accuracy experiment: ours and two baselines on the CMU data\n"
+    "  tune              search the query constants on labelled takes; store them as the index's defaults\n"
     "\n"
     "Every verb takes --help and --json.\n";
 
@@ -25,7 +26,7 @@ struct Verb {
 };
 constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex},
                             {"query", motionsearch::cli::RunQuery}, {"eval", motionsearch::cli::RunEval},
-                            {"status", motionsearch::cli::RunStatus}};
+                            {"status", motionsearch::cli::RunStatus}, {"tune", motionsearch::cli::RunTune}};
 
 }  // namespace
 

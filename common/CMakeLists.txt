@@ -38,6 +38,7 @@ add_library(motionsearch_common STATIC
   eval/excerpts.cc
   eval/methods.cc
   eval/experiment.cc
+  eval/tuning.cc
 )
 target_include_directories(motionsearch_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_common PUBLIC
