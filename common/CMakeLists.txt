@@ -58,7 +58,8 @@ ms_add_test(util_test util/files_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
 ms_add_test(query_check_test search/query_check_test.cc)
-ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test.cc eval/experiment_test.cc)
+ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test.cc eval/experiment_test.cc
+  eval/tuning_test.cc)
 if(TARGET eval_test)
   # The experiment end to end on synthetic takes.
   target_link_libraries(eval_test PRIVATE ms_synth)

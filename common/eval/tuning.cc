@@ -119,13 +119,22 @@ absl::StatusOr<TuneResult> Tune(const EmbeddedIndex& index, const std::vector<La
   for (int p = 0; p < num_points; ++p) out.scores.push_back(CategoryMean(labels, tp[p], queries));
   out.best = BestPoint(out.scores);
 
-  // Folds: subjects dealt round-robin in sorted order.
-  const std::vector<std::string> subjects(subjects_set.begin(), subjects_set.end());
+  // Folds: subjects by decreasing query count (then name), each to the fold
+  // with the fewest queries so far, so that folds are about even in size
+  // even when a few performers hold most of the takes.
+  std::map<std::string, int> queries_of;
+  for (int q : queries) ++queries_of[labels[q].subject];
+  std::vector<std::string> subjects(subjects_set.begin(), subjects_set.end());
+  std::stable_sort(subjects.begin(), subjects.end(),
+                   [&](const std::string& a, const std::string& b) { return queries_of[a] > queries_of[b]; });
   out.folds.resize(folds);
+  std::vector<int> fold_size(folds, 0);
   std::map<std::string, int> fold_of;
-  for (size_t s = 0; s < subjects.size(); ++s) {
-    fold_of[subjects[s]] = static_cast<int>(s % folds);
-    out.folds[s % folds].subjects.push_back(subjects[s]);
+  for (const std::string& subject : subjects) {
+    const int f = static_cast<int>(std::min_element(fold_size.begin(), fold_size.end()) - fold_size.begin());
+    fold_of[subject] = f;
+    fold_size[f] += queries_of[subject];
+    out.folds[f].subjects.push_back(subject);
   }
   double held_out_sum = 0;
   for (int f = 0; f < folds; ++f) {

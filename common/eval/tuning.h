@@ -6,7 +6,7 @@
 // hit is relevant when it is labelled with the query's category. A grid
 // point's score is the mean over categories of TP@N, N = min(top, labelled
 // takes of the category - 1) — the experiment's headline (docs/evaluation.md).
-// Folds: the subjects, sorted, dealt round-robin into K folds; for each fold
+// Folds: the subjects dealt into K folds of about even query counts; for each fold
 // the point that scores best on the other folds' queries is scored on its
 // own. The constants kept are the best on all queries; the held-out scores
 // say how well that choice carries to performers it never saw.
