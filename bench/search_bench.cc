@@ -55,6 +55,7 @@ const Fixture& Load() {
   return *fixture;
 }
 
+// Arg 0: the default subsequence mode; 1: the paper's whole-take mode.
 void BM_Search10sQuery(benchmark::State& state) {
   const Fixture& f = Load();
   if (!f.error.empty()) {
@@ -63,11 +64,13 @@ void BM_Search10sQuery(benchmark::State& state) {
   }
   SearchOptions options;
   options.top_n = 20;
+  options.match.mode = state.range(0) == 0 ? MatchMode::kSubsequence : MatchMode::kWhole;
   for (auto _ : state) benchmark::DoNotOptimize(f.index->Search(f.query, options));
   state.counters["motions"] = f.index->num_motions();
-  state.SetLabel("query " + f.query_id + " frames 0:10s");
+  state.SetLabel(std::string(state.range(0) == 0 ? "subsequence" : "whole") + ", query " + f.query_id +
+                 " frames 0:10s");
 }
-BENCHMARK(BM_Search10sQuery)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Search10sQuery)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace motionsearch
