@@ -3,7 +3,8 @@
 # StatefulSet and of the coordinator Deployment run it before their server starts.
 #
 #   MS_INDEX_SOURCE  a folder holding an index made by `motionsearch index --out DIR --shards N`
-#                    (manifest.json, library.msl, shard-*-of-NNNN.mss): the demo index baked into
+#                    (manifest.json, library.msl, shard-*-of-NNNN.mss, and query-defaults.json when
+#                    `motionsearch tune` wrote one): the demo index baked into
 #                    the image, or a read-only volume your pipeline fills (docs/deploy.md)
 #   MS_INDEX_ROOT    the pod's volume; the server reads MS_INDEX_ROOT/current
 #   MS_TOPOLOGY      the coordinators' topology file (topology.txt): its shard count S must be
@@ -50,7 +51,10 @@ for f in "$src"/shard-*.mss; do
 done
 [ "$found" -eq "$shards" ] || fail "$src holds $found of the $shards shard files shard-*-$suffix"
 
-version="$(cat "$src/manifest.json" "$src/library.msl" "$src"/shard-*-"$suffix" | cksum | cut -d ' ' -f 1)"
+# query-defaults.json (written by `motionsearch tune`) travels with the index when it exists.
+defaults=""
+[ -f "$src/query-defaults.json" ] && defaults="$src/query-defaults.json"
+version="$(cat "$src/manifest.json" "$src/library.msl" "$src"/shard-*-"$suffix" $defaults | cksum | cut -d ' ' -f 1)"
 dest="$root/versions/$version"
 mkdir -p "$root/versions"
 if [ -d "$dest" ] && [ "$(readlink "$root/current" 2>/dev/null || true)" = "versions/$version" ]; then
@@ -61,7 +65,7 @@ if [ ! -d "$dest" ]; then
   incoming="$root/versions/.incoming"
   rm -rf "$incoming"
   mkdir -p "$incoming"
-  cp "$src/manifest.json" "$src/library.msl" "$src"/shard-*-"$suffix" "$incoming/"
+  cp "$src/manifest.json" "$src/library.msl" "$src"/shard-*-"$suffix" $defaults "$incoming/"
   mv "$incoming" "$dest"
 fi
 ln -sfn "versions/$version" "$root/current.new"
