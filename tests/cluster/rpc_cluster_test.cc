@@ -17,6 +17,7 @@
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
 #include "common/index/manifest.h"
+#include "common/search/match_defaults.h"
 #include "common/search/searcher.h"
 #include "gmock/gmock.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -330,6 +331,36 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     EXPECT_EQ(response.match().mode(), wire::ModeToWire(c.options.match.mode));
     EXPECT_EQ(response.match().min_con_num(), c.options.match.min_con_num);
   }
+}
+
+// The index's query defaults (query-defaults.json beside the library) are
+// what the coordinator uses for every constant a request leaves unset.
+TEST_F(ClusterTest, TheCoordinatorAnswersWithTheIndexsQueryDefaults) {
+  MatchParams defaults = PaperMatchParams();
+  defaults.min_con_num = 3;
+  defaults.alpha = 0.25f;
+  ASSERT_TRUE(WriteMatchDefaults(IndexDir(), defaults, "cluster test").ok());
+  struct RemoveAfter {
+    ~RemoveAfter() { std::filesystem::remove(MatchDefaultsPath(IndexDir())); }
+  } remove_after;
+  StartCluster();
+  v1::SearchRequest request;
+  *request.mutable_query() = StoredSource("kick_02");
+  request.set_top_n(20);
+  request.mutable_match()->set_max_tolerance(0.05f);  // set: overrides the default
+  v1::SearchResponse response;
+  grpc::Status status = Search(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(response.match().mode(), v1::MATCH_MODE_WHOLE);
+  EXPECT_EQ(response.match().min_con_num(), 3);
+  EXPECT_EQ(response.match().alpha(), 0.25f);
+  EXPECT_EQ(response.match().max_tolerance(), 0.05f);
+  SearchOptions options;
+  options.top_n = 20;
+  options.match = defaults;
+  options.match.max_tolerance = 0.05f;
+  options.exclude_ids = {"kick_02"};
+  ExpectSameHits(response.hits(), index_->Search(StoredQuery("kick_02"), options));
 }
 
 TEST_F(ClusterTest, CliPrintsTheSameResultsFromTheClusterAsFromTheIndex) {
