@@ -20,6 +20,7 @@ add_library(motionsearch_common STATIC
   index/record_file.cc
   library/params.cc
   library/segment_vectors.cc
+  library/salience.cc
   library/pattern_library.cc
   library/library_builder.cc
   index/encoded_motion.cc
@@ -54,6 +55,7 @@ ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/features_
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(index_test index/record_file_test.cc)
+ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc)
 ms_add_test(weights_test search/weights_test.cc)

@@ -24,7 +24,8 @@ namespace motionsearch {
 
 // Bumped whenever any byte layout changes, of the container or of a kind's
 // sections. Readers accept 1 up to this; a newer file is FailedPrecondition.
-inline constexpr uint32_t kIndexFormatVersion = 1;
+// Version 2: the library stores each pattern's count (docs/index-format.md).
+inline constexpr uint32_t kIndexFormatVersion = 2;
 
 // Limits a reader enforces before allocating anything, so that a corrupted
 // count fails cleanly; WriteRecordFile refuses a RecordFile beyond them.

@@ -63,6 +63,15 @@ Pca FitFramePca(const std::vector<const FeatureMatrix*>& motions, BodyNode node,
   return FitPca(sample.topRows(rows), params.frame_variance_kept, params.frame_max_dims);
 }
 
+// How many of the clustered segments each pattern holds. The sample is all
+// of the node's segments, or a uniform reproducible choice of them, so the
+// counts are the repository's pattern frequencies (up to scale).
+std::vector<uint32_t> PatternCounts(const std::vector<int>& assignment, int num_patterns) {
+  std::vector<uint32_t> counts(num_patterns, 0);
+  for (int c : assignment) ++counts[c];
+  return counts;
+}
+
 struct Segmented {
   Eigen::MatrixXf projected;  // frames x frame dims
   std::vector<int> cuts;
@@ -118,6 +127,7 @@ absl::StatusOr<NodeModel> BuildNode(const std::vector<const FeatureMatrix*>& mot
       DegreesToFeatureDistance(params.ClusterMaxError(node), model.reference_length, SlotsOf(node));
   Clustering clustering = AdaptiveKMeans(points, km);
   model.patterns = std::move(clustering.centers);
+  model.pattern_counts = PatternCounts(clustering.assignment, static_cast<int>(model.patterns.rows()));
 
   if (cuts != nullptr) {
     for (size_t i = 0; i < motions.size(); ++i) (*cuts)[i][NodeIndex(node)] = std::move(segmented[i].cuts);

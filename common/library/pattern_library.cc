@@ -1,10 +1,13 @@
 #include "common/library/pattern_library.h"
 
+#include <algorithm>
+
 #include <flann/flann.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "common/body/features.h"
 #include "common/index/record_file.h"
+#include "common/library/salience.h"
 
 namespace motionsearch {
 namespace {
@@ -14,6 +17,9 @@ constexpr char kLibraryKind[] = "library";
 // us allocate without limit.
 constexpr uint32_t kMaxDims = 100000;
 constexpr uint32_t kMaxPatterns = 65535;
+// Version 2 added the pattern counts; an older library cannot weigh
+// patterns by frequency, so it is refused with a hint rather than guessed at.
+constexpr uint32_t kFirstVersionWithCounts = 2;
 
 void WritePca(const Pca& pca, ByteWriter* w) {
   w->U32(static_cast<uint32_t>(pca.input_dims()));
@@ -44,7 +50,22 @@ std::string SerializeNode(const NodeModel& m) {
   w.U32(static_cast<uint32_t>(m.patterns.rows()));
   w.U32(static_cast<uint32_t>(m.patterns.cols()));
   w.Floats(m.patterns.data(), m.patterns.size());
+  for (uint32_t c : m.pattern_counts) w.U32(c);
   return w.Take();
+}
+
+// K counts, each at least 1, and nothing after them.
+bool ReadPatternCounts(ByteReader* r, uint32_t k, std::vector<uint32_t>* counts) {
+  if (uint64_t{k} * 4 != r->remaining()) {
+    return r->Fail(absl::StrCat("expected ", k, " pattern counts (", uint64_t{k} * 4, " bytes) after the patterns, found ",
+                                r->remaining(), " bytes"));
+  }
+  counts->resize(k);
+  for (uint32_t p = 0; p < k; ++p) {
+    if (!r->U32(&(*counts)[p], "pattern count")) return false;
+    if ((*counts)[p] == 0) return r->Fail(absl::StrCat("pattern ", p, " has count 0 (every pattern holds a segment)"));
+  }
+  return true;
 }
 
 absl::Status ParseNode(absl::string_view bytes, const std::string& where, NodeModel* m) {
@@ -59,7 +80,7 @@ absl::Status ParseNode(absl::string_view bytes, const std::string& where, NodeMo
     } else {
       m->reference_length = static_cast<int>(length);
       m->patterns.resize(k, p);
-      if (r.Floats(m->patterns.data(), size_t{k} * p, "patterns") && !r.AtEnd()) r.Fail("bytes after the patterns");
+      if (r.Floats(m->patterns.data(), size_t{k} * p, "patterns")) ReadPatternCounts(&r, k, &m->pattern_counts);
     }
   }
   return r.status();
@@ -112,6 +133,11 @@ absl::StatusOr<PatternLibrary> PatternLibrary::Load(const std::string& path) {
   if (!bytes.ok()) return bytes.status();
   absl::StatusOr<RecordFile> file = ParseRecordFile(*bytes, path, kLibraryKind);
   if (!file.ok()) return file.status();
+  if (file->version < kFirstVersionWithCounts) {
+    return absl::FailedPreconditionError(absl::StrCat(path, ": a library of format version ", file->version,
+                                                      " has no pattern counts (added in version ",
+                                                      kFirstVersionWithCounts, "); rebuild the index"));
+  }
   const RecordSection* params_section = file->Find("params");
   if (params_section == nullptr) return absl::DataLossError(absl::StrCat(path, ": no 'params' section"));
   absl::StatusOr<IndexParams> params = ParseIndexParamsJson(params_section->bytes, absl::StrCat(path, " params"));
@@ -140,6 +166,12 @@ absl::Status PatternLibrary::Derive() {
         m.frame_pca.input_dims() != NodeColumns(NodeAt(i)).count) {
       return absl::InvalidArgumentError(absl::StrCat("node ", NodeName(NodeAt(i)), ": inconsistent model dimensions"));
     }
+    if (m.pattern_counts.size() != static_cast<size_t>(k) ||
+        std::find(m.pattern_counts.begin(), m.pattern_counts.end(), 0u) != m.pattern_counts.end()) {
+      return absl::InvalidArgumentError(absl::StrCat("node ", NodeName(NodeAt(i)), ": ", m.pattern_counts.size(),
+                                                     " pattern counts for ", k, " patterns (each at least 1)"));
+    }
+    salience_[i] = PatternSalience(m.pattern_counts);
     // Dissimilarity map: pairwise Euclidean distances scaled by the largest.
     std::vector<float>& map = maps_[i];
     map.assign(static_cast<size_t>(k) * k, 0.f);

@@ -6,8 +6,9 @@
 // every pair of patterns, divided by the largest, so in [0, 1]).
 //
 // On disk (docs/index-format.md) the library keeps the parameters, the
-// projections and the patterns; the kd-trees and the dissimilarity maps are
-// derived from the patterns, so they are rebuilt on load rather than stored.
+// projections, the patterns and their counts; the kd-trees, the
+// dissimilarity maps and the salience weights are derived from those, so
+// they are rebuilt on load rather than stored.
 // The library id is the content hash of the file's bytes.
 //
 // Thread-safety: immutable after Build/Load; every const method may be called
@@ -37,6 +38,11 @@ struct NodeModel {
   int reference_length = 0;
   Pca segment_pca;
   RowMatrixXf patterns;  // K x segment_pca.output_dims()
+  // K: how many of the segments the patterns were clustered from each
+  // pattern holds (the clustering's assignment), every count at least 1.
+  // The repository's pattern frequencies, the same for every shard: what
+  // salience (salience.h) weighs matches by.
+  std::vector<uint32_t> pattern_counts;
 };
 
 class PatternLibrary {
@@ -66,6 +72,8 @@ class PatternLibrary {
   const float* DissimilarityRow(BodyNode n, int a) const {
     return maps_[NodeIndex(n)].data() + static_cast<size_t>(a) * num_patterns(n);
   }
+  // Per pattern, its salience weight (PatternSalience of the counts).
+  const std::vector<double>& Salience(BodyNode n) const { return salience_[NodeIndex(n)]; }
   // The pattern nearest to a vector of segment_pca.output_dims() values (kd-tree).
   int NearestPattern(BodyNode n, const float* segment_vector) const;
 
@@ -80,6 +88,7 @@ class PatternLibrary {
   IndexParams params_;
   std::array<NodeModel, kNumBodyNodes> nodes_;
   std::array<std::vector<float>, kNumBodyNodes> maps_;
+  std::array<std::vector<double>, kNumBodyNodes> salience_;
   std::unique_ptr<KdTrees> trees_;
   std::string bytes_;
   std::string id_;

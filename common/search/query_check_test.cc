@@ -29,6 +29,7 @@ PatternLibrary SmallLibrary() {
     m.segment_pca = IdentityPca(2, 1);
     m.patterns.resize(n + 2, 1);
     for (int p = 0; p < n + 2; ++p) m.patterns(p, 0) = static_cast<float>(p);
+    m.pattern_counts.assign(n + 2, 1);
   }
   absl::StatusOr<PatternLibrary> lib = PatternLibrary::Create(IndexParams(), std::move(nodes));
   EXPECT_TRUE(lib.ok()) << lib.status();

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cassert>
 #include <limits>
 
 namespace motionsearch {
@@ -77,15 +78,17 @@ class BestRegion {
 // that the plain and the table-driven entry points cannot drift apart.
 // `score` sums the steps as printed (kWhole); beside it, each motion entry's
 // gain goes to the best-region scan (kSubsequence), in the same steps.
+// `rewards` (kSubsequence only) is the gain of a rewarded match at each
+// query position.
 template <typename Dissimilarity>
-ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const int> fail, const Dissimilarity& dis,
-                    float weight, const MatchParams& params) {
+ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const double> rewards,
+                    absl::Span<const int> fail, const Dissimilarity& dis, float weight, const MatchParams& params) {
   ListScore out;
   if (motion.empty() || m == 0) return out;
   const int n = static_cast<int>(motion.size());
   const int needed = std::min(params.min_con_num, m);
   const bool whole = params.mode == MatchMode::kWhole;
-  const float reward = whole ? weight : 1.0f;
+  assert(whole || static_cast<int>(rewards.size()) == m);
   double score = 0;
   BestRegion region;
   double entry_gain = 0;  // of motion entry i, so far
@@ -123,6 +126,7 @@ ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const in
       }
       if (j == m) j = fail[m];  // whole query matched: continue from its border
       if (run >= needed) {
+        const double reward = whole ? weight : rewards[matched_at];
         score += reward;
         entry_gain += reward;
       }
@@ -146,18 +150,31 @@ ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const in
     out.score = static_cast<float>(score / n);
   } else {
     region.Fill(&out);
-    out.score = static_cast<float>(std::min(1.0, region.best() / SelfGain(m, params)));
+    out.score = static_cast<float>(std::min(1.0, region.best() / SelfGain(rewards, params)));
   }
   return out;
 }
 
 }  // namespace
 
+std::vector<double> QueryRewards(absl::Span<const int32_t> query, absl::Span<const double> salience,
+                                 const MatchParams& params) {
+  std::vector<double> rewards(query.size(), 1.0);
+  if (!params.salience) return rewards;
+  for (size_t j = 0; j < query.size(); ++j) {
+    assert(query[j] >= 0 && static_cast<size_t>(query[j]) < salience.size());
+    rewards[j] = salience[query[j]];
+  }
+  return rewards;
+}
+
 ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
-                    const DissimilarityMap& map, float weight, const MatchParams& params) {
+                    const DissimilarityMap& map, float weight, const MatchParams& params,
+                    absl::Span<const double> salience) {
+  const std::vector<double> rewards = QueryRewards(query, salience, params);
   return ScoreLoop(
-      motion, static_cast<int>(query.size()), fail, [&](int32_t p, int j) { return map.at(p, query[j]); }, weight,
-      params);
+      motion, static_cast<int>(query.size()), rewards, fail, [&](int32_t p, int j) { return map.at(p, query[j]); },
+      weight, params);
 }
 
 QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMap& map) {
@@ -172,10 +189,11 @@ QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMa
   return t;
 }
 
-ListScore ScoreListWithTable(absl::Span<const int32_t> motion, const QueryTable& table, absl::Span<const int> fail,
-                             float weight, const MatchParams& params) {
+ListScore ScoreListWithTable(absl::Span<const int32_t> motion, const QueryTable& table,
+                             absl::Span<const double> rewards, absl::Span<const int> fail, float weight,
+                             const MatchParams& params) {
   return ScoreLoop(
-      motion, table.query_length, fail, [&](int32_t p, int j) { return table.at(p, j); }, weight, params);
+      motion, table.query_length, rewards, fail, [&](int32_t p, int j) { return table.at(p, j); }, weight, params);
 }
 
 std::array<float, kNumBodyNodes> Propagate(const std::array<float, kNumBodyNodes>& own, float alpha) {
@@ -206,8 +224,14 @@ std::array<float, kNumBodyNodes> PropagateSimilarity(const std::array<float, kNu
   return out;
 }
 
-int SelfGain(int query_length, const MatchParams& params) {
-  return std::max(1, query_length - std::min(params.min_con_num, query_length) + 1);
+double SelfGain(absl::Span<const double> rewards, const MatchParams& params) {
+  const int m = static_cast<int>(rewards.size());
+  if (m == 0) return 1;
+  // From 0, in position order: the same additions as the best-region scan
+  // makes over a self-match (its first needed - 1 entries gain exactly 0).
+  double sum = 0;
+  for (int j = std::min(params.min_con_num, m) - 1; j < m; ++j) sum += rewards[j];
+  return sum;
 }
 
 }  // namespace motionsearch

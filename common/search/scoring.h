@@ -43,6 +43,11 @@ struct MatchParams {
   int min_con_num = 5;          // the paper's MinConNum
   float alpha = 0.5f;           // parent's own share in propagation
   MatchMode mode = MatchMode::kSubsequence;
+  // kSubsequence only: a rewarded quasi-match gains its query pattern's
+  // salience (PatternLibrary::Salience: rare patterns more, common ones
+  // less) instead of 1. kWhole, the paper's reproduction, never uses it
+  // (ValidateMatchParams refuses it there).
+  bool salience = false;
 };
 
 // Row-major K x K dissimilarities in [0, 1], symmetric (d(a, b) = d(b, a)
@@ -77,20 +82,30 @@ struct ListScore {
   int query_end = 0;
 };
 
+// What a rewarded quasi-match at each query position gains in kSubsequence:
+// the salience of the query's pattern there (`salience`: one value per
+// pattern of the node, PatternLibrary::Salience) when params.salience is
+// set, else 1. Built once per query and node, beside its QueryTable.
+std::vector<double> QueryRewards(absl::Span<const int32_t> query, absl::Span<const double> salience,
+                                 const MatchParams& params);
+
 // Algorithm 2 for one node: the motion's list `motion`, the query's list
 // `query` with its failure links `fail` (QuasiFailure), and the node weight.
 //
 // kWhole scores it as printed. kSubsequence runs the same loop with a gain
-// of 1 per rewarded quasi-match (the node weight acts in propagation
+// of rewards[j] (QueryRewards: 1, or the salience of q[j]) per rewarded
+// quasi-match at query position j (the node weight acts in propagation
 // instead, PropagateSimilarity), collects each motion entry's gain (the
 // reward of its match, less the dissimilarities of its failed comparisons),
 // and takes the contiguous stretch of entries whose gains sum highest
 // (Kadane's maximum subarray). Its sum over the query's self-gain, the sum
-// a list gets against itself (|q| - min(MinConNum, |q|) + 1), clamped to
-// [0, 1], is the node's similarity: 1 for the query itself and for any
-// region that quasi-matches all of it, whatever the motion's length.
+// a list gets against itself (SelfGain), clamped to [0, 1], is the node's
+// similarity: 1 for the query itself and for any region that quasi-matches
+// all of it, whatever the motion's length.
+// `salience` is needed only with params.salience (see QueryRewards).
 ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
-                    const DissimilarityMap& map, float weight, const MatchParams& params);
+                    const DissimilarityMap& map, float weight, const MatchParams& params,
+                    absl::Span<const double> salience = {});
 
 // The dissimilarities of every library pattern to every query position, as
 // |q| rows of K (row j is the map's row q[j], by symmetry): what ScoreList
@@ -105,9 +120,11 @@ struct QueryTable {
 };
 QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMap& map);
 
-// ScoreList through a QueryTable of `query`: the same result, faster.
-ListScore ScoreListWithTable(absl::Span<const int32_t> motion, const QueryTable& table, absl::Span<const int> fail,
-                             float weight, const MatchParams& params);
+// ScoreList through a QueryTable of `query` and its QueryRewards: the same
+// result, faster.
+ListScore ScoreListWithTable(absl::Span<const int32_t> motion, const QueryTable& table,
+                             absl::Span<const double> rewards, absl::Span<const int> fail, float weight,
+                             const MatchParams& params);
 
 // Similarity propagation: leaves keep their score; every other node becomes
 // alpha * own + (1 - alpha) * mean(children), children first.
@@ -122,9 +139,12 @@ std::array<float, kNumBodyNodes> Propagate(const std::array<float, kNumBodyNodes
 std::array<float, kNumBodyNodes> PropagateSimilarity(const std::array<float, kNumBodyNodes>& similarity,
                                                      const std::array<float, kNumBodyNodes>& weights, float alpha);
 
-// What a quasi-match run over a whole query of `query_length` entries gains
-// in kSubsequence: the divisor of its similarity (at least 1).
-int SelfGain(int query_length, const MatchParams& params);
+// What a quasi-match run over a whole query gains in kSubsequence, the
+// divisor of its similarity: the rewards (QueryRewards) of the positions a
+// run from the query's start rewards, j >= min(MinConNum, |q|) - 1, summed
+// in that order (as the scan sums a self-match, so the query scores exactly
+// 1). Without salience |q| - min(MinConNum, |q|) + 1; 1 for an empty query.
+double SelfGain(absl::Span<const double> rewards, const MatchParams& params);
 
 }  // namespace motionsearch
 

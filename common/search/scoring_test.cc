@@ -22,6 +22,7 @@
 #include "common/index/encoded_motion.h"
 #include "common/index/shard_index.h"
 #include "common/library/pattern_library.h"
+#include "common/library/salience.h"
 #include "common/search/query.h"
 #include "common/search/searcher.h"
 #include "gtest/gtest.h"
@@ -130,8 +131,9 @@ ListScore ReferenceScoreList(const List& S, const List& Q, const OwnedMap& DM, f
   return out;
 }
 
-// kSubsequence the slow way: the same loop with a reward of 1, each step's
-// gain booked to the motion entry it compares (a reward to the entry just
+// kSubsequence the slow way: the same loop with a reward of 1 (with
+// salience: the salience of the query pattern matched), each step's gain
+// booked to the motion entry it compares (a reward to the entry just
 // matched), then every region [a, b) tried. `matched_at[i]` is the query
 // position entry i matched, or -1.
 struct ReferenceRegions {
@@ -142,7 +144,23 @@ struct ReferenceRegions {
   double score = 0;  // min(1, best / self-gain)
 };
 
-ReferenceRegions ReferenceSubsequence(const List& S, const List& Q, const OwnedMap& DM, const MatchParams& p) {
+// The reward of a match with query pattern `q`: its salience, or 1.
+double ReferenceReward(int32_t q, const std::vector<double>& salience, const MatchParams& p) {
+  return p.salience ? salience.at(q) : 1.0;
+}
+
+// By its definition: what a run over the whole query from its start gains,
+// the rewards of the positions from the run's MinConNum-th match on.
+double ReferenceSelfGain(const List& Q, const std::vector<double>& salience, const MatchParams& p) {
+  if (Q.empty()) return 1;
+  const int length_q = static_cast<int>(Q.size());
+  double sum = 0;
+  for (int j = std::min(p.min_con_num, length_q) - 1; j < length_q; ++j) sum += ReferenceReward(Q[j], salience, p);
+  return sum;
+}
+
+ReferenceRegions ReferenceSubsequence(const List& S, const List& Q, const OwnedMap& DM, const MatchParams& p,
+                                      const std::vector<double>& salience) {
   ReferenceRegions out;
   if (S.empty() || Q.empty()) return out;
   const std::vector<int> nextval = ReferenceFailure(Q, DM, p.max_tolerance);
@@ -152,7 +170,7 @@ ReferenceRegions ReferenceSubsequence(const List& S, const List& Q, const OwnedM
   out.matched_at.assign(length_s, -1);
   int MatchCount = 0, i = 0, j = 0;
   while (i < length_s) {
-    int booked = i;
+    int booked = i, compared = j;
     if (DM.at(S[i], Q[j]) <= p.max_tolerance) {
       out.matched_at[i] = j;
       MatchCount = MatchCount + 1, i = i + 1, j = j + 1;
@@ -166,7 +184,7 @@ ReferenceRegions ReferenceSubsequence(const List& S, const List& Q, const OwnedM
         j = nextval[j];
       }
     }
-    if (MatchCount >= min_con_num) out.gains[booked] += 1;
+    if (MatchCount >= min_con_num) out.gains[booked] += ReferenceReward(Q[compared], salience, p);
   }
   for (int a = 0; a < length_s; ++a) {
     double sum = 0;
@@ -179,7 +197,7 @@ ReferenceRegions ReferenceSubsequence(const List& S, const List& Q, const OwnedM
       }
     }
   }
-  out.score = std::min(1.0, out.best / SelfGain(length_q, p));
+  out.score = std::min(1.0, out.best / ReferenceSelfGain(Q, salience, p));
   return out;
 }
 
@@ -280,6 +298,14 @@ MatchParams RandomParams(std::mt19937& rng, MatchMode mode = MatchMode::kWhole) 
   return p;  // max_tolerance stays the paper's 0.02
 }
 
+// Salience weights of `k` patterns as a library gives them: PatternSalience
+// of skewed counts (some patterns common, some rare).
+std::vector<double> RandomSalience(int k, std::mt19937& rng) {
+  std::vector<uint32_t> counts(k);
+  for (uint32_t& c : counts) c = Uniform(rng, 0, 2) == 0 ? Uniform(rng, 200, 1000) : Uniform(rng, 1, 20);
+  return PatternSalience(counts);
+}
+
 float RandomWeight(std::mt19937& rng) {
   const int r = Uniform(rng, 0, 4);
   if (r == 0) return 0.f;
@@ -345,7 +371,7 @@ TEST(ScoreListTest, MatchesReferenceOnRandomInputs) {
     const ListScore fast = ScoreList(s, q, fail, map.view(), weight, params);
     ASSERT_EQ(Show(fast), Show(ref)) << input;
     // The table-driven entry point the searcher uses.
-    const ListScore table = ScoreListWithTable(s, MakeQueryTable(q, map.view()), fail, weight, params);
+    const ListScore table = ScoreListWithTable(s, MakeQueryTable(q, map.view()), {}, fail, weight, params);
     ASSERT_EQ(Show(table), Show(ref)) << input;
     const int run = ref.run_end - ref.run_begin;
     if (run >= std::min<int>(params.min_con_num, q.size()) && run > 0) ++rewarded;
@@ -360,21 +386,26 @@ TEST(ScoreListTest, MatchesReferenceOnRandomInputs) {
 
 // kSubsequence against brute force: the similarity, and a region whose gains
 // sum to the best any region reaches, with the query positions it met.
+// With and without salience.
 TEST(ScoreListTest, SubsequenceMatchesBruteForceRegionsOnRandomInputs) {
   std::mt19937 rng(23);
-  int perfect = 0, partial = 0, none = 0;
+  int perfect = 0, partial = 0, none = 0, salient = 0;
   for (int trial = 0; trial < 20000; ++trial) {
-    const MatchParams params = RandomParams(rng, MatchMode::kSubsequence);
+    MatchParams params = RandomParams(rng, MatchMode::kSubsequence);
+    params.salience = Uniform(rng, 0, 1) == 1;
     const OwnedMap map = RandomMap(Uniform(rng, 1, 6), Uniform(rng, 0, 1) ? 0.3 : 0.0, params.max_tolerance, rng);
+    const std::vector<double> salience = RandomSalience(map.size, rng);
     const List q = RandomQuery(map.size, 30, rng);
     const List s = RandomMotion(q, map.size, 60, rng);
     const float weight = RandomWeight(rng);  // no effect on the similarity
     const std::vector<int> fail = QuasiFailure(q, map.view(), params.max_tolerance);
-    const ReferenceRegions ref = ReferenceSubsequence(s, q, map, params);
-    const ListScore fast = ScoreListWithTable(s, MakeQueryTable(q, map.view()), fail, weight, params);
-    const std::string input = absl::StrFormat("motion %s query %s min_con_num %d", Show(s), Show(q), params.min_con_num);
+    const ReferenceRegions ref = ReferenceSubsequence(s, q, map, params, salience);
+    const ListScore fast =
+        ScoreListWithTable(s, MakeQueryTable(q, map.view()), QueryRewards(q, salience, params), fail, weight, params);
+    const std::string input = absl::StrFormat("motion %s query %s min_con_num %d salience %d", Show(s), Show(q),
+                                              params.min_con_num, params.salience);
     ASSERT_NEAR(fast.score, ref.score, 1e-6) << input;
-    ASSERT_EQ(Show(ScoreList(s, q, fail, map.view(), weight, params)), Show(fast)) << input;
+    ASSERT_EQ(Show(ScoreList(s, q, fail, map.view(), weight, params, salience)), Show(fast)) << input;
     ASSERT_GE(fast.score, 0.f);
     ASSERT_LE(fast.score, 1.f);
     if (ref.best <= 0) {
@@ -395,10 +426,12 @@ TEST(ScoreListTest, SubsequenceMatchesBruteForceRegionsOnRandomInputs) {
     EXPECT_EQ(fast.query_begin, qb) << input;
     EXPECT_EQ(fast.query_end, qe) << input;
     ++(fast.score == 1.f ? perfect : partial);
+    if (params.salience && fast.score > 0 && fast.score < 1) ++salient;
   }
   EXPECT_GT(perfect, 2000);
   EXPECT_GT(partial, 2000);
   EXPECT_GT(none, 500);
+  EXPECT_GT(salient, 1000);
 }
 
 TEST(PropagateTest, MatchesRecursiveReference) {
@@ -468,6 +501,8 @@ PatternLibrary SyntheticLibrary(std::mt19937& rng) {
         m.patterns(p, 1) = y;
       }
     }
+    // Skewed counts, so salience weighs patterns very differently.
+    for (int p = 0; p < k; ++p) m.pattern_counts.push_back(Uniform(rng, 0, 1) ? Uniform(rng, 100, 900) : Uniform(rng, 1, 9));
   }
   absl::StatusOr<PatternLibrary> lib = PatternLibrary::Create(IndexParams(), std::move(nodes));
   EXPECT_TRUE(lib.ok()) << lib.status();
@@ -547,8 +582,8 @@ struct ReferenceHit {
 // overlap `excluded` when given: the better side, each side scored alone.
 // Sets `region` (list positions) and `qrange` (query positions).
 double ReferenceNodeSimilarity(const std::vector<PatternEntry>& entries, const List& q, const OwnedMap& map,
-                               const MatchParams& p, const FrameRange* excluded, std::pair<int, int>* region,
-                               std::pair<int, int>* qrange) {
+                               const std::vector<double>& salience, const MatchParams& p, const FrameRange* excluded,
+                               std::pair<int, int>* region, std::pair<int, int>* qrange) {
   List all;
   for (const PatternEntry& e : entries) all.push_back(e.pattern);
   std::vector<std::pair<int, int>> sides = {{0, static_cast<int>(all.size())}};
@@ -561,7 +596,7 @@ double ReferenceNodeSimilarity(const std::vector<PatternEntry>& entries, const L
   }
   double best = -1;
   for (auto [from, to] : sides) {
-    const ReferenceRegions r = ReferenceSubsequence(List(all.begin() + from, all.begin() + to), q, map, p);
+    const ReferenceRegions r = ReferenceSubsequence(List(all.begin() + from, all.begin() + to), q, map, p, salience);
     if (r.score <= best) continue;
     best = r.score;
     *region = {from + r.best_begin, from + r.best_end};
@@ -616,8 +651,9 @@ std::vector<ReferenceHit> ReferenceSearch(const PatternLibrary& lib, const std::
         region[n] = {r.run_begin, r.run_end};
         weights[n] = options.weights[n];
       } else {
-        own[n] = static_cast<float>(ReferenceNodeSimilarity(m.lists[n], query.lists[n], maps[n], options.match,
-                                                            excluded, &region[n], &qrange[n]));
+        own[n] = static_cast<float>(ReferenceNodeSimilarity(m.lists[n], query.lists[n], maps[n],
+                                                            lib.Salience(NodeAt(n)), options.match, excluded,
+                                                            &region[n], &qrange[n]));
         weights[n] = query.lists[n].empty() ? 0.f : options.weights[n];
       }
     }
@@ -656,6 +692,8 @@ std::vector<ReferenceHit> ReferenceSearch(const PatternLibrary& lib, const std::
 SearchOptions RandomOptions(const std::vector<EncodedMotion>& motions, std::mt19937& rng) {
   SearchOptions options;
   options.match = RandomParams(rng, Uniform(rng, 0, 1) ? MatchMode::kWhole : MatchMode::kSubsequence);
+  // Salience in two of three subsequence searches (kWhole never has it).
+  options.match.salience = options.match.mode == MatchMode::kSubsequence && Uniform(rng, 0, 2) > 0;
   if (Uniform(rng, 0, 1)) {
     for (float& w : options.weights) w = RandomWeight(rng);
   }
@@ -973,6 +1011,77 @@ TEST(SubsequenceTest, ARegionBridgesAShortGapWhenBothSidesGainMore) {
   EXPECT_EQ(bridged.region_end, 11);
   EXPECT_GT(bridged.score, 0.5f);
   EXPECT_LT(bridged.score, 1.f);
+}
+
+// ---------------------------------------------------------------------------
+// Salience: rare shared structure counts for more than common structure.
+// ---------------------------------------------------------------------------
+
+ListScore Salient(const List& s, const List& q, const OwnedMap& map, const std::vector<double>& salience,
+                  int min_con_num, bool on = true) {
+  MatchParams p;
+  p.min_con_num = min_con_num;
+  p.mode = MatchMode::kSubsequence;
+  p.salience = on;
+  return ScoreList(s, q, QuasiFailure(q, map.view(), p.max_tolerance), map.view(), 1.f, p, salience);
+}
+
+TEST(SalienceTest, TheQueryItselfScoresExactlyOneAndEveryScoreStaysInTheUnitRange) {
+  std::mt19937 rng(41);
+  int compared = 0;
+  for (int trial = 0; trial < 5000; ++trial) {
+    const OwnedMap map = RandomMap(Uniform(rng, 1, 6), 0.3, 0.02f, rng);
+    const std::vector<double> salience = RandomSalience(map.size, rng);
+    List q = RandomQuery(map.size, 30, rng);
+    if (q.empty()) q = {0};
+    const int min_con_num = Uniform(rng, 1, 7);
+    ASSERT_EQ(Salient(q, q, map, salience, min_con_num).score, 1.f) << Show(q);
+    const List s = RandomMotion(q, map.size, 60, rng);
+    const float score = Salient(s, q, map, salience, min_con_num).score;
+    ASSERT_GE(score, 0.f) << Show(s) << " " << Show(q);
+    ASSERT_LE(score, 1.f) << Show(s) << " " << Show(q);
+    compared += score > 0 && score < 1;
+  }
+  EXPECT_GT(compared, 1000);
+}
+
+// The kick's case: the query is a walk-up (common patterns 0 1 2) and a kick
+// (rare patterns 3 4 5). A long walk repeats the walk-up and, without
+// salience, gains more than the query's own self-gain; a take that holds the
+// walk-up and most of the kick ranks above it only with salience.
+TEST(SalienceTest, AKickOutranksAWalkOnlyWithSalience) {
+  const OwnedMap map = DistinctMap();
+  const std::vector<double> salience = PatternSalience(std::vector<uint32_t>{1000, 1000, 1000, 10, 10, 10});
+  const List kick_query = {0, 1, 2, 3, 4, 5};
+  const List walk = {0, 1, 2, 0, 1, 2, 0, 1, 2};
+  const List kick = {0, 1, 2, 3, 4};
+  const float walk_plain = Salient(walk, kick_query, map, salience, 1, false).score;
+  const float kick_plain = Salient(kick, kick_query, map, salience, 1, false).score;
+  // 9 matches less two mismatches of 0 against 3 (0.7 each), against a
+  // self-gain of 6: clamped.
+  EXPECT_EQ(walk_plain, 1.f);
+  EXPECT_FLOAT_EQ(kick_plain, 5.f / 6);   // 5 of 6
+  const float walk_salient = Salient(walk, kick_query, map, salience, 1).score;
+  const float kick_salient = Salient(kick, kick_query, map, salience, 1).score;
+  EXPECT_GT(kick_salient, walk_salient);
+  const double c = salience[0], r = salience[3];
+  EXPECT_NEAR(walk_salient, (9 * c - 2 * 0.7) / (3 * c + 3 * r), 1e-6);
+  EXPECT_NEAR(kick_salient, (3 * c + 2 * r) / (3 * c + 3 * r), 1e-6);
+}
+
+TEST(SalienceTest, OffOrUniformCountsScoreAsWithoutIt) {
+  std::mt19937 rng(43);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const OwnedMap map = RandomMap(Uniform(rng, 1, 6), 0.3, 0.02f, rng);
+    const List q = RandomQuery(map.size, 30, rng);
+    const List s = RandomMotion(q, map.size, 60, rng);
+    const int min_con_num = Uniform(rng, 1, 7);
+    const std::vector<double> uniform = PatternSalience(std::vector<uint32_t>(map.size, 7));
+    const ListScore plain = Salient(s, q, map, RandomSalience(map.size, rng), min_con_num, false);
+    // Equal counts give weights of 1 up to rounding.
+    ASSERT_NEAR(Salient(s, q, map, uniform, min_con_num).score, plain.score, 1e-6) << Show(s) << " " << Show(q);
+    ASSERT_EQ(plain.score, Score(s, q, map, 1.f, min_con_num, MatchMode::kSubsequence).score);
+  }
 }
 
 TEST(PropagateSimilarityTest, PerfectMatchIsOneUnderAnyWeightsAndScoresStayInUnitRange) {

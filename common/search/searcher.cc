@@ -67,9 +67,10 @@ std::pair<int, int> EntriesOverlapping(absl::Span<const PatternEntry> list, cons
 // kSubsequence's score of `list` outside positions [blocked.first,
 // blocked.second): the better side's best region, in the whole list's positions.
 ListScore ScoreOutside(absl::Span<const int32_t> list, std::pair<int, int> blocked, const QueryTable& table,
-                       absl::Span<const int> fail, float weight, const MatchParams& params) {
-  ListScore before = ScoreListWithTable(list.subspan(0, blocked.first), table, fail, weight, params);
-  ListScore after = ScoreListWithTable(list.subspan(blocked.second), table, fail, weight, params);
+                       absl::Span<const double> rewards, absl::Span<const int> fail, float weight,
+                       const MatchParams& params) {
+  ListScore before = ScoreListWithTable(list.subspan(0, blocked.first), table, rewards, fail, weight, params);
+  ListScore after = ScoreListWithTable(list.subspan(blocked.second), table, rewards, fail, weight, params);
   if (after.score <= before.score) return before;
   after.region_begin += blocked.second;
   after.region_end += blocked.second;
@@ -132,18 +133,7 @@ ShardSearcher::ShardSearcher(const PatternLibrary* library, ShardIndex shard)
 
 namespace {
 
-// The most one motion entry of each pattern can add to Algorithm 2's sum:
-// `weight` if the pattern quasi-matches some query position (a matching
-// step adds at most the weight, failing steps subtract). If it matches
-// none, every step at that entry fails and the failure chain ends with
-// query position 0, so the entry adds at most -d(pattern, query[0]).
-//
-// In kSubsequence a region's sum is at most its entries' positive gains,
-// and only an entry whose pattern quasi-matches some query position gains
-// (at most 1), so the gain is 1 for those and 0 for the others.
-std::vector<double> EntryGains(const QueryTable& table, float weight, const MatchParams& params) {
-  const float max_tolerance = params.max_tolerance;
-  if (table.query_length == 0) return {};
+std::vector<double> WholeEntryGains(const QueryTable& table, float weight, float max_tolerance) {
   // The least dissimilarity of every pattern to any query position, row by row.
   std::vector<float> least(table.row(0), table.row(0) + table.num_patterns);
   for (int j = 1; j < table.query_length; ++j) {
@@ -152,10 +142,31 @@ std::vector<double> EntryGains(const QueryTable& table, float weight, const Matc
   }
   std::vector<double> gains(table.num_patterns);
   for (int p = 0; p < table.num_patterns; ++p) {
-    if (params.mode == MatchMode::kWhole) {
-      gains[p] = least[p] <= max_tolerance ? weight : -static_cast<double>(table.at(p, 0));
-    } else {
-      gains[p] = least[p] <= max_tolerance ? 1.0 : 0.0;
+    gains[p] = least[p] <= max_tolerance ? weight : -static_cast<double>(table.at(p, 0));
+  }
+  return gains;
+}
+
+// kWhole: the most one motion entry of each pattern can add to Algorithm 2's sum:
+// `weight` if the pattern quasi-matches some query position (a matching
+// step adds at most the weight, failing steps subtract). If it matches
+// none, every step at that entry fails and the failure chain ends with
+// query position 0, so the entry adds at most -d(pattern, query[0]).
+//
+// In kSubsequence a region's sum is at most its entries' positive gains,
+// and an entry gains only by a rewarded match at a query position j its
+// pattern quasi-matches, which gains rewards[j] (1, or the salience of
+// q[j]) less any failed steps; so the gain is the largest rewards[j] over
+// the positions the pattern quasi-matches, 0 if it matches none.
+std::vector<double> EntryGains(const QueryTable& table, absl::Span<const double> rewards, float weight,
+                               const MatchParams& params) {
+  if (table.query_length == 0) return {};
+  if (params.mode == MatchMode::kWhole) return WholeEntryGains(table, weight, params.max_tolerance);
+  std::vector<double> gains(table.num_patterns, 0.0);
+  for (int j = 0; j < table.query_length; ++j) {
+    const float* row = table.row(j);
+    for (int p = 0; p < table.num_patterns; ++p) {
+      if (row[p] <= params.max_tolerance) gains[p] = std::max(gains[p], rewards[j]);
     }
   }
   return gains;
@@ -173,7 +184,8 @@ PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& qu
     const bool subsequence = options.match.mode == MatchMode::kSubsequence;
     out.active_weights[n] = subsequence && query.lists[n].empty() ? 0.0f : options.weights[n];
     out.tables[n] = MakeQueryTable(query.lists[n], map);
-    out.entry_gains[n] = EntryGains(out.tables[n], options.weights[n], options.match);
+    out.rewards[n] = QueryRewards(query.lists[n], library.Salience(NodeAt(n)), options.match);
+    out.entry_gains[n] = EntryGains(out.tables[n], out.rewards[n], options.weights[n], options.match);
   }
   return out;
 }
@@ -211,9 +223,9 @@ std::vector<float> ShardSearcher::ScoreBounds(const PreparedQuery& query, const 
     // (below), so the float bound stays above the float score.
     const double margin = 1e-9 * std::max(1.0f, options.weights[n]);
     const bool whole = options.match.mode == MatchMode::kWhole;
-    // kSubsequence: a region sums to at most the matchable entries' count,
-    // and the similarity divides that by the query's self-gain.
-    const double self_gain = SelfGain(query.tables[n].query_length, options.match);
+    // kSubsequence: a region sums to at most its entries' largest gains
+    // (EntryGains), and the similarity divides that by the query's self-gain.
+    const double self_gain = SelfGain(query.rewards[n], options.match);
     const NodeLists& l = lists_[n];
     for (size_t m = 0; m < num_motions; ++m) {
       const uint32_t length = l.offsets[m + 1] - l.offsets[m];
@@ -240,10 +252,11 @@ SearchHit ShardSearcher::Score(size_t m, const PreparedQuery& query, const Searc
     if (options.weights[n] <= 0) {
       scores[n] = ListScore{};
     } else if (excluded != nullptr) {
-      scores[n] = ScoreOutside(list, EntriesOverlapping(motion.lists[n], *excluded), query.tables[n], query.fail[n],
-                               options.weights[n], options.match);
+      scores[n] = ScoreOutside(list, EntriesOverlapping(motion.lists[n], *excluded), query.tables[n],
+                               query.rewards[n], query.fail[n], options.weights[n], options.match);
     } else {
-      scores[n] = ScoreListWithTable(list, query.tables[n], query.fail[n], options.weights[n], options.match);
+      scores[n] = ScoreListWithTable(list, query.tables[n], query.rewards[n], query.fail[n], options.weights[n],
+                                     options.match);
     }
     own[n] = scores[n].score;
   }

@@ -63,12 +63,14 @@ SearchOptions::ExcludedRegion OwnRegion(const std::string& id, const std::option
 std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int n);
 
 // A query made ready to score against one library: per node its KMP failure
-// links, its dissimilarity table and what one motion entry of each pattern
-// can add at most (for the score bound). Built once per query and shared by
+// links, its dissimilarity table, the gain of a rewarded match at each of
+// its positions (QueryRewards) and what one motion entry of each pattern can
+// add at most (for the score bound). Built once per query and shared by
 // every shard that scores it.
 struct PreparedQuery {
   std::array<std::vector<int>, kNumBodyNodes> fail;
   std::array<QueryTable, kNumBodyNodes> tables;  // empty for switched-off nodes
+  std::array<std::vector<double>, kNumBodyNodes> rewards;  // likewise
   std::array<std::vector<double>, kNumBodyNodes> entry_gains;
   // The weights as they act: the options' weights, 0 on nodes whose query
   // list is empty (they have nothing to match, so in kSubsequence they
