@@ -11,6 +11,8 @@ MatchParams MatchOverrides::Over(MatchParams defaults) const {
   if (max_tolerance) defaults.max_tolerance = *max_tolerance;
   if (min_con_num) defaults.min_con_num = *min_con_num;
   if (alpha) defaults.alpha = *alpha;
+  if (salience) defaults.salience = *salience;
+  DropSalienceOutsideSubsequence(salience.has_value(), &defaults);
   return defaults;
 }
 
@@ -21,6 +23,8 @@ VerbSpec WithMatchFlags(VerbSpec spec) {
                      {"max-tolerance", "X", "the paper's MaxTolerance: a quasi-match's largest dissimilarity"},
                      {"min-con-num", "N", "the paper's MinConNum: consecutive quasi-matches before they score"},
                      {"alpha", "A", "the parent's own share in score propagation"},
+                     {"salience", "on|off", "subsequence mode: weigh each match by how rare its pattern is in the "
+                                            "repository (docs/scoring.md); default: the index's"},
                      {"paper", "", "the paper's reproduction: --match whole --max-tolerance 0.02 --min-con-num 5 "
                                    "--alpha 0.5, under any of those flags"}});
   return spec;
@@ -45,7 +49,7 @@ absl::StatusOr<MatchOverrides> ParseMatchFlags(const Args& args) {
   MatchOverrides out;
   if (args.Has("paper")) {
     const MatchParams paper = PaperMatchParams();
-    out = {paper.mode, paper.max_tolerance, paper.min_con_num, paper.alpha};
+    out = {paper.mode, paper.max_tolerance, paper.min_con_num, paper.alpha, paper.salience};
   }
   if (std::optional<std::string> v = args.Get("match")) {
     out.mode = MatchModeFromName(*v);
@@ -60,6 +64,13 @@ absl::StatusOr<MatchOverrides> ParseMatchFlags(const Args& args) {
     out.min_con_num = n;
   }
   if (absl::Status st = ParseUnit(args, "alpha", &out.alpha); !st.ok()) return st;
+  if (std::optional<std::string> v = args.Get("salience")) {
+    if (*v != "on" && *v != "off") return absl::InvalidArgumentError("--salience takes on or off");
+    out.salience = *v == "on";
+  }
+  if (out.salience.value_or(false) && out.mode == MatchMode::kWhole) {
+    return absl::InvalidArgumentError("--salience on applies to --match subsequence only");
+  }
   return out;
 }
 

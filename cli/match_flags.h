@@ -19,14 +19,16 @@ struct MatchOverrides {
   std::optional<float> max_tolerance;
   std::optional<int> min_con_num;
   std::optional<float> alpha;
+  std::optional<bool> salience;
 
+  // Salience is dropped when the mode comes out whole and --salience was not given.
   MatchParams Over(MatchParams defaults) const;
 };
 
-// `spec` with --match, --max-tolerance, --min-con-num, --alpha and --paper added.
+// `spec` with --match, --max-tolerance, --min-con-num, --alpha, --salience and --paper added.
 VerbSpec WithMatchFlags(VerbSpec spec);
-// InvalidArgument on a bad value. --paper sets all four to the paper's
-// reproduction, then the other flags override it.
+// InvalidArgument on a bad value. --paper sets all five to the paper's
+// reproduction (salience off), then the other flags override it.
 absl::StatusOr<MatchOverrides> ParseMatchFlags(const Args& args);
 
 }  // namespace motionsearch::cli

@@ -124,7 +124,8 @@ nlohmann::json MatchJson(const MatchParams& m) {
   return {{"mode", std::string(MatchModeName(m.mode))},
           {"max_tolerance", m.max_tolerance},
           {"min_con_num", m.min_con_num},
-          {"alpha", m.alpha}};
+          {"alpha", m.alpha},
+          {"salience", m.salience}};
 }
 
 nlohmann::json ResultsJson(const std::vector<SearchHit>& hits, int searched, const MatchParams& match) {
@@ -136,8 +137,9 @@ nlohmann::json ResultsJson(const std::vector<SearchHit>& hits, int searched, con
 std::string RangeText(const FrameRange& r) { return absl::StrFormat("%d:%d", r.begin, r.end); }
 
 void PrintHits(const std::vector<SearchHit>& hits, int searched, const MatchParams& match) {
-  absl::PrintF("%d results of %d takes (match %s, max-tolerance %g, min-con-num %d, alpha %g)\n", hits.size(),
-               searched, MatchModeName(match.mode), match.max_tolerance, match.min_con_num, match.alpha);
+  absl::PrintF("%d results of %d takes (match %s, max-tolerance %g, min-con-num %d, alpha %g, salience %s)\n",
+               hits.size(), searched, MatchModeName(match.mode), match.max_tolerance, match.min_con_num, match.alpha,
+               match.salience ? "on" : "off");
   absl::PrintF("%4s  %-22s %7s %13s %13s %6s %6s %5s  %s\n", "rank", "motion", "score", "frames", "query frames",
                "upper", "lower", "shard", "source");
   for (size_t i = 0; i < hits.size(); ++i) {

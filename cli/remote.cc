@@ -81,6 +81,7 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   if (plan.match.max_tolerance) match->set_max_tolerance(*plan.match.max_tolerance);
   if (plan.match.min_con_num) match->set_min_con_num(*plan.match.min_con_num);
   if (plan.match.alpha) match->set_alpha(*plan.match.alpha);
+  if (plan.match.salience) match->set_salience(*plan.match.salience);
   request.set_include_self(plan.include_self);
   request.set_strict(strict);
   return request;

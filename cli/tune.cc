@@ -21,8 +21,8 @@ namespace {
 
 const VerbSpec kSpec = {
     "tune",
-    "--index DIR --labels FILE [--match MODE] [--max-tolerance X,...] [--min-con-num N,...]\n"
-    "  [--alpha A,...] [--folds K] [--top N] [--threads T] [--dry-run] [--json]",
+    "--index DIR --labels FILE [--match MODE] [--salience on|off] [--max-tolerance X,...]\n"
+    "  [--min-con-num N,...] [--alpha A,...] [--folds K] [--top N] [--threads T] [--dry-run] [--json]",
     "Searches the query constants (MaxTolerance, MinConNum, alpha) of one match mode on labelled\n"
     "takes (docs/scoring.md). Every labelled take queries the index by id, its own take left out;\n"
     "a grid point scores the mean over categories of TP@N (N = min(--top, labelled takes of the\n"
@@ -35,6 +35,8 @@ const VerbSpec kSpec = {
     {{"index", "DIR", "the index folder (motionsearch index --out)"},
      {"labels", "FILE", "labelled takes: motion_id<TAB>category[<TAB>subject]"},
      {"match", "MODE", "the mode to tune: subsequence (default) or whole"},
+     {"salience", "on|off", "subsequence mode: with or without salience at every point (default: the "
+                            "built-in default, on)"},
      {"max-tolerance", "X,...", "MaxTolerance values to try (default 0.02,0.05,0.08,0.12,0.16,0.2)"},
      {"min-con-num", "N,...", "MinConNum values to try (default 1,2,3,5)"},
      {"alpha", "A,...", "alpha values to try (default 0.2,0.3,0.5,0.7)"},
@@ -79,6 +81,13 @@ absl::StatusOr<TuneGrid> GridFromFlags(const Args& args) {
     mode = *m;
   }
   TuneGrid grid = DefaultTuneGrid(mode);
+  if (std::optional<std::string> v = args.Get("salience")) {
+    if (*v != "on" && *v != "off") return absl::InvalidArgumentError("--salience takes on or off");
+    if (*v == "on" && mode != MatchMode::kSubsequence) {
+      return absl::InvalidArgumentError("--salience on applies to --match subsequence only");
+    }
+    grid.salience = *v == "on";
+  }
   if (absl::Status st = ParseList<float>(args, "max-tolerance", UnitValue, &grid.max_tolerance); !st.ok()) return st;
   if (absl::Status st = ParseList<int>(args, "min-con-num", AtLeastOne, &grid.min_con_num); !st.ok()) return st;
   if (absl::Status st = ParseList<float>(args, "alpha", UnitValue, &grid.alpha); !st.ok()) return st;
@@ -86,14 +95,16 @@ absl::StatusOr<TuneGrid> GridFromFlags(const Args& args) {
 }
 
 std::string PointText(const MatchParams& p) {
-  return absl::StrFormat("%s %.3g / %d / %.2g", MatchModeName(p.mode), p.max_tolerance, p.min_con_num, p.alpha);
+  return absl::StrFormat("%s%s %.3g / %d / %.2g", MatchModeName(p.mode), p.salience ? "+salience" : "",
+                         p.max_tolerance, p.min_con_num, p.alpha);
 }
 
 nlohmann::json PointJson(const MatchParams& p) {
   return {{"mode", std::string(MatchModeName(p.mode))},
           {"max_tolerance", p.max_tolerance},
           {"min_con_num", p.min_con_num},
-          {"alpha", p.alpha}};
+          {"alpha", p.alpha},
+          {"salience", p.salience}};
 }
 
 nlohmann::json ResultJson(const TuneResult& r, const std::string& written) {

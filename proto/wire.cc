@@ -183,6 +183,7 @@ void ToWire(const MatchParams& match, v1::MatchParams* out) {
   out->set_min_con_num(match.min_con_num);
   out->set_alpha(match.alpha);
   out->set_mode(ModeToWire(match.mode));
+  out->set_salience(match.salience);
 }
 
 absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match, const MatchParams& defaults) {
@@ -193,6 +194,8 @@ absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match, const Ma
   absl::StatusOr<MatchMode> mode = ModeFromWire(match.mode(), defaults.mode);
   if (!mode.ok()) return absl::InvalidArgumentError(absl::StrCat("match.", mode.status().message()));
   out.mode = *mode;
+  if (match.has_salience()) out.salience = match.salience();
+  DropSalienceOutsideSubsequence(match.has_salience(), &out);
   if (absl::Status st = ValidateMatchParams(out); !st.ok()) return absl::InvalidArgumentError(absl::StrCat("match.", st.message()));
   return out;
 }
@@ -209,6 +212,7 @@ void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out) {
   out->set_min_con_num(options.match.min_con_num);
   out->set_alpha(options.match.alpha);
   out->set_mode(ModeToWire(options.match.mode));
+  out->set_salience(options.match.salience);
   out->mutable_exclude_ids()->Assign(options.exclude_ids.begin(), options.exclude_ids.end());
   out->clear_exclude_regions();
   for (const SearchOptions::ExcludedRegion& r : options.exclude_regions) {
@@ -236,7 +240,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
   }
   absl::StatusOr<MatchMode> mode = ModeFromWire(request.mode(), MatchMode::kSubsequence);
   if (!mode.ok()) return mode.status();
-  out.match = {request.max_tolerance(), request.min_con_num(), request.alpha(), *mode};
+  out.match = {request.max_tolerance(), request.min_con_num(), request.alpha(), *mode, request.salience()};
   if (absl::Status st = ValidateMatchParams(out.match); !st.ok()) return st;
   out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
   for (const v1::ExcludedRegion& r : request.exclude_regions()) {

@@ -53,7 +53,9 @@ absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query);
 
 v1::MatchMode ModeToWire(MatchMode mode);
 void ToWire(const MatchParams& match, v1::MatchParams* out);
-// Absent fields (and MATCH_MODE_UNSPECIFIED) keep `defaults`, the index's.
+// Absent fields (and MATCH_MODE_UNSPECIFIED) keep `defaults`, the index's,
+// but for salience, which whole mode turns off unless the request names it
+// (and salience true with whole mode is InvalidArgument).
 absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match, const MatchParams& defaults);
 
 // All 18 nodes by name.

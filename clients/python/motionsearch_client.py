@@ -266,15 +266,16 @@ class Client:
 
     def search(self, motion_id=None, file=None, frames=None, parts=None, top=10, weights=None, preset="",
                exclude_ids=(), include_self=False, strict=False, rig_maps=(), max_tolerance=None,
-               min_con_num=None, alpha=None, mode=None, asf_file=None, timeout=None):
+               min_con_num=None, alpha=None, mode=None, salience=None, asf_file=None, timeout=None):
         """Ranks the indexed takes against a query. The query is a take in the index (motion_id),
         a motion file (file), either with frames=(begin, end); or a hybrid: parts=[(node,
         source), ...] where source is a dict of motion_source's arguments, e.g.
         ("upper_body", {"motion_id": "punch_01"}). weights: {node: weight}, applied after preset
         ("upper-body", "lower-body", "arms", "legs"). rig_maps: rig map files for a query file on
         another rig. strict: fail rather than answer without every shard. mode: "subsequence" or
-        "whole"; it and the match constants default to the index's (the answer's `match` says which
-        were used)."""
+        "whole"; salience: True or False, weigh matches by how rare their patterns are (subsequence
+        mode only); they and the match constants default to the index's (the answer's `match` says
+        which were used)."""
         pb = self.pb
         req = pb.SearchRequest(top_n=top, preset=preset, exclude_ids=list(exclude_ids), include_self=include_self,
                                strict=strict)
@@ -301,6 +302,10 @@ class Client:
             if mode not in modes:
                 raise ValueError(f"mode must be subsequence or whole, not {mode!r}")
             req.match.mode = modes[mode]
+        if salience is not None:
+            if not isinstance(salience, bool):
+                raise ValueError(f"salience must be True or False, not {salience!r}")
+            req.match.salience = salience
         resp = self._call("Search", req, timeout)
         nodes = self.node_names(timeout) if resp.hits else []
         hits = [Hit(rank=i + 1, motion_id=h.motion_id, source_path=h.source_path, score=h.score,
@@ -310,7 +315,8 @@ class Client:
                 for i, h in enumerate(resp.hits)]
         m = resp.match
         match = {"mode": "whole" if m.mode == pb.MATCH_MODE_WHOLE else "subsequence",
-                 "max_tolerance": m.max_tolerance, "min_con_num": m.min_con_num, "alpha": m.alpha}
+                 "max_tolerance": m.max_tolerance, "min_con_num": m.min_con_num, "alpha": m.alpha,
+                 "salience": m.salience}
         return SearchResult(hits=hits, shards_total=resp.shards_total, shards_answered=resp.shards_answered,
                             partial=resp.partial, shard_errors=list(resp.shard_errors),
                             motions_searched=resp.motions_searched, library_id=resp.library_id, match=match)
@@ -407,6 +413,8 @@ def main(argv=None):
     s.add_argument("--max-tolerance", type=float, help="the paper's MaxTolerance (default: the index's)")
     s.add_argument("--min-con-num", type=int, help="the paper's MinConNum (default: the index's)")
     s.add_argument("--alpha", type=float, help="the parent's own share in propagation (default: the index's)")
+    s.add_argument("--salience", choices=["on", "off"],
+                   help="subsequence mode: weigh each match by how rare its pattern is (default: the index's)")
     s.add_argument("--strict", action="store_true", help="fail rather than answer without every shard")
     s.add_argument("--rig-map", metavar="MAP", action="append", default=[], help="rig map file for the query file")
     sub.add_parser("status", help="the cluster's shards and replicas")
@@ -425,7 +433,8 @@ def main(argv=None):
                 r = c.search(motion_id=args.motion, file=args.bvh, frames=args.frames, parts=args.part, top=args.top,
                              preset=args.preset, weights=weights, include_self=args.include_self, strict=args.strict,
                              rig_maps=args.rig_map, mode=args.match, max_tolerance=args.max_tolerance,
-                             min_con_num=args.min_con_num, alpha=args.alpha)
+                             min_con_num=args.min_con_num, alpha=args.alpha,
+                             salience=None if args.salience is None else args.salience == "on")
                 if args.json:
                     print(json.dumps(dataclasses.asdict(r), indent=2))
                 else:
@@ -433,7 +442,7 @@ def main(argv=None):
                     print(f"{len(r.hits)} results of {r.motions_searched} takes; {r.shards_answered} of "
                           f"{r.shards_total} shards answered{' (PARTIAL)' if r.partial else ''} (match {m['mode']}, "
                           f"max-tolerance {m['max_tolerance']:g}, min-con-num {m['min_con_num']}, "
-                          f"alpha {m['alpha']:g})")
+                          f"alpha {m['alpha']:g}, salience {'on' if m['salience'] else 'off'})")
                     for e in r.shard_errors:
                         print(f"  {e}")
                     print(f"{'rank':>4}  {'motion':<22} {'score':>7} {'frames':>13} {'query frames':>13} {'upper':>6} "

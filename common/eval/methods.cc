@@ -92,10 +92,11 @@ class OursMethod : public EvalMethod {
   }
 
   std::string Describe() const override {
-    return absl::StrFormat("the index's pattern lists; %s; MaxTolerance %g, MinConNum %d, alpha %g",
+    return absl::StrFormat("the index's pattern lists; %s%s; MaxTolerance %g, MinConNum %d, alpha %g",
                            match_.mode == MatchMode::kWhole ? "whole takes (Algorithm 2 as printed)"
                                                             : "best-matching region (subsequence)",
-                           match_.max_tolerance, match_.min_con_num, match_.alpha);
+                           match_.salience ? " with salience" : "", match_.max_tolerance, match_.min_con_num,
+                           match_.alpha);
   }
   std::string Timed() const override {
     return absl::StrFormat("EmbeddedIndex::Search over all %d takes", set_.takes.size());

@@ -8,6 +8,7 @@
 #include "absl/strings/str_split.h"
 #include "common/eval/eval_set.h"
 #include "common/eval/metrics.h"
+#include "common/search/match_defaults.h"
 #include "common/util/files.h"
 #include "common/util/parallel.h"
 
@@ -40,14 +41,16 @@ std::vector<MatchParams> TuneGrid::Points() const {
   std::vector<MatchParams> out;
   for (float t : max_tolerance) {
     for (int m : min_con_num) {
-      for (float a : alpha) out.push_back({t, m, a, mode});
+      for (float a : alpha) out.push_back({t, m, a, mode, salience});
     }
   }
   return out;
 }
 
 TuneGrid DefaultTuneGrid(MatchMode mode) {
-  return {mode, {0.02f, 0.05f, 0.08f, 0.12f, 0.16f, 0.2f}, {1, 2, 3, 5}, {0.2f, 0.3f, 0.5f, 0.7f}};
+  // Salience as the built-in defaults have it, where the mode allows it.
+  const bool salience = mode == MatchMode::kSubsequence && BuiltInMatchDefaults().salience;
+  return {mode, {0.02f, 0.05f, 0.08f, 0.12f, 0.16f, 0.2f}, {1, 2, 3, 5}, {0.2f, 0.3f, 0.5f, 0.7f}, salience};
 }
 
 namespace {

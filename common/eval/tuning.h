@@ -39,6 +39,7 @@ struct TuneGrid {
   std::vector<float> max_tolerance;
   std::vector<int> min_con_num;
   std::vector<float> alpha;
+  bool salience = false;  // subsequence mode only; the same at every point
   // Every combination, max_tolerance slowest.
   std::vector<MatchParams> Points() const;
 };

@@ -12,6 +12,7 @@ namespace motionsearch {
 MatchParams BuiltInMatchDefaults() {
   MatchParams p;
   p.mode = MatchMode::kSubsequence;
+  p.salience = true;  // measured on the CMU data: docs/scoring.md, "Salience"
   return p;
 }
 
@@ -21,6 +22,7 @@ MatchParams PaperMatchParams() {
   p.min_con_num = 5;
   p.alpha = 0.5f;
   p.mode = MatchMode::kWhole;
+  p.salience = false;
   return p;
 }
 
@@ -42,7 +44,14 @@ absl::Status ValidateMatchParams(const MatchParams& p) {
   if (p.min_con_num < 1) {
     return absl::InvalidArgumentError(absl::StrCat("min_con_num must be at least 1, found ", p.min_con_num));
   }
+  if (p.salience && p.mode != MatchMode::kSubsequence) {
+    return absl::InvalidArgumentError("salience applies to subsequence mode only, not to whole mode");
+  }
   return absl::OkStatus();
+}
+
+void DropSalienceOutsideSubsequence(bool salience_named, MatchParams* params) {
+  if (!salience_named && params->mode != MatchMode::kSubsequence) params->salience = false;
 }
 
 std::string MatchDefaultsPath(const std::string& index_dir) {
@@ -56,6 +65,7 @@ absl::StatusOr<MatchParams> ParseMatchDefaults(absl::string_view text, absl::str
   };
   if (!j.is_object()) return bad("expected a JSON object of match constants");
   MatchParams p = BuiltInMatchDefaults();
+  bool salience_named = false;
   for (const auto& [key, value] : j.items()) {
     if (key == "mode") {
       const std::optional<MatchMode> mode = value.is_string() ? MatchModeFromName(value.get<std::string>()) : std::nullopt;
@@ -67,10 +77,16 @@ absl::StatusOr<MatchParams> ParseMatchDefaults(absl::string_view text, absl::str
     } else if (key == "min_con_num") {
       if (!value.is_number_integer()) return bad("\"min_con_num\" must be an integer");
       p.min_con_num = value.get<int>();
+    } else if (key == "salience") {
+      if (!value.is_boolean()) return bad("\"salience\" must be true or false");
+      p.salience = value.get<bool>();
+      salience_named = true;
     } else if (key != "note") {
-      return bad(absl::StrCat("unknown key \"", key, "\" (expected mode, max_tolerance, min_con_num, alpha, note)"));
+      return bad(absl::StrCat("unknown key \"", key,
+                              "\" (expected mode, max_tolerance, min_con_num, alpha, salience, note)"));
     }
   }
+  DropSalienceOutsideSubsequence(salience_named, &p);
   if (absl::Status st = ValidateMatchParams(p); !st.ok()) return bad(st.message());
   return p;
 }
@@ -89,7 +105,8 @@ absl::Status WriteMatchDefaults(const std::string& index_dir, const MatchParams&
   nlohmann::json j = {{"mode", std::string(MatchModeName(params.mode))},
                       {"max_tolerance", params.max_tolerance},
                       {"min_con_num", params.min_con_num},
-                      {"alpha", params.alpha}};
+                      {"alpha", params.alpha},
+                      {"salience", params.salience}};
   if (!note.empty()) j["note"] = std::string(note);
   return WriteFileAtomically(MatchDefaultsPath(index_dir), j.dump(2) + "\n");
 }

@@ -26,14 +26,21 @@ MatchParams PaperMatchParams();
 absl::string_view MatchModeName(MatchMode mode);
 std::optional<MatchMode> MatchModeFromName(absl::string_view name);
 
-// Checks ranges: max_tolerance and alpha in [0, 1], min_con_num >= 1.
+// Checks ranges: max_tolerance and alpha in [0, 1], min_con_num >= 1; and
+// that salience is asked for only in subsequence mode.
 absl::Status ValidateMatchParams(const MatchParams& params);
+
+// Salience belongs to subsequence mode: where a caller picks whole mode
+// without naming salience, the default's salience is dropped rather than
+// refused. `salience_named`: the caller set salience itself.
+void DropSalienceOutsideSubsequence(bool salience_named, MatchParams* params);
 
 // `index_dir`/query-defaults.json.
 std::string MatchDefaultsPath(const std::string& index_dir);
 // The index's defaults: BuiltInMatchDefaults() when the folder has no
 // query-defaults.json; an error naming the file when it is unreadable or
-// malformed (a missing key keeps the built-in value).
+// malformed (a missing key keeps the built-in value; "mode": "whole"
+// without "salience" turns salience off).
 absl::StatusOr<MatchParams> ReadMatchDefaults(const std::string& index_dir);
 // Parses the file's text; `file` names it in errors.
 absl::StatusOr<MatchParams> ParseMatchDefaults(absl::string_view text, absl::string_view file);

@@ -17,6 +17,7 @@
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
 #include "common/index/manifest.h"
+#include "common/search/match_defaults.h"
 #include "common/search/searcher.h"
 #include "gmock/gmock.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -40,6 +41,14 @@ using std::chrono::milliseconds;
 constexpr int kShards = 4;
 
 // ---- Requests and expectations ----
+
+// What a request that names no match constants searches with: the index's
+// defaults (it has no query-defaults.json, so the built-in ones).
+SearchOptions DefaultOptions() {
+  SearchOptions options;
+  options.match = BuiltInMatchDefaults();
+  return options;
+}
 
 v1::MotionSource StoredSource(const std::string& id, std::optional<FrameRange> range = std::nullopt) {
   v1::MotionSource s;
@@ -209,7 +218,7 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     std::string name;
     v1::SearchRequest request;
     EncodedQuery query;
-    SearchOptions options;
+    SearchOptions options = DefaultOptions();
     std::string must_find;  // a take the answer must hold
   };
   std::vector<Case> cases;
@@ -243,6 +252,7 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     c.query = StoredQuery("kick_01");
     c.options.top_n = 100;
     c.options.match.mode = MatchMode::kWhole;
+    c.options.match.salience = false;  // whole mode drops the default's salience
     c.options.exclude_ids = {"kick_01"};
     cases.push_back(c);
   }
@@ -306,8 +316,22 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     c.options.weights = *WeightsPreset("upper-body");
     c.options.weights[NodeIndex(BodyNode::kLeftHand)] = 2.5f;
     c.options.weights[NodeIndex(BodyNode::kHead)] = 0;
-    c.options.match = {0.05f, 3, 0.3f};
+    c.options.match = {0.05f, 3, 0.3f, MatchMode::kSubsequence, BuiltInMatchDefaults().salience};
     c.options.exclude_ids = {"wave_01"};
+    cases.push_back(c);
+  }
+  for (const bool salience : {false, true}) {
+    Case c;
+    c.name = absl::StrCat("salience ", salience ? "on" : "off", ", named");
+    *c.request.mutable_query() = StoredSource("kick_02");
+    c.request.mutable_match()->set_salience(salience);
+    c.request.mutable_match()->set_min_con_num(2);
+    c.request.set_top_n(30);
+    c.query = StoredQuery("kick_02");
+    c.options.top_n = 30;
+    c.options.match.salience = salience;
+    c.options.match.min_con_num = 2;
+    c.options.exclude_ids = {"kick_02"};
     cases.push_back(c);
   }
   for (const Case& c : cases) {
@@ -329,6 +353,7 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     }
     EXPECT_EQ(response.match().mode(), wire::ModeToWire(c.options.match.mode));
     EXPECT_EQ(response.match().min_con_num(), c.options.match.min_con_num);
+    EXPECT_EQ(response.match().salience(), c.options.match.salience);
   }
 }
 
@@ -491,6 +516,10 @@ TEST_F(ClusterTest, ShardServiceChecksEveryRequestItGets) {
   r = good;
   r.set_min_con_num(0);
   EXPECT_EQ(call(r).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  r = good;
+  r.set_mode(v1::MATCH_MODE_WHOLE);
+  r.set_salience(true);
+  EXPECT_THAT(call(r).error_message(), HasSubstr("salience applies to subsequence mode only"));
   r = good;
   r.set_library_id("another");
   EXPECT_EQ(call(r).error_code(), grpc::StatusCode::FAILED_PRECONDITION);

@@ -125,7 +125,7 @@ def compare(f, what, got, want):
     f.check(got.motions_searched == want["searched"],
             f"{what}: motions_searched {got.motions_searched}, the embedded index searched {want['searched']}")
     m, wm = got.match, want["match"]
-    f.check(m["mode"] == wm["mode"] and m["min_con_num"] == wm["min_con_num"]
+    f.check(m["mode"] == wm["mode"] and m["min_con_num"] == wm["min_con_num"] and m["salience"] == wm["salience"]
             and same_float(m["max_tolerance"], wm["max_tolerance"]) and same_float(m["alpha"], wm["alpha"]),
             f"{what}: the answer used {m}, the embedded index {wm}")
     got_ids, want_ids = [h.motion_id for h in got.hits], [r["motion_id"] for r in expected]
@@ -255,6 +255,11 @@ def run(args, work, f):
             ("search --motion kick_02 --match whole --min-con-num 2 --alpha 0.3",
              dict(motion_id="kick_02", mode="whole", min_con_num=2, alpha=0.3, top=6),
              ["--motion", "kick_02", "--match", "whole", "--min-con-num", "2", "--alpha", "0.3", "--top", "6"]),
+            ("search --motion kick_02 --salience off", dict(motion_id="kick_02", salience=False, top=6),
+             ["--motion", "kick_02", "--salience", "off", "--top", "6"]),
+            ("search --motion kick_02 --salience on --min-con-num 2", dict(motion_id="kick_02", salience=True,
+                                                                           min_con_num=2, top=6),
+             ["--motion", "kick_02", "--salience", "on", "--min-con-num", "2", "--top", "6"]),
         ]
         for what, kwargs, cli_args in cases:
             got = client.search(**kwargs)
@@ -270,6 +275,8 @@ def run(args, work, f):
         for what, call, code in [
             ("unknown take", lambda: client.search(motion_id="no_such_take"), "NOT_FOUND"),
             ("unknown body node", lambda: client.search(motion_id="walk_01", weights={"tail": 1}), "INVALID_ARGUMENT"),
+            ("salience in whole mode", lambda: client.search(motion_id="walk_01", mode="whole", salience=True),
+             "INVALID_ARGUMENT"),
             ("a deadline that has passed", lambda: client.search(motion_id="walk_01", timeout=1e-6), "DEADLINE_EXCEEDED"),
         ]:
             try:
