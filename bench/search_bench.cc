@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "benchmark/benchmark.h"
+#include "common/search/match_defaults.h"
 #include "common/search/searcher.h"
 
 namespace motionsearch {
@@ -65,6 +66,7 @@ void BM_Search10sQuery(benchmark::State& state) {
   SearchOptions options;
   options.top_n = 20;
   options.match.mode = state.range(0) == 0 ? MatchMode::kSubsequence : MatchMode::kWhole;
+  options.match.salience = state.range(0) == 0 && BuiltInMatchDefaults().salience;  // as an index's default search
   for (auto _ : state) benchmark::DoNotOptimize(f.index->Search(f.query, options));
   state.counters["motions"] = f.index->num_motions();
   state.SetLabel(std::string(state.range(0) == 0 ? "subsequence" : "whole") + ", query " + f.query_id +

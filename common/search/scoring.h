@@ -46,7 +46,9 @@ struct MatchParams {
   // kSubsequence only: a rewarded quasi-match gains its query pattern's
   // salience (PatternLibrary::Salience: rare patterns more, common ones
   // less) instead of 1. kWhole, the paper's reproduction, never uses it
-  // (ValidateMatchParams refuses it there).
+  // (ValidateMatchParams refuses it there). Off here, so that MatchParams{}
+  // is plain Algorithm 2; BuiltInMatchDefaults() (match_defaults.h), what a
+  // query that names nothing gets, turns it on.
   bool salience = false;
 };
 

@@ -194,7 +194,7 @@ class ClusterTest : public ::testing::Test {
     return r;
   }
   static SearchOptions UploadOptions() {
-    SearchOptions o;
+    SearchOptions o = DefaultOptions();
     o.top_n = 30;
     return o;
   }
