@@ -26,7 +26,7 @@ VerbSpec WithMatchFlags(VerbSpec spec) {
                      {"salience", "on|off", "subsequence mode: weigh each match by how rare its pattern is in the "
                                             "repository (docs/scoring.md); default: the index's"},
                      {"paper", "", "the paper's reproduction: --match whole --max-tolerance 0.02 --min-con-num 5 "
-                                   "--alpha 0.5, under any of those flags"}});
+                                   "--alpha 0.5 --salience off, under any of those flags"}});
   return spec;
 }
 

@@ -16,8 +16,8 @@
 
 namespace motionsearch {
 
-// Subsequence mode with the constants calibrated on the CMU data
-// (docs/scoring.md); the paper's are MatchParams{} with MatchMode::kWhole.
+// Subsequence mode with the paper's constants and salience on (measured on
+// the CMU data: docs/scoring.md, "Salience").
 MatchParams BuiltInMatchDefaults();
 // The paper's constants (0.02, 5, 0.5) in whole-take mode: its reproduction.
 MatchParams PaperMatchParams();
