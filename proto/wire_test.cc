@@ -230,6 +230,44 @@ TEST(WireOptionsTest, PublicRequestAppliesPresetThenWeightsAsTheCliDoes) {
   EXPECT_THAT(SearchOptionsFromRequest(bad, index_defaults).status().message(), HasSubstr("match.mode must be"));
 }
 
+TEST(WireOptionsTest, SalienceTravelsToTheShardAndIsRefusedWithWholeMode) {
+  SearchOptions o;
+  o.match.salience = true;
+  v1::ShardSearchRequest w;
+  ToWire(o, &w);
+  EXPECT_TRUE(w.salience());
+  absl::StatusOr<SearchOptions> back = SearchOptionsFromWire(w);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_TRUE(back->match.salience);
+  w.set_mode(v1::MATCH_MODE_WHOLE);
+  absl::StatusOr<SearchOptions> whole = SearchOptionsFromWire(w);
+  EXPECT_EQ(whole.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(whole.status().message(), HasSubstr("salience applies to subsequence mode only"));
+}
+
+TEST(WireOptionsTest, PublicRequestSalienceOverridesTheDefaultAndWholeModeDropsAnUnnamedOne) {
+  MatchParams index_defaults;
+  index_defaults.salience = true;
+  v1::SearchRequest r;
+  EXPECT_TRUE(SearchOptionsFromRequest(r, index_defaults)->match.salience);
+  r.mutable_match()->set_salience(false);
+  EXPECT_FALSE(SearchOptionsFromRequest(r, index_defaults)->match.salience);
+  // Whole mode without naming salience: the default's is dropped, not refused.
+  r.mutable_match()->clear_salience();
+  r.mutable_match()->set_mode(v1::MATCH_MODE_WHOLE);
+  absl::StatusOr<SearchOptions> whole = SearchOptionsFromRequest(r, index_defaults);
+  ASSERT_TRUE(whole.ok()) << whole.status();
+  EXPECT_FALSE(whole->match.salience);
+  // Named with whole mode: refused.
+  r.mutable_match()->set_salience(true);
+  EXPECT_THAT(SearchOptionsFromRequest(r, index_defaults).status().message(),
+              HasSubstr("match.salience applies to subsequence mode only"));
+  // The answer's MatchParams carries it.
+  v1::MatchParams answer;
+  ToWire(index_defaults, &answer);
+  EXPECT_TRUE(answer.has_salience() && answer.salience());
+}
+
 TEST(WireOptionsTest, WeightsMapNamesAllEighteenNodes) {
   NodeWeights w = *WeightsPreset("legs");
   v1::SearchRequest r;
