@@ -114,6 +114,30 @@ TEST_F(IndexBuildTest, EncodingANewMotionMatchesItsIndexedLists) {
   }
 }
 
+// The library's pattern counts are the repository's frequencies: with every
+// segment clustered (a small repository), each pattern's count is how many
+// indexed segments of the node carry it, over all shards.
+TEST_F(IndexBuildTest, PatternCountsAreTheIndexedSegmentsOfEachPattern) {
+  const std::string out = dir_->File("counts");
+  Build(out, 3, 2);
+  absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(out + "/" + kLibraryFileName);
+  ASSERT_TRUE(library.ok()) << library.status();
+  std::array<std::vector<uint32_t>, kNumBodyNodes> indexed;
+  for (int n = 0; n < kNumBodyNodes; ++n) indexed[n].assign(library->num_patterns(NodeAt(n)), 0);
+  for (int s = 0; s < 3; ++s) {
+    absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + ShardFileName(s, 3), library->id());
+    ASSERT_TRUE(shard.ok()) << shard.status();
+    for (const EncodedMotion& m : shard->motions) {
+      for (int n = 0; n < kNumBodyNodes; ++n) {
+        for (const PatternEntry& e : m.lists[n]) ++indexed[n][e.pattern];
+      }
+    }
+  }
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    EXPECT_EQ(library->node(NodeAt(n)).pattern_counts, indexed[n]) << NodeName(NodeAt(n));
+  }
+}
+
 TEST_F(IndexBuildTest, DamagedOrForeignFilesFailClearly) {
   const std::string out = dir_->File("damage");
   const IndexBuildReport report = Build(out, 1, 2);
