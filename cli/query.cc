@@ -45,6 +45,7 @@ const VerbSpec kSpec = WithMatchFlags({
      {"weights", "NODE=W,...", "per-node weights (default 1 each)"},
      {"preset", "NAME", "weights preset: upper-body, lower-body, arms, legs"},
      {"include-self", "", "with --motion, keep the query's own take in the results"},
+     {"no-refine", "", "rank by the pattern stage alone, without frame-level refinement (docs/refinement.md)"},
      {"rig-map", "MAP", "a rig map file for a query on another rig; repeatable"},
      {"json", "", "print the results as JSON"}}});
 
@@ -97,6 +98,7 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
     plan.parts.emplace_back(*node, *std::move(source));
   }
   plan.include_self = args.Has("include-self");
+  plan.options.refine = !args.Has("no-refine");
   plan.rig_map_paths = args.GetAll("rig-map");
   return plan;
 }
@@ -106,9 +108,11 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
 nlohmann::json HitJson(int rank, const SearchHit& h) {
   nlohmann::json nodes;
   for (int n = 0; n < kNumBodyNodes; ++n) nodes[std::string(NodeName(NodeAt(n)))] = h.node_scores[n];
-  return {{"rank", rank},         {"motion_id", h.motion_id}, {"source", h.source_path},
+  nlohmann::json j = {{"rank", rank},     {"motion_id", h.motion_id}, {"source", h.source_path},
           {"score", h.score},     {"frames", {h.frames.begin, h.frames.end}}, {"shard", h.shard},
           {"node_scores", nodes}};
+  if (h.frame_similarity) j["frame_similarity"] = *h.frame_similarity;
+  return j;
 }
 
 nlohmann::json ResultsJson(const std::vector<SearchHit>& hits, int searched) {
@@ -166,7 +170,7 @@ int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
       if (!q.ok()) return Fail(q.status().message());
       parts.push_back({node, *std::move(q)});
     }
-    query = HybridQuery(parts);
+    query = HybridQuery(parts, FeatureLayoutOf((*index)->library()));
   }
   if (!query.ok()) return Fail(query.status().message());
 

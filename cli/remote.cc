@@ -77,6 +77,7 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   wire::WeightsToWire(plan.options.weights, request.mutable_weights());
   wire::ToWire(plan.options.match, request.mutable_match());
   request.set_include_self(plan.include_self);
+  request.set_no_refine(!plan.options.refine);
   request.set_strict(strict);
   return request;
 }

@@ -22,6 +22,7 @@ add_library(motionsearch_common STATIC
   library/segment_vectors.cc
   library/pattern_library.cc
   library/library_builder.cc
+  index/frame_features.cc
   index/encoded_motion.cc
   index/shard_index.cc
   index/index_builder.cc
@@ -29,6 +30,7 @@ add_library(motionsearch_common STATIC
   search/scoring.cc
   search/query.cc
   search/searcher.cc
+  search/refine.cc
   search/weights.cc
   search/query_check.cc
   eval/metrics.cc
@@ -49,7 +51,7 @@ ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(index_test index/record_file_test.cc)
 ms_add_test(util_test util/files_test.cc)
-ms_add_test(search_test search/scoring_test.cc search/query_test.cc)
+ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/refine_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
 ms_add_test(query_check_test search/query_check_test.cc)
 ms_add_test(eval_test eval/eval_test.cc)

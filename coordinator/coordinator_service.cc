@@ -196,7 +196,7 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeQuery(const CallScope& sc
     if (!q.ok()) return q.status();
     parts.push_back({*node, *std::move(q)});
   }
-  return HybridQuery(parts);
+  return HybridQuery(parts, FeatureLayoutOf(*library_));
 }
 
 absl::StatusOr<EncodedQuery> CoordinatorService::EncodeSource(const CallScope& scope, const v1::MotionSource& source,

@@ -43,6 +43,35 @@ void ListToWire(const std::vector<PatternEntry>& list, v1::PatternList* out) {
   }
 }
 
+void FeaturesToWire(const FrameFeatures& features, v1::FrameFeatures* out) {
+  out->set_fps(features.fps);
+  out->set_dims(features.dims);
+  out->set_codes(reinterpret_cast<const char*>(features.codes.data()), features.codes.size());
+}
+
+// Sizes only: the library's layout and rate are CheckEncodedQuery's and the
+// stored take's row count CheckMotionPatterns's.
+absl::StatusOr<FrameFeatures> FeaturesFromWire(const v1::FrameFeatures& features, absl::string_view field) {
+  const int dims = features.dims();
+  const size_t size = features.codes().size();
+  if (dims < 0 || dims > kMaxFeatureDims) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ".dims must be from 0 to ", kMaxFeatureDims, ", found ", dims));
+  }
+  if (dims == 0 ? size != 0 : size % dims != 0) {
+    return absl::InvalidArgumentError(absl::StrCat(field, ".codes holds ", size, " bytes, not a whole number of frames of ",
+                                                   dims, " values"));
+  }
+  if (size != 0 && !(std::isfinite(features.fps()) && features.fps() > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(field, ".fps must be a positive rate, found ", features.fps()));
+  }
+  FrameFeatures out;
+  out.fps = features.fps();
+  out.dims = dims;
+  out.codes.assign(features.codes().begin(), features.codes().end());
+  return out;
+}
+
 }  // namespace
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
@@ -87,6 +116,7 @@ void ToWire(const SearchHit& hit, v1::SearchHit* out) {
   out->mutable_frames()->set_end(hit.frames.end);
   out->mutable_node_scores()->Assign(hit.node_scores.begin(), hit.node_scores.end());
   out->set_shard(hit.shard);
+  if (hit.frame_similarity) out->set_frame_similarity(*hit.frame_similarity);
 }
 
 absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
@@ -101,6 +131,13 @@ absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
   out.frames = {hit.frames().begin(), hit.frames().end()};
   std::copy(hit.node_scores().begin(), hit.node_scores().end(), out.node_scores.begin());
   out.shard = hit.shard();
+  if (hit.has_frame_similarity()) {
+    if (absl::Status st = CheckUnitRange(hit.frame_similarity(), absl::StrCat("frame_similarity of hit ", hit.motion_id()));
+        !st.ok()) {
+      return st;
+    }
+    out.frame_similarity = hit.frame_similarity();
+  }
   return out;
 }
 
@@ -120,6 +157,7 @@ void ToWire(const EncodedMotion& motion, int shard, v1::Motion* out) {
   ToWire(motion.info, shard, out->mutable_info());
   out->clear_lists();
   for (const std::vector<PatternEntry>& list : motion.lists) ListToWire(list, out->add_lists());
+  FeaturesToWire(motion.features, out->mutable_features());
 }
 
 absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion) {
@@ -134,6 +172,10 @@ absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion) {
     list.reserve(motion.lists(n).entries_size());
     for (const v1::PatternEntry& e : motion.lists(n).entries()) list.push_back({e.pattern(), e.begin(), e.end()});
   }
+  absl::StatusOr<FrameFeatures> features =
+      FeaturesFromWire(motion.features(), absl::StrCat("features of motion ", motion.info().id()));
+  if (!features.ok()) return features.status();
+  out.features = *std::move(features);
   return out;
 }
 
@@ -144,6 +186,14 @@ void ToWire(const EncodedQuery& query, v1::EncodedQuery* out) {
     w->mutable_entries()->Reserve(static_cast<int>(list.size()));
     for (int32_t p : list) w->add_entries()->set_pattern(p);
   }
+  if (query.features.empty()) {
+    out->clear_features();
+    out->clear_feature_frames();
+    return;
+  }
+  FeaturesToWire(query.features, out->mutable_features());
+  out->mutable_feature_frames()->set_begin(query.feature_frames.begin);
+  out->mutable_feature_frames()->set_end(query.feature_frames.end);
 }
 
 absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query) {
@@ -153,6 +203,15 @@ absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query) {
     out.lists[n].reserve(query.lists(n).entries_size());
     for (const v1::PatternEntry& e : query.lists(n).entries()) out.lists[n].push_back(e.pattern());
   }
+  absl::StatusOr<FrameFeatures> features = FeaturesFromWire(query.features(), "query features");
+  if (!features.ok()) return features.status();
+  out.features = *std::move(features);
+  const v1::FrameRange& f = query.feature_frames();
+  if (f.begin() < 0 || f.end() < f.begin()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("query feature_frames ", f.begin(), ":", f.end(), " is not a range: expected 0 <= begin <= end"));
+  }
+  out.feature_frames = {f.begin(), f.end()};
   return out;
 }
 
@@ -183,6 +242,7 @@ void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out) {
   out->set_min_con_num(options.match.min_con_num);
   out->set_alpha(options.match.alpha);
   out->mutable_exclude_ids()->Assign(options.exclude_ids.begin(), options.exclude_ids.end());
+  out->set_refine(options.refine);
 }
 
 absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request) {
@@ -203,6 +263,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
   out.match = {request.max_tolerance(), request.min_con_num(), request.alpha()};
   if (absl::Status st = CheckMatch(out.match); !st.ok()) return st;
   out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
+  out.refine = request.refine();
   return out;
 }
 
@@ -226,6 +287,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& 
   if (!match.ok()) return match.status();
   out.match = *match;
   out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
+  out.refine = !request.no_refine();
   return out;
 }
 

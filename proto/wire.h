@@ -45,6 +45,11 @@ absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit);
 void ToWire(const MotionInfo& info, int shard, v1::MotionInfo* out);
 MotionInfo InfoFromWire(const v1::MotionInfo& info);
 
+// Per-frame features travel with a motion and a query: InvalidArgument
+// naming the field for dims outside [0, kMaxFeatureDims], codes that are not
+// whole frames, a rate that is not positive, or (for a query) feature_frames
+// that are no range. Their layout is checked against the library by
+// CheckEncodedQuery and CheckMotionPatterns (common/search/query_check.h).
 void ToWire(const EncodedMotion& motion, int shard, v1::Motion* out);
 absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion);
 
@@ -59,15 +64,15 @@ absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match);
 void WeightsToWire(const NodeWeights& weights, google::protobuf::Map<std::string, float>* out);
 
 // What a shard needs besides the library id and the query: top_n, the 18
-// weights, the match parameters and the excluded ids.
+// weights, the match parameters, the excluded ids and whether to refine.
 void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out);
 // Checks top_n in [1, 100000], weights 18 long (or empty: all 1) and each in
 // [0, kMaxNodeWeight], and the match parameters' ranges.
 absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request);
 
 // The options of a public SearchRequest: top_n (0 = 10), the preset, then
-// the weights map, the match parameters and exclude_ids, as `motionsearch
-// query` reads its flags. The query's own take (include_self) is the
+// the weights map, the match parameters, exclude_ids and no_refine, as
+// `motionsearch query` reads its flags. The query's own take (include_self) is the
 // caller's to add, since only it knows the query.
 absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request);
 

@@ -18,10 +18,17 @@ absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, cons
   }
   EncodedMotion out;
   out.info = info;
+  const FeatureLayout layout = FeatureLayoutOf(library);
+  out.features = EmptyFeatures(layout, static_cast<int>(features.rows()), params.canonical_fps);
   for (int i = 0; i < kNumBodyNodes; ++i) {
     const BodyNode node = NodeAt(i);
     const NodeModel& model = library.node(node);
     const Eigen::MatrixXf projected = model.frame_pca.Project(NodeFrames(features, node));
+    // The frame projections are at hand here, for the segmenter: the
+    // refinement features are their leading dimensions.
+    for (int g = 0; g < kFeatureGroups; ++g) {
+      if (kFeatureGroupNodes[g] == node) QuantizeGroup(projected, g, layout, &out.features);
+    }
     const std::vector<int> cuts =
         given_cuts != nullptr ? (*given_cuts)[i] : SegmentNode(projected, node, params);
     const int length = model.reference_length;

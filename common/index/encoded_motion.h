@@ -1,6 +1,7 @@
 // A motion as the index keeps it: per body node, its pattern index list —
 // the pattern of every segment, with the segment's frame range in the
-// source take (the paper's section 3.3). Encoding one motion against an
+// source take (the paper's section 3.3) — and its compact per-frame features
+// at the canonical rate (frame_features.h), for frame-level refinement. Encoding one motion against an
 // existing library needs no re-clustering: it is how motions are indexed,
 // how new ones are ingested, and how queries are prepared.
 // Thread-safety: EncodeMotion may run on many threads against one library.
@@ -16,6 +17,7 @@
 #include "common/body/hierarchy.h"
 #include "common/body/features.h"
 #include "common/body/rig_map.h"
+#include "common/index/frame_features.h"
 #include "common/library/pattern_library.h"
 #include "common/library/segment_vectors.h"
 #include "common/motion/motion.h"
@@ -44,6 +46,8 @@ struct MotionInfo {
 struct EncodedMotion {
   MotionInfo info;
   std::array<std::vector<PatternEntry>, kNumBodyNodes> lists;
+  // One row per canonical frame, CanonicalFrameCount(info.num_frames, info.fps, canonical_fps) rows.
+  FrameFeatures features;
 
   bool operator==(const EncodedMotion&) const = default;
 };

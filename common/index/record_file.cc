@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <bit>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <optional>
 #include <set>
@@ -336,6 +337,8 @@ void ByteWriter::Floats(const float* data, size_t n) {
   for (size_t i = 0; i < n; ++i) F32(data[i]);
 }
 
+void ByteWriter::Bytes(const void* data, size_t n) { bytes_.append(static_cast<const char*>(data), n); }
+
 // ---------------------------------------------------------------- ByteReader
 
 bool ByteReader::Need(size_t n, absl::string_view what) {
@@ -438,6 +441,13 @@ bool ByteReader::Floats(float* data, size_t n, absl::string_view what) {
     data[i] = std::bit_cast<float>(static_cast<uint32_t>(LoadLittleEndian(bytes_.data() + pos_, sizeof(float))));
     pos_ += sizeof(float);
   }
+  return true;
+}
+
+bool ByteReader::Bytes(void* data, size_t n, absl::string_view what) {
+  if (!Need(n, what)) return false;
+  std::memcpy(data, bytes_.data() + pos_, n);
+  pos_ += n;
   return true;
 }
 

@@ -24,7 +24,8 @@ namespace motionsearch {
 
 // Bumped whenever any byte layout changes, of the container or of a kind's
 // sections. Readers accept 1 up to this; a newer file is FailedPrecondition.
-inline constexpr uint32_t kIndexFormatVersion = 1;
+// 2: shard motions carry per-frame features (docs/index-format.md).
+inline constexpr uint32_t kIndexFormatVersion = 2;
 
 // Limits a reader enforces before allocating anything, so that a corrupted
 // count fails cleanly; WriteRecordFile refuses a RecordFile beyond them.
@@ -80,6 +81,7 @@ class ByteWriter {
   void Varint(uint64_t v);           // LEB128, shortest form, 1 to 10 bytes
   void String(absl::string_view s);  // varint length, then the bytes
   void Floats(const float* data, size_t n);  // n x F32, no length
+  void Bytes(const void* data, size_t n);    // n raw bytes, no length
   const std::string& bytes() const { return bytes_; }
   std::string Take() { return std::move(bytes_); }
 
@@ -103,6 +105,7 @@ class ByteReader {
   // Rejects a length over `max_size` before allocating.
   bool String(std::string* s, absl::string_view what, size_t max_size);
   bool Floats(float* data, size_t n, absl::string_view what);
+  bool Bytes(void* data, size_t n, absl::string_view what);
   // Records a semantic error (e.g. a count out of range) in the same form.
   // Returns false, so that `return reader.Fail(...)` reads naturally.
   bool Fail(absl::string_view message);

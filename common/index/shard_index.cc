@@ -31,6 +31,32 @@ void WriteMotion(const EncodedMotion& m, ByteWriter* w) {
       previous_end = e.end;
     }
   }
+  w->F64(m.features.fps);
+  w->Varint(static_cast<uint64_t>(m.features.dims));
+  w->Varint(static_cast<uint64_t>(m.features.num_frames()));
+  w->Bytes(m.features.codes.data(), m.features.codes.size());
+}
+
+// The features after the lists: their rate, values per frame, frame count,
+// then the codes. Sizes are checked here; the library's layout, rate and the
+// row count the take's frames make at that rate are checked when the shard
+// meets its library (CheckMotionPatterns).
+bool ReadFeatures(ByteReader* r, EncodedMotion* m) {
+  uint64_t dims = 0, frames = 0;
+  if (!r->F64(&m->features.fps, "feature rate") || !r->Varint(&dims, "feature dims") ||
+      !r->Varint(&frames, "feature frame count")) {
+    return false;
+  }
+  if (dims > kMaxFeatureDims) return r->Fail(absl::StrCat("feature dims ", dims, " above the limit of ", kMaxFeatureDims));
+  if ((dims == 0) != (frames == 0)) {
+    return r->Fail(absl::StrCat("features of ", frames, " frames with ", dims, " values each"));
+  }
+  if (frames > kMaxEntries || frames * dims > r->remaining()) {
+    return r->Fail(absl::StrCat("features of ", frames, " frames x ", dims, " values beyond the data"));
+  }
+  m->features.dims = static_cast<int>(dims);
+  m->features.codes.resize(frames * dims);
+  return r->Bytes(m->features.codes.data(), m->features.codes.size(), "feature codes");
 }
 
 bool ReadMotion(ByteReader* r, EncodedMotion* m) {
@@ -60,7 +86,7 @@ bool ReadMotion(ByteReader* r, EncodedMotion* m) {
       previous_end = end;
     }
   }
-  return true;
+  return ReadFeatures(r, m);
 }
 
 }  // namespace
@@ -99,6 +125,12 @@ absl::StatusOr<ShardIndex> ShardFromRecord(const RecordFile& record, const std::
   const RecordSection* meta = record.Find("meta");
   const RecordSection* motions = record.Find("motions");
   if (meta == nullptr || motions == nullptr) return absl::DataLossError(absl::StrCat(file, ": missing sections"));
+  // Version 1 shards have no per-frame features, which searching needs.
+  if (record.version < kIndexFormatVersion) {
+    return absl::FailedPreconditionError(absl::StrCat(file, ": format version ", record.version,
+                                                      " has no per-frame features (version ", kIndexFormatVersion,
+                                                      " added them); rebuild the index with this motion-search"));
+  }
   ShardIndex shard;
   ByteReader r(meta->bytes, absl::StrCat(file, " section 'meta'"));
   uint32_t index = 0, count = 0;

@@ -1,5 +1,7 @@
 #include "common/search/query.h"
 
+#include <algorithm>
+
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 
@@ -26,6 +28,50 @@ Motion SliceFrames(const Motion& motion, int begin, int end) {
   const size_t nj = motion.skeleton.num_joints();
   out.rotations.assign(motion.rotations.begin() + begin * nj, motion.rotations.begin() + end * nj);
   out.translations.assign(motion.translations.begin() + begin * nj, motion.translations.begin() + end * nj);
+  return out;
+}
+
+// The part that gives `node` its lists in a hybrid: the deepest one above it.
+const QueryPart* PartFor(BodyNode node, const std::vector<QueryPart>& parts) {
+  const QueryPart* best = nullptr;
+  for (const QueryPart& p : parts) {
+    if (IsUnder(node, p.node) && (best == nullptr || NodeLevel(p.node) > NodeLevel(best->node))) best = &p;
+  }
+  return best;
+}
+
+// HybridQuery's features (query.h): each group's columns from the part that
+// gives its node, or none when those parts differ in shape.
+FrameFeatures HybridFeatures(const std::vector<QueryPart>& parts, const FeatureLayout& layout, FrameRange* frames) {
+  std::array<const FrameFeatures*, kFeatureGroups> source{};
+  const FrameFeatures* shape = nullptr;
+  for (int g = 0; g < kFeatureGroups; ++g) {
+    const QueryPart* part = PartFor(kFeatureGroupNodes[g], parts);
+    if (part == nullptr) continue;
+    const FrameFeatures& f = part->query.features;
+    if (f.empty() || f.dims != layout.total_dims) {
+      *frames = {};
+      return {};
+    }
+    if (shape == nullptr) {
+      shape = &f;
+      *frames = part->query.feature_frames;
+    } else if (f.fps != shape->fps || f.num_frames() != shape->num_frames()) {
+      *frames = {};
+      return {};
+    }
+    source[g] = &f;
+  }
+  if (shape == nullptr) return {};
+  FrameFeatures out = *shape;
+  std::fill(out.codes.begin(), out.codes.end(), 0);
+  for (int g = 0; g < kFeatureGroups; ++g) {
+    if (source[g] == nullptr) continue;
+    for (int f = 0; f < out.num_frames(); ++f) {
+      const size_t at = static_cast<size_t>(f) * out.dims + layout.offset[g];
+      std::copy_n(source[g]->codes.begin() + at, layout.dims[g], out.codes.begin() + at);
+    }
+  }
   return out;
 }
 
@@ -63,7 +109,9 @@ absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const Resolve
   absl::StatusOr<EncodedMotion> encoded =
       EncodeMotion(whole ? motion : SliceFrames(motion, r->begin, r->end), rig, library);
   if (!encoded.ok()) return encoded.status();
-  return QueryFromEncoded(*encoded, std::nullopt);
+  absl::StatusOr<EncodedQuery> q = QueryFromEncoded(*encoded, std::nullopt);
+  if (q.ok()) q->feature_frames = *r;  // the slice's rows, in the file's frames
+  return q;
 }
 
 absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const std::optional<FrameRange>& range) {
@@ -75,18 +123,28 @@ absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const
       if (e.end > r->begin && e.begin < r->end) q.lists[n].push_back(e.pattern);
     }
   }
+  // The rows whose times fall in the range: exactly the range, unlike the
+  // lists, which keep every segment that overlaps it.
+  const double fps = motion.features.fps;
+  if (!motion.features.empty() && fps > 0) {
+    q.features = SliceFeatures(motion.features, CanonicalFrameAt(r->begin, motion.info.fps, fps),
+                               CanonicalFrameAt(r->end, motion.info.fps, fps));
+    q.feature_frames = *r;
+  }
   return q;
 }
 
 EncodedQuery HybridQuery(const std::vector<QueryPart>& parts) {
   EncodedQuery q;
   for (int n = 0; n < kNumBodyNodes; ++n) {
-    const QueryPart* best = nullptr;
-    for (const QueryPart& p : parts) {
-      if (IsUnder(NodeAt(n), p.node) && (best == nullptr || NodeLevel(p.node) > NodeLevel(best->node))) best = &p;
-    }
-    if (best != nullptr) q.lists[n] = best->query.lists[n];
+    if (const QueryPart* best = PartFor(NodeAt(n), parts)) q.lists[n] = best->query.lists[n];
   }
+  return q;
+}
+
+EncodedQuery HybridQuery(const std::vector<QueryPart>& parts, const FeatureLayout& layout) {
+  EncodedQuery q = HybridQuery(parts);
+  q.features = HybridFeatures(parts, layout, &q.feature_frames);
   return q;
 }
 

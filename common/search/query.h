@@ -34,6 +34,12 @@ struct EncodedQuery {
   // frames (the file's, or the stored take's): how a hit reports the part of
   // the query it matched. Empty when unknown (a query built by hand).
   std::array<std::vector<FrameRange>, kNumBodyNodes> frames;
+  // The query's per-frame features at the canonical rate, for frame-level
+  // refinement (docs/refinement.md), and the query's own frames they cover.
+  // Empty for a query that has none (a query built by hand, or a hybrid
+  // whose parts differ in length).
+  FrameFeatures features;
+  FrameRange feature_frames;
   bool operator==(const EncodedQuery&) const = default;
 };
 
@@ -54,11 +60,21 @@ absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const
 // its own query. A node under several parts takes the deepest one's; nodes
 // under none (such as whole_body when the parts are upper_body and
 // lower_body) get empty lists, which score 0.
+// This form has no per-frame features: the hybrid is not refined.
 struct QueryPart {
   BodyNode node;
   EncodedQuery query;
 };
 EncodedQuery HybridQuery(const std::vector<QueryPart>& parts);
+// The same with features, in the library's `layout`, following the same rule
+// per feature group (level-3 node): a group takes the columns of the part
+// that gives its node its lists, and a group under no part is zero
+// (refinement leaves it out, as that node's lists are empty). Frame i of the
+// hybrid is frame i of every part, which only means one motion when the parts
+// have as many frames: when the parts that give groups differ in frame count
+// (or one has no features), the hybrid has none and is not refined.
+// feature_frames are the first such part's.
+EncodedQuery HybridQuery(const std::vector<QueryPart>& parts, const FeatureLayout& layout);
 
 }  // namespace motionsearch
 

@@ -19,6 +19,12 @@ absl::Status CheckEncodedQuery(const EncodedQuery& query, const PatternLibrary& 
     }
     table_entries += static_cast<int64_t>(patterns) * static_cast<int64_t>(list.size());
   }
+  const FeatureLayout layout = FeatureLayoutOf(library);
+  if (absl::Status st = CheckFeatureShape(query.features, layout, library.params().canonical_fps,
+                                        query.features.num_frames(), /*allow_empty=*/true);
+      !st.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("query features: ", st.message()));
+  }
   if (table_entries > kMaxQueryTableEntries) {
     return absl::InvalidArgumentError(absl::StrCat("the query is too long: scoring it needs ", table_entries,
                                                    " table entries, more than the limit of ", kMaxQueryTableEntries,
@@ -36,6 +42,14 @@ absl::Status CheckMotionPatterns(const EncodedMotion& motion, const PatternLibra
                                                 NodeName(NodeAt(n)), ", which has ", patterns));
       }
     }
+  }
+  const int rows =
+      CanonicalFrameCount(motion.info.num_frames, motion.info.fps, library.params().canonical_fps);
+  if (absl::Status st = CheckFeatureShape(motion.features, FeatureLayoutOf(library), library.params().canonical_fps, rows,
+                                        /*allow_empty=*/false);
+      !st.ok()) {
+    return absl::DataLossError(absl::StrCat("motion ", motion.info.id, " (", motion.info.num_frames, " frames at ",
+                                            motion.info.fps, " fps): ", st.message()));
   }
   return absl::OkStatus();
 }

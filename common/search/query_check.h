@@ -21,11 +21,15 @@ inline constexpr int64_t kMaxQueryTableEntries = int64_t{1} << 26;
 
 // InvalidArgument naming the node and position of a pattern id outside
 // [0, library.num_patterns(node)), or saying how far over the bound the query is.
+// Also checks the query's per-frame features: none, or the library's
+// layout (InvalidArgument naming the features otherwise).
 absl::Status CheckEncodedQuery(const EncodedQuery& query, const PatternLibrary& library);
 
 // DataLoss naming the motion and node when a stored motion's lists name a
 // pattern the library lacks (a shard file made by hand, or for another
-// library under the same id), before a searcher scores it.
+// library under the same id), or naming the motion when its per-frame
+// features are not in the library's layout or not one row per canonical
+// frame, before a searcher scores it.
 absl::Status CheckMotionPatterns(const EncodedMotion& motion, const PatternLibrary& library);
 
 }  // namespace motionsearch

@@ -103,6 +103,7 @@ PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& qu
     out.tables[n] = MakeQueryTable(query.lists[n], map);
     out.entry_gains[n] = EntryGains(out.tables[n], options.weights[n], options.match.max_tolerance);
   }
+  out.refine = PrepareRefineQuery(library, query, options.weights);
   return out;
 }
 
@@ -165,6 +166,15 @@ std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const Se
 }
 
 std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const SearchOptions& options) const {
+  if (ShouldRefine(query.refine, options)) {
+    // The pattern stage's best candidates (this function without
+    // refinement), then aligned frame by frame and re-ranked.
+    SearchOptions candidates = options;
+    candidates.top_n = RefineCandidateCount(options.top_n);
+    candidates.refine = false;
+    return RefineAndRank(query.refine, Search(query, candidates), options,
+                         [this](const std::string& id) { return FindMotion(id); });
+  }
   if (options.top_n <= 0) return {};
   const size_t top_n = static_cast<size_t>(options.top_n);
   std::vector<uint32_t> order;

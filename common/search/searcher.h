@@ -19,6 +19,7 @@
 #include "common/index/shard_index.h"
 #include "common/library/pattern_library.h"
 #include "common/search/query.h"
+#include "common/search/refine.h"
 #include "common/search/scoring.h"
 
 namespace motionsearch {
@@ -39,6 +40,9 @@ struct SearchOptions {
     FrameRange frames;
   };
   std::vector<ExcludedRegion> exclude_regions;
+  // Frame-level refinement of the best candidates (refine.h,
+  // docs/refinement.md); only in MatchMode::kSubsequence.
+  bool refine = true;
 
   SearchOptions() { weights.fill(1.0f); }
 };
@@ -51,6 +55,9 @@ struct SearchHit {
   FrameRange query_frames;                 // the part of the query that matched there, in its frames
   std::array<float, kNumBodyNodes> node_scores{};  // after propagation
   int shard = 0;
+  // Set when the hit was refined: how closely the query's frames align with
+  // the take's there, in [0, 1] (`score` then blends it with the pattern stage's).
+  std::optional<float> frame_similarity;
 };
 
 // Ranks `a` before `b`.
@@ -66,6 +73,7 @@ struct PreparedQuery {
   std::array<std::vector<int>, kNumBodyNodes> fail;
   std::array<QueryTable, kNumBodyNodes> tables;  // empty for switched-off nodes
   std::array<std::vector<double>, kNumBodyNodes> entry_gains;
+  RefineQuery refine;  // inactive when the query has no features to align
 };
 PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& query, const SearchOptions& options);
 

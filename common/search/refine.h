@@ -1,0 +1,126 @@
+// Frame-level refinement (docs/refinement.md): the pattern stage ranks takes
+// by their pattern index lists, whose segment boundaries a re-encoded excerpt
+// does not share with its source take, so its best candidates and their
+// frame ranges are only roughly right. Refinement aligns the query's
+// per-frame features (frame_features.h) with each candidate take's, around
+// the candidate's region, by subsequence dynamic time warping, and re-ranks
+// the candidates by a score that combines both stages.
+//
+// The alignment: the whole query against a stretch of the take chosen by the
+// alignment (open begin and end in the take), with the steps (1,1), (1,2) and
+// (2,1) (query frames, take frames), so the take may run from half to twice
+// the query's tempo. Every query frame is charged exactly once (the (2,1)
+// step charges both query frames it covers, the (1,2) step skips a take
+// frame), so a path's cost divided by the query's length is its mean cost
+// per query frame, and the dynamic program that minimizes the sum minimizes
+// that mean. O(window x query) time, O(window) memory.
+//
+// Pure functions; thread-safe; deterministic (no threads, fixed order of
+// every float operation), so a shard and the embedded engine agree bit for bit.
+#ifndef MOTIONSEARCH_COMMON_SEARCH_REFINE_H_
+#define MOTIONSEARCH_COMMON_SEARCH_REFINE_H_
+
+#include <array>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "absl/types/span.h"
+#include "common/body/hierarchy.h"
+#include "common/index/encoded_motion.h"
+#include "common/library/pattern_library.h"
+#include "common/search/query.h"
+
+namespace motionsearch {
+
+struct SearchHit;      // searcher.h, which includes this file
+struct SearchOptions;
+
+// The pattern stage hands refinement its best max(top_n, this) takes.
+inline constexpr int kRefineCandidates = 32;
+// Queries longer than this many canonical frames (60 s at 30 fps) are not
+// refined: the alignment's cost grows with the square of the query's length.
+inline constexpr int kMaxRefineQueryFrames = 1800;
+// A mean aligned cost of this share of what two unrelated frames differ by
+// (twice the features' variance) gives a frame similarity of 1/e.
+inline constexpr double kSimilarityCostShare = 0.25;
+
+// How the final score combines the pattern stage's score p (clamped to
+// [0, 1]) and the frame similarity s: both are 1 for the query itself.
+enum class ScoreBlend {
+  kProduct,  // p * s
+  kMean,     // (p + s) / 2
+};
+inline constexpr ScoreBlend kDefaultScoreBlend = ScoreBlend::kProduct;
+
+// The query's features made ready to align: the codes of the feature groups
+// that take part, dequantized and scaled so that a squared Euclidean
+// distance between two frames is the weighted mean of the groups' squared
+// distances in frame-PCA units. Inactive (no frames) when the query has no
+// features, is longer than kMaxRefineQueryFrames, or no group takes part.
+struct RefineQuery {
+  int frames = 0;
+  std::vector<int> columns;   // the FrameFeatures columns that take part
+  std::vector<float> scale;   // per such column: code -> scaled value
+  std::vector<float> values;  // frames x columns.size()
+  double unrelated_cost = 0;  // the expected cost of two unrelated frames
+  FrameRange query_frames;    // the query's own frames the rows cover
+  bool active() const { return frames > 0; }
+  int dims() const { return static_cast<int>(columns.size()); }
+};
+
+// A feature group takes part when its level-3 node has a weight above 0 and
+// the query has a pattern list for it (a hybrid's uncovered groups have none).
+RefineQuery PrepareRefineQuery(const PatternLibrary& library, const EncodedQuery& query,
+                               const std::array<float, kNumBodyNodes>& weights);
+
+// The best alignment of the whole query (n x dims values) with a stretch of
+// the take (m x dims), both row-major.
+struct SubsequenceMatch {
+  bool found = false;  // false when m is too short for the query at 2x tempo
+  int begin = 0;       // the take's rows [begin, end)
+  int end = 0;
+  double cost = 0;     // sum over query frames of the squared distance
+};
+SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims);
+
+// The stretch of the take to align in: `region` (in the take's frames)
+// widened by `pad` frames on each side, clipped to the take, and kept clear of
+// `excluded` ranges: of the excluded-free parts, the one that overlaps the
+// widened region most (the earliest on a tie). Empty when none is left.
+FrameRange AlignmentWindow(FrameRange region, int pad, int take_frames, absl::Span<const FrameRange> excluded);
+
+struct Refinement {
+  bool aligned = false;
+  FrameRange frames;       // where the query aligned, in the take's frames
+  double mean_cost = 0;    // per query frame
+  float similarity = 0;    // exp(-mean_cost / (kSimilarityCostShare * unrelated_cost)), in [0, 1]
+};
+// Aligns `query` with `take` around `region` (the pattern stage's range, in
+// the take's frames), padded by the query's length, avoiding `excluded`.
+Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, FrameRange region,
+                           absl::Span<const FrameRange> excluded);
+
+// In [0, 1].
+float BlendScores(float pattern_score, float frame_similarity, ScoreBlend blend);
+
+// Whether a search with `options` refines: in MatchMode::kSubsequence with
+// options.refine, for a query that has features to align.
+bool ShouldRefine(const RefineQuery& query, const SearchOptions& options);
+// How many pattern-stage candidates a search for `top_n` refines.
+int RefineCandidateCount(int top_n);
+
+// Refines every candidate (a pattern-stage ranking of one shard), re-ranks
+// them by the blended score (then id, as HitBefore) and keeps the top
+// options.top_n. A hit's score becomes the blend, its frames the aligned
+// range and its query_frames the query's; node_scores stay the pattern
+// stage's. `find` gives the stored take of a hit's id (never nullptr for a
+// candidate). Excluded regions of a take keep its window clear of them.
+std::vector<SearchHit> RefineAndRank(const RefineQuery& query, std::vector<SearchHit> candidates,
+                                     const SearchOptions& options,
+                                     const std::function<const EncodedMotion*(const std::string&)>& find,
+                                     ScoreBlend blend = kDefaultScoreBlend);
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_SEARCH_REFINE_H_
