@@ -20,3 +20,9 @@ target_compile_definitions(cluster_bench PRIVATE
   MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
   MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
 add_dependencies(cluster_bench motionsearch-shard motionsearch-coordinator)
+
+# The excerpt experiment of docs/refinement.md: re-encoded excerpts (and tempo
+# versions) of an index's takes, searched for their source, refined or not.
+#   bench/excerpt_eval --index DIR [--rig-map MAP]...
+add_executable(excerpt_eval excerpt_eval.cc)
+target_link_libraries(excerpt_eval PRIVATE motionsearch_common)

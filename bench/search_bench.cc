@@ -1,5 +1,7 @@
 // Query latency of the embedded engine on one core: a 10-second query (the
-// first 10 s of a stored take) against every motion of an index folder.
+// first 10 s of a stored take) against every motion of an index folder, with
+// frame-level refinement (argument 1, the default) and without (0), and the
+// memory the refinement's per-frame features take.
 //   MS_BENCH_INDEX=DIR build/bench/search_bench
 // DIR is an index built by `motionsearch index` (of data/cmu, say, or of the
 // 1.77M-frame set that motionsearch-grow makes).
@@ -55,6 +57,23 @@ const Fixture& Load() {
   return *fixture;
 }
 
+// What the per-frame features of every stored motion hold: canonical
+// frames, source frames and the bytes of their codes.
+struct FeatureMemory {
+  double canonical_frames = 0, source_frames = 0, code_bytes = 0;
+};
+FeatureMemory MeasureFeatures(const EmbeddedIndex& index) {
+  FeatureMemory m;
+  for (const auto& shard : index.shards()) {
+    for (const EncodedMotion& motion : shard->shard().motions) {
+      m.canonical_frames += motion.features.num_frames();
+      m.source_frames += motion.info.num_frames;
+      m.code_bytes += static_cast<double>(motion.features.codes.size());
+    }
+  }
+  return m;
+}
+
 void BM_Search10sQuery(benchmark::State& state) {
   const Fixture& f = Load();
   if (!f.error.empty()) {
@@ -63,11 +82,16 @@ void BM_Search10sQuery(benchmark::State& state) {
   }
   SearchOptions options;
   options.top_n = 20;
+  options.refine = state.range(0) != 0;
   for (auto _ : state) benchmark::DoNotOptimize(f.index->Search(f.query, options));
+  const FeatureMemory memory = MeasureFeatures(*f.index);
   state.counters["motions"] = f.index->num_motions();
-  state.SetLabel("query " + f.query_id + " frames 0:10s");
+  state.counters["feature_MB"] = memory.code_bytes / 1e6;
+  state.counters["B/canonical_frame"] = memory.code_bytes / memory.canonical_frames;
+  state.counters["B/source_frame"] = memory.code_bytes / memory.source_frames;
+  state.SetLabel("query " + f.query_id + " frames 0:10s" + (options.refine ? ", refined" : ", pattern stage only"));
 }
-BENCHMARK(BM_Search10sQuery)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Search10sQuery)->ArgName("refine")->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace motionsearch

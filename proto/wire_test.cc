@@ -2,6 +2,7 @@
 
 #include <bit>
 #include <cmath>
+#include <functional>
 #include <limits>
 
 #include "gmock/gmock.h"
@@ -94,6 +95,104 @@ TEST(WireQueryTest, RoundTripAndListCount) {
   EXPECT_EQ(*back, q);
   w.add_lists();
   EXPECT_THAT(QueryFromWire(w).status().message(), HasSubstr("query lists must have 18 entries"));
+}
+
+FrameFeatures SampleFeatures(int frames, int dims) {
+  FrameFeatures f;
+  f.fps = 30;
+  f.dims = dims;
+  for (int i = 0; i < frames * dims; ++i) f.codes.push_back(static_cast<int8_t>((i * 37) % 255 - 127));
+  return f;
+}
+
+TEST(WireFeaturesTest, MotionAndQueryCarryTheirFeaturesByteForByte) {
+  EncodedMotion m;
+  m.info = {"run_02", "takes/run_02.bvh", 120, 41};
+  m.features = SampleFeatures(11, 20);
+  v1::Motion wm;
+  ToWire(m, 0, &wm);
+  v1::Motion parsed;
+  ASSERT_TRUE(parsed.ParseFromString(wm.SerializeAsString()));
+  absl::StatusOr<EncodedMotion> motion = MotionFromWire(parsed);
+  ASSERT_TRUE(motion.ok()) << motion.status();
+  EXPECT_EQ(motion->features, m.features);
+
+  EncodedQuery q;
+  q.features = SampleFeatures(7, 20);
+  q.feature_frames = {28, 56};
+  v1::EncodedQuery wq;
+  ToWire(q, &wq);
+  absl::StatusOr<EncodedQuery> query = QueryFromWire(wq);
+  ASSERT_TRUE(query.ok()) << query.status();
+  EXPECT_EQ(*query, q);
+  // No features: nothing on the wire, none back.
+  ToWire(EncodedQuery(), &wq);
+  EXPECT_FALSE(wq.has_features());
+  EXPECT_TRUE(QueryFromWire(wq)->features.empty());
+}
+
+TEST(WireFeaturesTest, MalformedFeaturesAreRejectedNamingTheField) {
+  EncodedQuery q;
+  q.features = SampleFeatures(7, 20);
+  q.feature_frames = {0, 7};
+  struct Case {
+    std::function<void(v1::EncodedQuery*)> damage;
+    std::string says;
+  };
+  const std::vector<Case> cases = {
+      {[](v1::EncodedQuery* w) { w->mutable_features()->mutable_codes()->pop_back(); },
+       "query features.codes holds 139 bytes, not a whole number of frames of 20 values"},
+      {[](v1::EncodedQuery* w) { w->mutable_features()->set_dims(-1); }, "query features.dims must be from 0 to 64"},
+      {[](v1::EncodedQuery* w) { w->mutable_features()->set_dims(1000); }, "query features.dims must be from 0 to 64"},
+      {[](v1::EncodedQuery* w) { w->mutable_features()->set_dims(0); }, "query features.codes holds 140 bytes"},
+      {[](v1::EncodedQuery* w) { w->mutable_features()->set_fps(0); }, "query features.fps must be a positive rate"},
+      {[](v1::EncodedQuery* w) { w->mutable_features()->set_fps(NAN); }, "query features.fps must be a positive rate"},
+      {[](v1::EncodedQuery* w) { w->mutable_feature_frames()->set_begin(9); }, "query feature_frames 9:7 is not a range"},
+  };
+  for (const Case& c : cases) {
+    v1::EncodedQuery w;
+    ToWire(q, &w);
+    c.damage(&w);
+    const absl::Status st = QueryFromWire(w).status();
+    EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument) << c.says;
+    EXPECT_THAT(st.message(), HasSubstr(c.says));
+  }
+  v1::Motion wm;
+  EncodedMotion m;
+  m.info.id = "walk_01";
+  m.features = SampleFeatures(3, 4);
+  ToWire(m, 0, &wm);
+  wm.mutable_features()->set_dims(5);
+  EXPECT_THAT(MotionFromWire(wm).status().message(), HasSubstr("features of motion walk_01.codes holds 12 bytes"));
+}
+
+TEST(WireHitTest, FrameSimilarityTravelsWhenSetAndIsChecked) {
+  SearchHit h = SampleHit();
+  v1::SearchHit w;
+  ToWire(h, &w);
+  EXPECT_FALSE(w.has_frame_similarity());
+  EXPECT_FALSE(HitFromWire(w)->frame_similarity.has_value());
+  h.frame_similarity = 1.0f / 3.0f;
+  ToWire(h, &w);
+  absl::StatusOr<SearchHit> back = HitFromWire(w);
+  ASSERT_TRUE(back.ok() && back->frame_similarity.has_value());
+  EXPECT_TRUE(SameBits(*back->frame_similarity, 1.0f / 3.0f));
+  w.set_frame_similarity(1.5f);
+  EXPECT_THAT(HitFromWire(w).status().message(), HasSubstr("frame_similarity of hit walk_01 must be from 0 to 1"));
+}
+
+TEST(WireOptionsTest, RefineTravelsToTheShardAndNoRefineSwitchesItOff) {
+  SearchOptions o;
+  v1::ShardSearchRequest w;
+  ToWire(o, &w);
+  EXPECT_TRUE(SearchOptionsFromWire(w)->refine);
+  o.refine = false;
+  ToWire(o, &w);
+  EXPECT_FALSE(SearchOptionsFromWire(w)->refine);
+  v1::SearchRequest request;
+  EXPECT_TRUE(SearchOptionsFromRequest(request)->refine);  // refined unless asked not to
+  request.set_no_refine(true);
+  EXPECT_FALSE(SearchOptionsFromRequest(request)->refine);
 }
 
 TEST(WireFramesTest, OpenEndIsZeroOnTheWire) {

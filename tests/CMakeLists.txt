@@ -15,3 +15,9 @@ endif()
 # The gRPC cluster with real server processes on loopback.
 add_subdirectory(cluster)
 add_subdirectory(deploy)
+
+# Frame-level refinement end to end: re-encoded excerpts and their tempo versions find their source.
+ms_add_test(excerpt_refine_test excerpt_refine_test.cc)
+if(TARGET excerpt_refine_test)
+  target_link_libraries(excerpt_refine_test PRIVATE ms_synth)
+endif()

@@ -2,12 +2,14 @@
 // the library/shard contract, and loading damaged files.
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <set>
 
 #include "common/import/bvh_reader.h"
 #include "common/import/import.h"
 #include "common/index/encoded_motion.h"
 #include "common/index/index_builder.h"
+#include "common/index/record_file.h"
 #include "common/index/shard_index.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -112,6 +114,68 @@ TEST_F(IndexBuildTest, EncodingANewMotionMatchesItsIndexedLists) {
     EXPECT_EQ(list.back().end, motion->num_frames);
     for (size_t i = 1; i < list.size(); ++i) EXPECT_EQ(list[i].begin, list[i - 1].end);
   }
+}
+
+TEST_F(IndexBuildTest, StoredFeaturesAreOneRowPerCanonicalFrame) {
+  const std::string out = dir_->File("features");
+  const IndexBuildReport report = Build(out, 1, 2);
+  absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(out + "/" + kLibraryFileName);
+  ASSERT_TRUE(library.ok());
+  absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + ShardFileName(0, 1), report.library_id);
+  ASSERT_TRUE(shard.ok()) << shard.status();
+  const FeatureLayout layout = FeatureLayoutOf(*library);
+  EXPECT_EQ(layout.total_dims, kFeatureGroups * kFeatureDimsPerGroup);
+  for (const EncodedMotion& m : shard->motions) {
+    EXPECT_EQ(m.features.dims, layout.total_dims);
+    EXPECT_EQ(m.features.fps, library->params().canonical_fps);
+    EXPECT_EQ(m.features.num_frames(), CanonicalFrameCount(m.info.num_frames, m.info.fps, 30)) << m.info.id;
+    // The codes use the quantizer's range, not just a corner of it.
+    const auto [lo, hi] = std::minmax_element(m.features.codes.begin(), m.features.codes.end());
+    EXPECT_LT(*lo, -20) << m.info.id;
+    EXPECT_GT(*hi, 20) << m.info.id;
+  }
+}
+
+TEST_F(IndexBuildTest, ShardFeaturesAreCheckedOnLoading) {
+  ShardIndex shard;
+  shard.library_id = "lib";
+  EncodedMotion m;
+  m.info = {"walk_01", "walk_01.bvh", 30, 4};
+  for (auto& list : m.lists) list = {{0, 0, 4}};
+  m.features.fps = 30;
+  m.features.dims = 20;
+  m.features.codes.assign(4 * 20, 7);
+  shard.motions = {m};
+  ASSERT_TRUE(ParseShard(SerializeShard(shard), "s.mss", "lib").ok());
+
+  // A record whose 'motions' section is damaged consistently (checksums redone).
+  const auto with_motions = [&](const std::function<void(std::string*)>& damage) {
+    absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");
+    EXPECT_TRUE(record.ok());
+    for (RecordSection& s : record->sections) {
+      if (s.name == "motions") damage(&s.bytes);
+    }
+    return ParseShard(SerializeRecordFile(*record), "s.mss", "lib").status();
+  };
+  absl::Status st = with_motions([](std::string* b) { b->pop_back(); });
+  EXPECT_EQ(st.code(), absl::StatusCode::kDataLoss);
+  EXPECT_THAT(st.message(), HasSubstr("features of 4 frames x 20 values beyond the data"));
+  st = with_motions([](std::string* b) { b->push_back(0); });
+  EXPECT_THAT(st.message(), HasSubstr("bytes after the last motion"));
+  // The dims varint sits 82 bytes from the end: 20 -> 65, beyond the limit.
+  st = with_motions([](std::string* b) { (*b)[b->size() - 82] = 65; });
+  EXPECT_THAT(st.message(), HasSubstr("feature dims 65 above the limit of 64"));
+  st = with_motions([](std::string* b) { (*b)[b->size() - 82] = 0; });
+  EXPECT_THAT(st.message(), HasSubstr("features of 4 frames with 0 values each"));
+
+  // A version 1 shard has no features: refused, saying what to do.
+  absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");
+  ASSERT_TRUE(record.ok());
+  record->version = 1;
+  st = ParseShard(SerializeRecordFile(*record), "old.mss", "lib").status();
+  EXPECT_EQ(st.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(st.message(), HasSubstr("old.mss: format version 1 has no per-frame features"));
+  EXPECT_THAT(st.message(), HasSubstr("rebuild the index"));
 }
 
 TEST_F(IndexBuildTest, DamagedOrForeignFilesFailClearly) {

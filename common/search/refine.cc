@@ -73,6 +73,7 @@ RefineQuery PrepareRefineQuery(const PatternLibrary& library, const EncodedQuery
     for (size_t c = 0; c < out.columns.size(); ++c) out.values.push_back(row[out.columns[c]] * out.scale[c]);
   }
   out.query_frames = query.feature_frames;
+  out.similarity_scale = kSimilarityCostShare * out.unrelated_cost;
   return out;
 }
 
@@ -156,9 +157,10 @@ Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, 
   const FrameFeatures& f = take.features;
   if (!query.active() || f.empty() || f.fps <= 0) return out;
   const double source_fps = take.info.fps;
-  // The query's length in the take's frames, as padding on each side: room
-  // for an excerpt whose pattern-stage region covers only part of it.
-  const int pad = static_cast<int>(std::ceil(query.frames * source_fps / f.fps));
+  // Padding on each side, in the take's frames: room for an excerpt whose
+  // pattern-stage region covers only part of it, or lies in another cycle
+  // of a repetitive take (docs/refinement.md measures the choice).
+  const int pad = static_cast<int>(std::ceil(kWindowPadQueries * query.frames * source_fps / f.fps));
   const FrameRange window = AlignmentWindow(region, pad, take.info.num_frames, excluded);
   if (window.end <= window.begin) return out;
   // The take's rows whose times fall in the window.
@@ -175,9 +177,8 @@ Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, 
   if (!match.found) return out;
   out.aligned = true;
   out.mean_cost = match.cost / query.frames;
-  out.similarity = query.unrelated_cost > 0
-                       ? static_cast<float>(std::exp(-out.mean_cost / (kSimilarityCostShare * query.unrelated_cost)))
-                       : 1.0f;
+  out.similarity =
+      query.similarity_scale > 0 ? static_cast<float>(std::exp(-out.mean_cost / query.similarity_scale)) : 1.0f;
   // Back to the take's frames, by the rounding segment boundaries use, and
   // kept inside the window (rounding could touch an excluded neighbour).
   const int n = take.info.num_frames;
@@ -195,6 +196,8 @@ float BlendScores(float pattern_score, float frame_similarity, ScoreBlend blend)
       return p * s;
     case ScoreBlend::kMean:
       return 0.5f * (p + s);
+    case ScoreBlend::kFrameWeighted:
+      return s * 0.5f * (1 + p);
   }
   return p * s;
 }

@@ -37,21 +37,25 @@ struct SearchHit;      // searcher.h, which includes this file
 struct SearchOptions;
 
 // The pattern stage hands refinement its best max(top_n, this) takes.
-inline constexpr int kRefineCandidates = 32;
+inline constexpr int kRefineCandidates = 64;
+// The alignment window is the candidate's region widened by this many query
+// lengths on each side (clipped to the take).
+inline constexpr int kWindowPadQueries = 8;
 // Queries longer than this many canonical frames (60 s at 30 fps) are not
 // refined: the alignment's cost grows with the square of the query's length.
 inline constexpr int kMaxRefineQueryFrames = 1800;
 // A mean aligned cost of this share of what two unrelated frames differ by
 // (twice the features' variance) gives a frame similarity of 1/e.
-inline constexpr double kSimilarityCostShare = 0.25;
+inline constexpr double kSimilarityCostShare = 0.05;
 
 // How the final score combines the pattern stage's score p (clamped to
 // [0, 1]) and the frame similarity s: both are 1 for the query itself.
 enum class ScoreBlend {
-  kProduct,  // p * s
-  kMean,     // (p + s) / 2
+  kProduct,       // p * s
+  kMean,          // (p + s) / 2
+  kFrameWeighted, // s * (1 + p) / 2: the frames decide, the patterns temper
 };
-inline constexpr ScoreBlend kDefaultScoreBlend = ScoreBlend::kProduct;
+inline constexpr ScoreBlend kDefaultScoreBlend = ScoreBlend::kFrameWeighted;
 
 // The query's features made ready to align: the codes of the feature groups
 // that take part, dequantized and scaled so that a squared Euclidean
@@ -64,6 +68,8 @@ struct RefineQuery {
   std::vector<float> scale;   // per such column: code -> scaled value
   std::vector<float> values;  // frames x columns.size()
   double unrelated_cost = 0;  // the expected cost of two unrelated frames
+  // The mean cost that gives a similarity of 1/e: kSimilarityCostShare x unrelated_cost.
+  double similarity_scale = 0;
   FrameRange query_frames;    // the query's own frames the rows cover
   bool active() const { return frames > 0; }
   int dims() const { return static_cast<int>(columns.size()); }
@@ -94,10 +100,10 @@ struct Refinement {
   bool aligned = false;
   FrameRange frames;       // where the query aligned, in the take's frames
   double mean_cost = 0;    // per query frame
-  float similarity = 0;    // exp(-mean_cost / (kSimilarityCostShare * unrelated_cost)), in [0, 1]
+  float similarity = 0;    // exp(-mean_cost / query.similarity_scale), in [0, 1]
 };
 // Aligns `query` with `take` around `region` (the pattern stage's range, in
-// the take's frames), padded by the query's length, avoiding `excluded`.
+// the take's frames), padded by kWindowPadQueries query lengths, avoiding `excluded`.
 Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, FrameRange region,
                            absl::Span<const FrameRange> excluded);
 

@@ -116,7 +116,7 @@ TEST(AlignmentWindowTest, KeepsClearOfExcludedRegions) {
 }
 
 TEST(BlendScoresTest, StaysInTheUnitRangeAndIsOneForTheQueryItself) {
-  for (const ScoreBlend blend : {ScoreBlend::kProduct, ScoreBlend::kMean}) {
+  for (const ScoreBlend blend : {ScoreBlend::kProduct, ScoreBlend::kMean, ScoreBlend::kFrameWeighted}) {
     EXPECT_EQ(BlendScores(1, 1, blend), 1.0f);
     EXPECT_EQ(BlendScores(0, 0, blend), 0.0f);
     EXPECT_EQ(BlendScores(-3, 0.5f, blend), BlendScores(0, 0.5f, blend));  // whole-mode scores can be negative
@@ -127,6 +127,7 @@ TEST(BlendScoresTest, StaysInTheUnitRangeAndIsOneForTheQueryItself) {
   }
   EXPECT_FLOAT_EQ(BlendScores(0.5f, 0.4f, ScoreBlend::kProduct), 0.2f);
   EXPECT_FLOAT_EQ(BlendScores(0.5f, 0.4f, ScoreBlend::kMean), 0.45f);
+  EXPECT_FLOAT_EQ(BlendScores(0.5f, 0.4f, ScoreBlend::kFrameWeighted), 0.3f);
 }
 
 // ---- With a library: preparation, one candidate, the re-ranking ----
@@ -302,7 +303,7 @@ TEST_F(RefineWithLibraryTest, RerankingOrdersByTheBlendAndKeepsTopN) {
   EXPECT_EQ(hits[0].frames, (FrameRange{300, 420}));
   EXPECT_EQ(hits[0].query_frames, (FrameRange{300, 420}));
   ASSERT_TRUE(hits[0].frame_similarity.has_value());
-  EXPECT_FLOAT_EQ(hits[0].score, 0.7f * *hits[0].frame_similarity);
+  EXPECT_FLOAT_EQ(hits[0].score, BlendScores(0.7f, *hits[0].frame_similarity, kDefaultScoreBlend));
   EXPECT_GE(hits[0].score, hits[1].score);
   // Deterministic: the same answer bit for bit.
   const std::vector<SearchHit> again = RefineAndRank(q, candidates, options, find);

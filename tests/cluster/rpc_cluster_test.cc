@@ -72,6 +72,8 @@ void ExpectSameHits(const google::protobuf::RepeatedPtrField<v1::SearchHit>& got
     EXPECT_EQ(g.shard(), w.shard);
     ASSERT_EQ(g.node_scores_size(), kNumBodyNodes);
     for (int n = 0; n < kNumBodyNodes; ++n) EXPECT_TRUE(SameBits(g.node_scores(n), w.node_scores[n])) << NodeName(NodeAt(n));
+    ASSERT_EQ(g.has_frame_similarity(), w.frame_similarity.has_value());
+    if (w.frame_similarity) EXPECT_TRUE(SameBits(g.frame_similarity(), *w.frame_similarity));
   }
 }
 
@@ -260,8 +262,38 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     *lower->mutable_source() = FileSource(Take("walk_02"), FrameRange{0, 200});
     c.request.set_top_n(100);
     c.query = HybridQuery({{BodyNode::kUpperBody, StoredQuery("punch_01")},
-                           {BodyNode::kLowerBody, FileQuery(Take("walk_02"), FrameRange{0, 200})}});
+                           {BodyNode::kLowerBody, FileQuery(Take("walk_02"), FrameRange{0, 200})}},
+                          FeatureLayoutOf(index_->library()));
     c.options.top_n = 100;
+    cases.push_back(c);
+  }
+  {
+    Case c;
+    c.name = "hybrid of two ranges of one length, refined";
+    v1::QueryPart* upper = c.request.add_parts();
+    upper->set_node("upper_body");
+    *upper->mutable_source() = StoredSource("punch_01", FrameRange{0, 120});
+    v1::QueryPart* lower = c.request.add_parts();
+    lower->set_node("lower_body");
+    *lower->mutable_source() = FileSource(Take("walk_02"), FrameRange{40, 160});
+    c.request.set_top_n(20);
+    c.query = HybridQuery({{BodyNode::kUpperBody, StoredQuery("punch_01", FrameRange{0, 120})},
+                           {BodyNode::kLowerBody, FileQuery(Take("walk_02"), FrameRange{40, 160})}},
+                          FeatureLayoutOf(index_->library()));
+    EXPECT_FALSE(c.query.features.empty());
+    c.options.top_n = 20;
+    cases.push_back(c);
+  }
+  {
+    Case c;
+    c.name = "frame range by id, not refined";
+    *c.request.mutable_query() = StoredSource("run_02", FrameRange{20, 120});
+    c.request.set_no_refine(true);
+    c.request.set_top_n(10);
+    c.query = StoredQuery("run_02", FrameRange{20, 120});
+    c.options.top_n = 10;
+    c.options.refine = false;
+    c.options.exclude_ids = {"run_02"};
     cases.push_back(c);
   }
   {

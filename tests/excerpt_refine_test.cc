@@ -1,0 +1,121 @@
+// Refinement end to end on synthetic takes: an excerpt of an indexed take,
+// cut out and encoded afresh as an uploaded file would be (so its segment
+// boundaries are its own, not the take's), and its 0.75x and 1.33x tempo
+// versions, must find their source take, with a frame range that overlaps
+// the excerpt's true place by IoU >= 0.5.
+#include <algorithm>
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "common/import/bvh_reader.h"
+#include "common/import/import.h"
+#include "common/index/index_builder.h"
+#include "common/search/searcher.h"
+#include "gtest/gtest.h"
+#include "tests/support/test_support.h"
+#include "tools/synth/synthetic_takes.h"
+
+namespace motionsearch {
+namespace {
+
+double Iou(FrameRange a, FrameRange b) {
+  const int inter = std::max(0, std::min(a.end, b.end) - std::max(a.begin, b.begin));
+  const int uni = (a.end - a.begin) + (b.end - b.begin) - inter;
+  return uni > 0 ? static_cast<double>(inter) / uni : 0;
+}
+
+// Frames [begin, end) of `motion` as a take of their own, played at `tempo`
+// times its speed: the same frames at tempo x the rate.
+Motion Excerpt(const Motion& motion, FrameRange frames, double tempo) {
+  Motion out = motion;
+  out.id = motion.id + "_excerpt";
+  out.num_frames = frames.end - frames.begin;
+  const size_t nj = motion.skeleton.num_joints();
+  out.rotations.assign(motion.rotations.begin() + frames.begin * nj, motion.rotations.begin() + frames.end * nj);
+  out.translations.assign(motion.translations.begin() + frames.begin * nj,
+                          motion.translations.begin() + frames.end * nj);
+  out.fps = motion.fps * tempo;
+  return out;
+}
+
+class ExcerptRefineTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new testing::TempDir();
+    synth::SetOptions set;
+    set.out_dir = dir_->File("takes");
+    set.per_class = 4;
+    set.seed = 5;
+    set.fps = 60;
+    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
+    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
+    ASSERT_TRUE(files.ok());
+    IndexBuildOptions options;
+    options.num_shards = 2;
+    ASSERT_TRUE(BuildIndex(*files, dir_->File("index"), options).ok());
+    absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(dir_->File("index"));
+    ASSERT_TRUE(index.ok()) << index.status();
+    index_ = index->release();
+  }
+  static void TearDownTestSuite() {
+    delete index_;
+    delete dir_;
+  }
+
+  // The source's rank (0 = first, -1 = absent) and the hit's IoU with `truth`.
+  struct Found {
+    int rank = -1;
+    double iou = 0;
+  };
+  static Found Find(const Motion& excerpt, const std::string& source, FrameRange truth, bool refine) {
+    absl::StatusOr<ResolvedRig> rig = ResolveRigFor(excerpt.skeleton, {});
+    EXPECT_TRUE(rig.ok());
+    absl::StatusOr<EncodedQuery> query = QueryFromMotion(excerpt, *rig, index_->library(), std::nullopt);
+    EXPECT_TRUE(query.ok()) << query.status();
+    SearchOptions options;
+    options.top_n = 5;
+    options.refine = refine;
+    const std::vector<SearchHit> hits = index_->Search(*query, options);
+    if (getenv("MS_DEBUG")) for (const SearchHit& h : hits) printf("   %s %.4f sim %.4f  %d:%d\n", h.motion_id.c_str(), h.score, h.frame_similarity.value_or(-1), h.frames.begin, h.frames.end);
+    for (size_t i = 0; i < hits.size(); ++i) {
+      if (hits[i].motion_id != source) continue;
+      EXPECT_EQ(hits[i].frame_similarity.has_value(), refine);
+      return {static_cast<int>(i), Iou(hits[i].frames, truth)};
+    }
+    return {};
+  }
+
+  static testing::TempDir* dir_;
+  static EmbeddedIndex* index_;
+};
+testing::TempDir* ExcerptRefineTest::dir_ = nullptr;
+EmbeddedIndex* ExcerptRefineTest::index_ = nullptr;
+
+TEST_F(ExcerptRefineTest, ExcerptsAndTheirTempoVersionsFindTheirSourceWhereItIs) {
+  int tried = 0, found_first = 0, found_first_unrefined = 0;
+  for (const std::string id : {"walk_02", "run_03", "kick_01", "punch_04", "wave_02", "squat_03", "jump_01"}) {
+    absl::StatusOr<Motion> take = ReadBvhFile(dir_->File("takes/" + id + ".bvh"));
+    ASSERT_TRUE(take.ok()) << take.status();
+    // The middle 40% of the take: an excerpt that starts and ends inside
+    // its source's segments.
+    const FrameRange truth{take->num_frames * 3 / 10, take->num_frames * 7 / 10};
+    for (const double tempo : {1.0, 0.75, 4.0 / 3.0}) {
+      SCOPED_TRACE(absl::StrCat(id, " frames ", truth.begin, ":", truth.end, " at ", tempo, "x"));
+      const Motion excerpt = Excerpt(*take, truth, tempo);
+      const Found refined = Find(excerpt, id, truth, /*refine=*/true);
+      const Found coarse = Find(excerpt, id, truth, /*refine=*/false);
+      ++tried;
+      found_first += refined.rank == 0;
+      found_first_unrefined += coarse.rank == 0;
+      EXPECT_EQ(refined.rank, 0) << "pattern stage alone: rank " << coarse.rank;
+      EXPECT_GE(refined.iou, 0.5) << "pattern stage alone: IoU " << coarse.iou;
+      std::printf("%-9s %.2fx  refined: rank %d IoU %.3f   pattern stage: rank %d IoU %.3f\n", id.c_str(), tempo,
+                  refined.rank, refined.iou, coarse.rank, coarse.iou);
+    }
+  }
+  std::printf("source first: %d of %d refined, %d of %d by the pattern stage alone\n", found_first, tried,
+              found_first_unrefined, tried);
+}
+
+}  // namespace
+}  // namespace motionsearch
