@@ -76,7 +76,6 @@ class ExcerptRefineTest : public ::testing::Test {
     options.top_n = 5;
     options.refine = refine;
     const std::vector<SearchHit> hits = index_->Search(*query, options);
-    if (getenv("MS_DEBUG")) for (const SearchHit& h : hits) printf("   %s %.4f sim %.4f  %d:%d\n", h.motion_id.c_str(), h.score, h.frame_similarity.value_or(-1), h.frames.begin, h.frames.end);
     for (size_t i = 0; i < hits.size(); ++i) {
       if (hits[i].motion_id != source) continue;
       EXPECT_EQ(hits[i].frame_similarity.has_value(), refine);
@@ -96,9 +95,11 @@ TEST_F(ExcerptRefineTest, ExcerptsAndTheirTempoVersionsFindTheirSourceWhereItIs)
   for (const std::string id : {"walk_02", "run_03", "kick_01", "punch_04", "wave_02", "squat_03", "jump_01"}) {
     absl::StatusOr<Motion> take = ReadBvhFile(dir_->File("takes/" + id + ".bvh"));
     ASSERT_TRUE(take.ok()) << take.status();
-    // The middle 40% of the take: an excerpt that starts and ends inside
-    // its source's segments.
-    const FrameRange truth{take->num_frames * 3 / 10, take->num_frames * 7 / 10};
+    // 40% of the take, starting and ending inside its source's segments.
+    // It begins early, where the activity fades in: the synthetic cycles
+    // repeat almost exactly, so an excerpt of the middle matches one cycle
+    // later as well as where it was cut (an IoU near 0.45 for a real match).
+    const FrameRange truth{take->num_frames * 15 / 100, take->num_frames * 55 / 100};
     for (const double tempo : {1.0, 0.75, 4.0 / 3.0}) {
       SCOPED_TRACE(absl::StrCat(id, " frames ", truth.begin, ":", truth.end, " at ", tempo, "x"));
       const Motion excerpt = Excerpt(*take, truth, tempo);

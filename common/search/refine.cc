@@ -4,7 +4,6 @@
 #include <cmath>
 #include <limits>
 
-#include "common/library/segment_vectors.h"
 #include "common/search/searcher.h"
 
 namespace motionsearch {
@@ -77,57 +76,58 @@ RefineQuery PrepareRefineQuery(const PatternLibrary& library, const EncodedQuery
   return out;
 }
 
-SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims) {
+SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims, int max_step) {
   SubsequenceMatch best;
-  if (dims <= 0) return best;
+  if (dims <= 0 || max_step < 1) return best;
   const int n = static_cast<int>(query.size() / dims);
   const size_t m = take.size() / dims;
   if (n == 0 || m == 0) return best;
-  // Rows i - 2, i - 1 and i of the program, and the costs of query frame i - 1
-  // (which the (2,1) step charges) and i against every take frame.
-  DtwRow before(m), previous(m), current(m);
-  std::vector<float> previous_costs(m), costs(m);
+  // Rows i - 1 and i of the program.
+  DtwRow previous(m), current(m);
+  std::vector<float> costs(m);
   for (int i = 0; i < n; ++i) {
     RowCosts(query.data() + static_cast<size_t>(i) * dims, take, dims, &costs);
     for (size_t j = 0; j < m; ++j) {
-      if (i == 0) {  // open begin: a path may start at any take frame
+      if (i == 0) {  // open begin: a path may start at any take row
         current.cost[j] = costs[j];
         current.start[j] = static_cast<int>(j);
         continue;
       }
-      // Ties go to the earlier-listed step, so the path is unique.
+      // The shortest step first, and ties kept, so the path is unique.
       double least = kUnreachable;
       int start = 0;
-      if (j >= 1 && previous.cost[j - 1] < least) {  // (1,1)
-        least = previous.cost[j - 1];
-        start = previous.start[j - 1];
-      }
-      if (j >= 2 && previous.cost[j - 2] < least) {  // (1,2): the take runs faster
-        least = previous.cost[j - 2];
-        start = previous.start[j - 2];
-      }
-      // (2,1): query frames i - 1 and i both on take frame j, the take slower.
-      // From row i - 2 at j - 1; for i == 1 the path starts here.
-      const double from_before = i == 1 ? 0 : (j >= 1 ? before.cost[j - 1] : kUnreachable);
-      const double two_one = from_before + previous_costs[j];
-      if (two_one < least) {
-        least = two_one;
-        start = i == 1 ? static_cast<int>(j) : before.start[j - 1];
+      for (int step = 1; step <= max_step && static_cast<size_t>(step) <= j; ++step) {
+        if (previous.cost[j - step] < least) {
+          least = previous.cost[j - step];
+          start = previous.start[j - step];
+        }
       }
       current.cost[j] = least + costs[j];
       current.start[j] = start;
     }
-    std::swap(before, previous);
     std::swap(previous, current);
-    std::swap(previous_costs, costs);
   }
-  // Open end: the cheapest last column (the earliest on a tie).
+  // Open end: the cheapest last row (the earliest on a tie).
   for (size_t j = 0; j < m; ++j) {
     if (previous.cost[j] < kUnreachable && (!best.found || previous.cost[j] < best.cost)) {
-      best = {true, previous.start[j], static_cast<int>(j) + 1, previous.cost[j]};
+      best = {true, previous.start[j], static_cast<int>(j), previous.cost[j]};
     }
   }
   return best;
+}
+
+std::vector<float> HalfFrameRows(absl::Span<const float> rows, int dims) {
+  const size_t n = dims > 0 ? rows.size() / dims : 0;
+  std::vector<float> out;
+  if (n == 0) return out;
+  out.reserve((2 * n - 1) * dims);
+  for (size_t r = 0; r < n; ++r) {
+    if (r > 0) {
+      for (int d = 0; d < dims; ++d) out.push_back(0.5f * (rows[(r - 1) * dims + d] + rows[r * dims + d]));
+    }
+    out.insert(out.end(), rows.begin() + r * dims, rows.begin() + (r + 1) * dims);
+  }
+  return out;
 }
 
 FrameRange AlignmentWindow(FrameRange region, int pad, int take_frames, absl::Span<const FrameRange> excluded) {
@@ -173,17 +173,23 @@ Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, 
     const int8_t* row = f.frame(r);
     for (int c = 0; c < dims; ++c) values.push_back(row[query.columns[c]] * query.scale[c]);
   }
-  const SubsequenceMatch match = SubsequenceDtw(query.values, values, dims);
+  // Half-frame rows: 1 to 4 of them per query frame is 0.5x to 2x tempo.
+  const SubsequenceMatch match = SubsequenceDtw(query.values, HalfFrameRows(values, dims), dims, 4);
   if (!match.found) return out;
   out.aligned = true;
   out.mean_cost = match.cost / query.frames;
   out.similarity =
       query.similarity_scale > 0 ? static_cast<float>(std::exp(-out.mean_cost / query.similarity_scale)) : 1.0f;
-  // Back to the take's frames, by the rounding segment boundaries use, and
-  // kept inside the window (rounding could touch an excluded neighbour).
-  const int n = take.info.num_frames;
-  out.frames.begin = std::clamp(SourceFrame(first + match.begin, f.fps, source_fps, n), window.begin, window.end);
-  out.frames.end = std::clamp(SourceFrame(first + match.end, f.fps, source_fps, n), out.frames.begin, window.end);
+  // Back to the take's frames: the first query frame's time, and one
+  // canonical frame past the last one's, rounded as segment boundaries are
+  // (SourceFrame), and kept inside the window (rounding could touch an
+  // excluded neighbour).
+  const auto source_frame = [&](double canonical_row) {
+    const long long frame = std::llround(canonical_row * source_fps / f.fps);
+    return static_cast<int>(std::clamp<long long>(frame, window.begin, window.end));
+  };
+  out.frames.begin = source_frame(first + 0.5 * match.first);
+  out.frames.end = std::max(out.frames.begin, source_frame(first + 0.5 * match.last + 1));
   return out;
 }
 

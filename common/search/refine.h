@@ -7,13 +7,15 @@
 // the candidates by a score that combines both stages.
 //
 // The alignment: the whole query against a stretch of the take chosen by the
-// alignment (open begin and end in the take), with the steps (1,1), (1,2) and
-// (2,1) (query frames, take frames), so the take may run from half to twice
-// the query's tempo. Every query frame is charged exactly once (the (2,1)
-// step charges both query frames it covers, the (1,2) step skips a take
-// frame), so a path's cost divided by the query's length is its mean cost
-// per query frame, and the dynamic program that minimizes the sum minimizes
-// that mean. O(window x query) time, O(window) memory.
+// alignment (open begin and end in the take). The take's rows in the window
+// are taken at twice the canonical rate (the midpoint of every two
+// neighbours inserted), so that a query sampled half a frame off the take's
+// grid, as a re-encoded excerpt usually is, still meets its own frames; each
+// query frame then moves the path 1 to 4 half-frames on, the take running at
+// half to twice the query's tempo. Every query frame is charged exactly once,
+// so a path's cost divided by the query's length is its mean cost per query
+// frame, and the dynamic program that minimizes the sum minimizes that mean.
+// O(window x query) time, O(window) memory.
 //
 // Pure functions; thread-safe; deterministic (no threads, fixed order of
 // every float operation), so a shard and the embedded engine agree bit for bit.
@@ -46,7 +48,7 @@ inline constexpr int kWindowPadQueries = 8;
 inline constexpr int kMaxRefineQueryFrames = 1800;
 // A mean aligned cost of this share of what two unrelated frames differ by
 // (twice the features' variance) gives a frame similarity of 1/e.
-inline constexpr double kSimilarityCostShare = 0.05;
+inline constexpr double kSimilarityCostShare = 0.01;
 
 // How the final score combines the pattern stage's score p (clamped to
 // [0, 1]) and the frame similarity s: both are 1 for the query itself.
@@ -81,14 +83,19 @@ RefineQuery PrepareRefineQuery(const PatternLibrary& library, const EncodedQuery
                                const std::array<float, kNumBodyNodes>& weights);
 
 // The best alignment of the whole query (n x dims values) with a stretch of
-// the take (m x dims), both row-major.
+// the take (m x dims), both row-major: query frame 0 on any take row, each
+// next query frame 1 to `max_step` rows further, the cost the sum of the
+// squared distances of the query frames to their rows.
 struct SubsequenceMatch {
-  bool found = false;  // false when m is too short for the query at 2x tempo
-  int begin = 0;       // the take's rows [begin, end)
-  int end = 0;
-  double cost = 0;     // sum over query frames of the squared distance
+  bool found = false;  // false when m is too short for n query frames
+  int first = 0;       // the take's rows of the first and the last query frame
+  int last = 0;
+  double cost = 0;
 };
-SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims);
+SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims, int max_step);
+// What RefineCandidate aligns with: the take's rows at twice their rate
+// (`rows` x dims in, 2 rows - 1 out), each inserted row the mean of its neighbours.
+std::vector<float> HalfFrameRows(absl::Span<const float> rows, int dims);
 
 // The stretch of the take to align in: `region` (in the take's frames)
 // widened by `pad` frames on each side, clipped to the take, and kept clear of

@@ -44,56 +44,67 @@ std::vector<float> Signal(double begin, double step, int frames) {
 TEST(SubsequenceDtwTest, FindsAnExactCopyWhereItIs) {
   const std::vector<float> take = Signal(0, 1, 300);
   const std::vector<float> query = Signal(120, 1, 60);
-  const SubsequenceMatch m = SubsequenceDtw(query, take, kDims);
+  const SubsequenceMatch m = SubsequenceDtw(query, take, kDims, 2);
   ASSERT_TRUE(m.found);
-  EXPECT_EQ(m.begin, 120);
-  EXPECT_EQ(m.end, 180);
+  EXPECT_EQ(m.first, 120);
+  EXPECT_EQ(m.last, 179);
   EXPECT_NEAR(m.cost, 0, 1e-9);
 }
 
-TEST(SubsequenceDtwTest, FollowsTempoChangesFromHalfToTwice) {
-  const std::vector<float> take = Signal(0, 1, 400);
+TEST(SubsequenceDtwTest, FollowsTempoChangesFromHalfToTwiceOnHalfFrames) {
+  // The take at half-frame resolution, as RefineCandidate aligns with: row
+  // 2t is the take's frame t. Steps of 1 to 4 rows: 0.5x to 2x.
+  const std::vector<float> take = HalfFrameRows(Signal(0, 1, 400), kDims);
+  ASSERT_EQ(take.size(), static_cast<size_t>(799 * kDims));
   // The take's frames 100 to 220, played at 0.75x, 1.33x, 0.5x and 2x.
   for (const double speed : {0.75, 4.0 / 3.0, 0.5, 2.0}) {
     const int frames = static_cast<int>(std::lround(120 / speed));
     const std::vector<float> query = Signal(100, speed, frames);
-    const SubsequenceMatch m = SubsequenceDtw(query, take, kDims);
+    const SubsequenceMatch m = SubsequenceDtw(query, take, kDims, 4);
     ASSERT_TRUE(m.found) << speed;
-    EXPECT_NEAR(m.begin, 100, 1) << speed;
-    EXPECT_NEAR(m.end, 100 + (frames - 1) * speed + 1, 2) << speed;
-    // Query frames between take frames cost a little (about 0.05 at 0.5x).
-    EXPECT_LT(m.cost / frames, 0.1) << speed;
+    EXPECT_NEAR(m.first, 200, 1) << speed;
+    EXPECT_NEAR(m.last, 2 * (100 + (frames - 1) * speed), 2) << speed;
+    // Two unrelated frames differ by about 5; these by a small interpolation error.
+    EXPECT_LT(m.cost / frames, 0.01) << speed;
   }
 }
 
-TEST(SubsequenceDtwTest, CannotCompressBeyondTwice) {
-  // Played at 3x, the query's 40 frames span 120 take frames, but a path
-  // covers at most 2 take frames per query frame: the best it can do costs.
-  const std::vector<float> take = Signal(0, 1, 400);
-  const std::vector<float> at_3x = Signal(100, 3, 40);
-  const std::vector<float> at_2x = Signal(100, 2, 40);
-  const SubsequenceMatch fast = SubsequenceDtw(at_3x, take, kDims);
-  const SubsequenceMatch allowed = SubsequenceDtw(at_2x, take, kDims);
-  ASSERT_TRUE(fast.found);
-  ASSERT_TRUE(allowed.found);
+TEST(SubsequenceDtwTest, HalfFramesMeetAQuerySampledOffTheGrid) {
+  // An excerpt cut half a canonical frame off the take's grid.
+  const std::vector<float> take = Signal(0, 1, 300);
+  const std::vector<float> query = Signal(100.5, 1, 60);
+  const SubsequenceMatch on_frames = SubsequenceDtw(query, take, kDims, 2);
+  const SubsequenceMatch on_half_frames = SubsequenceDtw(query, HalfFrameRows(take, kDims), kDims, 4);
+  ASSERT_TRUE(on_frames.found && on_half_frames.found);
+  EXPECT_EQ(on_half_frames.first, 201);
+  EXPECT_LT(on_half_frames.cost, 0.1 * on_frames.cost);
+}
+
+TEST(SubsequenceDtwTest, CannotCompressBeyondTheLongestStep) {
+  // Played at 3x, the query's 40 frames span 120 take frames, but steps of
+  // at most 4 half-frames cover 2 take frames per query frame: it costs.
+  const std::vector<float> take = HalfFrameRows(Signal(0, 1, 400), kDims);
+  const SubsequenceMatch fast = SubsequenceDtw(Signal(100, 3, 40), take, kDims, 4);
+  const SubsequenceMatch allowed = SubsequenceDtw(Signal(100, 2, 40), take, kDims, 4);
+  ASSERT_TRUE(fast.found && allowed.found);
   EXPECT_GT(fast.cost, 100 * allowed.cost + 1e-3);
 }
 
-TEST(SubsequenceDtwTest, NotFoundWhenTheTakeIsShorterThanHalfTheQuery) {
+TEST(SubsequenceDtwTest, NotFoundWhenTheTakeHasFewerRowsThanTheQueryFrames) {
   const std::vector<float> query = Signal(0, 1, 41);
-  // 41 query frames need at least 21 take frames at 0.5x.
-  EXPECT_FALSE(SubsequenceDtw(query, Signal(0, 1, 20), kDims).found);
-  EXPECT_TRUE(SubsequenceDtw(query, Signal(0, 1, 21), kDims).found);
-  EXPECT_FALSE(SubsequenceDtw({}, Signal(0, 1, 21), kDims).found);
-  EXPECT_FALSE(SubsequenceDtw(query, {}, kDims).found);
+  EXPECT_FALSE(SubsequenceDtw(query, Signal(0, 1, 40), kDims, 4).found);
+  EXPECT_TRUE(SubsequenceDtw(query, Signal(0, 1, 41), kDims, 4).found);
+  EXPECT_FALSE(SubsequenceDtw({}, Signal(0, 1, 21), kDims, 4).found);
+  EXPECT_FALSE(SubsequenceDtw(query, {}, kDims, 4).found);
+  EXPECT_FALSE(SubsequenceDtw(query, Signal(0, 1, 41), kDims, 0).found);
 }
 
 TEST(SubsequenceDtwTest, AOneFrameQueryMatchesItsNearestFrame) {
   const std::vector<float> take = Signal(0, 1, 100);
-  const SubsequenceMatch m = SubsequenceDtw(Signal(37, 1, 1), take, kDims);
+  const SubsequenceMatch m = SubsequenceDtw(Signal(37, 1, 1), take, kDims, 4);
   ASSERT_TRUE(m.found);
-  EXPECT_EQ(m.begin, 37);
-  EXPECT_EQ(m.end, 38);
+  EXPECT_EQ(m.first, 37);
+  EXPECT_EQ(m.last, 37);
 }
 
 TEST(AlignmentWindowTest, PadsTheRegionAndClipsToTheTake) {

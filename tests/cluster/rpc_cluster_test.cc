@@ -73,7 +73,9 @@ void ExpectSameHits(const google::protobuf::RepeatedPtrField<v1::SearchHit>& got
     ASSERT_EQ(g.node_scores_size(), kNumBodyNodes);
     for (int n = 0; n < kNumBodyNodes; ++n) EXPECT_TRUE(SameBits(g.node_scores(n), w.node_scores[n])) << NodeName(NodeAt(n));
     ASSERT_EQ(g.has_frame_similarity(), w.frame_similarity.has_value());
-    if (w.frame_similarity) EXPECT_TRUE(SameBits(g.frame_similarity(), *w.frame_similarity));
+    if (w.frame_similarity) {
+      EXPECT_TRUE(SameBits(g.frame_similarity(), *w.frame_similarity));
+    }
   }
 }
 
