@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Core>
+
 #include "common/search/searcher.h"
 
 namespace motionsearch {
@@ -11,17 +13,27 @@ namespace {
 
 constexpr double kUnreachable = std::numeric_limits<double>::infinity();
 
-// Squared distances of query row `q` to every take row, into `out` (m values).
-void RowCosts(const float* q, absl::Span<const float> take, int dims, std::vector<float>* out) {
-  const size_t m = out->size();
+// The take's rows dimension by dimension (dims x m), so that the costs of
+// one query frame against every row run along contiguous memory (and vectorize).
+std::vector<float> ByDimension(absl::Span<const float> take, int dims, size_t m) {
+  std::vector<float> out(take.size());
   for (size_t j = 0; j < m; ++j) {
-    const float* t = take.data() + j * dims;
-    float sum = 0;
-    for (int d = 0; d < dims; ++d) {
-      const float diff = q[d] - t[d];
-      sum += diff * diff;
-    }
-    (*out)[j] = sum;
+    for (int d = 0; d < dims; ++d) out[d * m + j] = take[j * dims + d];
+  }
+  return out;
+}
+
+// Squared distances of query row `q` to every take row, into `out` (m
+// values); `columns` is ByDimension's. Summed over dimensions in order.
+// Element-wise array arithmetic (Eigen's packets): each row's sum is the
+// same sequence of float operations wherever the data sits in memory.
+void RowCosts(const float* q, const std::vector<float>& columns, int dims, std::vector<float>* out) {
+  const Eigen::Index m = static_cast<Eigen::Index>(out->size());
+  Eigen::Map<Eigen::ArrayXf> sum(out->data(), m);
+  sum.setZero();
+  for (int d = 0; d < dims; ++d) {
+    const Eigen::Map<const Eigen::ArrayXf> column(columns.data() + d * m, m);
+    sum += (column - q[d]).square();
   }
 }
 
@@ -32,6 +44,38 @@ struct DtwRow {
   std::vector<int> start;
   explicit DtwRow(size_t m) : cost(m, kUnreachable), start(m, 0) {}
 };
+
+// Cell j of row i from row i - 1: the cheapest of the steps 1 to
+// `max_step`, the shortest on a tie, so the path is unique.
+void Extend(const DtwRow& previous, const std::vector<float>& costs, size_t j, int max_step, DtwRow* current) {
+  double least = kUnreachable;
+  int start = 0;
+  for (int step = 1; step <= max_step && static_cast<size_t>(step) <= j; ++step) {
+    if (previous.cost[j - step] < least) {
+      least = previous.cost[j - step];
+      start = previous.start[j - step];
+    }
+  }
+  current->cost[j] = least + costs[j];
+  current->start[j] = start;
+}
+
+// The same for max_step 4 and j >= 4, without branches (the comparisons are
+// unpredictable): the shorter of each pair of steps wins a tie, then steps 1-2
+// over steps 3-4, which picks what Extend picks.
+inline void ExtendByUpToFour(const DtwRow& previous, const std::vector<float>& costs, size_t j, DtwRow* current) {
+  const double* c = previous.cost.data() + j;
+  const int* s = previous.start.data() + j;
+  const bool second = c[-2] < c[-1];
+  const double near = second ? c[-2] : c[-1];
+  const int near_start = second ? s[-2] : s[-1];
+  const bool fourth = c[-4] < c[-3];
+  const double far = fourth ? c[-4] : c[-3];
+  const int far_start = fourth ? s[-4] : s[-3];
+  const bool take_far = far < near;
+  current->cost[j] = (take_far ? far : near) + costs[j];
+  current->start[j] = take_far ? far_start : near_start;
+}
 
 // Whether a query frame's features take part: its node is weighted and the
 // query has lists for it (a hybrid's uncovered groups do not).
@@ -76,7 +120,8 @@ RefineQuery PrepareRefineQuery(const PatternLibrary& library, const EncodedQuery
   return out;
 }
 
-SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims, int max_step) {
+SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims, int max_step,
+                                double give_up_above) {
   SubsequenceMatch best;
   if (dims <= 0 || max_step < 1) return best;
   const int n = static_cast<int>(query.size() / dims);
@@ -85,32 +130,34 @@ SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const 
   // Rows i - 1 and i of the program.
   DtwRow previous(m), current(m);
   std::vector<float> costs(m);
+  const std::vector<float> columns = ByDimension(take, dims, m);
   for (int i = 0; i < n; ++i) {
-    RowCosts(query.data() + static_cast<size_t>(i) * dims, take, dims, &costs);
-    for (size_t j = 0; j < m; ++j) {
-      if (i == 0) {  // open begin: a path may start at any take row
+    RowCosts(query.data() + static_cast<size_t>(i) * dims, columns, dims, &costs);
+    if (i == 0) {  // open begin: a path may start at any take row
+      for (size_t j = 0; j < m; ++j) {
         current.cost[j] = costs[j];
         current.start[j] = static_cast<int>(j);
-        continue;
       }
-      // The shortest step first, and ties kept, so the path is unique.
-      double least = kUnreachable;
-      int start = 0;
-      for (int step = 1; step <= max_step && static_cast<size_t>(step) <= j; ++step) {
-        if (previous.cost[j - step] < least) {
-          least = previous.cost[j - step];
-          start = previous.start[j - step];
-        }
+    } else {
+      const size_t edge = std::min<size_t>(m, max_step == 4 ? 4 : m);
+      for (size_t j = 0; j < edge; ++j) Extend(previous, costs, j, max_step, &current);
+      if (max_step == 4) {
+        for (size_t j = edge; j < m; ++j) ExtendByUpToFour(previous, costs, j, &current);
       }
-      current.cost[j] = least + costs[j];
-      current.start[j] = start;
+    }
+    if (*std::min_element(current.cost.begin(), current.cost.end()) > give_up_above) {
+      best.gave_up = true;
+      return best;
     }
     std::swap(previous, current);
   }
   // Open end: the cheapest last row (the earliest on a tie).
   for (size_t j = 0; j < m; ++j) {
     if (previous.cost[j] < kUnreachable && (!best.found || previous.cost[j] < best.cost)) {
-      best = {true, previous.start[j], static_cast<int>(j), previous.cost[j]};
+      best.found = true;
+      best.first = previous.start[j];
+      best.last = static_cast<int>(j);
+      best.cost = previous.cost[j];
     }
   }
   return best;
@@ -152,7 +199,7 @@ FrameRange AlignmentWindow(FrameRange region, int pad, int take_frames, absl::Sp
 }
 
 Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, FrameRange region,
-                           absl::Span<const FrameRange> excluded) {
+                           absl::Span<const FrameRange> excluded, double max_mean_cost) {
   Refinement out;
   const FrameFeatures& f = take.features;
   if (!query.active() || f.empty() || f.fps <= 0) return out;
@@ -174,7 +221,9 @@ Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, 
     for (int c = 0; c < dims; ++c) values.push_back(row[query.columns[c]] * query.scale[c]);
   }
   // Half-frame rows: 1 to 4 of them per query frame is 0.5x to 2x tempo.
-  const SubsequenceMatch match = SubsequenceDtw(query.values, HalfFrameRows(values, dims), dims, 4);
+  const SubsequenceMatch match =
+      SubsequenceDtw(query.values, HalfFrameRows(values, dims), dims, 4, max_mean_cost * query.frames);
+  out.gave_up = match.gave_up;
   if (!match.found) return out;
   out.aligned = true;
   out.mean_cost = match.cost / query.frames;
@@ -208,36 +257,75 @@ float BlendScores(float pattern_score, float frame_similarity, ScoreBlend blend)
   return p * s;
 }
 
+double LeastSimilarityFor(float target, float pattern_score, ScoreBlend blend) {
+  const double p = std::isnan(pattern_score) ? 0.0 : std::clamp(pattern_score, 0.0f, 1.0f);
+  switch (blend) {
+    case ScoreBlend::kProduct:
+      return p > 0 ? target / p : (target > 0 ? 2.0 : 0.0);
+    case ScoreBlend::kMean:
+      return 2.0 * target - p;
+    case ScoreBlend::kFrameWeighted:
+      return 2.0 * target / (1 + p);
+  }
+  return 0;
+}
+
 bool ShouldRefine(const RefineQuery& query, const SearchOptions& options) {
   return options.refine && options.match.mode == MatchMode::kSubsequence && query.active() && options.top_n > 0;
 }
 
 int RefineCandidateCount(int top_n) { return std::max(top_n, kRefineCandidates); }
 
+namespace {
+
+// The most a candidate's mean aligned cost may be for its blend to reach
+// `target`: infinite when any similarity does, negative when none can. The
+// margin keeps float rounding of the similarity and the blend from ever
+// giving up on a candidate that would have reached it.
+double MaxMeanCostFor(float target, float pattern_score, const RefineQuery& query, ScoreBlend blend) {
+  const double least = LeastSimilarityFor(target, pattern_score, blend) * (1 - 1e-5);
+  if (least <= 0) return std::numeric_limits<double>::infinity();
+  if (least > 1) return -1;
+  return -std::log(least) * query.similarity_scale * (1 + 1e-5) + 1e-12;
+}
+
+}  // namespace
+
 std::vector<SearchHit> RefineAndRank(const RefineQuery& query, std::vector<SearchHit> candidates,
                                      const SearchOptions& options,
                                      const std::function<const EncodedMotion*(const std::string&)>& find,
                                      ScoreBlend blend) {
+  const size_t top_n = static_cast<size_t>(std::max(0, options.top_n));
+  std::vector<SearchHit> best;  // a heap whose front is the worst of the best top_n so far
   std::vector<FrameRange> excluded;
   for (SearchHit& hit : candidates) {
     const EncodedMotion* take = find(hit.motion_id);
-    if (take == nullptr) continue;  // not this shard's: cannot happen for its own candidates
+    if (take == nullptr || top_n == 0) continue;  // not this shard's: cannot happen for its own candidates
     excluded.clear();
     for (const SearchOptions::ExcludedRegion& r : options.exclude_regions) {
       if (r.motion_id == hit.motion_id) excluded.push_back(r.frames);
     }
-    const Refinement r = RefineCandidate(query, *take, hit.frames, excluded);
+    const double max_cost = best.size() == top_n ? MaxMeanCostFor(best.front().score, hit.score, query, blend)
+                                                 : std::numeric_limits<double>::infinity();
+    if (max_cost < 0) continue;
+    const Refinement r = RefineCandidate(query, *take, hit.frames, excluded, max_cost);
+    if (r.gave_up) continue;  // it could not reach the top
     hit.frame_similarity = r.similarity;
     hit.score = BlendScores(hit.score, r.similarity, blend);
     if (r.aligned) {
       hit.frames = r.frames;
       hit.query_frames = query.query_frames;
     }
+    if (best.size() == top_n && !HitBefore(hit, best.front())) continue;
+    best.push_back(std::move(hit));
+    std::push_heap(best.begin(), best.end(), HitBefore);
+    if (best.size() > top_n) {
+      std::pop_heap(best.begin(), best.end(), HitBefore);
+      best.pop_back();
+    }
   }
-  const size_t keep = std::min(candidates.size(), static_cast<size_t>(std::max(0, options.top_n)));
-  std::partial_sort(candidates.begin(), candidates.begin() + keep, candidates.end(), HitBefore);
-  candidates.resize(keep);
-  return candidates;
+  std::sort_heap(best.begin(), best.end(), HitBefore);
+  return best;
 }
 
 }  // namespace motionsearch

@@ -24,6 +24,7 @@
 
 #include <array>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -87,12 +88,16 @@ RefineQuery PrepareRefineQuery(const PatternLibrary& library, const EncodedQuery
 // next query frame 1 to `max_step` rows further, the cost the sum of the
 // squared distances of the query frames to their rows.
 struct SubsequenceMatch {
-  bool found = false;  // false when m is too short for n query frames
+  bool found = false;  // false when m is too short for n query frames, or on giving up
+  bool gave_up = false;
   int first = 0;       // the take's rows of the first and the last query frame
   int last = 0;
   double cost = 0;
 };
-SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims, int max_step);
+// The search gives up (not found) as soon as every path so far costs more
+// than `give_up_above`: costs only grow along a path, so none could end below it.
+SubsequenceMatch SubsequenceDtw(absl::Span<const float> query, absl::Span<const float> take, int dims, int max_step,
+                                double give_up_above = std::numeric_limits<double>::infinity());
 // What RefineCandidate aligns with: the take's rows at twice their rate
 // (`rows` x dims in, 2 rows - 1 out), each inserted row the mean of its neighbours.
 std::vector<float> HalfFrameRows(absl::Span<const float> rows, int dims);
@@ -105,17 +110,24 @@ FrameRange AlignmentWindow(FrameRange region, int pad, int take_frames, absl::Sp
 
 struct Refinement {
   bool aligned = false;
+  bool gave_up = false;    // stopped early: its mean cost is above max_mean_cost
   FrameRange frames;       // where the query aligned, in the take's frames
   double mean_cost = 0;    // per query frame
   float similarity = 0;    // exp(-mean_cost / query.similarity_scale), in [0, 1]
 };
 // Aligns `query` with `take` around `region` (the pattern stage's range, in
 // the take's frames), padded by kWindowPadQueries query lengths, avoiding `excluded`.
+// Not aligned when the mean cost would exceed `max_mean_cost` (the search
+// stops early: the candidate cannot matter).
 Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, FrameRange region,
-                           absl::Span<const FrameRange> excluded);
+                           absl::Span<const FrameRange> excluded,
+                           double max_mean_cost = std::numeric_limits<double>::infinity());
 
 // In [0, 1].
 float BlendScores(float pattern_score, float frame_similarity, ScoreBlend blend);
+// The least frame similarity with which a candidate of `pattern_score` could
+// blend to `target` or more (above 1: none could; 0 or less: any does).
+double LeastSimilarityFor(float target, float pattern_score, ScoreBlend blend);
 
 // Whether a search with `options` refines: in MatchMode::kSubsequence with
 // options.refine, for a query that has features to align.
@@ -125,7 +137,9 @@ int RefineCandidateCount(int top_n);
 
 // Refines every candidate (a pattern-stage ranking of one shard), re-ranks
 // them by the blended score (then id, as HitBefore) and keeps the top
-// options.top_n. A hit's score becomes the blend, its frames the aligned
+// options.top_n. Once top_n are refined, a candidate's alignment stops as
+// soon as it cannot blend above the top_n-th best so far, and it is left out:
+// the answer is the same as refining all of them, faster. A hit's score becomes the blend, its frames the aligned
 // range and its query_frames the query's; node_scores stay the pattern
 // stage's. `find` gives the stored take of a hit's id (never nullptr for a
 // candidate). Excluded regions of a take keep its window clear of them.

@@ -324,6 +324,45 @@ TEST_F(RefineWithLibraryTest, RerankingOrdersByTheBlendAndKeepsTopN) {
   }
 }
 
+TEST_F(RefineWithLibraryTest, GivingUpEarlyChangesNothingInTheTopN) {
+  // Twelve takes, one of them the source; the pattern stage's order and
+  // scores are arbitrary. The top 3 must equal the top 3 of refining all.
+  std::map<std::string, EncodedMotion> takes;
+  std::vector<SearchHit> candidates;
+  for (int t = 0; t < 12; ++t) {
+    const std::string id = "take_" + std::to_string(t);
+    takes[id] = SignalTake(id, layout_, 30, 400, t == 7 ? 0 : 1000.0 * t + 0.3 * t);
+    SearchHit h;
+    h.motion_id = id;
+    h.score = 0.05f * ((t * 7) % 12);
+    h.frames = {0, 400};
+    candidates.push_back(h);
+  }
+  std::array<float, kNumBodyNodes> weights;
+  weights.fill(1);
+  const RefineQuery q = PrepareRefineQuery(library_, QueryOf(takes["take_7"], {100, 190}), weights);
+  const auto find = [&](const std::string& id) { return &takes.at(id); };
+  SearchOptions all, three;
+  all.top_n = 12;
+  three.top_n = 3;
+  for (const ScoreBlend blend : {ScoreBlend::kProduct, ScoreBlend::kMean, ScoreBlend::kFrameWeighted}) {
+    const std::vector<SearchHit> full = RefineAndRank(q, candidates, all, find, blend);
+    const std::vector<SearchHit> top = RefineAndRank(q, candidates, three, find, blend);
+    ASSERT_EQ(full.size(), 12u);
+    ASSERT_EQ(top.size(), 3u);
+    for (size_t i = 0; i < top.size(); ++i) {
+      EXPECT_EQ(top[i].motion_id, full[i].motion_id);
+      EXPECT_EQ(top[i].score, full[i].score);
+      EXPECT_EQ(top[i].frames, full[i].frames);
+    }
+  }
+  // The bound itself: what a blend needs of the similarity.
+  EXPECT_DOUBLE_EQ(LeastSimilarityFor(0.4f, 0.5f, ScoreBlend::kProduct), 0.4f / 0.5);
+  EXPECT_DOUBLE_EQ(LeastSimilarityFor(0.4f, 0.5f, ScoreBlend::kMean), 2 * 0.4f - 0.5);
+  EXPECT_DOUBLE_EQ(LeastSimilarityFor(0.4f, 0.5f, ScoreBlend::kFrameWeighted), 2 * 0.4f / 1.5);
+  EXPECT_GT(LeastSimilarityFor(0.4f, 0.0f, ScoreBlend::kProduct), 1);
+}
+
 TEST_F(RefineWithLibraryTest, RefinesOnlyInSubsequenceModeWhenAsked) {
   const EncodedMotion take = SignalTake("t", layout_, 30, 200, 0);
   SearchOptions options;
