@@ -31,8 +31,7 @@ inline constexpr std::array<BodyNode, kFeatureGroups> kFeatureGroupNodes = {
     BodyNode::kHeadTorso, BodyNode::kLeftArmHand, BodyNode::kRightArmHand, BodyNode::kLeftLegFoot,
     BodyNode::kRightLegFoot};
 // Frame-PCA dimensions kept per group, at most: the leading ones, which hold
-// most of each part's variance (the first four of the CMU library's
-// level-3 projections keep 80-90% of it).
+// the largest share of each part's variance (the projection sorts them so).
 inline constexpr int kFeatureDimsPerGroup = 4;
 // The quantizer spans +-kQuantizationSigmas standard deviations of each
 // dimension in 255 steps; values beyond clip.
