@@ -63,8 +63,10 @@ int CanonicalFrameCount(int source_frames, double source_fps, double canonical_f
   if (source_frames <= 0) return 0;
   // As CanonicalFeatures decides whether to resample, and as Resample counts.
   if (std::abs(source_fps - canonical_fps) < 1e-9) return source_frames;
-  const double duration = (source_frames - 1) / source_fps;
-  return static_cast<int>(std::floor(duration * canonical_fps + 1e-9)) + 1;
+  // A rate no reader accepts (0 in a damaged file) has no rows, so the check fails cleanly.
+  if (!(source_fps > 0) || !std::isfinite(source_fps)) return 0;
+  const double rows = std::floor((source_frames - 1) / source_fps * canonical_fps + 1e-9) + 1;
+  return rows >= std::numeric_limits<int>::max() ? std::numeric_limits<int>::max() : static_cast<int>(rows);
 }
 
 int CanonicalFrameAt(int source_frame, double source_fps, double canonical_fps) {

@@ -74,7 +74,8 @@ void QuantizeGroup(const Eigen::MatrixXf& projected, int group, const FeatureLay
 FrameFeatures SliceFeatures(const FrameFeatures& features, int begin, int end);
 
 // How many frames a take of `source_frames` at `source_fps` has at the
-// canonical rate: what Resample makes of it, and so how many rows its features have.
+// canonical rate: what Resample makes of it, and so how many rows its features
+// have (0 for a rate that is not positive).
 int CanonicalFrameCount(int source_frames, double source_fps, double canonical_fps);
 // The first canonical frame at or after source frame `source_frame`
 // (the inverse of SourceFrame's rounding, for cutting a stored take's rows).
