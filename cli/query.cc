@@ -47,6 +47,7 @@ const VerbSpec kSpec = WithMatchFlags({
      {"preset", "NAME", "weights preset: upper-body, lower-body, arms, legs"},
      {"include-self", "", "with --motion, keep the query's own frames in the results (by default hits\n"
                           "overlapping them are left out; the take's other parts can be found)"},
+     {"no-refine", "", "rank by the pattern stage alone, without frame-level refinement (docs/refinement.md)"},
      {"rig-map", "MAP", "a rig map file for a query on another rig; repeatable"},
      {"json", "", "print the results as JSON"}}});
 
@@ -101,6 +102,7 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
     plan.parts.emplace_back(*node, *std::move(source));
   }
   plan.include_self = args.Has("include-self");
+  plan.options.refine = !args.Has("no-refine");
   plan.rig_map_paths = args.GetAll("rig-map");
   return plan;
 }
@@ -110,14 +112,16 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
 nlohmann::json HitJson(int rank, const SearchHit& h) {
   nlohmann::json nodes;
   for (int n = 0; n < kNumBodyNodes; ++n) nodes[std::string(NodeName(NodeAt(n)))] = h.node_scores[n];
-  return {{"rank", rank},
-          {"motion_id", h.motion_id},
-          {"source", h.source_path},
-          {"score", h.score},
-          {"frames", {h.frames.begin, h.frames.end}},
-          {"query_frames", {h.query_frames.begin, h.query_frames.end}},
-          {"shard", h.shard},
+  nlohmann::json j = {{"rank", rank},
+                      {"motion_id", h.motion_id},
+                      {"source", h.source_path},
+                      {"score", h.score},
+                      {"frames", {h.frames.begin, h.frames.end}},
+                      {"query_frames", {h.query_frames.begin, h.query_frames.end}},
+                      {"shard", h.shard},
           {"node_scores", nodes}};
+  if (h.frame_similarity) j["frame_similarity"] = *h.frame_similarity;
+  return j;
 }
 
 nlohmann::json MatchJson(const MatchParams& m) {
@@ -190,7 +194,7 @@ int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
       if (!q.ok()) return Fail(q.status().message());
       parts.push_back({node, *std::move(q)});
     }
-    query = HybridQuery(parts);
+    query = HybridQuery(parts, FeatureLayoutOf((*index)->library()));
   }
   if (!query.ok()) return Fail(query.status().message());
 

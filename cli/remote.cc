@@ -83,6 +83,7 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   if (plan.match.alpha) match->set_alpha(*plan.match.alpha);
   if (plan.match.salience) match->set_salience(*plan.match.salience);
   request.set_include_self(plan.include_self);
+  request.set_no_refine(!plan.options.refine);
   request.set_strict(strict);
   return request;
 }

@@ -23,6 +23,7 @@ add_library(motionsearch_common STATIC
   library/salience.cc
   library/pattern_library.cc
   library/library_builder.cc
+  index/frame_features.cc
   index/encoded_motion.cc
   index/shard_index.cc
   index/index_builder.cc
@@ -30,6 +31,7 @@ add_library(motionsearch_common STATIC
   search/scoring.cc
   search/query.cc
   search/searcher.cc
+  search/refine.cc
   search/weights.cc
   search/query_check.cc
   search/match_defaults.cc
@@ -57,7 +59,8 @@ ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(index_test index/record_file_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc)
-ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc)
+ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc
+  search/refine_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
 ms_add_test(query_check_test search/query_check_test.cc)
 ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test.cc eval/experiment_test.cc

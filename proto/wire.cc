@@ -8,6 +8,11 @@
 namespace motionsearch::wire {
 namespace {
 
+absl::Status CheckUnitInterval(float value, absl::string_view field) {
+  if (value >= 0 && value <= 1) return absl::OkStatus();  // false for NaN
+  return absl::InvalidArgumentError(absl::StrCat(field, " must be from 0 to 1, found ", value));
+}
+
 // Per-node repeated fields must have one entry per body node.
 absl::Status CheckNodeCount(int count, absl::string_view field) {
   if (count == kNumBodyNodes) return absl::OkStatus();
@@ -28,6 +33,35 @@ void ListToWire(const std::vector<PatternEntry>& list, v1::PatternList* out) {
     w->set_begin(e.begin);
     w->set_end(e.end);
   }
+}
+
+void FeaturesToWire(const FrameFeatures& features, v1::FrameFeatures* out) {
+  out->set_fps(features.fps);
+  out->set_dims(features.dims);
+  out->set_codes(reinterpret_cast<const char*>(features.codes.data()), features.codes.size());
+}
+
+// Sizes only: the library's layout and rate are CheckEncodedQuery's and the
+// stored take's row count CheckMotionPatterns's.
+absl::StatusOr<FrameFeatures> FeaturesFromWire(const v1::FrameFeatures& features, absl::string_view field) {
+  const int dims = features.dims();
+  const size_t size = features.codes().size();
+  if (dims < 0 || dims > kMaxFeatureDims) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ".dims must be from 0 to ", kMaxFeatureDims, ", found ", dims));
+  }
+  if (dims == 0 ? size != 0 : size % dims != 0) {
+    return absl::InvalidArgumentError(absl::StrCat(field, ".codes holds ", size, " bytes, not a whole number of frames of ",
+                                                   dims, " values"));
+  }
+  if (size != 0 && !(std::isfinite(features.fps()) && features.fps() > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(field, ".fps must be a positive rate, found ", features.fps()));
+  }
+  FrameFeatures out;
+  out.fps = features.fps();
+  out.dims = dims;
+  out.codes.assign(features.codes().begin(), features.codes().end());
+  return out;
 }
 
 }  // namespace
@@ -76,6 +110,7 @@ void ToWire(const SearchHit& hit, v1::SearchHit* out) {
   out->set_shard(hit.shard);
   out->mutable_query_frames()->set_begin(hit.query_frames.begin);
   out->mutable_query_frames()->set_end(hit.query_frames.end);
+  if (hit.frame_similarity) out->set_frame_similarity(*hit.frame_similarity);
 }
 
 absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
@@ -91,6 +126,13 @@ absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
   std::copy(hit.node_scores().begin(), hit.node_scores().end(), out.node_scores.begin());
   out.shard = hit.shard();
   out.query_frames = {hit.query_frames().begin(), hit.query_frames().end()};
+  if (hit.has_frame_similarity()) {
+    if (absl::Status st = CheckUnitInterval(hit.frame_similarity(), absl::StrCat("frame_similarity of hit ", hit.motion_id()));
+        !st.ok()) {
+      return st;
+    }
+    out.frame_similarity = hit.frame_similarity();
+  }
   return out;
 }
 
@@ -110,6 +152,7 @@ void ToWire(const EncodedMotion& motion, int shard, v1::Motion* out) {
   ToWire(motion.info, shard, out->mutable_info());
   out->clear_lists();
   for (const std::vector<PatternEntry>& list : motion.lists) ListToWire(list, out->add_lists());
+  FeaturesToWire(motion.features, out->mutable_features());
 }
 
 absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion) {
@@ -124,6 +167,10 @@ absl::StatusOr<EncodedMotion> MotionFromWire(const v1::Motion& motion) {
     list.reserve(motion.lists(n).entries_size());
     for (const v1::PatternEntry& e : motion.lists(n).entries()) list.push_back({e.pattern(), e.begin(), e.end()});
   }
+  absl::StatusOr<FrameFeatures> features =
+      FeaturesFromWire(motion.features(), absl::StrCat("features of motion ", motion.info().id()));
+  if (!features.ok()) return features.status();
+  out.features = *std::move(features);
   return out;
 }
 
@@ -143,6 +190,14 @@ void ToWire(const EncodedQuery& query, v1::EncodedQuery* out) {
       }
     }
   }
+  if (query.features.empty()) {
+    out->clear_features();
+    out->clear_feature_frames();
+    return;
+  }
+  FeaturesToWire(query.features, out->mutable_features());
+  out->mutable_feature_frames()->set_begin(query.feature_frames.begin);
+  out->mutable_feature_frames()->set_end(query.feature_frames.end);
 }
 
 absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query) {
@@ -162,6 +217,15 @@ absl::StatusOr<EncodedQuery> QueryFromWire(const v1::EncodedQuery& query) {
     }
     if (!framed) out.frames[n].clear();  // unknown frames travel as 0:0
   }
+  absl::StatusOr<FrameFeatures> features = FeaturesFromWire(query.features(), "query features");
+  if (!features.ok()) return features.status();
+  out.features = *std::move(features);
+  const v1::FrameRange& f = query.feature_frames();
+  if (f.begin() < 0 || f.end() < f.begin()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("query feature_frames ", f.begin(), ":", f.end(), " is not a range: expected 0 <= begin <= end"));
+  }
+  out.feature_frames = {f.begin(), f.end()};
   return out;
 }
 
@@ -221,6 +285,7 @@ void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out) {
     w->mutable_frames()->set_begin(r.frames.begin);
     w->mutable_frames()->set_end(r.frames.end);
   }
+  out->set_refine(options.refine);
 }
 
 absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request) {
@@ -251,6 +316,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
     }
     out.exclude_regions.push_back({r.motion_id(), {f.begin(), f.end()}});
   }
+  out.refine = request.refine();
   return out;
 }
 
@@ -275,6 +341,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& 
   if (!match.ok()) return match.status();
   out.match = *match;
   out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
+  out.refine = !request.no_refine();
   return out;
 }
 
