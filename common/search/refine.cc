@@ -211,22 +211,35 @@ Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, 
   const FrameRange window = AlignmentWindow(region, pad, take.info.num_frames, excluded);
   if (window.end <= window.begin) return out;
   // The take's rows whose times fall in the window.
-  const int first = std::min(CanonicalFrameAt(window.begin, source_fps, f.fps), f.num_frames());
+  // Sampled every kAlignStride-th row, in the phase of the query's own
+  // first frame, so that a query cut from this very take meets its own rows.
+  const int stride = kAlignStride;
+  const int window_first = std::min(CanonicalFrameAt(window.begin, source_fps, f.fps), f.num_frames());
+  const int query_first = CanonicalFrameAt(query.query_frames.begin, source_fps, f.fps);
+  const int first = std::min(window_first + ((query_first - window_first) % stride + stride) % stride, f.num_frames());
   const int last = std::min(CanonicalFrameAt(window.end, source_fps, f.fps), f.num_frames());
   const int dims = query.dims();
+  // Every kAlignStride-th canonical frame of both: the cost grows with the
+  // product of their lengths, and motion at 10 fps still places a 2 s excerpt.
   std::vector<float> values;
-  values.reserve(static_cast<size_t>(std::max(0, last - first)) * dims);
-  for (int r = first; r < last; ++r) {
+  values.reserve(static_cast<size_t>(std::max(0, last - first)) * dims / stride + dims);
+  for (int r = first; r < last; r += stride) {
     const int8_t* row = f.frame(r);
     for (int c = 0; c < dims; ++c) values.push_back(row[query.columns[c]] * query.scale[c]);
   }
+  std::vector<float> query_rows;
+  for (int r = 0; r < query.frames; r += stride) {
+    query_rows.insert(query_rows.end(), query.values.begin() + static_cast<size_t>(r) * dims,
+                      query.values.begin() + static_cast<size_t>(r + 1) * dims);
+  }
+  const int query_rows_count = static_cast<int>(query_rows.size()) / dims;
   // Half-frame rows: 1 to 4 of them per query frame is 0.5x to 2x tempo.
   const FrameAlignment match =
-      AlignSubsequence(query.values, HalfFrameRows(values, dims), dims, 4, max_mean_cost * query.frames);
+      AlignSubsequence(query_rows, HalfFrameRows(values, dims), dims, 4, max_mean_cost * query_rows_count);
   out.gave_up = match.gave_up;
   if (!match.found) return out;
   out.aligned = true;
-  out.mean_cost = match.cost / query.frames;
+  out.mean_cost = match.cost / query_rows_count;
   out.similarity =
       query.similarity_scale > 0 ? static_cast<float>(std::exp(-out.mean_cost / query.similarity_scale)) : 1.0f;
   // Back to the take's frames: the first query frame's time, and one
@@ -237,8 +250,10 @@ Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, 
     const long long frame = std::llround(canonical_row * source_fps / f.fps);
     return static_cast<int>(std::clamp<long long>(frame, window.begin, window.end));
   };
-  out.frames.begin = source_frame(first + 0.5 * match.first);
-  out.frames.end = std::max(out.frames.begin, source_frame(first + 0.5 * match.last + 1));
+  out.frames.begin = source_frame(first + 0.5 * stride * match.first);
+  // The query's frames after its last sampled one follow that one's row.
+  const int tail = query.frames - 1 - (query_rows_count - 1) * stride;
+  out.frames.end = std::max(out.frames.begin, source_frame(first + 0.5 * stride * match.last + tail + 1));
   return out;
 }
 

@@ -39,11 +39,17 @@ namespace motionsearch {
 struct SearchHit;      // searcher.h, which includes this file
 struct SearchOptions;
 
-// The pattern stage hands refinement its best max(top_n, this) takes.
-inline constexpr int kRefineCandidates = 64;
+// The pattern stage hands refinement its best max(top_n, this) takes; with
+// subsequence regions 16 finds what 64 did on the CMU excerpts.
+inline constexpr int kRefineCandidates = 16;
 // The alignment window is the candidate's region widened by this many query
 // lengths on each side (clipped to the take).
-inline constexpr int kWindowPadQueries = 8;
+inline constexpr int kWindowPadQueries = 2;
+// Alignment compares every this-many-th canonical frame of query and take.
+// 3 measured ten times faster on the CMU index with the same figures, but
+// placed 6 of 21 synthetic excerpts of near-periodic takes a cycle away
+// (docs/refinement.md); 1 until the alignment meets repeats at that grain.
+inline constexpr int kAlignStride = 1;
 // Queries longer than this many canonical frames (60 s at 30 fps) are not
 // refined: the alignment's cost grows with the square of the query's length.
 inline constexpr int kMaxRefineQueryFrames = 1800;
