@@ -24,7 +24,8 @@ const VerbSpec kSpec = {
     "--index DIR --labels FILE [--match MODE] [--salience on|off] [--max-tolerance X,...]\n"
     "  [--min-con-num N,...] [--alpha A,...] [--folds K] [--top N] [--threads T] [--dry-run] [--json]",
     "Searches the query constants (MaxTolerance, MinConNum, alpha) of one match mode on labelled\n"
-    "takes (docs/scoring.md). Every labelled take queries the index by id, its own take left out;\n"
+    "takes (docs/scoring.md). Every labelled take queries the index by id, its own take left out,\n"
+    "by the pattern stage alone (these constants steer it; refinement is not run for each point);\n"
     "a grid point scores the mean over categories of TP@N (N = min(--top, labelled takes of the\n"
     "category - 1)). Cross-validation by subject: the subjects are dealt into K folds, and each\n"
     "fold is scored with the point chosen on the others, so the table shows how the choice carries\n"

@@ -110,6 +110,9 @@ absl::StatusOr<TuneResult> Tune(const EmbeddedIndex& index, const std::vector<La
     search.top_n = n;
     search.match = out.points[p];
     search.exclude_ids = {query.id};
+    // The constants are the pattern stage's; refining every query of every
+    // grid point would cost a hundred times more (docs/refinement.md).
+    search.refine = false;
     const std::vector<SearchHit> hits =
         index.Search(QueryFromEncoded(*index.FindMotion(query.id), std::nullopt).value(), search);
     std::vector<bool> relevant;

@@ -2,7 +2,9 @@
 // labelled takes of an index, with cross-validation by subject so that the
 // choice cannot fit one performer, and says which constants rank best.
 //
-// Every labelled take queries the index by id (its own take left out); a
+// Every labelled take queries the index by id (its own take left out; the
+// pattern stage alone, which these constants steer: refining every query at
+// every grid point would cost a hundred times more); a
 // hit is relevant when it is labelled with the query's category. A grid
 // point's score is the mean over categories of TP@N, N = min(top, labelled
 // takes of the category - 1) — the experiment's headline (docs/evaluation.md).

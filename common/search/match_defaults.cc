@@ -1,10 +1,12 @@
 #include "common/search/match_defaults.h"
 
 #include <filesystem>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "common/util/files.h"
 
 namespace motionsearch {
@@ -100,12 +102,26 @@ absl::StatusOr<MatchParams> ReadMatchDefaults(const std::string& index_dir) {
   return ParseMatchDefaults(*text, path);
 }
 
+namespace {
+
+// The float as the shortest decimal that reads back to it (0.08, not
+// 0.07999999821186066), so the file reads as it was meant.
+double ShortestDecimal(float x) {
+  for (int digits = 1; digits < 10; ++digits) {
+    const double d = std::stod(absl::StrFormat("%.*g", digits, x));
+    if (static_cast<float>(d) == x) return d;
+  }
+  return x;
+}
+
+}  // namespace
+
 absl::Status WriteMatchDefaults(const std::string& index_dir, const MatchParams& params, absl::string_view note) {
   if (absl::Status st = ValidateMatchParams(params); !st.ok()) return st;
   nlohmann::json j = {{"mode", std::string(MatchModeName(params.mode))},
-                      {"max_tolerance", params.max_tolerance},
+                      {"max_tolerance", ShortestDecimal(params.max_tolerance)},
                       {"min_con_num", params.min_con_num},
-                      {"alpha", params.alpha},
+                      {"alpha", ShortestDecimal(params.alpha)},
                       {"salience", params.salience}};
   if (!note.empty()) j["note"] = std::string(note);
   return WriteFileAtomically(MatchDefaultsPath(index_dir), j.dump(2) + "\n");
