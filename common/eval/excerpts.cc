@@ -61,21 +61,6 @@ double FrameIou(const FrameRange& a, const FrameRange& b) {
   return uni > 0 ? static_cast<double>(inter) / uni : 0.0;
 }
 
-Motion SliceMotion(const Motion& motion, const FrameRange& range) {
-  const size_t nj = static_cast<size_t>(motion.skeleton.num_joints());
-  Motion out;
-  out.id = motion.id;
-  out.source_path = motion.source_path;
-  out.format = motion.format;
-  out.skeleton = motion.skeleton;
-  out.fps = motion.fps;
-  out.num_frames = range.end - range.begin;
-  out.rotations.assign(motion.rotations.begin() + range.begin * nj, motion.rotations.begin() + range.end * nj);
-  out.translations.assign(motion.translations.begin() + range.begin * nj,
-                          motion.translations.begin() + range.end * nj);
-  return out;
-}
-
 Motion ChangeTempo(const Motion& motion, double tempo) {
   // Sampling the motion at fps / tempo and playing the samples at fps
   // stretches time by 1 / tempo.

@@ -37,11 +37,6 @@ std::vector<Excerpt> DrawExcerpts(const std::vector<EvalTake>& takes, const Exce
 // Intersection over union of two frame ranges; 0 when either is empty.
 double FrameIou(const FrameRange& a, const FrameRange& b);
 
-// Frames [range.begin, range.end) of `motion` as a motion of their own, as
-// cutting the frames out of the file's text would give. The range must lie
-// inside the motion.
-Motion SliceMotion(const Motion& motion, const FrameRange& range);
-
 // `motion` played at `tempo` times its speed, at its own frame rate (0.75:
 // slower, a third more frames; 2: twice as fast, half the frames), by the
 // rotation-aware resampling of common/motion/resample.h. tempo > 0.

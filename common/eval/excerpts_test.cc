@@ -95,9 +95,9 @@ Motion Turner(int frames, double fps, double degrees_per_frame) {
   return m;
 }
 
-TEST(SliceMotionTest, KeepsTheFramesOfTheRange) {
+TEST(SliceFramesTest, KeepsTheFramesOfTheRange) {
   const Motion m = Turner(20, 30, 3);
-  const Motion s = SliceMotion(m, {5, 12});
+  const Motion s = SliceFrames(m, 5, 12);
   EXPECT_EQ(s.num_frames, 7);
   EXPECT_EQ(s.fps, 30);
   EXPECT_EQ(s.rotations.size(), 7u);

@@ -75,7 +75,7 @@ absl::Status PrepareTake(const EvalSet& set, const std::vector<Excerpt>& excerpt
     if (!encoded.ok()) return encoded.status();
     by_range.encoded = *std::move(encoded);
     if (baselines != nullptr) by_range.frames = baselines->TakeRows(excerpt.take, excerpt.frames);
-    const Motion cut = SliceMotion(*motion, excerpt.frames);
+    const Motion cut = SliceFrames(*motion, excerpt.frames.begin, excerpt.frames.end);
     for (ExcerptWay way : {ExcerptWay::kByFile, ExcerptWay::kSlower, ExcerptWay::kFaster}) {
       const double tempo = ExcerptWayTempo(way);
       const Motion played = tempo == 1.0 ? cut : ChangeTempo(cut, tempo);

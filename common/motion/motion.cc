@@ -87,4 +87,18 @@ void ForwardKinematics(const Motion& motion, int frame, std::vector<Eigen::Vecto
   }
 }
 
+Motion SliceFrames(const Motion& motion, int begin, int end) {
+  Motion out;
+  out.id = motion.id;
+  out.source_path = motion.source_path;
+  out.format = motion.format;
+  out.skeleton = motion.skeleton;
+  out.fps = motion.fps;
+  out.num_frames = end - begin;
+  const size_t nj = motion.skeleton.num_joints();
+  out.rotations.assign(motion.rotations.begin() + begin * nj, motion.rotations.begin() + end * nj);
+  out.translations.assign(motion.translations.begin() + begin * nj, motion.translations.begin() + end * nj);
+  return out;
+}
+
 }  // namespace motionsearch

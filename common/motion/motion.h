@@ -84,6 +84,10 @@ struct Motion {
 // translations equal to the offsets): the starting point for writers of motions.
 Motion MakeRestMotion(Skeleton skeleton, int num_frames, double fps);
 
+// Frames [begin, end) of `motion` as a motion of their own, as cutting the
+// frames out of the file's text would give. 0 <= begin < end <= num_frames.
+Motion SliceFrames(const Motion& motion, int begin, int end);
+
 // Forward kinematics for one frame: world position and orientation of every
 // joint, root translation included. Outputs are resized to num_joints.
 void ForwardKinematics(const Motion& motion, int frame, std::vector<Eigen::Vector3d>* positions,

@@ -16,20 +16,6 @@ bool IsUnder(BodyNode node, BodyNode ancestor) {
   return false;
 }
 
-// Frames [begin, end) of `motion` as a motion of their own.
-Motion SliceFrames(const Motion& motion, int begin, int end) {
-  Motion out;
-  out.id = motion.id;
-  out.source_path = motion.source_path;
-  out.format = motion.format;
-  out.skeleton = motion.skeleton;
-  out.fps = motion.fps;
-  out.num_frames = end - begin;
-  const size_t nj = motion.skeleton.num_joints();
-  out.rotations.assign(motion.rotations.begin() + begin * nj, motion.rotations.begin() + end * nj);
-  out.translations.assign(motion.translations.begin() + begin * nj, motion.translations.begin() + end * nj);
-  return out;
-}
 
 // The part that gives `node` its lists in a hybrid: the deepest one above it.
 const QueryPart* PartFor(BodyNode node, const std::vector<QueryPart>& parts) {

@@ -331,15 +331,9 @@ std::vector<SearchHit> RefineAndRank(const RefineQuery& query, std::vector<Searc
       hit.frames = r.frames;
       hit.query_frames = query.query_frames;
     }
-    if (best.size() == top_n && !HitBefore(hit, best.front())) continue;
-    best.push_back(std::move(hit));
-    std::push_heap(best.begin(), best.end(), HitBefore);
-    if (best.size() > top_n) {
-      std::pop_heap(best.begin(), best.end(), HitBefore);
-      best.pop_back();
-    }
+    PushTopN(std::move(hit), top_n, &best);
   }
-  std::sort_heap(best.begin(), best.end(), HitBefore);
+  SortTopN(&best);
   return best;
 }
 

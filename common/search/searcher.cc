@@ -93,6 +93,18 @@ SearchOptions::ExcludedRegion OwnRegion(const std::string& id, const std::option
   return {id, frames};
 }
 
+void PushTopN(SearchHit hit, size_t n, std::vector<SearchHit>* heap) {
+  if (heap->size() == n && !HitBefore(hit, heap->front())) return;
+  heap->push_back(std::move(hit));
+  std::push_heap(heap->begin(), heap->end(), HitBefore);
+  if (heap->size() > n) {
+    std::pop_heap(heap->begin(), heap->end(), HitBefore);
+    heap->pop_back();
+  }
+}
+
+void SortTopN(std::vector<SearchHit>* heap) { std::sort_heap(heap->begin(), heap->end(), HitBefore); }
+
 std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int n) {
   std::vector<SearchHit> all;
   for (std::vector<SearchHit>& l : lists) std::move(l.begin(), l.end(), std::back_inserter(all));
@@ -323,16 +335,9 @@ std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const S
   for (uint32_t m : order) {
     if (!bounds.empty() && best.size() == top_n && bounds[m] < best.front().score) break;
     const auto region = excluded.find(m);
-    SearchHit hit = Score(m, query, options, region == excluded.end() ? nullptr : &region->second);
-    if (best.size() == top_n && !HitBefore(hit, best.front())) continue;
-    best.push_back(std::move(hit));
-    std::push_heap(best.begin(), best.end(), HitBefore);
-    if (best.size() > top_n) {
-      std::pop_heap(best.begin(), best.end(), HitBefore);
-      best.pop_back();
-    }
+    PushTopN(Score(m, query, options, region == excluded.end() ? nullptr : &region->second), top_n, &best);
   }
-  std::sort_heap(best.begin(), best.end(), HitBefore);
+  SortTopN(&best);
   return best;
 }
 

@@ -66,6 +66,11 @@ bool HitBefore(const SearchHit& a, const SearchHit& b);
 // What a query of stored take `id` (its frames `range`, or all of it) leaves
 // out of its own results: hits overlapping those frames of that take.
 SearchOptions::ExcludedRegion OwnRegion(const std::string& id, const std::optional<FrameRange>& range);
+// Keeps the best `n` hits seen so far in `heap`, whose front is the worst
+// of them (push each candidate, then SortTopN at the end).
+void PushTopN(SearchHit hit, size_t n, std::vector<SearchHit>* heap);
+// The heap's hits in rank order.
+void SortTopN(std::vector<SearchHit>* heap);
 // The top n of several ranked lists.
 std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int n);
 
