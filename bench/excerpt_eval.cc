@@ -15,6 +15,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "common/body/rig_map.h"
+#include "common/eval/excerpts.h"
 #include "common/import/import.h"
 #include "common/search/searcher.h"
 
@@ -46,19 +47,8 @@ bool ParseArgs(int argc, char** argv, Args* a) {
   return !a->index.empty() && argc % 2 == 1;
 }
 
-double Iou(FrameRange a, FrameRange b) {
-  const int inter = std::max(0, std::min(a.end, b.end) - std::max(a.begin, b.begin));
-  const int uni = (a.end - a.begin) + (b.end - b.begin) - inter;
-  return uni > 0 ? static_cast<double>(inter) / uni : 0;
-}
-
 Motion Excerpt(const Motion& motion, FrameRange frames, double tempo) {
-  Motion out = motion;
-  out.num_frames = frames.end - frames.begin;
-  const size_t nj = motion.skeleton.num_joints();
-  out.rotations.assign(motion.rotations.begin() + frames.begin * nj, motion.rotations.begin() + frames.end * nj);
-  out.translations.assign(motion.translations.begin() + frames.begin * nj,
-                          motion.translations.begin() + frames.end * nj);
+  Motion out = SliceFrames(motion, frames.begin, frames.end);
   out.fps = motion.fps * tempo;  // the same frames played faster or slower
   return out;
 }
@@ -121,7 +111,7 @@ struct Tally {
       if (hits[i].motion_id != source) continue;
       first += i == 0;
       top5 += i < 5;
-      const double iou = Iou(hits[i].frames, truth);
+      const double iou = FrameIou(hits[i].frames, truth);
       iou_sum += iou;
       iou_half += iou >= 0.5;
       return;

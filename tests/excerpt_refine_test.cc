@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "common/eval/excerpts.h"
 #include "common/import/bvh_reader.h"
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
@@ -18,23 +19,12 @@
 namespace motionsearch {
 namespace {
 
-double Iou(FrameRange a, FrameRange b) {
-  const int inter = std::max(0, std::min(a.end, b.end) - std::max(a.begin, b.begin));
-  const int uni = (a.end - a.begin) + (b.end - b.begin) - inter;
-  return uni > 0 ? static_cast<double>(inter) / uni : 0;
-}
-
 // Frames [begin, end) of `motion` as a take of their own, played at `tempo`
 // times its speed: the same frames at tempo x the rate.
 Motion Excerpt(const Motion& motion, FrameRange frames, double tempo) {
-  Motion out = motion;
+  Motion out = SliceFrames(motion, frames.begin, frames.end);
   out.id = motion.id + "_excerpt";
-  out.num_frames = frames.end - frames.begin;
-  const size_t nj = motion.skeleton.num_joints();
-  out.rotations.assign(motion.rotations.begin() + frames.begin * nj, motion.rotations.begin() + frames.end * nj);
-  out.translations.assign(motion.translations.begin() + frames.begin * nj,
-                          motion.translations.begin() + frames.end * nj);
-  out.fps = motion.fps * tempo;
+  out.fps = motion.fps * tempo;  // the same frames played faster or slower
   return out;
 }
 
@@ -79,7 +69,7 @@ class ExcerptRefineTest : public ::testing::Test {
     for (size_t i = 0; i < hits.size(); ++i) {
       if (hits[i].motion_id != source) continue;
       EXPECT_EQ(hits[i].frame_similarity.has_value(), refine);
-      return {static_cast<int>(i), Iou(hits[i].frames, truth)};
+      return {static_cast<int>(i), FrameIou(hits[i].frames, truth)};
     }
     return {};
   }
