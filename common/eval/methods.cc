@@ -19,6 +19,15 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
+// rank(), with the seconds it took.
+template <typename Rank>
+auto TimeRanking(const Rank& rank) {
+  const Clock::time_point start = Clock::now();
+  auto r = rank();
+  r.seconds = Since(start);
+  return r;
+}
+
 }  // namespace
 
 absl::StatusOr<BaselineSpace> BaselineSpace::Build(const EvalSet& set, const std::vector<RigMap>& rig_maps,
@@ -171,16 +180,10 @@ class DtwMethod : public EvalMethod {
   std::string Timed() const override { return absl::StrFormat("DTW to all %d takes, ranked", dtw_.num_takes()); }
 
   absl::StatusOr<Ranking> RankTake(int t) const override {
-    const Clock::time_point start = Clock::now();
-    Ranking r = RankWhole(space_, dtw_.Distances(space_.projected().takes[t]), t);
-    r.seconds = Since(start);
-    return r;
+    return TimeRanking([&] { return RankWhole(space_, dtw_.Distances(space_.projected().takes[t]), t); });
   }
   Ranking RankExcerpt(const MethodQuery& query, int n) const override {
-    const Clock::time_point start = Clock::now();
-    Ranking r = RankMatches(space_, dtw_.Subsequences(query.frames), n);
-    r.seconds = Since(start);
-    return r;
+    return TimeRanking([&] { return RankMatches(space_, dtw_.Subsequences(query.frames), n); });
   }
 
  private:
@@ -210,16 +213,10 @@ class WindowNnMethod : public EvalMethod {
   }
 
   absl::StatusOr<Ranking> RankTake(int t) const override {
-    const Clock::time_point start = Clock::now();
-    Ranking r = RankWhole(space_, nn_.Distances(space_.projected().takes[t]), t);
-    r.seconds = Since(start);
-    return r;
+    return TimeRanking([&] { return RankWhole(space_, nn_.Distances(space_.projected().takes[t]), t); });
   }
   Ranking RankExcerpt(const MethodQuery& query, int n) const override {
-    const Clock::time_point start = Clock::now();
-    Ranking r = RankMatches(space_, nn_.Locate(query.frames), n);
-    r.seconds = Since(start);
-    return r;
+    return TimeRanking([&] { return RankMatches(space_, nn_.Locate(query.frames), n); });
   }
 
  private:
