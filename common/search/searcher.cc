@@ -48,11 +48,11 @@ void SetRanges(const EncodedMotion& m, const std::array<ListScore, kNumBodyNodes
     const int begin = whole ? s.run_begin : s.region_begin, end = whole ? s.run_end : s.region_end;
     if (query.active_weights[n] <= 0 || end <= begin) continue;
     hit->frames = {m.lists[n][begin].begin, m.lists[n][end - 1].end};
-    hit->query_frames = whole ? WholeQueryFrames(query) : QueryFrames(query, n, s.query_begin, s.query_end);
+    hit->query_frames = whole ? query.whole_query_frames : QueryFrames(query, n, s.query_begin, s.query_end);
     return;
   }
   hit->frames = {0, m.info.num_frames};
-  hit->query_frames = WholeQueryFrames(query);
+  hit->query_frames = query.whole_query_frames;
 }
 
 // The motion list positions [begin, end) of the entries that overlap `frames`.
@@ -200,6 +200,7 @@ PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& qu
     out.entry_gains[n] = EntryGains(out.tables[n], out.rewards[n], options.weights[n], options.match);
   }
   out.refine = PrepareRefineQuery(library, query, options.weights);
+  out.whole_query_frames = WholeQueryFrames(out);
   return out;
 }
 

@@ -89,6 +89,9 @@ struct PreparedQuery {
   // cannot count against a perfect match).
   std::array<float, kNumBodyNodes> active_weights{};
   std::array<std::vector<FrameRange>, kNumBodyNodes> query_frames;  // EncodedQuery::frames
+  // All of the query's frames that an active node's list covers: what a
+  // hit reports when no region names a part of the query.
+  FrameRange whole_query_frames;
   RefineQuery refine;  // inactive when the query has no features to align
 };
 PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& query, const SearchOptions& options);
