@@ -1,4 +1,4 @@
-// The 18-node body hierarchy of DESIGN.md section 3 (the paper's Fig. 2).
+// The 18-node body hierarchy (docs/body-hierarchy.md; the paper's Fig. 2).
 // Node names are part of the public API. Leaves are ordered so that every
 // node covers a contiguous run of leaves, which lets features store one
 // column block per node (see features.h). Pure constants; thread-safe.
