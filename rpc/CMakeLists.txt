@@ -1,10 +1,28 @@
 # What both servers share: building and running a grpc::Server (health,
-# reflection, port file, graceful SIGTERM) and the client channel settings.
-add_library(motionsearch_rpc STATIC serve.cc)
+# reflection, port file, graceful SIGTERM) and the client channel settings;
+# Prometheus metrics (metrics.h, with Debian's prometheus-cpp behind it) and
+# JSON log lines (log.h).
+find_package(prometheus-cpp CONFIG REQUIRED)
+add_library(motionsearch_rpc STATIC serve.cc metrics.cc log.cc)
 target_include_directories(motionsearch_rpc PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(motionsearch_rpc PUBLIC motionsearch_common motionsearch_args gRPC::grpc++ gRPC::grpc++_reflection)
+target_link_libraries(motionsearch_rpc PUBLIC motionsearch_common motionsearch_args gRPC::grpc++ gRPC::grpc++_reflection
+  absl::synchronization absl::time)
+# PRIVATE: no header of ours includes prometheus-cpp's.
+target_link_libraries(motionsearch_rpc PRIVATE prometheus-cpp::core prometheus-cpp::pull)
 
 ms_add_test(serve_test serve_test.cc)
 if(TARGET serve_test)
   target_link_libraries(serve_test PRIVATE motionsearch_rpc)
+endif()
+
+ms_add_test(log_test log_test.cc)
+if(TARGET log_test)
+  target_link_libraries(log_test PRIVATE motionsearch_rpc nlohmann_json::nlohmann_json)
+endif()
+
+# A real server with metrics on loopback, scraped over HTTP; services from the
+# wire protocol stand in for the real ones (sync and callback API).
+ms_add_test(metrics_test metrics_test.cc)
+if(TARGET metrics_test)
+  target_link_libraries(metrics_test PRIVATE motionsearch_rpc motionsearch_proto)
 endif()

@@ -18,6 +18,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/util/files.h"
+#include "rpc/metrics.h"
 
 namespace motionsearch::rpc {
 namespace {
@@ -56,7 +57,11 @@ int MessageBytes(int mb) { return mb * (1 << 20); }
 std::vector<cli::FlagSpec> ServeFlags() {
   return {{"listen", "ADDR", "HOST:PORT to listen on; port 0 picks a free one (default 127.0.0.1:0)"},
           {"port-file", "FILE", "write the bound port to FILE (atomically) once serving"},
-          {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")}};
+          {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")},
+          {"metrics-listen", "ADDR",
+           "serve Prometheus metrics on http://HOST:PORT/metrics; port 0 picks a free one (default: off; "
+           "docs/observability.md)"},
+          {"metrics-port-file", "FILE", "write the bound metrics port to FILE (atomically)"}};
 }
 
 absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
@@ -68,6 +73,17 @@ absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
       v && (!absl::SimpleAtoi(*v, &options.max_message_mb) || options.max_message_mb < 1 ||
             options.max_message_mb > kMaxMessageMbLimit)) {
     return absl::InvalidArgumentError(absl::StrCat("--max-message-mb takes a whole number from 1 to ", kMaxMessageMbLimit));
+  }
+  if (std::optional<std::string> v = args.Get("metrics-listen")) {
+    if (!SplitListenAddress(*v).ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--metrics-listen: expected HOST:PORT (port 0 for any free one), found '", *v, "'"));
+    }
+    options.metrics_listen = *v;
+  }
+  if (std::optional<std::string> v = args.Get("metrics-port-file")) options.metrics_port_file = *v;
+  if (!options.metrics_port_file.empty() && options.metrics_listen.empty()) {
+    return absl::InvalidArgumentError("--metrics-port-file needs --metrics-listen");
   }
   return options;
 }
@@ -94,6 +110,11 @@ absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std
   // same port silently and take half of its calls; a clash must fail instead.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   for (const NamedService& s : services) builder.RegisterService(s.service);
+  if (options.metrics != nullptr && options.metrics->serving()) {
+    std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
+    interceptors.push_back(options.metrics->NewInterceptorFactory());
+    builder.experimental().SetInterceptorCreators(std::move(interceptors));
+  }
 
   StartedServer out;
   out.server = builder.BuildAndStart();

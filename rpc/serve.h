@@ -27,6 +27,8 @@
 
 namespace motionsearch::rpc {
 
+class ServerMetrics;  // rpc/metrics.h
+
 inline constexpr int kDefaultMaxMessageMb = 64;
 
 struct ServeOptions {
@@ -34,9 +36,15 @@ struct ServeOptions {
   std::string port_file;               // "" for none
   int max_message_mb = kDefaultMaxMessageMb;
   int shutdown_grace_ms = 5000;        // how long in-flight calls may still run
+  std::string metrics_listen;          // HOST:PORT for /metrics; "" for none
+  std::string metrics_port_file;       // "" for none
+  // Not owned (StartMetrics in rpc/metrics.h makes it). When it serves, every
+  // call is counted and timed by an interceptor.
+  ServerMetrics* metrics = nullptr;
 };
 
-// --listen, --port-file and --max-message-mb, for a server's flag spec.
+// --listen, --port-file, --max-message-mb, --metrics-listen and
+// --metrics-port-file, for a server's flag spec.
 std::vector<cli::FlagSpec> ServeFlags();
 // The ServeFlags values; InvalidArgument for a listen address that is not
 // HOST:PORT or a message size outside 1..2047 MB.
