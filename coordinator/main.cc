@@ -13,6 +13,7 @@
 #include "common/search/match_defaults.h"
 #include "coordinator/coordinator_service.h"
 #include "coordinator/topology.h"
+#include "rpc/metrics.h"
 #include "rpc/serve.h"
 
 namespace motionsearch {
@@ -23,7 +24,7 @@ cli::VerbSpec Spec() {
       "motionsearch-coordinator",
       "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
       "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
-      "    [--max-message-mb N]",
+      "    [--max-message-mb N] [--metrics-listen ADDR [--metrics-port-file FILE]]",
       "Serves motionsearch.v1.MotionSearch: encodes each query once against the pattern library, fans it\n"
       "out to every shard in parallel, retrying on a shard's next replica when one fails, and merges the\n"
       "shards' top-N lists. Shards may be down at start: answers are then partial (or UNAVAILABLE in\n"
@@ -94,6 +95,10 @@ int Run(const std::vector<std::string>& argv) {
   absl::FPrintF(stderr, "motionsearch-coordinator: library %s, %d shards (%s)\n", library->id(), topology->num_shards(),
                 DescribeTopology(*topology));
 
+  // Before the service, which reports into it (docs/observability.md).
+  absl::StatusOr<std::unique_ptr<rpc::ServerMetrics>> metrics = rpc::StartMetrics(*serve);
+  if (!metrics.ok()) return Fail(metrics.status().message());
+  serve->metrics = metrics->get();
   coordinator::CoordinatorService service(&*library, *topology, std::move(options));
   // Ready while it can answer at all, if only partially: with one shard.
   readiness.ready = [&service] { return service.AnyShardServing(); };

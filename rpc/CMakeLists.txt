@@ -20,9 +20,14 @@ if(TARGET log_test)
   target_link_libraries(log_test PRIVATE motionsearch_rpc nlohmann_json::nlohmann_json)
 endif()
 
+# Scraping /metrics in tests: an HTTP GET on loopback and the text format's samples.
+add_library(ms_metrics_testing STATIC metrics_testing.cc)
+target_include_directories(ms_metrics_testing PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(ms_metrics_testing PUBLIC absl::status absl::statusor absl::strings)
+
 # A real server with metrics on loopback, scraped over HTTP; services from the
 # wire protocol stand in for the real ones (sync and callback API).
 ms_add_test(metrics_test metrics_test.cc)
 if(TARGET metrics_test)
-  target_link_libraries(metrics_test PRIVATE motionsearch_rpc motionsearch_proto)
+  target_link_libraries(metrics_test PRIVATE motionsearch_rpc motionsearch_proto ms_metrics_testing)
 endif()

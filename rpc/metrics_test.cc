@@ -1,11 +1,5 @@
 #include "rpc/metrics.h"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <sys/time.h>
-#include <unistd.h>
-
 #include <chrono>
 #include <fstream>
 #include <map>
@@ -23,6 +17,7 @@
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
+#include "rpc/metrics_testing.h"
 #include "rpc/serve.h"
 #include "tests/support/test_support.h"
 
@@ -30,91 +25,18 @@ namespace motionsearch::rpc {
 namespace {
 
 using ::testing::HasSubstr;
-using Labels = std::map<std::string, std::string>;
-
-// ---- Scraping ----
-
-// GET http://127.0.0.1:PORT/PATH over a plain socket: the status line and the body.
-struct HttpAnswer {
-  std::string status_line;
-  std::string body;
-};
-absl::StatusOr<HttpAnswer> HttpGet(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return absl::InternalError("socket");
-  // Every read and write is bounded: a stuck server fails the test, never hangs it.
-  timeval timeout{10, 0};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof(timeout));
-  setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof(timeout));
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
-    close(fd);
-    return absl::UnavailableError(absl::StrCat("cannot connect to 127.0.0.1:", port));
-  }
-  const std::string request = absl::StrCat("GET ", path, " HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n");
-  if (send(fd, request.data(), request.size(), 0) != static_cast<ssize_t>(request.size())) {
-    close(fd);
-    return absl::InternalError("send");
-  }
-  std::string raw;
-  char buffer[65536];
-  ssize_t n;
-  while ((n = recv(fd, buffer, sizeof(buffer), 0)) > 0) raw.append(buffer, static_cast<size_t>(n));
-  close(fd);
-  if (n < 0) return absl::DeadlineExceededError("no answer within 10 s");
-  const size_t header_end = raw.find("\r\n\r\n");
-  if (header_end == std::string::npos) return absl::InternalError(absl::StrCat("not HTTP: ", raw.substr(0, 200)));
-  return HttpAnswer{raw.substr(0, raw.find("\r\n")), raw.substr(header_end + 4)};
-}
-
-// The Prometheus text format's samples: name -> [(labels, value)].
-using Samples = std::multimap<std::string, std::pair<Labels, double>>;
-
-Samples ParseSamples(const std::string& text) {
-  Samples out;
-  for (absl::string_view line : absl::StrSplit(text, '\n', absl::SkipEmpty())) {
-    if (line.front() == '#') continue;
-    const size_t space = line.rfind(' ');
-    double value = 0;
-    EXPECT_TRUE(absl::SimpleAtod(line.substr(space + 1), &value)) << line;
-    absl::string_view series = line.substr(0, space);
-    Labels labels;
-    std::string name(series);
-    if (const size_t brace = series.find('{'); brace != absl::string_view::npos) {
-      name = std::string(series.substr(0, brace));
-      absl::string_view inner = absl::StripSuffix(series.substr(brace + 1), "}");
-      // Our label values hold no quotes, commas or '=', so a plain split is exact.
-      for (absl::string_view pair : absl::StrSplit(inner, ',', absl::SkipEmpty())) {
-        std::pair<std::string, std::string> kv = absl::StrSplit(pair, absl::MaxSplits('=', 1));
-        labels[kv.first] = std::string(absl::StripSuffix(absl::StripPrefix(kv.second, "\""), "\""));
-      }
-    }
-    out.emplace(name, std::pair{labels, value});
-  }
-  return out;
-}
-
-// The value of the one sample `name{labels}` (exact label set), or nullopt.
-std::optional<double> Sample(const Samples& samples, const std::string& name, const Labels& labels) {
-  auto [begin, end] = samples.equal_range(name);
-  for (auto it = begin; it != end; ++it) {
-    if (it->second.first == labels) return it->second.second;
-  }
-  return std::nullopt;
-}
-double SampleOr0(const Samples& samples, const std::string& name, const Labels& labels) {
-  return Sample(samples, name, labels).value_or(0);
-}
+using namespace ::motionsearch::rpc::testing;  // NOLINT: the scraping helpers
 
 Samples ScrapeOverHttp(int port) {
-  absl::StatusOr<HttpAnswer> answer = HttpGet(port, "/metrics");
-  EXPECT_TRUE(answer.ok()) << answer.status();
-  if (!answer.ok()) return {};
-  EXPECT_THAT(answer->status_line, HasSubstr(" 200"));
-  return ParseSamples(answer->body);
+  absl::StatusOr<Samples> samples = Scrape(port);
+  EXPECT_TRUE(samples.ok()) << samples.status();
+  return samples.ok() ? *std::move(samples) : Samples{};
+}
+
+Samples Parse(const std::string& text) {
+  absl::StatusOr<Samples> samples = ParseSamples(text);
+  EXPECT_TRUE(samples.ok()) << samples.status();
+  return samples.ok() ? *std::move(samples) : Samples{};
 }
 
 // ---- Services: one on the sync API, one on the callback API ----
@@ -277,7 +199,7 @@ TEST(ServerMetricsTest, CoordinatorAndAdmissionCallsAppearWithTheirLabels) {
   m.SetReplicaState(0, "127.0.0.1:7002", false);
   m.SetReplicaState(1, "127.0.0.1:7003", true);
 
-  Samples s = ParseSamples(m.Scrape());
+  Samples s = Parse(m.Scrape());
   const std::string shard_hist = "motionsearch_shard_answer_duration_seconds";
   EXPECT_EQ(SampleOr0(s, shard_hist + "_count", {{"shard", "1"}, {"outcome", "ok"}}), 2);
   EXPECT_EQ(SampleOr0(s, shard_hist + "_bucket", {{"shard", "1"}, {"outcome", "ok"}, {"le", "0.005"}}), 1);
@@ -306,12 +228,12 @@ TEST(ServerMetricsTest, CoordinatorAndAdmissionCallsAppearWithTheirLabels) {
   int64_t held = 777;
   m.SetInFlightBytesSource([&held] { return held; });
   m.ForgetReplica(0, "127.0.0.1:7002");
-  s = ParseSamples(m.Scrape());
+  s = Parse(m.Scrape());
   EXPECT_EQ(Sample(s, "motionsearch_inflight_bytes", {}), 777);
   EXPECT_EQ(Sample(s, "motionsearch_replica_serving", {{"shard", "0"}, {"address", "127.0.0.1:7002"}}), std::nullopt);
   EXPECT_EQ(Sample(s, "motionsearch_replica_serving", {{"shard", "0"}, {"address", "127.0.0.1:7001"}}), 1);
   held = 5;
-  EXPECT_EQ(Sample(ParseSamples(m.Scrape()), "motionsearch_inflight_bytes", {}), 5);
+  EXPECT_EQ(Sample(Parse(m.Scrape()), "motionsearch_inflight_bytes", {}), 5);
 }
 
 TEST(ServerMetricsTest, MetricsThatDoNotServeAddNoInterceptor) {
@@ -325,7 +247,7 @@ TEST(ServerMetricsTest, MetricsThatDoNotServeAddNoInterceptor) {
   EXPECT_TRUE(v1::MotionSearch::NewStub(MakeChannel(server->address))
                   ->GetMotion(Deadline().get(), v1::GetMotionRequest(), &motion)
                   .ok());
-  EXPECT_EQ(ParseSamples(m.Scrape()).count("motionsearch_requests_total"), 0u);
+  EXPECT_EQ(Parse(m.Scrape()).count("motionsearch_requests_total"), 0u);
   server->server->Shutdown(std::chrono::system_clock::now());
 }
 
@@ -351,7 +273,7 @@ TEST(ServerMetricsTest, APortInUseIsRefusedAndFlagsAreChecked) {
   ASSERT_TRUE(unserved.ok());
   EXPECT_FALSE((*unserved)->serving());
 
-  testing::TempDir dir;
+  ::motionsearch::testing::TempDir dir;
   absl::StatusOr<ServeOptions> on = parse({"--metrics-listen", "127.0.0.1:0", "--metrics-port-file", dir.File("m.port")});
   ASSERT_TRUE(on.ok()) << on.status();
   absl::StatusOr<std::unique_ptr<ServerMetrics>> served = StartMetrics(*on);

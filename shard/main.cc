@@ -13,6 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "cli/args.h"
 #include "common/index/manifest.h"
+#include "rpc/metrics.h"
 #include "rpc/serve.h"
 #include "shard/shard_service.h"
 
@@ -22,7 +23,8 @@ namespace {
 cli::VerbSpec Spec() {
   cli::VerbSpec spec{
       "motionsearch-shard",
-      "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]",
+      "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]\n"
+      "    [--metrics-listen ADDR [--metrics-port-file FILE]]",
       "Serves shard S of an index folder (motionsearch index --out): loads the pattern library and only\n"
       "that shard's file, and answers the coordinator's ShardService calls. With --shard-from-hostname,\n"
       "S is the trailing number of $HOSTNAME modulo the index's shard count, so the pods k, k+N, ... of\n"
@@ -76,6 +78,9 @@ int Run(const std::vector<std::string>& argv) {
   absl::FPrintF(stderr, "motionsearch-shard: shard %d of %d, %d motions, library %s\n", index.shard, index.num_shards,
                 index.motions.size(), loaded->library().id());
 
+  absl::StatusOr<std::unique_ptr<rpc::ServerMetrics>> metrics = rpc::StartMetrics(*serve);
+  if (!metrics.ok()) return Fail(metrics.status().message());
+  serve->metrics = metrics->get();
   ShardServiceImpl service(*std::move(loaded));
   absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::ShardService::service_full_name()}});
   if (!st.ok()) return Fail(st.message());

@@ -22,3 +22,14 @@ if(TARGET rpc_cluster_test)
     MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(rpc_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
+
+# /metrics of both servers (--metrics-listen), scraped over HTTP.
+ms_add_test(metrics_cluster_test metrics_test.cc)
+if(TARGET metrics_cluster_test)
+  target_link_libraries(metrics_cluster_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth
+    ms_metrics_testing)
+  target_compile_definitions(metrics_cluster_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
+  add_dependencies(metrics_cluster_test motionsearch-shard motionsearch-coordinator)
+endif()
