@@ -24,6 +24,11 @@ spec:
       labels:
         app.kubernetes.io/name: motionsearch
         app.kubernetes.io/component: coordinator
+      # Scraped by Prometheus' usual kubernetes-pods job (docs/observability.md).
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9090"
+        prometheus.io/path: /metrics
     spec:
       terminationGracePeriodSeconds: 30
       securityContext:
@@ -90,9 +95,14 @@ spec:
             - /etc/motionsearch/topology/topology.txt
             - --listen
             - 0.0.0.0:50051
+            - --metrics-listen
+            - 0.0.0.0:9090
           ports:
             - name: grpc
               containerPort: 50051
+              protocol: TCP
+            - name: metrics
+              containerPort: 9090
               protocol: TCP
           startupProbe:
             grpc:

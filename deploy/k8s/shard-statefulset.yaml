@@ -25,6 +25,11 @@ spec:
       labels:
         app.kubernetes.io/name: motionsearch
         app.kubernetes.io/component: shard
+      # Scraped by Prometheus' usual kubernetes-pods job (docs/observability.md).
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9090"
+        prometheus.io/path: /metrics
     spec:
       # SIGTERM makes motionsearch-shard finish its calls in flight and exit 0.
       terminationGracePeriodSeconds: 30
@@ -96,9 +101,14 @@ spec:
             - --shard-from-hostname
             - --listen
             - 0.0.0.0:50051
+            - --metrics-listen
+            - 0.0.0.0:9090
           ports:
             - name: grpc
               containerPort: 50051
+              protocol: TCP
+            - name: metrics
+              containerPort: 9090
               protocol: TCP
           # gRPC health (grpc.health.v1) on the serving port. The startup probe gives a large
           # index time to load before liveness counts.

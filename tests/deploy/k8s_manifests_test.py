@@ -11,6 +11,9 @@ usage: k8s_manifests_test.py SOURCE_DIR [--static | --render]
           (and startup) probes on the port the server listens on; resources and grace periods;
           selectors that match the pods' labels; and a topology file that lists every shard
           0..S-1 with exactly the pods k = s + S*r the StatefulSet's replicas create.
+          Also: Prometheus scrape annotations on both pod templates naming the container's metrics
+          port, which is where --metrics-listen binds; and deploy/k8s/grafana-dashboard.json parses
+          and its queries name only metrics the servers define (rpc/metrics.cc).
 --render  runs `kubectl kustomize deploy/k8s` and checks the same on what it renders (plus the
           generated ConfigMaps' hashed names being the ones the pods mount). Without kubectl on
           PATH it prints "SKIPPED: kubectl not installed (kustomize render not checked)" and exits 0.
@@ -111,6 +114,75 @@ def resolve_port(port, container):
     return None
 
 
+def check_metrics_scraping(name, template, container, args, grpc, where, f):
+    """Scrape annotations on the pod template that point at the port --metrics-listen binds."""
+    annotations = template.get("metadata", {}).get("annotations") or {}
+    f.check(annotations.get("prometheus.io/scrape") == "true",
+            f"{where}: {name}: pod template has no prometheus.io/scrape: \"true\" annotation")
+    f.check(annotations.get("prometheus.io/path") == "/metrics",
+            f"{where}: {name}: prometheus.io/path is {annotations.get('prometheus.io/path')!r}, the servers serve /metrics")
+    listen = flag_value(args, "--metrics-listen")
+    if not f.check(listen is not None, f"{where}: {name}: the server has no --metrics-listen"):
+        return
+    f.check(not listen.startswith("127.") and not listen.startswith("localhost"),
+            f"{where}: {name}: --metrics-listen {listen!r} is loopback only; Prometheus could not reach it")
+    metrics_port = resolve_port("metrics", container)
+    f.check(isinstance(metrics_port, int) and listen.rsplit(":", 1)[-1] == str(metrics_port),
+            f"{where}: {name}: --metrics-listen {listen!r} is not on the container port named metrics ({metrics_port})")
+    f.check(metrics_port != grpc, f"{where}: {name}: the metrics port is the gRPC port {grpc}")
+    f.check(str(annotations.get("prometheus.io/port")) == str(metrics_port),
+            f"{where}: {name}: prometheus.io/port {annotations.get('prometheus.io/port')!r} is not the metrics port "
+            f"{metrics_port}")
+
+
+def defined_metrics(source):
+    """The series names rpc/metrics.cc defines: each family, plus _bucket/_sum/_count for histograms."""
+    with open(os.path.join(source, "rpc", "metrics.cc")) as fh:
+        text = fh.read()
+    names = set()
+    for kind, name in re.findall(r"Build(Counter|Gauge|Histogram)\(\)\s*\.Name\(\"(\w+)\"\)", text):
+        names.add(name)
+        if kind == "Histogram":
+            names.update(name + suffix for suffix in ("_bucket", "_sum", "_count"))
+    return names
+
+
+def check_dashboard(source, f):
+    """deploy/k8s/grafana-dashboard.json parses, has panels with queries, and queries only defined metrics."""
+    import json
+    path = os.path.join(source, "deploy", "k8s", "grafana-dashboard.json")
+    try:
+        with open(path) as fh:
+            dashboard = json.load(fh)
+    except (OSError, ValueError) as e:
+        f.check(False, f"grafana-dashboard.json: cannot read it as JSON: {e}")
+        return
+    known = defined_metrics(source)
+    if not f.check(len(known) >= 8, f"rpc/metrics.cc: found only {sorted(known)} metric names; did its shape change?"):
+        return
+    panels = dashboard.get("panels") or []
+    f.check(len(panels) >= 7, f"grafana-dashboard.json: {len(panels)} panels, expected at least 7")
+    queried = set()
+    for panel in panels:
+        exprs = [t.get("expr") for t in panel.get("targets") or []]
+        if not f.check(exprs and all(isinstance(e, str) and e for e in exprs),
+                       f"grafana-dashboard.json: panel {panel.get('title')!r} has a target without a query"):
+            continue
+        for e in exprs:
+            f.check(e.count("(") == e.count(")") and e.count("{") == e.count("}") and e.count("[") == e.count("]"),
+                    f"grafana-dashboard.json: panel {panel.get('title')!r}: unbalanced brackets in {e!r}")
+            # Metric names: identifiers outside quotes that look like ours or the process's.
+            for m in re.findall(r"\b((?:motionsearch|process)_[a-z_]+)\b", re.sub(r'"[^"]*"', '""', e)):
+                queried.add(m)
+                f.check(m in known, f"grafana-dashboard.json: panel {panel.get('title')!r} queries {m}, which "
+                                    f"rpc/metrics.cc does not define")
+    wanted = {"motionsearch_requests_total", "motionsearch_request_duration_seconds_bucket",
+              "motionsearch_shard_answer_duration_seconds_bucket", "motionsearch_partial_answers_total",
+              "motionsearch_refused_requests_total", "motionsearch_inflight_bytes", "motionsearch_replica_serving"}
+    f.check(wanted <= queried, f"grafana-dashboard.json: no panel shows {sorted(wanted - queried)}")
+    print(f"grafana-dashboard.json: {len(panels)} panels querying {len(queried)} of the {len(known)} defined series")
+
+
 def check_objects(objects, config_maps, where, f):
     """Checks the objects of one rendering. config_maps: ConfigMap name -> {key: text}."""
     try:
@@ -180,6 +252,7 @@ def _check_objects(objects, config_maps, where, f):
         images = {k.get("image") for k in (pod.get("initContainers") or []) + containers}
         f.check(len(images) == 1 and all(i and i.split("/")[-1].split(":")[0] == "motionsearch" for i in images),
                 f"{where}: {name}: every container should run the one motionsearch image, found {sorted(map(str, images))}")
+        check_metrics_scraping(name, tmpl, c, args, port, where, f)
         found[role] = {"name": name, "labels": labels, "pod": pod, "container": c, "args": args, "port": port,
                        "replicas": spec.get("replicas", 1)}
 
@@ -387,6 +460,7 @@ def main():
     mode = sys.argv[2] if len(sys.argv) > 2 else None
     if mode in (None, "--static"):
         static_check(k8s, f)
+        check_dashboard(source, f)
     if mode in (None, "--render"):
         render_check(source, k8s, f)
     for m in f.items:
