@@ -7,8 +7,9 @@ add_library(motionsearch_rpc STATIC serve.cc metrics.cc log.cc)
 target_include_directories(motionsearch_rpc PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_rpc PUBLIC motionsearch_common motionsearch_args gRPC::grpc++ gRPC::grpc++_reflection
   absl::synchronization absl::time)
-# PRIVATE: no header of ours includes prometheus-cpp's.
-target_link_libraries(motionsearch_rpc PRIVATE prometheus-cpp::core prometheus-cpp::pull)
+# PRIVATE: no header of ours includes prometheus-cpp's (protobuf: the services' method names, from
+# their descriptors).
+target_link_libraries(motionsearch_rpc PRIVATE prometheus-cpp::core prometheus-cpp::pull protobuf::libprotobuf)
 
 ms_add_test(serve_test serve_test.cc)
 if(TARGET serve_test)

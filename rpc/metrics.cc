@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include <google/protobuf/descriptor.h>
 #include <grpcpp/support/server_interceptor.h>
 #include <prometheus/collectable.h>
 #include <prometheus/counter.h>
@@ -27,6 +28,7 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -305,22 +307,41 @@ class MetricsInterceptor : public grpc::experimental::Interceptor {
   absl::Duration Elapsed() const { return absl::FromChrono(std::chrono::steady_clock::now() - start_); }
 
   ServerMetrics* metrics_;
-  absl::string_view method_;  // the server's registered name, alive as long as it
+  absl::string_view method_;  // in the factory's set (alive as long as the server), or static
   std::chrono::steady_clock::time_point start_;
   bool recorded_ = false;
 };
 
+// "pkg.Service/Method" for every method of the services named, as far as the
+// linked descriptors know them, plus those of the services gRPC adds.
+absl::flat_hash_set<std::string> KnownMethods(const std::vector<std::string>& service_names) {
+  absl::flat_hash_set<std::string> known = {"grpc.health.v1.Health/Check", "grpc.health.v1.Health/Watch",
+                                            "grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo",
+                                            "grpc.reflection.v1.ServerReflection/ServerReflectionInfo"};
+  for (const std::string& name : service_names) {
+    const google::protobuf::ServiceDescriptor* service =
+        google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(name);
+    if (service == nullptr) continue;
+    for (int i = 0; i < service->method_count(); ++i) known.insert(absl::StrCat(name, "/", service->method(i)->name()));
+  }
+  return known;
+}
+
 class MetricsInterceptorFactory : public grpc::experimental::ServerInterceptorFactoryInterface {
  public:
-  explicit MetricsInterceptorFactory(ServerMetrics* metrics) : metrics_(metrics) {}
+  MetricsInterceptorFactory(ServerMetrics* metrics, absl::flat_hash_set<std::string> known)
+      : metrics_(metrics), known_(std::move(known)) {}
   grpc::experimental::Interceptor* CreateServerInterceptor(grpc::experimental::ServerRpcInfo* info) override {
     absl::string_view method = info->method() == nullptr ? "" : info->method();
     if (!method.empty() && method.front() == '/') method.remove_prefix(1);
-    return new MetricsInterceptor(metrics_, method);
+    // The name points into the server's own tables when known; "unknown" is static.
+    if (auto it = known_.find(method); it != known_.end()) return new MetricsInterceptor(metrics_, *it);
+    return new MetricsInterceptor(metrics_, "unknown");
   }
 
  private:
   ServerMetrics* metrics_;
+  const absl::flat_hash_set<std::string> known_;  // read-only after construction: no lock
 };
 
 }  // namespace
@@ -361,8 +382,9 @@ void ServerMetrics::RecordRequest(absl::string_view method, grpc::StatusCode cod
   s.seconds->Observe(Seconds(elapsed));
 }
 
-std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface> ServerMetrics::NewInterceptorFactory() {
-  return std::make_unique<MetricsInterceptorFactory>(this);
+std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface> ServerMetrics::NewInterceptorFactory(
+    const std::vector<std::string>& service_names) {
+  return std::make_unique<MetricsInterceptorFactory>(this, KnownMethods(service_names));
 }
 
 namespace {

@@ -14,6 +14,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 #include "absl/strings/string_view.h"
 
 #include <grpcpp/support/status.h>
@@ -50,8 +51,14 @@ class ServerMetrics {
   // motionsearch_request_duration_seconds{method,code}. `method` is the full
   // name without its leading slash ("motionsearch.v1.MotionSearch/Search").
   void RecordRequest(absl::string_view method, grpc::StatusCode code, absl::Duration elapsed);
-  // A factory for StartServer's builder: one interceptor per call.
-  std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface> NewInterceptorFactory();
+  // A factory for StartServer's builder: one interceptor per call. Methods
+  // of the services named ("motionsearch.v1.ShardService"; their methods
+  // are found in the linked protobuf descriptors), of health and of
+  // reflection are counted under their own name; any other method a client
+  // calls (gRPC answers UNIMPLEMENTED) under method "unknown", so that
+  // clients cannot grow the label set.
+  std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface> NewInterceptorFactory(
+      const std::vector<std::string>& service_names);
 
   // ---- Coordinator: the fan-out ----
   // motionsearch_shard_answer_duration_seconds{shard,outcome}: how long shard

@@ -8,9 +8,11 @@
 #include <vector>
 
 #include <grpcpp/client_context.h>
+#include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/server_context.h>
 
 #include "absl/strings/numbers.h"
+#include "absl/synchronization/notification.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
@@ -162,6 +164,38 @@ TEST_F(ServedMetricsTest, EveryCallIsCountedAndTimedByMethodAndCode) {
   }
   // The process's memory is there too.
   EXPECT_GT(SampleOr0(after, "process_resident_memory_bytes", {}), 1 << 20);
+}
+
+// A method no service has: gRPC answers UNIMPLEMENTED itself.
+grpc::StatusCode CallUnregistered(const std::shared_ptr<grpc::Channel>& channel, const std::string& method) {
+  grpc::GenericStub stub(channel);
+  grpc::Slice empty("");
+  grpc::ByteBuffer request(&empty, 1);  // an empty message (a default ByteBuffer is no message at all)
+  grpc::ByteBuffer response;
+  std::unique_ptr<grpc::ClientContext> context = Deadline();
+  absl::Notification done;
+  grpc::Status status;
+  stub.UnaryCall(context.get(), method, grpc::StubOptions(), &request, &response, [&](grpc::Status st) {
+    status = std::move(st);
+    done.Notify();
+  });
+  done.WaitForNotification();
+  return status.error_code();
+}
+
+TEST_F(ServedMetricsTest, MethodsNoServiceHasAreCountedAsUnknown) {
+  // Else any client could add a series per name it makes up.
+  for (const std::string& name : {"/nope.Nope/A", "/nope.Nope/B", "/motionsearch.v1.ShardService/Nope"}) {
+    ASSERT_EQ(CallUnregistered(channel_, name), grpc::StatusCode::UNIMPLEMENTED) << name;
+  }
+  ASSERT_EQ(GetInfo(), grpc::StatusCode::OK);
+  const Samples s = ScrapeOverHttp(metrics_->port());
+  EXPECT_EQ(Sample(s, "motionsearch_requests_total", {{"method", "unknown"}, {"code", "UNIMPLEMENTED"}}), 3);
+  EXPECT_EQ(Sample(s, "motionsearch_requests_total", {{"method", kGetInfo}, {"code", "OK"}}), 1);
+  auto [begin, end] = s.equal_range("motionsearch_requests_total");
+  for (auto it = begin; it != end; ++it) {
+    EXPECT_THAT(it->second.first.at("method"), ::testing::Not(HasSubstr("Nope")));
+  }
 }
 
 TEST_F(ServedMetricsTest, OnlyMetricsPathServesAndTheTextHasHelpAndType) {

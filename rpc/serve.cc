@@ -112,7 +112,9 @@ absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std
   for (const NamedService& s : services) builder.RegisterService(s.service);
   if (options.metrics != nullptr && options.metrics->serving()) {
     std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
-    interceptors.push_back(options.metrics->NewInterceptorFactory());
+    std::vector<std::string> names;
+    for (const NamedService& s : services) names.push_back(s.name);
+    interceptors.push_back(options.metrics->NewInterceptorFactory(names));
     builder.experimental().SetInterceptorCreators(std::move(interceptors));
   }
 
