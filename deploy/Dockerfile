@@ -26,12 +26,12 @@ FROM debian:12-slim
 RUN apt-get update \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       libgrpc++1.51 libgrpc29 libprotobuf32 libabsl20220623 libc-ares2 libre2-9 libssl3 liblz4-1 libxxhash0 \
-      libstdc++6 zlib1g \
+      libstdc++6 zlib1g libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libcivetweb1 \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=build /out/bin/ /usr/local/bin/
 COPY --from=build /opt/motionsearch/ /opt/motionsearch/
 RUN useradd --uid 10001 --user-group --no-create-home --shell /usr/sbin/nologin motionsearch \
  && motionsearch --help >/dev/null && motionsearch-shard --help >/dev/null && motionsearch-coordinator --help >/dev/null
 USER 10001:10001
-EXPOSE 50051
+EXPOSE 50051 9090
 CMD ["motionsearch", "--help"]
