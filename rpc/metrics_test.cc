@@ -1,5 +1,6 @@
 #include "rpc/metrics.h"
 
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <map>
@@ -340,13 +341,15 @@ TEST(ServerMetricsBenchmark, DISABLED_InterceptorOverhead) {
   };
   absl::StatusOr<std::unique_ptr<ServerMetrics>> metrics = ServerMetrics::Serve("127.0.0.1:0");
   ASSERT_TRUE(metrics.ok());
-  double without = 0, with = 0;
-  for (int round = 0; round < 3; ++round) {  // interleaved, so drift hits both
-    without += time_calls(nullptr);
-    with += time_calls(metrics->get());
+  // Interleaved rounds, the best of each kept: the machine's noise only
+  // ever adds time, so the minimum is the closest to the cost itself.
+  double without = 1e9, with = 1e9;
+  for (int round = 0; round < 7; ++round) {
+    without = std::min(without, time_calls(nullptr));
+    with = std::min(with, time_calls(metrics->get()));
   }
-  std::printf("unary call on loopback: %.1f us without metrics, %.1f us with; ratio %.3f\n", without / 3 * 1e6,
-              with / 3 * 1e6, with / without);
+  std::printf("unary call on loopback, best of 7 rounds of %d: %.1f us without metrics, %.1f us with; ratio %.3f\n",
+              kCalls, without * 1e6, with * 1e6, with / without);
   // And the recording alone, without gRPC around it.
   ServerMetrics alone;
   const auto start = std::chrono::steady_clock::now();
