@@ -239,7 +239,7 @@ namespace {
 // not a numeric address; a wildcard host is reached on loopback.
 void Poke(const std::string& host, int port) {
   std::string h(absl::StripSuffix(absl::StripPrefix(host, "["), "]"));
-  if (h.empty() || h == "0.0.0.0") h = "127.0.0.1";
+  if (h.empty() || h == "0.0.0.0" || h == "localhost") h = "127.0.0.1";
   if (h == "::") h = "::1";
   sockaddr_storage storage{};
   socklen_t length = 0;
@@ -356,7 +356,10 @@ absl::StatusOr<std::unique_ptr<ServerMetrics>> ServerMetrics::Serve(const std::s
     // Two threads: a scrape is rare and quick.
     impl.exposer = std::make_unique<prometheus::Exposer>(listen, 2);
   } catch (const std::exception& e) {
-    return absl::UnavailableError(absl::StrCat("--metrics-listen: cannot listen on ", listen, " (", e.what(), ")"));
+    // Debian's civetweb takes IPv4 addresses only; say so rather than "cannot bind".
+    const std::string hint = listen.front() == '[' ? "; metrics take an IPv4 address, e.g. 0.0.0.0:9090" : "";
+    return absl::UnavailableError(
+        absl::StrCat("--metrics-listen: cannot listen on ", listen, " (", e.what(), ")", hint));
   }
   const std::vector<int> ports = impl.exposer->GetListeningPorts();
   if (ports.size() != 1 || ports[0] <= 0) {
