@@ -22,3 +22,14 @@ if(TARGET rpc_cluster_test)
     MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(rpc_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
+
+# The soak test: clients mixing every query form and bad inputs against a
+# cluster whose shards are killed, stopped and restarted at random.
+ms_add_test(soak_test soak_test.cc)
+if(TARGET soak_test)
+  target_link_libraries(soak_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth)
+  target_compile_definitions(soak_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
+  add_dependencies(soak_test motionsearch-shard motionsearch-coordinator)
+endif()
