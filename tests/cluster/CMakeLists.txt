@@ -32,6 +32,8 @@ if(TARGET metrics_cluster_test)
     MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
     MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
   add_dependencies(metrics_cluster_test motionsearch-shard motionsearch-coordinator)
+endif()
+
 # The soak test: clients mixing every query form and bad inputs against a
 # cluster whose shards are killed, stopped and restarted at random.
 ms_add_test(soak_test soak_test.cc)
