@@ -51,23 +51,61 @@ absl::StatusOr<HostPort> SplitListenAddress(const std::string& address) {
 
 int MessageBytes(int mb) { return mb * (1 << 20); }
 
+// The credentials of `security` with its call checks; plaintext only on loopback, and loudly.
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(const ServeOptions& options,
+                                                                              const std::string& host) {
+  const ServerSecurity& security = options.security;
+  if (security.insecure) {
+    if (!IsLoopbackHost(host)) {
+      return absl::InvalidArgumentError(absl::StrCat("plaintext (insecure) serving is allowed only on a loopback address, not on '",
+                                                     host, "' (docs/security.md)"));
+    }
+    absl::FPrintF(stderr,
+                  "WARNING: INSECURE: serving plaintext gRPC on %s with no TLS and no authentication; anyone who can "
+                  "reach this address can call it (loopback only; docs/security.md)\n",
+                  options.listen);
+  }
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = MakeServerCredentials(security);
+  if (!credentials.ok()) return credentials.status();
+  if (options.tokens != nullptr || !security.allowed_client_identities.empty()) {
+    // Plaintext credentials cannot carry a processor: ServerSecurityFromArgs
+    // refuses tokens and identities without TLS, and so does this.
+    if (security.insecure) return absl::InvalidArgumentError("bearer tokens and client identities need TLS");
+    (*credentials)
+        ->SetAuthMetadataProcessor(std::make_shared<CallGuard>(options.tokens, security.allowed_client_identities));
+  }
+  return credentials;
+}
+
 }  // namespace
 
 std::vector<cli::FlagSpec> ServeFlags() {
-  return {{"listen", "ADDR", "HOST:PORT to listen on; port 0 picks a free one (default 127.0.0.1:0)"},
-          {"port-file", "FILE", "write the bound port to FILE (atomically) once serving"},
-          {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")}};
+  std::vector<cli::FlagSpec> flags = {
+      {"listen", "ADDR", "HOST:PORT to listen on; port 0 picks a free one (default 127.0.0.1:0)"},
+      {"port-file", "FILE", "write the bound port to FILE (atomically) once serving"},
+      {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")}};
+  for (cli::FlagSpec& f : ServerSecurityFlags()) flags.push_back(std::move(f));
+  return flags;
 }
 
 absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
   ServeOptions options;
   if (std::optional<std::string> v = args.Get("listen")) options.listen = *v;
-  if (absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen); !hp.ok()) return hp.status();
+  absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen);
+  if (!hp.ok()) return hp.status();
   if (std::optional<std::string> v = args.Get("port-file")) options.port_file = *v;
   if (std::optional<std::string> v = args.Get("max-message-mb");
       v && (!absl::SimpleAtoi(*v, &options.max_message_mb) || options.max_message_mb < 1 ||
             options.max_message_mb > kMaxMessageMbLimit)) {
     return absl::InvalidArgumentError(absl::StrCat("--max-message-mb takes a whole number from 1 to ", kMaxMessageMbLimit));
+  }
+  absl::StatusOr<ServerSecurity> security = ServerSecurityFromArgs(args, hp->host);
+  if (!security.ok()) return security.status();
+  options.security = *std::move(security);
+  if (!options.security.auth_token_file.empty()) {
+    absl::StatusOr<std::shared_ptr<TokenStore>> tokens = TokenStore::Load(options.security.auth_token_file);
+    if (!tokens.ok()) return absl::InvalidArgumentError(absl::StrCat("--auth-token-file: ", tokens.status().message()));
+    options.tokens = *std::move(tokens);
   }
   return options;
 }
@@ -82,12 +120,15 @@ void BlockShutdownSignals() {
 absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std::vector<NamedService>& services) {
   absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen);
   if (!hp.ok()) return hp.status();
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = ServerCredentialsFor(options, hp->host);
+  if (!credentials.ok()) return credentials.status();
   grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  // Process-wide in gRPC: once on, every server the process builds later has it.
+  if (options.security.reflection) grpc::reflection::InitProtoReflectionServerBuilderPlugin();
 
   grpc::ServerBuilder builder;
   int port = 0;
-  builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &port);
+  builder.AddListeningPort(options.listen, *credentials, &port);
   builder.SetMaxReceiveMessageSize(MessageBytes(options.max_message_mb));
   builder.SetMaxSendMessageSize(MessageBytes(options.max_message_mb));
   // gRPC sets SO_REUSEPORT by default, which lets a second server bind the
@@ -165,13 +206,18 @@ absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<Nam
 }
 
 std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, int max_message_mb) {
+  return MakeChannel(address, grpc::InsecureChannelCredentials(), max_message_mb);
+}
+
+std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address,
+                                           std::shared_ptr<grpc::ChannelCredentials> credentials, int max_message_mb) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(MessageBytes(max_message_mb));
   args.SetMaxSendMessageSize(MessageBytes(max_message_mb));
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
-  return grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  return grpc::CreateCustomChannel(address, credentials, args);
 }
 
 }  // namespace motionsearch::rpc

@@ -24,6 +24,8 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "cli/args.h"
+#include "rpc/auth.h"
+#include "rpc/tls.h"
 
 namespace motionsearch::rpc {
 
@@ -34,12 +36,16 @@ struct ServeOptions {
   std::string port_file;               // "" for none
   int max_message_mb = kDefaultMaxMessageMb;
   int shutdown_grace_ms = 5000;        // how long in-flight calls may still run
+  ServerSecurity security;             // TLS, client checks, reflection (rpc/tls.h)
+  std::shared_ptr<TokenStore> tokens;  // from security.auth_token_file; null for none
 };
 
-// --listen, --port-file and --max-message-mb, for a server's flag spec.
+// --listen, --port-file, --max-message-mb and the security flags
+// (ServerSecurityFlags), for a server's flag spec.
 std::vector<cli::FlagSpec> ServeFlags();
 // The ServeFlags values; InvalidArgument for a listen address that is not
-// HOST:PORT or a message size outside 1..2047 MB.
+// HOST:PORT, a message size outside 1..2047 MB, or security flags that
+// break the rule (TLS, or --insecure on loopback; docs/security.md).
 absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args);
 
 // Blocks SIGTERM and SIGINT in the calling thread (and so in every thread it
@@ -59,8 +65,11 @@ struct StartedServer {
   std::string address;  // HOST:PORT as bound
 };
 
-// Builds and starts a server with health and reflection; nothing else.
-// Unavailable when the address cannot be bound.
+// Builds and starts a server with health (and reflection if asked), with
+// the credentials and call checks of `options.security`; plaintext on a
+// non-loopback address is refused (InvalidArgument), and plaintext on
+// loopback is warned about on stderr. Unavailable when the address cannot
+// be bound.
 absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std::vector<NamedService>& services);
 
 // Readiness beyond listening: `ready` is asked at start and every
@@ -79,9 +88,15 @@ struct Readiness {
 absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<NamedService>& services,
                               const Readiness* readiness = nullptr);
 
-// A client channel to `address` with the message size limit of a server and
-// a short reconnect backoff (100 ms, at most 1 s), so that a restarted server
-// is used again within about a second.
+// A client channel to `address` with `credentials` (MakeChannelCredentials,
+// rpc/tls.h), the message size limit of a server and a short reconnect
+// backoff (100 ms, at most 1 s), so that a restarted server is used again
+// within about a second.
+std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address,
+                                           std::shared_ptr<grpc::ChannelCredentials> credentials,
+                                           int max_message_mb = kDefaultMaxMessageMb);
+// The same in plaintext: for tests and tools that talk to servers they
+// started on loopback with --insecure.
 std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, int max_message_mb = kDefaultMaxMessageMb);
 
 }  // namespace motionsearch::rpc

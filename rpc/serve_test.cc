@@ -16,14 +16,14 @@ absl::StatusOr<ServeOptions> Parse(const std::vector<std::string>& argv) {
 }
 
 TEST(ServeOptionsTest, DefaultsAndFlags) {
-  absl::StatusOr<ServeOptions> d = Parse({});
+  absl::StatusOr<ServeOptions> d = Parse({"--insecure"});
   ASSERT_TRUE(d.ok());
   EXPECT_EQ(d->listen, "127.0.0.1:0");
   EXPECT_EQ(d->max_message_mb, 64);
   EXPECT_TRUE(d->port_file.empty());
-  absl::StatusOr<ServeOptions> o = Parse({"--listen", "[::]:7000", "--port-file", "/tmp/p", "--max-message-mb", "8"});
+  absl::StatusOr<ServeOptions> o = Parse({"--listen", "[::1]:7000", "--port-file", "/tmp/p", "--max-message-mb", "8", "--insecure"});
   ASSERT_TRUE(o.ok()) << o.status();
-  EXPECT_EQ(o->listen, "[::]:7000");
+  EXPECT_EQ(o->listen, "[::1]:7000");
   EXPECT_EQ(o->port_file, "/tmp/p");
   EXPECT_EQ(o->max_message_mb, 8);
 }
