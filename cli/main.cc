@@ -15,6 +15,7 @@ constexpr char kUsage[] =
     "  index             build a pattern library and shard indexes from motion files\n"
     "  query             the takes of an index (or a cluster) most similar to a query motion\n"
     "  status            a cluster's shards and replicas, as its coordinator sees them\n"
+    "  health            whether a server's health service says SERVING (for probes)\n"
     "  eval              the accuracy experiment: ours and two baselines on the CMU data\n"
     "  tune              search the query constants on labelled takes; store them as the index's defaults\n"
     "\n"
@@ -26,7 +27,8 @@ struct Verb {
 };
 constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex},
                             {"query", motionsearch::cli::RunQuery}, {"eval", motionsearch::cli::RunEval},
-                            {"status", motionsearch::cli::RunStatus}, {"tune", motionsearch::cli::RunTune}};
+                            {"status", motionsearch::cli::RunStatus}, {"tune", motionsearch::cli::RunTune},
+                            {"health", motionsearch::cli::RunHealth}};
 
 }  // namespace
 

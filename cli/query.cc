@@ -25,7 +25,8 @@ namespace {
 const VerbSpec kSpec = WithMatchFlags({
     "query",
     "(--index DIR | --server HOST:PORT) QUERY [--top N] [--weights NODE=W,...] [--preset NAME] [--json]\n"
-    "  QUERY: --bvh FILE [--frames A:B] | --motion ID [--frames A:B] | --part NODE=SOURCE ...",
+    "  QUERY: --bvh FILE [--frames A:B] | --motion ID [--frames A:B] | --part NODE=SOURCE ...\n"
+    "  with --server: [--tls-ca FILE] [--tls-cert FILE --tls-key FILE] [--token-file FILE] [--insecure]",
     "Ranks the takes of an index by similarity to a query motion (the paper's section 4), in this\n"
     "process (--index) or on a cluster's coordinator (--server, which also says how many shards\n"
     "answered and whether the answer is PARTIAL).\n"
@@ -256,7 +257,9 @@ absl::StatusOr<QuerySource> ParseQuerySource(std::string text) {
 
 int RunQuery(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code);
+  VerbSpec spec = kSpec;
+  for (FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
+  std::optional<Args> args = ParseOrExit(spec, argv, &exit_code);
   if (!args) return exit_code;
   if (args->Has("index") == args->Has("server")) return Fail("give exactly one of --index DIR and --server HOST:PORT (see --help)", 2);
   if (args->Has("index") && (args->Has("deadline-ms") || args->Has("strict"))) {
@@ -269,6 +272,7 @@ int RunQuery(const std::vector<std::string>& argv) {
   RemoteOptions remote;
   remote.server = *args->Get("server");
   remote.strict = args->Has("strict");
+  if (absl::Status st = RemoteSecurityFromArgs(*args, &remote); !st.ok()) return Fail(st.message(), 2);
   if (std::optional<std::string> v = args->Get("deadline-ms");
       v && (!absl::SimpleAtoi(*v, &remote.deadline_ms) || remote.deadline_ms < 1)) {
     return Fail("--deadline-ms takes a whole number of milliseconds, at least 1", 2);

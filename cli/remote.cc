@@ -4,8 +4,14 @@
 #include <filesystem>
 
 #include <grpcpp/client_context.h>
+#include <grpcpp/generic/generic_stub.h>
+#include <grpcpp/support/byte_buffer.h>
+
+#include <condition_variable>
+#include <mutex>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/str_split.h"
 #include "absl/strings/str_cat.h"
 #include "common/body/rig_map.h"
 #include "common/import/import.h"
@@ -42,10 +48,18 @@ absl::Status SourceToWire(const QuerySource& source, v1::MotionSource* out) {
   return absl::OkStatus();
 }
 
-std::unique_ptr<grpc::ClientContext> ContextWithDeadline(int deadline_ms) {
+std::unique_ptr<grpc::ClientContext> ContextFor(const RemoteOptions& remote) {
   auto context = std::make_unique<grpc::ClientContext>();
-  context->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(deadline_ms));
+  context->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(remote.deadline_ms));
+  if (!remote.token.empty()) context->AddMetadata("authorization", absl::StrCat("Bearer ", remote.token));
   return context;
+}
+
+absl::StatusOr<std::shared_ptr<grpc::Channel>> ChannelFor(const RemoteOptions& remote) {
+  absl::StatusOr<std::shared_ptr<grpc::ChannelCredentials>> credentials =
+      rpc::MakeChannelCredentials(remote.security, {remote.server});
+  if (!credentials.ok()) return credentials.status();
+  return rpc::MakeChannel(remote.server, *credentials);
 }
 
 absl::Status WithServer(const std::string& server, const grpc::Status& status) {
@@ -88,9 +102,36 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   return request;
 }
 
+std::vector<FlagSpec> RemoteSecurityFlags() {
+  std::vector<FlagSpec> flags = rpc::ClientSecurityFlags("", "the server");
+  flags.push_back({"token-file", "FILE", "send the bearer token in FILE's first line (a server's --auth-token-file)"});
+  return flags;
+}
+
+absl::Status RemoteSecurityFromArgs(const Args& args, RemoteOptions* remote) {
+  absl::StatusOr<rpc::ClientSecurity> security = rpc::ClientSecurityFromArgs(args, "", /*require_choice=*/false);
+  if (!security.ok()) return security.status();
+  remote->security = *std::move(security);
+  if (std::optional<std::string> path = args.Get("token-file")) {
+    if (remote->security.insecure) {
+      return absl::InvalidArgumentError("--token-file needs TLS: a token sent in plaintext can be read on the way");
+    }
+    absl::StatusOr<std::string> text = ReadFileToString(*path, int64_t{1} << 16);
+    if (!text.ok()) return absl::InvalidArgumentError(absl::StrCat("--token-file: ", text.status().message()));
+    std::vector<absl::string_view> lines = absl::StrSplit(*text, '\n');
+    absl::string_view first = absl::StripAsciiWhitespace(lines[0]);
+    // A line of a server's token file ("TOKEN admin") works too: the token is its first word.
+    remote->token = std::string(first.substr(0, first.find_first_of(" \t")));
+    if (remote->token.empty()) return absl::InvalidArgumentError(absl::StrCat("--token-file: ", *path, " has no token on its first line"));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<v1::SearchResponse> SearchRemote(const RemoteOptions& remote, const v1::SearchRequest& request) {
-  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(rpc::MakeChannel(remote.server));
-  std::unique_ptr<grpc::ClientContext> context = ContextWithDeadline(remote.deadline_ms);
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(*channel);
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
   v1::SearchResponse response;
   grpc::Status status = stub->Search(context.get(), request, &response);
   if (!status.ok()) return WithServer(remote.server, status);
@@ -98,12 +139,49 @@ absl::StatusOr<v1::SearchResponse> SearchRemote(const RemoteOptions& remote, con
 }
 
 absl::StatusOr<v1::ClusterStatus> ClusterStatusRemote(const RemoteOptions& remote) {
-  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(rpc::MakeChannel(remote.server));
-  std::unique_ptr<grpc::ClientContext> context = ContextWithDeadline(remote.deadline_ms);
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(*channel);
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
   v1::ClusterStatus response;
   grpc::Status status = stub->GetClusterStatus(context.get(), v1::ClusterStatusRequest(), &response);
   if (!status.ok()) return WithServer(remote.server, status);
   return response;
+}
+
+absl::StatusOr<bool> HealthRemote(const RemoteOptions& remote, const std::string& service) {
+  if (service.size() > 127) return absl::InvalidArgumentError("the service name is longer than 127 bytes");
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  // grpc.health.v1.HealthCheckRequest {string service = 1;}, encoded by hand:
+  // the CLI does not link the health proto for one field.
+  std::string request_bytes = service.empty() ? "" : absl::StrCat("\x0a", std::string(1, static_cast<char>(service.size())), service);
+  grpc::Slice slice(request_bytes);
+  grpc::ByteBuffer request(&slice, 1), response;
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
+  grpc::GenericStub stub(*channel);
+  std::mutex mu;
+  std::condition_variable cv;
+  bool done = false;
+  grpc::Status status;
+  stub.UnaryCall(context.get(), "/grpc.health.v1.Health/Check", grpc::StubOptions(), &request, &response,
+                 [&](grpc::Status s) {
+                   std::lock_guard<std::mutex> lock(mu);
+                   status = std::move(s);
+                   done = true;
+                   cv.notify_all();
+                 });
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    cv.wait(lock, [&] { return done; });  // the call's deadline bounds the wait
+  }
+  if (!status.ok()) return WithServer(remote.server, status);
+  std::vector<grpc::Slice> slices;
+  if (!response.Dump(&slices).ok()) return absl::InternalError("unreadable health answer");
+  std::string bytes;
+  for (const grpc::Slice& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  // HealthCheckResponse {ServingStatus status = 1;}: SERVING is 1; an empty message is UNKNOWN (0).
+  return bytes.size() == 2 && bytes[0] == '\x08' && bytes[1] == '\x01';
 }
 
 }  // namespace motionsearch::cli

@@ -1,5 +1,6 @@
-// `motionsearch query --server` and `motionsearch status`: the CLI as a
-// client of a cluster's coordinator (motionsearch.v1.MotionSearch). Query
+// `motionsearch query --server`, `motionsearch status` and `motionsearch
+// health`: the CLI as a client of a cluster's servers (motionsearch.v1.MotionSearch,
+// grpc.health.v1), over TLS unless --insecure (docs/security.md). Query
 // files are read here and sent as bytes; the coordinator encodes them.
 // Every call has the given deadline. Thread-compatible.
 #ifndef MOTIONSEARCH_CLI_REMOTE_H_
@@ -8,8 +9,10 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "cli/args.h"
 #include "cli/query_plan.h"
 #include "motionsearch/v1/motionsearch.pb.h"
+#include "rpc/tls.h"
 
 namespace motionsearch::cli {
 
@@ -17,7 +20,15 @@ struct RemoteOptions {
   std::string server;  // HOST:PORT
   int deadline_ms = 10000;
   bool strict = false;
+  // TLS by default (the system's roots unless --tls-ca); --insecure for plaintext to loopback.
+  rpc::ClientSecurity security;
+  std::string token;  // sent as "authorization: Bearer TOKEN" when not empty
 };
+
+// --tls-ca, --tls-cert, --tls-key, --insecure and --token-file (docs/security.md).
+std::vector<FlagSpec> RemoteSecurityFlags();
+// Their values into `remote`; the token is read from its file (first line).
+absl::Status RemoteSecurityFromArgs(const Args& args, RemoteOptions* remote);
 
 // The request `plan` stands for: files read (an .amc with the .asf that
 // FindAsfForAmc finds), rig maps checked and sent as text, the 18 weights
@@ -26,6 +37,8 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
 
 absl::StatusOr<v1::SearchResponse> SearchRemote(const RemoteOptions& remote, const v1::SearchRequest& request);
 absl::StatusOr<v1::ClusterStatus> ClusterStatusRemote(const RemoteOptions& remote);
+// grpc.health.v1 Check of `service` ("" for the server as a whole): whether it says SERVING.
+absl::StatusOr<bool> HealthRemote(const RemoteOptions& remote, const std::string& service);
 
 }  // namespace motionsearch::cli
 

@@ -15,13 +15,20 @@ namespace {
 
 const VerbSpec kSpec = {
     "status",
-    "--server HOST:PORT [--deadline-ms N] [--json]",
+    "--server HOST:PORT [--tls-ca FILE] [--tls-cert FILE --tls-key FILE] [--token-file FILE] [--insecure]\n"
+    "    [--deadline-ms N] [--json]",
     "Prints the cluster's status from its coordinator: the library id, every shard's replicas and\n"
     "whether each serves (and if not, why), and the motion count. Exits 0 when every shard has a\n"
     "serving replica, 1 otherwise or when the coordinator cannot be reached.",
     {{"server", "HOST:PORT", "the cluster's coordinator"},
      {"deadline-ms", "N", "the call's deadline (default 10000)"},
      {"json", "", "print the status as JSON"}}};
+
+VerbSpec Spec() {
+  VerbSpec spec = kSpec;
+  for (FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
+  return spec;
+}
 
 int Fail(absl::string_view message, int code = 1) {
   absl::FPrintF(stderr, "motionsearch status: %s\n", message);
@@ -60,9 +67,10 @@ void PrintStatus(const v1::ClusterStatus& status) {
 
 int RunStatus(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code);
+  std::optional<Args> args = ParseOrExit(Spec(), argv, &exit_code);
   if (!args) return exit_code;
   RemoteOptions remote;
+  if (absl::Status st = RemoteSecurityFromArgs(*args, &remote); !st.ok()) return Fail(st.message(), 2);
   if (std::optional<std::string> v = args->Get("server")) remote.server = *v;
   if (remote.server.empty()) return Fail("--server HOST:PORT is required (see --help)", 2);
   if (std::optional<std::string> v = args->Get("deadline-ms");

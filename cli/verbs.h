@@ -13,6 +13,7 @@ int RunIndex(const std::vector<std::string>& argv);
 int RunQuery(const std::vector<std::string>& argv);
 int RunEval(const std::vector<std::string>& argv);
 int RunStatus(const std::vector<std::string>& argv);
+int RunHealth(const std::vector<std::string>& argv);
 int RunTune(const std::vector<std::string>& argv);
 
 }  // namespace motionsearch::cli

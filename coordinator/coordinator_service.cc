@@ -13,6 +13,7 @@
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
 #include "common/search/searcher.h"
+#include "coordinator/server_paths.h"
 #include "proto/wire.h"
 
 namespace motionsearch::coordinator {
@@ -104,7 +105,7 @@ void MergeAnswers(const std::vector<CallResult<v1::ShardSearchResponse>>& answer
 
 CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topology& topology,
                                        CoordinatorOptions options)
-    : library_(library), options_(std::move(options)), pool_(topology, options_.max_message_mb) {}
+    : library_(library), options_(std::move(options)), pool_(topology, options_.max_message_mb, options_.shard_credentials) {}
 
 CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerContext* context) const {
   const Clock::time_point now = Clock::now();
@@ -140,7 +141,9 @@ absl::StatusOr<std::vector<RigMap>> CoordinatorService::RigMapsFor(const v1::Sea
 
 grpc::Status CoordinatorService::Search(grpc::ServerContext* context, const v1::SearchRequest* request,
                                         v1::SearchResponse* response) {
-  return wire::ToGrpcStatus(DoSearch(ScopeOf(context), *request, response));
+  const absl::Status status = DoSearch(ScopeOf(context), *request, response);
+  StripServerPaths(options_.shows_source_paths, *context, response);
+  return wire::ToGrpcStatus(status);
 }
 
 absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::SearchRequest& request,
@@ -278,7 +281,9 @@ absl::StatusOr<v1::Motion> CoordinatorService::FetchMotion(const CallScope& scop
 
 grpc::Status CoordinatorService::ListMotions(grpc::ServerContext* context, const v1::ListMotionsRequest* request,
                                              v1::ListMotionsResponse* response) {
-  return wire::ToGrpcStatus(DoListMotions(ScopeOf(context), *request, response));
+  const absl::Status status = DoListMotions(ScopeOf(context), *request, response);
+  StripServerPaths(options_.shows_source_paths, *context, response);
+  return wire::ToGrpcStatus(status);
 }
 
 absl::Status CoordinatorService::DoListMotions(const CallScope& scope, const v1::ListMotionsRequest& request,
@@ -325,6 +330,7 @@ grpc::Status CoordinatorService::GetMotion(grpc::ServerContext* context, const v
   absl::StatusOr<v1::Motion> motion = FetchMotion(ScopeOf(context), request->id());
   if (!motion.ok()) return wire::ToGrpcStatus(motion.status());
   *response = *std::move(motion);
+  StripServerPaths(options_.shows_source_paths, *context, response);
   return grpc::Status::OK;
 }
 

@@ -15,6 +15,8 @@
 #define MOTIONSEARCH_COORDINATOR_COORDINATOR_SERVICE_H_
 
 #include <chrono>
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -22,6 +24,7 @@
 #include "common/body/rig_map.h"
 #include "common/library/pattern_library.h"
 #include "common/search/query.h"
+#include "coordinator/server_paths.h"
 #include "coordinator/shard_calls.h"
 #include "coordinator/topology.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
@@ -35,6 +38,10 @@ struct CoordinatorOptions {
   std::vector<RigMap> rig_maps;  // --rig-map, tried after a request's own rig_maps
   // For the match constants a request leaves unset: the index's defaults.
   MatchParams match_defaults;
+  // The channels to the shards (rpc/tls.h); null: plaintext.
+  std::shared_ptr<grpc::ChannelCredentials> shard_credentials;
+  // Whether a call's caller may see source_path (docs/security.md); null: no one.
+  ShowsServerPaths shows_source_paths;
 };
 
 class CoordinatorService final : public v1::MotionSearch::Service {

@@ -13,7 +13,9 @@
 #include "common/search/match_defaults.h"
 #include "coordinator/coordinator_service.h"
 #include "coordinator/topology.h"
+#include "rpc/auth.h"
 #include "rpc/serve.h"
+#include "rpc/tls.h"
 
 namespace motionsearch {
 namespace {
@@ -23,13 +25,16 @@ cli::VerbSpec Spec() {
       "motionsearch-coordinator",
       "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
       "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
-      "    [--max-message-mb N]",
+      "    [--max-message-mb N] (--tls-cert FILE --tls-key FILE [--tls-client-ca FILE] [--auth-token-file FILE] | --insecure)\n"
+      "    (--shard-tls-ca FILE [--shard-tls-cert FILE --shard-tls-key FILE] | --shard-insecure) [--reflection]",
       "Serves motionsearch.v1.MotionSearch: encodes each query once against the pattern library, fans it\n"
       "out to every shard in parallel, retrying on a shard's next replica when one fails, and merges the\n"
       "shards' top-N lists. Shards may be down at start: answers are then partial (or UNAVAILABLE in\n"
       "strict mode) until they come up. The topology file has one line per shard, 'S ADDR [ADDR ...]'\n"
-      "(docs/cluster.md); --shard gives the same in shard order, one flag per shard. SIGTERM or SIGINT\n"
-      "stops it gracefully.",
+      "(docs/cluster.md); --shard gives the same in shard order, one flag per shard. It serves TLS, or\n"
+      "plaintext with --insecure on a loopback address only; it calls the shards over (mutual) TLS, or\n"
+      "plaintext with --shard-insecure to loopback shards (docs/security.md). SIGTERM or SIGINT stops it\n"
+      "gracefully.",
       {{"library", "FILE", "the index's pattern library (library.msl), the one the shards serve"},
        {"topology", "FILE", "shards and their replica addresses, one line per shard"},
        {"shard", "ADDR[,ADDR...]", "one shard's replica addresses; repeat in shard order"},
@@ -40,6 +45,7 @@ cli::VerbSpec Spec() {
         "how often health rechecks that some shard serves (default 2000); the service reports SERVING only then"}},
   };
   for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
+  for (cli::FlagSpec& f : rpc::ClientSecurityFlags("shard", "the shards")) spec.flags.push_back(std::move(f));
   return spec;
 }
 
@@ -57,6 +63,22 @@ absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::ch
     return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes milliseconds from 1 to 86400000"));
   }
   *out = std::chrono::milliseconds(ms);
+  return absl::OkStatus();
+}
+
+// The shard channels' credentials (mutual TLS, or plaintext to loopback
+// shards) and who may see server paths (docs/security.md).
+absl::Status SetSecurity(const cli::Args& args, const rpc::ServeOptions& serve, const Topology& topology,
+                         coordinator::CoordinatorOptions* options) {
+  absl::StatusOr<rpc::ClientSecurity> shard_security = rpc::ClientSecurityFromArgs(args, "shard", /*require_choice=*/true);
+  if (!shard_security.ok()) return shard_security.status();
+  std::vector<std::string> addresses;
+  for (const std::vector<std::string>& replicas : topology.shards) addresses.insert(addresses.end(), replicas.begin(), replicas.end());
+  absl::StatusOr<std::shared_ptr<grpc::ChannelCredentials>> credentials =
+      rpc::MakeChannelCredentials(*shard_security, addresses);
+  if (!credentials.ok()) return absl::InvalidArgumentError(absl::StrCat("shard channels: ", credentials.status().message()));
+  options->shard_credentials = *std::move(credentials);
+  options->shows_source_paths = rpc::MakeAdminCheck(serve.tokens, rpc::IsLoopbackHost(rpc::HostOf(serve.listen)));
   return absl::OkStatus();
 }
 
@@ -81,6 +103,7 @@ int Run(const std::vector<std::string>& argv) {
   absl::StatusOr<Topology> topology = args->Has("topology") ? ReadTopologyFile(*args->Get("topology"))
                                                             : TopologyFromFlags(args->GetAll("shard"));
   if (!topology.ok()) return Fail(topology.status().message(), 2);
+  if (absl::Status st = SetSecurity(*args, *serve, *topology, &options); !st.ok()) return Fail(st.message(), 2);
   absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());
   options.rig_maps = *std::move(rig_maps);

@@ -14,8 +14,11 @@ int64_t Nanos(Clock::time_point t) {
 
 }  // namespace
 
-Replica::Replica(std::string address, int shard, int max_message_mb) : address_(std::move(address)), shard_(shard) {
-  std::shared_ptr<grpc::Channel> channel = rpc::MakeChannel(address_, max_message_mb);
+Replica::Replica(std::string address, int shard, int max_message_mb,
+                 std::shared_ptr<grpc::ChannelCredentials> credentials)
+    : address_(std::move(address)), shard_(shard) {
+  std::shared_ptr<grpc::Channel> channel =
+      credentials ? rpc::MakeChannel(address_, credentials, max_message_mb) : rpc::MakeChannel(address_, max_message_mb);
   // Connect now rather than on the first query, which then need not wait for it.
   channel->GetState(/*try_to_connect=*/true);
   stub_ = v1::ShardService::NewStub(channel);
@@ -27,13 +30,14 @@ bool Replica::RecentlyFailed(Clock::time_point now) const {
   return avoid_until_ns_.load(std::memory_order_relaxed) > Nanos(now);
 }
 
-ShardPool::ShardPool(const Topology& topology, int max_message_mb)
+ShardPool::ShardPool(const Topology& topology, int max_message_mb,
+                     std::shared_ptr<grpc::ChannelCredentials> credentials)
     : next_start_(new std::atomic<uint32_t>[topology.num_shards()]) {
   for (int s = 0; s < topology.num_shards(); ++s) {
     next_start_[s].store(0);
     std::vector<std::shared_ptr<Replica>> replicas;
     for (const std::string& address : topology.shards[s]) {
-      replicas.push_back(std::make_shared<Replica>(address, s, max_message_mb));
+      replicas.push_back(std::make_shared<Replica>(address, s, max_message_mb, credentials));
     }
     shards_.push_back(std::move(replicas));
   }

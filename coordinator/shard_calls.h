@@ -28,6 +28,7 @@
 #include <vector>
 
 #include <grpcpp/client_context.h>
+#include <grpcpp/security/credentials.h>
 #include <grpcpp/server_context.h>
 
 #include "absl/status/status.h"
@@ -46,7 +47,9 @@ using Clock = std::chrono::system_clock;
 // One replica address of one shard, with its own channel.
 class Replica {
  public:
-  Replica(std::string address, int shard, int max_message_mb);
+  // `credentials` null: plaintext (loopback tests).
+  Replica(std::string address, int shard, int max_message_mb,
+          std::shared_ptr<grpc::ChannelCredentials> credentials = nullptr);
   const std::string& address() const { return address_; }
   int shard() const { return shard_; }
   v1::ShardService::Stub* stub() const { return stub_.get(); }
@@ -68,7 +71,9 @@ class ShardPool {
  public:
   // Creates every channel now; gRPC connects lazily and reconnects after
   // failures, so shards may start before or after the coordinator.
-  ShardPool(const Topology& topology, int max_message_mb);
+  // `credentials` (rpc/tls.h) for every channel; null: plaintext.
+  ShardPool(const Topology& topology, int max_message_mb,
+            std::shared_ptr<grpc::ChannelCredentials> credentials = nullptr);
   int num_shards() const { return static_cast<int>(shards_.size()); }
   const std::vector<std::shared_ptr<Replica>>& replicas(int shard) const { return shards_[shard]; }
   // The replicas of `shard` in the order to try them: round robin over

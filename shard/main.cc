@@ -22,11 +22,15 @@ namespace {
 cli::VerbSpec Spec() {
   cli::VerbSpec spec{
       "motionsearch-shard",
-      "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]",
+      "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]\n"
+      "    (--tls-cert FILE --tls-key FILE [--tls-client-ca FILE [--allowed-client-identity NAME]...] | --insecure)\n"
+      "    [--reflection]",
       "Serves shard S of an index folder (motionsearch index --out): loads the pattern library and only\n"
       "that shard's file, and answers the coordinator's ShardService calls. With --shard-from-hostname,\n"
       "S is the trailing number of $HOSTNAME modulo the index's shard count, so the pods k, k+N, ... of\n"
-      "a Kubernetes StatefulSet are the replicas of shard k. SIGTERM or SIGINT stops it gracefully.",
+      "a Kubernetes StatefulSet are the replicas of shard k. It serves TLS, mutual with --tls-client-ca\n"
+      "(and only to the coordinator's identity with --allowed-client-identity), or plaintext with\n"
+      "--insecure on a loopback address only (docs/security.md). SIGTERM or SIGINT stops it gracefully.",
       {{"index", "DIR", "the index folder (manifest.json, library.msl, shard files)"},
        {"shard", "S", "the shard to serve, from 0"},
        {"shard-from-hostname", "", "S = trailing number of $HOSTNAME mod the shard count"}},

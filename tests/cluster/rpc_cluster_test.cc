@@ -427,7 +427,8 @@ TEST_F(ClusterTest, CliPrintsTheSameResultsFromTheClusterAsFromTheIndex) {
                                           "lower_body=" + Take("run_01") + "@10:150", "--preset", "upper-body",
                                           "--weights", "lower_body=0.5,left_foot=2", "--top", "7", "--json"};
   std::vector<std::string> local = {"query", "--index", IndexDir()}, remote = {"query", "--server",
-                                                                                cluster_->coordinator_address()};
+                                                                                cluster_->coordinator_address(),
+                                                                                "--insecure"};
   local.insert(local.end(), query.begin(), query.end());
   remote.insert(remote.end(), query.begin(), query.end());
   absl::StatusOr<cluster::CompletedRun> a = cluster::RunToCompletion(MS_CLI_BINARY, local, work_->path());
@@ -451,7 +452,7 @@ TEST_F(ClusterTest, CliPrintsTheSameResultsFromTheClusterAsFromTheIndex) {
   EXPECT_THAT(table->out, HasSubstr("7 results of 21 takes"));
   EXPECT_THAT(table->out, HasSubstr("shards answered 4 of 4\n"));
   absl::StatusOr<cluster::CompletedRun> status = cluster::RunToCompletion(
-      MS_CLI_BINARY, {"status", "--server", cluster_->coordinator_address()}, work_->path());
+      MS_CLI_BINARY, {"status", "--server", cluster_->coordinator_address(), "--insecure"}, work_->path());
   ASSERT_TRUE(status.ok());
   EXPECT_EQ(status->exit_code, 0) << status->out;
   EXPECT_THAT(status->out, HasSubstr("4 shards, 21 motions, healthy"));
@@ -620,7 +621,7 @@ TEST_F(ClusterTest, AKilledShardMakesAnswersPartialAndStrictOnesFail) {
   EXPECT_THAT(status.error_message(), HasSubstr("strict: 1 of 4 shards did not answer"));
 
   absl::StatusOr<cluster::CompletedRun> cli = cluster::RunToCompletion(
-      MS_CLI_BINARY, {"status", "--server", cluster_->coordinator_address()}, work_->path());
+      MS_CLI_BINARY, {"status", "--server", cluster_->coordinator_address(), "--insecure"}, work_->path());
   ASSERT_TRUE(cli.ok());
   EXPECT_EQ(cli->exit_code, 1);
   EXPECT_THAT(cli->out, HasSubstr("NOT HEALTHY"));
@@ -735,7 +736,8 @@ TEST_F(ClusterTest, ARestartedShardServesAgainWithinAFewSeconds) {
 TEST_F(ClusterTest, ACoordinatorStartedBeforeItsShardsServesOnceTheyComeUp) {
   StartCluster();
   // Every shard down, then a fresh coordinator for their addresses.
-  std::vector<std::string> args = {"--library", IndexDir() + "/" + kLibraryFileName, "--readiness-interval-ms", "200"};
+  std::vector<std::string> args = {"--library", IndexDir() + "/" + kLibraryFileName, "--readiness-interval-ms", "200",
+                                   "--insecure", "--shard-insecure"};
   for (int s = 0; s < kShards; ++s) {
     args.insert(args.end(), {"--shard", cluster_->replica(s).address()});
     cluster_->replica(s).Kill();
@@ -836,7 +838,7 @@ TEST_F(ClusterTest, AShardOfAnotherLibraryIsRefusedAndReportedNotServing) {
 
   StartCluster();
   absl::StatusOr<std::unique_ptr<cluster::ServerProcess>> foreign = cluster::ServerProcess::Start(
-      MS_SHARD_BINARY, {"--index", other, "--shard", "1"}, work_->File("servers"), "foreign");
+      MS_SHARD_BINARY, {"--index", other, "--shard", "1", "--insecure"}, work_->File("servers"), "foreign");
   ASSERT_TRUE(foreign.ok()) << foreign.status();
 
   // Asked about the coordinator's library, the foreign shard refuses, naming both.
@@ -854,7 +856,7 @@ TEST_F(ClusterTest, AShardOfAnotherLibraryIsRefusedAndReportedNotServing) {
   EXPECT_THAT(st.error_message(), HasSubstr(index_->library().id()));
 
   // A coordinator whose shard 1 is the foreign server.
-  std::vector<std::string> args = {"--library", IndexDir() + "/" + kLibraryFileName};
+  std::vector<std::string> args = {"--library", IndexDir() + "/" + kLibraryFileName, "--insecure", "--shard-insecure"};
   for (int s = 0; s < kShards; ++s) {
     args.insert(args.end(), {"--shard", s == 1 ? (*foreign)->address() : cluster_->replica(s).address()});
   }
@@ -890,7 +892,7 @@ TEST_F(ClusterTest, AShardOfAnotherLibraryIsRefusedAndReportedNotServing) {
 TEST_F(ClusterTest, ATopologyWithTheWrongShardCountIsRefused) {
   StartCluster();
   // Three of the index's four shards: shard 3's motions would be missed silently.
-  std::vector<std::string> args = {"--library", IndexDir() + "/" + kLibraryFileName};
+  std::vector<std::string> args = {"--library", IndexDir() + "/" + kLibraryFileName, "--insecure", "--shard-insecure"};
   for (int s = 0; s < 3; ++s) args.insert(args.end(), {"--shard", cluster_->replica(s).address()});
   absl::StatusOr<std::unique_ptr<cluster::ServerProcess>> coordinator =
       cluster::ServerProcess::Start(MS_COORDINATOR_BINARY, args, work_->File("servers"), "three-coordinator");

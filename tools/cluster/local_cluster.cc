@@ -189,8 +189,39 @@ absl::StatusOr<CompletedRun> RunToCompletion(const std::string& binary, const st
   return run;
 }
 
+absl::Status GenerateTestCertificates(const std::string& script, const std::string& out_dir) {
+  absl::StatusOr<CompletedRun> run = RunToCompletion("/bin/bash", {script, "--out", out_dir, "--force"}, out_dir,
+                                                     absl::Seconds(60));
+  if (!run.ok()) return run.status();
+  if (run->exit_code != 0) {
+    return absl::InternalError(absl::StrCat(script, " --out ", out_dir, " exited with ", run->exit_code, ": ", run->out));
+  }
+  return absl::OkStatus();
+}
+
+std::vector<std::string> ShardSecurityFlags(const ClusterLayout& layout) {
+  if (layout.tls_dir.empty()) return {"--insecure"};
+  const std::string& d = layout.tls_dir;
+  return {"--tls-cert", d + "/shard.crt", "--tls-key", d + "/shard.key", "--tls-client-ca", d + "/ca.crt",
+          "--allowed-client-identity", kCoordinatorIdentity};
+}
+
+std::vector<std::string> CoordinatorSecurityFlags(const ClusterLayout& layout) {
+  if (layout.tls_dir.empty()) return {"--insecure", "--shard-insecure"};
+  const std::string& d = layout.tls_dir;
+  std::vector<std::string> flags = {"--tls-cert",       d + "/coordinator.crt",        "--tls-key",
+                                    d + "/coordinator.key", "--shard-tls-ca",           d + "/ca.crt",
+                                    "--shard-tls-cert", d + "/coordinator-client.crt", "--shard-tls-key",
+                                    d + "/coordinator-client.key"};
+  if (!layout.auth_token_file.empty()) flags.insert(flags.end(), {"--auth-token-file", layout.auth_token_file});
+  return flags;
+}
+
 std::vector<std::string> LocalCluster::ShardArgs(int shard, int port) const {
-  return {"--index", layout_.index_dir, "--shard", absl::StrCat(shard), "--listen", absl::StrCat("127.0.0.1:", port)};
+  std::vector<std::string> args = {"--index", layout_.index_dir, "--shard", absl::StrCat(shard),
+                                   "--listen", absl::StrCat("127.0.0.1:", port)};
+  for (std::string& f : ShardSecurityFlags(layout_)) args.push_back(std::move(f));
+  return args;
 }
 
 absl::StatusOr<std::unique_ptr<LocalCluster>> LocalCluster::Start(const ClusterLayout& layout) {
@@ -217,6 +248,7 @@ absl::StatusOr<std::unique_ptr<LocalCluster>> LocalCluster::Start(const ClusterL
     }
     args.insert(args.end(), {"--shard", absl::StrJoin(addresses, ",")});
   }
+  for (std::string& f : CoordinatorSecurityFlags(layout)) args.push_back(std::move(f));
   args.insert(args.end(), layout.coordinator_flags.begin(), layout.coordinator_flags.end());
   absl::StatusOr<std::unique_ptr<ServerProcess>> coordinator =
       ServerProcess::Start(layout.coordinator_binary, args, layout.work_dir, "coordinator");

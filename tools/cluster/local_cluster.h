@@ -73,6 +73,14 @@ struct CompletedRun {
 absl::StatusOr<CompletedRun> RunToCompletion(const std::string& binary, const std::vector<std::string>& args,
                                              const std::string& work_dir, absl::Duration timeout = absl::Seconds(30));
 
+// The certificates of a TLS cluster: a folder as deploy/gen-certs.sh writes
+// it (ca.crt, coordinator.*, shard.*, coordinator-client.*, client.*).
+// Generates one with `script` (deploy/gen-certs.sh) into `out_dir`.
+absl::Status GenerateTestCertificates(const std::string& script, const std::string& out_dir);
+
+// The name in coordinator-client.crt, which TLS shards alone accept.
+inline constexpr char kCoordinatorIdentity[] = "motionsearch-coordinator";
+
 struct ClusterLayout {
   std::string shard_binary;
   std::string coordinator_binary;
@@ -81,7 +89,18 @@ struct ClusterLayout {
   // Replicas per shard; absent shards get one.
   std::vector<int> replicas;
   std::vector<std::string> coordinator_flags;  // besides --library and --shard
+  // Transport security (docs/security.md). Empty: plaintext on loopback,
+  // asked for explicitly (--insecure, --shard-insecure). Otherwise a
+  // certificate folder (GenerateTestCertificates): the coordinator serves
+  // TLS and calls the shards with mutual TLS; the shards require the
+  // coordinator's client certificate and identity.
+  std::string tls_dir;
+  std::string auth_token_file;  // the coordinator's --auth-token-file (with tls_dir); "" for none
 };
+
+// The security flags `layout` gives a shard and the coordinator.
+std::vector<std::string> ShardSecurityFlags(const ClusterLayout& layout);
+std::vector<std::string> CoordinatorSecurityFlags(const ClusterLayout& layout);
 
 class LocalCluster {
  public:
