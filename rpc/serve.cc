@@ -11,6 +11,8 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/security/credentials.h>
 #include <grpcpp/security/server_credentials.h>
+#include <grpcpp/impl/server_builder_option.h>
+#include <grpcpp/impl/server_builder_plugin.h>
 #include <grpcpp/server_builder.h>
 #include <grpcpp/support/channel_arguments.h>
 
@@ -50,6 +52,19 @@ absl::StatusOr<HostPort> SplitListenAddress(const std::string& address) {
 }
 
 int MessageBytes(int mb) { return mb * (1 << 20); }
+
+// Linking gRPC's reflection library registers its plugin with every
+// ServerBuilder (a static initializer), so reflection is on unless removed:
+// this option takes it out of the builder's plugins.
+class WithoutReflection final : public grpc::ServerBuilderOption {
+ public:
+  void UpdateArguments(grpc::ChannelArguments*) override {}
+  void UpdatePlugins(std::vector<std::unique_ptr<grpc::ServerBuilderPlugin>>* plugins) override {
+    std::erase_if(*plugins, [](const std::unique_ptr<grpc::ServerBuilderPlugin>& p) {
+      return dynamic_cast<grpc::reflection::ProtoServerReflectionPlugin*>(p.get()) != nullptr;
+    });
+  }
+};
 
 // The credentials of `security` with its call checks; plaintext only on loopback, and loudly.
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(const ServeOptions& options,
@@ -123,10 +138,10 @@ absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std
   absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = ServerCredentialsFor(options, hp->host);
   if (!credentials.ok()) return credentials.status();
   grpc::EnableDefaultHealthCheckService(true);
-  // Process-wide in gRPC: once on, every server the process builds later has it.
   if (options.security.reflection) grpc::reflection::InitProtoReflectionServerBuilderPlugin();
 
   grpc::ServerBuilder builder;
+  if (!options.security.reflection) builder.SetOption(std::make_unique<WithoutReflection>());
   int port = 0;
   builder.AddListeningPort(options.listen, *credentials, &port);
   builder.SetMaxReceiveMessageSize(MessageBytes(options.max_message_mb));

@@ -22,3 +22,14 @@ if(TARGET rpc_cluster_test)
     MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(rpc_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
+
+# TLS, mutual TLS, tokens and the rest of docs/security.md, against real processes.
+ms_add_test(tls_test tls_test.cc)
+if(TARGET tls_test)
+  target_link_libraries(tls_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth ms_health_proto)
+  target_compile_definitions(tls_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_GEN_CERTS_SCRIPT="${PROJECT_SOURCE_DIR}/deploy/gen-certs.sh")
+  add_dependencies(tls_test motionsearch-shard motionsearch-coordinator)
+endif()

@@ -190,6 +190,9 @@ absl::StatusOr<CompletedRun> RunToCompletion(const std::string& binary, const st
 }
 
 absl::Status GenerateTestCertificates(const std::string& script, const std::string& out_dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(out_dir, ec);
+  if (ec) return absl::InternalError(absl::StrCat("cannot create ", out_dir, ": ", ec.message()));
   absl::StatusOr<CompletedRun> run = RunToCompletion("/bin/bash", {script, "--out", out_dir, "--force"}, out_dir,
                                                      absl::Seconds(60));
   if (!run.ok()) return run.status();
