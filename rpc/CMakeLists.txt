@@ -7,7 +7,7 @@ target_link_libraries(motionsearch_rpc PUBLIC motionsearch_common motionsearch_a
 
 ms_add_test(serve_test serve_test.cc)
 if(TARGET serve_test)
-  target_link_libraries(serve_test PRIVATE motionsearch_rpc)
+  target_link_libraries(serve_test PRIVATE motionsearch_rpc motionsearch_proto)
 endif()
 ms_add_test(auth_test auth_test.cc)
 if(TARGET auth_test)

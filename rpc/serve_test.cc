@@ -2,6 +2,7 @@
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "motionsearch/v1/motionsearch.grpc.pb.h"
 
 namespace motionsearch::rpc {
 namespace {
@@ -38,13 +39,16 @@ TEST(ServeOptionsTest, BadValuesSayWhatWasExpected) {
 
 TEST(StartServerTest, PortZeroBindsAFreePortAndAPortInUseIsRefused) {
   ServeOptions options;
-  absl::StatusOr<StartedServer> a = StartServer(options, {});
+  // gRPC starts no server without a service (reflection, off by default, was one).
+  v1::ShardService::Service service;
+  const std::vector<NamedService> services = {{&service, v1::ShardService::service_full_name()}};
+  absl::StatusOr<StartedServer> a = StartServer(options, services);
   ASSERT_TRUE(a.ok()) << a.status();
   EXPECT_GT(a->port, 0);
   EXPECT_EQ(a->address, absl::StrCat("127.0.0.1:", a->port));
   // SO_REUSEPORT is off: a second server cannot take the same port.
   options.listen = a->address;
-  absl::StatusOr<StartedServer> b = StartServer(options, {});
+  absl::StatusOr<StartedServer> b = StartServer(options, services);
   EXPECT_EQ(b.status().code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(b.status().message(), HasSubstr("cannot listen on " + a->address));
   a->server->Shutdown(std::chrono::system_clock::now());
