@@ -5,11 +5,14 @@
 # cluster is healthy, prints its status, runs example queries through the coordinator (a stored
 # take, a frame range of an uploaded file, the upper-body preset, a hybrid of two takes), prints
 # the ranked results, and stops every server with SIGTERM. Installs Debian packages first if
-# any is missing.
+# any is missing. By default everything runs over TLS (docs/security.md): deploy/gen-certs.sh
+# makes a test CA and certificates in the run folder, the coordinator calls the shards with
+# mutual TLS (the shards accept only its identity) and wants a bearer token (generated).
 #
-#   deploy/local-cluster.sh [--shards N] [--keep-running] [--no-build] [--run-dir DIR]
+#   deploy/local-cluster.sh [--shards N] [--keep-running] [--no-build] [--run-dir DIR] [--insecure]
 #
 #   --shards N       shards to index and serve (default 4)
+#   --insecure       plaintext on 127.0.0.1 instead: no TLS, no token (the servers warn loudly)
 #   --keep-running   after the queries, stay up until Ctrl-C (or SIGTERM), printing the address
 #   --no-build       use the binaries already in the build folder (no apt, no cmake)
 #   --run-dir DIR    where the takes, index, port files and server logs go (default: a new
@@ -23,7 +26,7 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
 
-usage() { sed -n '10,21p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '13,25p' "$0" | sed 's/^# \{0,1\}//'; }
 die() {
   echo "local-cluster: $*" >&2
   exit 1
@@ -33,6 +36,7 @@ shards=4
 keep_running=0
 build_step=1
 run_dir=""
+insecure=0
 [ "${MS_NO_BUILD:-0}" = 1 ] && build_step=0
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -44,6 +48,7 @@ while [ $# -gt 0 ]; do
     --shards=*) shards="${1#*=}"; shift ;;
     --keep-running) keep_running=1; shift ;;
     --no-build) build_step=0; shift ;;
+    --insecure) insecure=1; shift ;;
     --run-dir)
       [ $# -ge 2 ] || die "--run-dir needs a folder"
       run_dir="$2"
@@ -202,7 +207,8 @@ if [ -z "$run_dir" ]; then
 else
   mkdir -p "$run_dir"
   run_dir="$(cd "$run_dir" && pwd)"
-  rm -rf "$run_dir/takes" "$run_dir/index" "$run_dir/logs" "$run_dir/ports" "$run_dir/topology.txt"
+  rm -rf "$run_dir/takes" "$run_dir/index" "$run_dir/logs" "$run_dir/ports" "$run_dir/topology.txt" \
+    "$run_dir/certs" "$run_dir/tokens" "$run_dir/admin.token" "$run_dir/user.token"
 fi
 logs="$run_dir/logs"
 mkdir -p "$logs" "$run_dir/ports"
@@ -215,12 +221,44 @@ echo
 echo "== motionsearch index --shards $shards"
 "$ms" index --out "$run_dir/index" --shards "$shards" --quiet "$run_dir/takes"
 
+# ---- security: certificates and tokens (docs/security.md) -------------------------------
+certs="$run_dir/certs"
+if [ "$insecure" = 1 ]; then
+  shard_security=(--insecure)
+  coord_security=(--insecure --shard-insecure)
+  client_security=(--insecure)
+else
+  echo
+  echo "== deploy/gen-certs.sh --out $certs"
+  bash deploy/gen-certs.sh --out "$certs" --force
+  command -v openssl >/dev/null || die "openssl is needed for the tokens (or run with --insecure)"
+  # One token that may see server paths (admin), one that may not; the CLI below uses the first.
+  (
+    umask 077
+    openssl rand -hex 24 >"$run_dir/admin.token"
+    openssl rand -hex 24 >"$run_dir/user.token"
+    { echo "# bearer tokens of this local cluster: TOKEN [admin]"
+      echo "$(cat "$run_dir/admin.token") admin"
+      cat "$run_dir/user.token"; } >"$run_dir/tokens"
+  )
+  shard_security=(--tls-cert "$certs/shard.crt" --tls-key "$certs/shard.key" --tls-client-ca "$certs/ca.crt"
+    --allowed-client-identity motionsearch-coordinator)
+  coord_security=(--tls-cert "$certs/coordinator.crt" --tls-key "$certs/coordinator.key"
+    --auth-token-file "$run_dir/tokens" --shard-tls-ca "$certs/ca.crt"
+    --shard-tls-cert "$certs/coordinator-client.crt" --shard-tls-key "$certs/coordinator-client.key")
+  client_security=(--tls-ca "$certs/ca.crt" --token-file "$run_dir/admin.token")
+fi
+
 # ---- start the cluster ------------------------------------------------------------------
 echo
-echo "== starting $shards shard(s) and the coordinator on 127.0.0.1"
+if [ "$insecure" = 1 ]; then
+  echo "== starting $shards shard(s) and the coordinator on 127.0.0.1, INSECURE (plaintext, no token)"
+else
+  echo "== starting $shards shard(s) and the coordinator on 127.0.0.1 (TLS; mutual TLS to the shards; token)"
+fi
 for ((s = 0; s < shards; ++s)); do
   start "shard-$s" "$shard_bin" --index "$run_dir/index" --shard "$s" \
-    --listen 127.0.0.1:0 --port-file "$run_dir/ports/shard-$s.port"
+    --listen 127.0.0.1:0 --port-file "$run_dir/ports/shard-$s.port" "${shard_security[@]}"
 done
 topology="$run_dir/topology.txt"
 echo "# shard  replica addresses (written by deploy/local-cluster.sh)" >"$topology.tmp"
@@ -231,13 +269,13 @@ done
 mv "$topology.tmp" "$topology"
 sed 's/^/  /' "$topology"
 start coordinator "$coord_bin" --library "$run_dir/index/library.msl" --topology "$topology" \
-  --listen 127.0.0.1:0 --port-file "$run_dir/ports/coordinator.port"
+  --listen 127.0.0.1:0 --port-file "$run_dir/ports/coordinator.port" "${coord_security[@]}"
 port="$(wait_port coordinator "$run_dir/ports/coordinator.port")"
 server="127.0.0.1:$port"
 echo "  coordinator $server"
 
 deadline=$((SECONDS + startup_timeout))
-until timeout 10 "$ms" status --server "$server" --deadline-ms 5000 >"$run_dir/status.out" 2>&1; do
+until timeout 10 "$ms" status --server "$server" "${client_security[@]}" --deadline-ms 5000 >"$run_dir/status.out" 2>&1; do
   for i in "${!pids[@]}"; do
     alive "${pids[$i]}" || die "${names[$i]} exited while the cluster was starting (log: $logs/${names[$i]}.log)"
   done
@@ -249,13 +287,13 @@ until timeout 10 "$ms" status --server "$server" --deadline-ms 5000 >"$run_dir/s
 done
 
 echo
-echo "== motionsearch status --server $server"
-timeout 10 "$ms" status --server "$server" --deadline-ms 5000
+echo "== motionsearch status --server $server ${client_security[*]}"
+timeout 10 "$ms" status --server "$server" "${client_security[@]}" --deadline-ms 5000
 
 query() {
   echo
-  echo "== motionsearch query --server $server $*"
-  timeout 60 "$ms" query --server "$server" --deadline-ms 10000 --top 5 "$@"
+  echo "== motionsearch query --server $server ${client_security[*]} $*"
+  timeout 60 "$ms" query --server "$server" "${client_security[@]}" --deadline-ms 10000 --top 5 "$@"
 }
 query --motion walk_01
 query --bvh "$run_dir/takes/squat_02.bvh" --frames 0:240
@@ -266,7 +304,7 @@ if [ "$keep_running" = 1 ]; then
   stop_requested=0
   trap 'stop_requested=1' INT TERM
   echo
-  echo "== the cluster is up: coordinator $server (motionsearch query --server $server ...); Ctrl-C stops it"
+  echo "== the cluster is up: coordinator $server (motionsearch query --server $server ${client_security[*]} ...); Ctrl-C stops it"
   while [ "$stop_requested" = 0 ]; do
     for i in "${!pids[@]}"; do
       alive "${pids[$i]}" || die "${names[$i]} exited on its own (log: $logs/${names[$i]}.log)"
