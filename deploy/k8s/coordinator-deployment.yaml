@@ -90,26 +90,47 @@ spec:
             - /etc/motionsearch/topology/topology.txt
             - --listen
             - 0.0.0.0:50051
+            # TLS for clients, bearer tokens, mutual TLS to the shards (docs/security.md). The
+            # Secrets come from deploy/k8s/create-secrets.sh; the files are reread when the
+            # Secrets change, without a restart.
+            - --tls-cert
+            - /etc/motionsearch/tls/coordinator.crt
+            - --tls-key
+            - /etc/motionsearch/tls/coordinator.key
+            - --auth-token-file
+            - /etc/motionsearch/tokens/tokens
+            - --shard-tls-ca
+            - /etc/motionsearch/tls/ca.crt
+            - --shard-tls-cert
+            - /etc/motionsearch/tls/coordinator-client.crt
+            - --shard-tls-key
+            - /etc/motionsearch/tls/coordinator-client.key
           ports:
             - name: grpc
               containerPort: 50051
               protocol: TCP
+          # gRPC health (grpc.health.v1, open without a token) over TLS: Kubernetes' native grpc
+          # probe speaks plaintext only, so an exec probe runs `motionsearch health` in the pod
+          # against its own port (the certificate names 127.0.0.1).
           startupProbe:
-            grpc:
-              port: 50051
+            exec:
+              command: ["motionsearch", "health", "--server", "127.0.0.1:50051",
+                        "--tls-ca", "/etc/motionsearch/tls/ca.crt"]
             periodSeconds: 2
+            timeoutSeconds: 2
             failureThreshold: 30
           readinessProbe:
-            grpc:
-              port: 50051
+            exec:
               # Ready while some shard serves (the process itself is "" for liveness).
-              service: motionsearch.v1.MotionSearch
+              command: ["motionsearch", "health", "--server", "127.0.0.1:50051",
+                        "--tls-ca", "/etc/motionsearch/tls/ca.crt", "--service", "motionsearch.v1.MotionSearch"]
             periodSeconds: 5
             timeoutSeconds: 2
             failureThreshold: 2
           livenessProbe:
-            grpc:
-              port: 50051
+            exec:
+              command: ["motionsearch", "health", "--server", "127.0.0.1:50051",
+                        "--tls-ca", "/etc/motionsearch/tls/ca.crt"]
             periodSeconds: 10
             timeoutSeconds: 5
             failureThreshold: 3
@@ -137,10 +158,25 @@ spec:
             - name: topology
               mountPath: /etc/motionsearch/topology
               readOnly: true
+            - name: tls
+              mountPath: /etc/motionsearch/tls
+              readOnly: true
+            - name: tokens
+              mountPath: /etc/motionsearch/tokens
+              readOnly: true
       volumes:
         - name: index
           emptyDir:
             sizeLimit: 1Gi
+        # Mounted whole (no subPath), so that an updated Secret reaches the running pod.
+        - name: tls
+          secret:
+            secretName: motionsearch-coordinator-tls
+            defaultMode: 0440
+        - name: tokens
+          secret:
+            secretName: motionsearch-tokens
+            defaultMode: 0440
         - name: index-sync
           configMap:
             name: motionsearch-index-sync

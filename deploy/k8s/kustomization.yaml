@@ -8,6 +8,10 @@
 #   - topology.txt:   bash deploy/k8s/gen-topology.sh S R > deploy/k8s/topology.txt
 #   - replicas below: S x R
 # The initContainers (index-sync.sh) refuse to start a pod when these disagree.
+#
+# TLS is on by default (docs/security.md): first create the Secrets the pods mount,
+#   bash deploy/k8s/create-secrets.sh [--namespace NS]
+# (certificates from deploy/gen-certs.sh, or your own CA's; a token file).
 apiVersion: kustomize.config.k8s.io/v1beta1
 kind: Kustomization
 
@@ -18,6 +22,7 @@ resources:
   - coordinator-deployment.yaml
   - coordinator-service.yaml
   - coordinator-pdb.yaml
+  - network-policy.yaml
 
 # The shard pods: shards x replicas per shard.
 replicas:

@@ -96,26 +96,47 @@ spec:
             - --shard-from-hostname
             - --listen
             - 0.0.0.0:50051
+            # Mutual TLS: only a client certificate of the cluster's CA naming the coordinator
+            # may call anything but health (docs/security.md); files reread on change.
+            - --tls-cert
+            - /etc/motionsearch/tls/shard.crt
+            - --tls-key
+            - /etc/motionsearch/tls/shard.key
+            - --tls-client-ca
+            - /etc/motionsearch/tls/ca.crt
+            - --allowed-client-identity
+            - motionsearch-coordinator
           ports:
             - name: grpc
               containerPort: 50051
               protocol: TCP
           # gRPC health (grpc.health.v1) on the serving port. The startup probe gives a large
           # index time to load before liveness counts.
+          # gRPC health (grpc.health.v1) over mutual TLS, by an exec probe: Kubernetes' native
+          # grpc probe speaks plaintext only. The pod presents its own certificate, which passes
+          # the handshake; the identity check lets it reach the health service and nothing else.
+          # The startup probe gives a large index time to load before liveness counts.
           startupProbe:
-            grpc:
-              port: 50051
+            exec:
+              command: ["motionsearch", "health", "--server", "127.0.0.1:50051",
+                        "--tls-ca", "/etc/motionsearch/tls/ca.crt",
+                        "--tls-cert", "/etc/motionsearch/tls/shard.crt", "--tls-key", "/etc/motionsearch/tls/shard.key"]
             periodSeconds: 2
+            timeoutSeconds: 2
             failureThreshold: 60
           readinessProbe:
-            grpc:
-              port: 50051
+            exec:
+              command: ["motionsearch", "health", "--server", "127.0.0.1:50051",
+                        "--tls-ca", "/etc/motionsearch/tls/ca.crt",
+                        "--tls-cert", "/etc/motionsearch/tls/shard.crt", "--tls-key", "/etc/motionsearch/tls/shard.key"]
             periodSeconds: 5
             timeoutSeconds: 2
             failureThreshold: 2
           livenessProbe:
-            grpc:
-              port: 50051
+            exec:
+              command: ["motionsearch", "health", "--server", "127.0.0.1:50051",
+                        "--tls-ca", "/etc/motionsearch/tls/ca.crt",
+                        "--tls-cert", "/etc/motionsearch/tls/shard.crt", "--tls-key", "/etc/motionsearch/tls/shard.key"]
             periodSeconds: 10
             timeoutSeconds: 5
             failureThreshold: 3
@@ -135,7 +156,15 @@ spec:
             - name: index
               mountPath: /index
               readOnly: true
+            - name: tls
+              mountPath: /etc/motionsearch/tls
+              readOnly: true
       volumes:
+        # Mounted whole (no subPath), so that an updated Secret reaches the running pod.
+        - name: tls
+          secret:
+            secretName: motionsearch-shard-tls
+            defaultMode: 0440
         - name: index-sync
           configMap:
             name: motionsearch-index-sync

@@ -7,8 +7,12 @@ usage: k8s_manifests_test.py SOURCE_DIR [--static | --render]
           kustomization.yaml changes (replicas, images, generated ConfigMaps) and checks the
           objects: a shard StatefulSet with --shard-from-hostname, a volumeClaimTemplate for the
           index and an initContainer that fills it; its headless Service; the coordinator
-          Deployment and its Service; a PodDisruptionBudget for each; gRPC readiness, liveness
-          (and startup) probes on the port the server listens on; resources and grace periods;
+          Deployment and its Service; a PodDisruptionBudget for each; readiness, liveness (and
+          startup) probes that run `motionsearch health` over TLS on the port the server listens
+          on; TLS on both servers from mounted Secrets (mutual TLS to the shards, which allow only
+          the coordinator's identity; bearer tokens on the coordinator; no --insecure, no
+          --reflection); a NetworkPolicy that lets only coordinator pods reach the shards; the
+          Secrets named by deploy/k8s/create-secrets.sh; resources and grace periods;
           selectors that match the pods' labels; and a topology file that lists every shard
           0..S-1 with exactly the pods k = s + S*r the StatefulSet's replicas create.
 --render  runs `kubectl kustomize deploy/k8s` and checks the same on what it renders (plus the
@@ -25,6 +29,7 @@ import traceback
 import yaml
 
 SERVER_CONTAINERS = {"shard": "motionsearch-shard", "coordinator": "motionsearch-coordinator"}
+SOURCE = "."  # the source folder, from the command line
 
 
 class Failures:
@@ -111,6 +116,70 @@ def resolve_port(port, container):
     return None
 
 
+def secret_path(path, container, pod):
+    """The Secret name if `path` is a file on a Secret volume mounted whole in `container`, else None."""
+    if not path:
+        return None
+    volumes = {v["name"]: v for v in pod.get("volumes") or []}
+    for m in container.get("volumeMounts") or []:
+        if path.startswith(m["mountPath"].rstrip("/") + "/") and not m.get("subPath"):
+            secret = volumes.get(m["name"], {}).get("secret")
+            if secret:
+                return secret.get("secretName")
+    return None
+
+
+def create_secrets_text():
+    with open(os.path.join(SOURCE, "deploy", "k8s", "create-secrets.sh")) as fh:
+        return fh.read()
+
+
+def check_security(role, name, args, c, pod, where, f):
+    """TLS from mounted Secrets; mutual TLS and the coordinator's identity on shards; tokens on the coordinator."""
+    f.check("--insecure" not in args and "--shard-insecure" not in args and "--reflection" not in args,
+            f"{where}: {name}: runs with --insecure, --shard-insecure or --reflection: {args}")
+    script = create_secrets_text()
+    flags = ["--tls-cert", "--tls-key"]
+    if role == "shard":
+        flags.append("--tls-client-ca")
+        identity = flag_value(args, "--allowed-client-identity")
+        with open(os.path.join(SOURCE, "deploy", "gen-certs.sh")) as fh:
+            gen = fh.read()
+        f.check(identity is not None and f"issue coordinator-client {identity} " in gen,
+                f"{where}: {name}: --allowed-client-identity {identity!r} is not the name deploy/gen-certs.sh gives "
+                f"the coordinator's client certificate")
+    else:
+        flags += ["--auth-token-file", "--shard-tls-ca", "--shard-tls-cert", "--shard-tls-key"]
+    for flag in flags:
+        path = flag_value(args, flag)
+        secret = secret_path(path, c, pod)
+        if f.check(secret is not None, f"{where}: {name}: {flag} {path!r} is not a file on a mounted Secret"):
+            f.check(f"apply {secret} " in script and os.path.basename(path) in script,
+                    f"{where}: {name}: deploy/k8s/create-secrets.sh does not create Secret {secret} with "
+                    f"{os.path.basename(path)}")
+
+
+def check_network_policy(objects, shard, coord, where, f):
+    """One NetworkPolicy selects the shard pods and admits only coordinator pods, on the shard port."""
+    policies = [o for o in objects if o.get("kind") == "NetworkPolicy"
+                and matches(o.get("spec", {}).get("podSelector", {}).get("matchLabels"), shard["labels"])]
+    if not f.check(len(policies) == 1, f"{where}: expected one NetworkPolicy selecting the shard pods, found {len(policies)}"):
+        return
+    spec = policies[0]["spec"]
+    f.check("Ingress" in (spec.get("policyTypes") or []), f"{where}: the shard NetworkPolicy does not restrict Ingress")
+    rules = spec.get("ingress") or []
+    f.check(len(rules) >= 1, f"{where}: the shard NetworkPolicy admits nothing, not even the coordinators")
+    for rule in rules:
+        sources = rule.get("from") or []
+        f.check(bool(sources) and all(set(src) == {"podSelector"}
+                                      and matches(src["podSelector"].get("matchLabels"), coord["labels"])
+                                      and not matches(src["podSelector"].get("matchLabels"), shard["labels"])
+                                      for src in sources),
+                f"{where}: a shard NetworkPolicy rule admits more than the coordinator pods: {sources}")
+        ports = [resolve_port(p.get("port"), shard["container"]) for p in rule.get("ports") or []]
+        f.check(ports == [shard["port"]], f"{where}: a shard NetworkPolicy rule opens ports {ports}, expected [{shard['port']}]")
+
+
 def check_objects(objects, config_maps, where, f):
     """Checks the objects of one rendering. config_maps: ConfigMap name -> {key: text}."""
     try:
@@ -166,11 +235,21 @@ def _check_objects(objects, config_maps, where, f):
                 continue
             if p is None:
                 continue
-            f.check(set(p) & {"grpc", "httpGet", "tcpSocket", "exec"} == {"grpc"},
-                    f"{where}: {name}: {probe} is not Kubernetes' native grpc probe: {p}")
-            if "grpc" in p:
-                f.check(resolve_port(p["grpc"].get("port"), c) == port,
-                        f"{where}: {name}: {probe} checks port {p['grpc'].get('port')}, the server serves {port}")
+            # Native grpc probes speak plaintext only: the servers serve TLS, so the probe is an
+            # exec of `motionsearch health` against the pod's own port, with the mounted TLS files.
+            if not f.check(set(p) & {"grpc", "httpGet", "tcpSocket", "exec"} == {"exec"},
+                           f"{where}: {name}: {probe} is not an exec probe (a native grpc probe cannot do TLS): {p}"):
+                continue
+            cmd = [str(a) for a in p["exec"].get("command") or []]
+            f.check(cmd[:2] == ["motionsearch", "health"] and flag_value(cmd, "--server") == f"127.0.0.1:{port}",
+                    f"{where}: {name}: {probe} does not run `motionsearch health --server 127.0.0.1:{port}`: {cmd}")
+            f.check("--insecure" not in cmd and secret_path(flag_value(cmd, "--tls-ca"), c, pod) is not None,
+                    f"{where}: {name}: {probe} does not check the server's certificate against a mounted CA: {cmd}")
+            if role == "shard":
+                f.check(flag_value(cmd, "--tls-cert") == flag_value(args, "--tls-cert")
+                        and flag_value(cmd, "--tls-key") == flag_value(args, "--tls-key"),
+                        f"{where}: {name}: {probe} presents no client certificate, which a mutual-TLS shard requires")
+        check_security(role, name, args, c, pod, where, f)
         for k in (pod.get("initContainers") or []) + containers:
             r = k.get("resources") or {}
             f.check(bool(r.get("requests", {}).get("cpu")) and bool(r.get("requests", {}).get("memory")),
@@ -204,6 +283,7 @@ def _check_objects(objects, config_maps, where, f):
             f"{where}: the shard Service also selects coordinator pods")
     f.check(not matches(coord["service"]["spec"]["selector"], shard["labels"]),
             f"{where}: the coordinator Service also selects shard pods")
+    check_network_policy(objects, shard, coord, where, f)
 
     # Shards: a headless Service named as the StatefulSet's serviceName, --shard-from-hostname,
     # the index on a volumeClaimTemplate that an initContainer fills.
@@ -362,8 +442,8 @@ def render_check(source, k8s, f):
         f.check(False, f"kubectl kustomize: output is not valid YAML: {e}")
         return
     kinds = sorted(o["kind"] for o in objects)
-    want = sorted(["ConfigMap", "ConfigMap", "Deployment", "PodDisruptionBudget", "PodDisruptionBudget", "Service",
-                   "Service", "StatefulSet"])
+    want = sorted(["ConfigMap", "ConfigMap", "Deployment", "NetworkPolicy", "NetworkPolicy", "PodDisruptionBudget",
+                   "PodDisruptionBudget", "Service", "Service", "StatefulSet"])
     f.check(kinds == want, f"kubectl kustomize rendered {kinds}, expected {want}")
     config_maps = {o["metadata"]["name"]: o.get("data", {}) for o in objects if o["kind"] == "ConfigMap"}
     for name in config_maps:
@@ -381,7 +461,8 @@ def main():
     if len(sys.argv) < 2 or sys.argv[2:] not in ([], ["--static"], ["--render"]):
         print(__doc__)
         return 2
-    source = sys.argv[1]
+    global SOURCE
+    source = SOURCE = sys.argv[1]
     k8s = os.path.join(source, "deploy", "k8s")
     f = Failures()
     mode = sys.argv[2] if len(sys.argv) > 2 else None

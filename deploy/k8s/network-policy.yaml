@@ -1,0 +1,45 @@
+# Only coordinator pods reach the shards' port: a shard answers GetMotion and ListMotions for
+# its whole index, so nothing else in the cluster should be able to ask (mutual TLS refuses them
+# too; this keeps them from even connecting). Probes are exec probes inside the pod and need no
+# rule. Needs a network plugin that enforces NetworkPolicy (Calico, Cilium, ...).
+apiVersion: networking.k8s.io/v1
+kind: NetworkPolicy
+metadata:
+  name: motionsearch-shard
+  labels:
+    app.kubernetes.io/name: motionsearch
+    app.kubernetes.io/component: shard
+spec:
+  podSelector:
+    matchLabels:
+      app.kubernetes.io/name: motionsearch
+      app.kubernetes.io/component: shard
+  policyTypes: ["Ingress"]
+  ingress:
+    - from:
+        - podSelector:
+            matchLabels:
+              app.kubernetes.io/name: motionsearch
+              app.kubernetes.io/component: coordinator
+      ports:
+        - protocol: TCP
+          port: 50051
+---
+# The coordinators take calls on their gRPC port only (TLS and a bearer token; docs/security.md).
+apiVersion: networking.k8s.io/v1
+kind: NetworkPolicy
+metadata:
+  name: motionsearch-coordinator
+  labels:
+    app.kubernetes.io/name: motionsearch
+    app.kubernetes.io/component: coordinator
+spec:
+  podSelector:
+    matchLabels:
+      app.kubernetes.io/name: motionsearch
+      app.kubernetes.io/component: coordinator
+  policyTypes: ["Ingress"]
+  ingress:
+    - ports:
+        - protocol: TCP
+          port: 50051
