@@ -3,12 +3,18 @@
 motionsearch-coordinator), on Debian's python3-grpcio.
 
     from motionsearch_client import Client
-    with Client("127.0.0.1:50051") as c:
+    with Client("coordinator:50051", ca_file="ca.crt", token=open("my.token").read().strip()) as c:
         result = c.search(motion_id="walk_01", top=5)
         for hit in result.hits:
             print(hit.rank, hit.motion_id, hit.score, hit.frames)
 
-    /usr/bin/python3 motionsearch_client.py --server HOST:PORT search --motion walk_01 --top 5
+    /usr/bin/python3 motionsearch_client.py --server HOST:PORT --tls-ca ca.crt --token-file my.token \
+        search --motion walk_01 --top 5
+
+Calls go over TLS (docs/security.md): the server's certificate is checked against `ca_file` (else
+the system's roots); `cert_file`/`key_file` present a client certificate to a server that asks for
+one; `token` is sent as "authorization: Bearer TOKEN". Plaintext needs insecure=True (--insecure)
+and a loopback address.
 
 The Python modules for the protocol are generated from proto/motionsearch/v1/motionsearch.proto
 when first needed, into a cache folder ($MOTIONSEARCH_CLIENT_CACHE, else
@@ -20,6 +26,7 @@ import argparse
 import dataclasses
 import hashlib
 import importlib
+import ipaddress
 import json
 import os
 import shutil
@@ -222,16 +229,62 @@ def find_asf(amc):
     raise ValueError(f"{amc}: expected {named} or exactly one .asf file in its folder, found {len(asfs)}")
 
 
-class Client:
-    """A connection to a motionsearch-coordinator. Every call takes `timeout` (seconds), by
-    default the client's; a failed call raises ClientError with the gRPC status code."""
+def is_loopback(address):
+    """Whether HOST:PORT names this machine only (127.0.0.0/8, ::1, localhost)."""
+    host = address.rsplit(":", 1)[0] if not address.endswith("]") else address
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
-    def __init__(self, address, timeout=DEFAULT_TIMEOUT, channel=None):
+
+def _read(path, what):
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except OSError as e:
+        raise ClientError("connect", grpc.StatusCode.INVALID_ARGUMENT, f"{what} {path}: {e.strerror}") from None
+
+
+def channel_credentials(ca_file=None, cert_file=None, key_file=None):
+    """TLS credentials: the server checked against ca_file (else the system's roots), and a client
+    certificate when cert_file and key_file are given."""
+    if (cert_file is None) != (key_file is None):
+        raise ClientError("connect", grpc.StatusCode.INVALID_ARGUMENT, "cert_file and key_file go together")
+    return grpc.ssl_channel_credentials(
+        root_certificates=_read(ca_file, "CA file") if ca_file else None,
+        private_key=_read(key_file, "key file") if key_file else None,
+        certificate_chain=_read(cert_file, "certificate file") if cert_file else None)
+
+
+class Client:
+    """A connection to a motionsearch-coordinator, over TLS unless insecure=True (loopback only).
+    Every call takes `timeout` (seconds), by default the client's; a failed call raises
+    ClientError with the gRPC status code (UNAUTHENTICATED: no or a wrong token)."""
+
+    def __init__(self, address, timeout=DEFAULT_TIMEOUT, channel=None, ca_file=None, cert_file=None, key_file=None,
+                 token=None, insecure=False):
         self.pb, self._grpc_mod = load_protocol()
         self.address, self.timeout = address, timeout
-        self._channel = channel or grpc.insecure_channel(address, options=[
-            ("grpc.max_send_message_length", MAX_MESSAGE_BYTES),
-            ("grpc.max_receive_message_length", MAX_MESSAGE_BYTES)])
+        self._metadata = [("authorization", f"Bearer {token}")] if token else None
+        options = [("grpc.max_send_message_length", MAX_MESSAGE_BYTES),
+                   ("grpc.max_receive_message_length", MAX_MESSAGE_BYTES)]
+        if channel is not None:
+            self._channel = channel
+        elif insecure:
+            if ca_file or cert_file or key_file or token:
+                raise ClientError("connect", grpc.StatusCode.INVALID_ARGUMENT,
+                                  "insecure=True goes with no TLS file and no token (a token in plaintext can be read)")
+            if not is_loopback(address):
+                raise ClientError("connect", grpc.StatusCode.INVALID_ARGUMENT,
+                                  f"plaintext (insecure) is allowed only to a loopback address, not {address}")
+            self._channel = grpc.insecure_channel(address, options=options)
+        else:
+            self._channel = grpc.secure_channel(address, channel_credentials(ca_file, cert_file, key_file),
+                                                options=options)
         self._stub = self._grpc_mod.MotionSearchStub(self._channel)
         self._nodes = None
 
@@ -246,7 +299,8 @@ class Client:
 
     def _call(self, name, request, timeout):
         try:
-            return getattr(self._stub, name)(request, timeout=self.timeout if timeout is None else timeout)
+            return getattr(self._stub, name)(request, timeout=self.timeout if timeout is None else timeout,
+                                             metadata=self._metadata)
         except grpc.RpcError as e:
             raise ClientError(name, e.code(), e.details()) from None
 
@@ -394,6 +448,11 @@ def main(argv=None):
     ap.add_argument("--server", required=True, help="the coordinator, HOST:PORT")
     ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help="deadline of each call, in seconds")
     ap.add_argument("--json", action="store_true", help="print JSON")
+    ap.add_argument("--tls-ca", metavar="FILE", help="the CA of the server's certificate (default: the system's)")
+    ap.add_argument("--tls-cert", metavar="FILE", help="a client certificate, for a server that asks for one")
+    ap.add_argument("--tls-key", metavar="FILE", help="the key of --tls-cert")
+    ap.add_argument("--token-file", metavar="FILE", help="send the bearer token in FILE's first line")
+    ap.add_argument("--insecure", action="store_true", help="plaintext, no TLS: loopback addresses only")
     sub = ap.add_subparsers(dest="verb", required=True)
     s = sub.add_parser("search", help="rank the indexed takes against a query motion")
     q = s.add_mutually_exclusive_group(required=True)
@@ -424,8 +483,19 @@ def main(argv=None):
     if args.verb == "search" and args.frames and args.part:
         ap.error("--frames goes with --motion or --bvh; use SOURCE@A:B in --part")
 
+    token = None
+    if args.token_file:
+        try:
+            with open(args.token_file) as fh:
+                token = (fh.readline().split() or [""])[0]
+        except OSError as e:
+            ap.error(f"--token-file {args.token_file}: {e.strerror}")
+        if not token:
+            ap.error(f"--token-file {args.token_file}: no token on its first line")
+
     try:
-        with Client(args.server, timeout=args.timeout) as c:
+        with Client(args.server, timeout=args.timeout, ca_file=args.tls_ca, cert_file=args.tls_cert,
+                    key_file=args.tls_key, token=token, insecure=args.insecure) as c:
             if args.verb == "search":
                 weights = {}
                 for w in args.weights:

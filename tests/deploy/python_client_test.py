@@ -3,9 +3,14 @@
 
 usage: python_client_test.py --motionsearch BIN --shard BIN --coordinator BIN --synth BIN --source DIR
 
-In a temporary folder: synthesizes takes, indexes them into 2 shards, starts 2 motionsearch-shard
-processes and a motionsearch-coordinator on 127.0.0.1 (port 0, port files), waits (bounded) until
-the cluster is healthy, then checks through the client that
+In a temporary folder: synthesizes takes, indexes them into 2 shards, makes test certificates
+(deploy/gen-certs.sh) and tokens, starts 2 motionsearch-shard processes (mutual TLS, the coordinator's
+identity only) and a motionsearch-coordinator (TLS, bearer tokens) on 127.0.0.1 (port 0, port
+files), waits (bounded) until the cluster is healthy, then checks through the client that
+  - TLS and tokens work as docs/security.md says: no token or a wrong one is UNAUTHENTICATED, a
+    server certificate of another CA is refused (UNAVAILABLE), plaintext to a TLS server fails and
+    plaintext to a non-loopback address is refused before connecting, a user token sees no
+    source_path and an admin token does;
   - search (by a stored take, by an uploaded BVH file with a frame range, with the upper-body
     preset, with weights, a hybrid of a stored take and a file, and the whole ranking) returns
     exactly what `motionsearch query --index DIR --json` returns for the same query: ids in order,
@@ -162,12 +167,31 @@ def run(args, work, f):
         manifest = json.load(fh)
     take_ids = sorted(n[:-4] for n in os.listdir(takes) if n.endswith(".bvh"))
 
+    certs, other = os.path.join(work, "certs"), os.path.join(work, "other-ca")
+    for d in (certs, other):
+        subprocess.run(["bash", os.path.join(args.source, "deploy", "gen-certs.sh"), "--out", d], check=True,
+                       stdout=subprocess.DEVNULL, timeout=60)
+    ca = os.path.join(certs, "ca.crt")
+    admin_token, user_token = "admin-token-" + "a" * 20, "user-token-" + "u" * 20
+    tokens = os.path.join(work, "tokens")
+    with open(tokens, "w") as fh:
+        fh.write(f"{admin_token} admin\n{user_token}\n")
+    token_file = os.path.join(work, "admin.token")
+    with open(token_file, "w") as fh:
+        fh.write(admin_token + "\n")
+    shard_tls = ["--tls-cert", os.path.join(certs, "shard.crt"), "--tls-key", os.path.join(certs, "shard.key"),
+                 "--tls-client-ca", ca, "--allowed-client-identity", "motionsearch-coordinator"]
+    coordinator_tls = ["--tls-cert", os.path.join(certs, "coordinator.crt"), "--tls-key",
+                       os.path.join(certs, "coordinator.key"), "--auth-token-file", tokens, "--shard-tls-ca", ca,
+                       "--shard-tls-cert", os.path.join(certs, "coordinator-client.crt"),
+                       "--shard-tls-key", os.path.join(certs, "coordinator-client.key")]
+
     cluster = Cluster(work)
     try:
         shard_addrs = []
         for s in range(2):
             cluster.start(f"shard-{s}", [args.shard, "--index", index, "--shard", str(s), "--listen", "127.0.0.1:0",
-                                         "--port-file", os.path.join(work, f"shard-{s}.port")])
+                                         "--port-file", os.path.join(work, f"shard-{s}.port"), *shard_tls])
         for s in range(2):
             shard_addrs.append(f"127.0.0.1:{cluster.wait_port(f'shard-{s}', os.path.join(work, f'shard-{s}.port'))}")
         topology = os.path.join(work, "topology.txt")
@@ -175,10 +199,11 @@ def run(args, work, f):
             fh.write("# test topology\n" + "".join(f"{s} {a}\n" for s, a in enumerate(shard_addrs)))
         cluster.start("coordinator", [args.coordinator, "--library", os.path.join(index, "library.msl"),
                                       "--topology", topology, "--listen", "127.0.0.1:0",
-                                      "--port-file", os.path.join(work, "coordinator.port")])
+                                      "--port-file", os.path.join(work, "coordinator.port"), *coordinator_tls])
         server = f"127.0.0.1:{cluster.wait_port('coordinator', os.path.join(work, 'coordinator.port'))}"
 
-        client = msc.Client(server, timeout=10)
+        # The admin token: source_path is compared with the embedded index's below.
+        client = msc.Client(server, timeout=10, ca_file=ca, token=admin_token)
         deadline = time.monotonic() + STARTUP_TIMEOUT
         while True:
             try:
@@ -192,6 +217,35 @@ def run(args, work, f):
                 raise RuntimeError(f"the cluster was not healthy within {STARTUP_TIMEOUT} s: {last}")
             time.sleep(0.2)
         print(f"cluster up: coordinator {server}, shards {shard_addrs}", flush=True)
+
+        # --- TLS and tokens
+        def code_of(call):
+            try:
+                call()
+                return "OK"
+            except msc.ClientError as e:
+                return e.code.name
+        for what, make, code in [
+            ("no token", lambda: msc.Client(server, timeout=5, ca_file=ca), "UNAUTHENTICATED"),
+            ("a wrong token", lambda: msc.Client(server, timeout=5, ca_file=ca, token="x" * 30), "UNAUTHENTICATED"),
+            ("a server certificate of another CA", lambda: msc.Client(server, timeout=5, ca_file=os.path.join(other, "ca.crt"),
+                                                                      token=admin_token), "UNAVAILABLE"),
+            ("plaintext to a TLS server", lambda: msc.Client(server, timeout=5, insecure=True), "UNAVAILABLE"),
+        ]:
+            c = make()
+            got = code_of(lambda: c.list_motions(page_size=1))
+            c.close()
+            f.check(got == code, f"{what}: {got}, expected {code}")
+        f.check(code_of(lambda: msc.Client("10.0.0.1:50051", insecure=True)) == "INVALID_ARGUMENT",
+                "plaintext to a non-loopback address was not refused")
+        with msc.Client(server, timeout=10, ca_file=ca, token=user_token) as user:
+            hits = user.search(motion_id="walk_01", top=5).hits
+            listed = user.list_motions(page_size=5).motions
+            f.check(hits and all(h.source_path == "" for h in hits) and all(m.source_path == "" for m in listed),
+                    "a user token sees source_path")
+        admin_listed = client.list_motions(page_size=5).motions
+        f.check(all(m.source_path.endswith(".bvh") for m in admin_listed), "an admin token sees no source_path")
+        print("ok  TLS: tokens required, wrong CA and plaintext refused, source_path for admins only", flush=True)
 
         # --- status
         st = client.status()
@@ -289,24 +343,25 @@ def run(args, work, f):
 
         # --- the client's command line
         script = os.path.join(args.source, "clients", "python", "motionsearch_client.py")
+        tls = ["--tls-ca", ca, "--token-file", token_file]
         want = cli_query(args.motionsearch, index, ["--motion", "walk_01", "--top", "5"])
-        out = subprocess.run([sys.executable, script, "--server", server, "--json", "search", "--motion", "walk_01",
+        out = subprocess.run([sys.executable, script, "--server", server, *tls, "--json", "search", "--motion", "walk_01",
                               "--top", "5"], capture_output=True, text=True, timeout=60)
         if f.check(out.returncode == 0, f"client CLI search --json: exit {out.returncode}: {out.stderr}"):
             got = json.loads(out.stdout)
             f.check([h["motion_id"] for h in got["hits"]] == [r["motion_id"] for r in want["results"]],
                     f"client CLI search --json: {[h['motion_id'] for h in got['hits']]}")
-        out = subprocess.run([sys.executable, script, "--server", server, "search", "--motion", "walk_01", "--top", "5"],
+        out = subprocess.run([sys.executable, script, "--server", server, *tls, "search", "--motion", "walk_01", "--top", "5"],
                              capture_output=True, text=True, timeout=60)
         rows = [m.group(1) for m in (re.match(r"\s*\d+\s+(\S+)\s+-?\d+\.\d+\s+\d+:\d+\s+\d+:\d+\s", l)
                                      for l in out.stdout.splitlines()) if m]
         f.check(out.returncode == 0 and rows == [r["motion_id"] for r in want["results"]],
                 f"client CLI search: exit {out.returncode}, printed\n{out.stdout}{out.stderr}")
         print(out.stdout, end="", flush=True)
-        out = subprocess.run([sys.executable, script, "--server", server, "status"], capture_output=True, text=True,
+        out = subprocess.run([sys.executable, script, "--server", server, *tls, "status"], capture_output=True, text=True,
                              timeout=60)
         f.check(out.returncode == 0 and "healthy" in out.stdout, f"client CLI status: exit {out.returncode}: {out.stdout}{out.stderr}")
-        out = subprocess.run([sys.executable, script, "--server", server, "list", "--page-size", "7"],
+        out = subprocess.run([sys.executable, script, "--server", server, *tls, "list", "--page-size", "7"],
                              capture_output=True, text=True, timeout=60)
         f.check(out.returncode == 0 and [l.split()[0] for l in out.stdout.splitlines()] == take_ids,
                 f"client CLI list: exit {out.returncode}: {out.stdout[:500]}{out.stderr}")
