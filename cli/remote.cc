@@ -122,7 +122,9 @@ absl::Status RemoteSecurityFromArgs(const Args& args, RemoteOptions* remote) {
     absl::string_view first = absl::StripAsciiWhitespace(lines[0]);
     // A line of a server's token file ("TOKEN admin") works too: the token is its first word.
     remote->token = std::string(first.substr(0, first.find_first_of(" \t")));
-    if (remote->token.empty()) return absl::InvalidArgumentError(absl::StrCat("--token-file: ", *path, " has no token on its first line"));
+    if (remote->token.empty()) {
+      return absl::InvalidArgumentError(absl::StrCat("--token-file: ", *path, " has no token on its first line"));
+    }
   }
   return absl::OkStatus();
 }
@@ -155,7 +157,8 @@ absl::StatusOr<bool> HealthRemote(const RemoteOptions& remote, const std::string
   if (!channel.ok()) return channel.status();
   // grpc.health.v1.HealthCheckRequest {string service = 1;}, encoded by hand:
   // the CLI does not link the health proto for one field.
-  std::string request_bytes = service.empty() ? "" : absl::StrCat("\x0a", std::string(1, static_cast<char>(service.size())), service);
+  const std::string request_bytes =
+      service.empty() ? "" : absl::StrCat("\x0a", std::string(1, static_cast<char>(service.size())), service);
   grpc::Slice slice(request_bytes);
   grpc::ByteBuffer request(&slice, 1), response;
   std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);

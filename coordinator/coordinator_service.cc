@@ -105,7 +105,9 @@ void MergeAnswers(const std::vector<CallResult<v1::ShardSearchResponse>>& answer
 
 CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topology& topology,
                                        CoordinatorOptions options)
-    : library_(library), options_(std::move(options)), pool_(topology, options_.max_message_mb, options_.shard_credentials) {}
+    : library_(library),
+      options_(std::move(options)),
+      pool_(topology, options_.max_message_mb, options_.shard_credentials) {}
 
 CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerContext* context) const {
   const Clock::time_point now = Clock::now();

@@ -25,7 +25,8 @@ cli::VerbSpec Spec() {
       "motionsearch-coordinator",
       "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
       "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
-      "    [--max-message-mb N] (--tls-cert FILE --tls-key FILE [--tls-client-ca FILE] [--auth-token-file FILE] | --insecure)\n"
+      "    [--max-message-mb N]\n"
+      "    (--tls-cert FILE --tls-key FILE [--tls-client-ca FILE] [--auth-token-file FILE] | --insecure)\n"
       "    (--shard-tls-ca FILE [--shard-tls-cert FILE --shard-tls-key FILE] | --shard-insecure) [--reflection]",
       "Serves motionsearch.v1.MotionSearch: encodes each query once against the pattern library, fans it\n"
       "out to every shard in parallel, retrying on a shard's next replica when one fails, and merges the\n"
@@ -70,13 +71,18 @@ absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::ch
 // shards) and who may see server paths (docs/security.md).
 absl::Status SetSecurity(const cli::Args& args, const rpc::ServeOptions& serve, const Topology& topology,
                          coordinator::CoordinatorOptions* options) {
-  absl::StatusOr<rpc::ClientSecurity> shard_security = rpc::ClientSecurityFromArgs(args, "shard", /*require_choice=*/true);
+  absl::StatusOr<rpc::ClientSecurity> shard_security =
+      rpc::ClientSecurityFromArgs(args, "shard", /*require_choice=*/true);
   if (!shard_security.ok()) return shard_security.status();
   std::vector<std::string> addresses;
-  for (const std::vector<std::string>& replicas : topology.shards) addresses.insert(addresses.end(), replicas.begin(), replicas.end());
+  for (const std::vector<std::string>& replicas : topology.shards) {
+    addresses.insert(addresses.end(), replicas.begin(), replicas.end());
+  }
   absl::StatusOr<std::shared_ptr<grpc::ChannelCredentials>> credentials =
       rpc::MakeChannelCredentials(*shard_security, addresses);
-  if (!credentials.ok()) return absl::InvalidArgumentError(absl::StrCat("shard channels: ", credentials.status().message()));
+  if (!credentials.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("shard channels: ", credentials.status().message()));
+  }
   options->shard_credentials = *std::move(credentials);
   options->shows_source_paths = rpc::MakeAdminCheck(serve.tokens, rpc::IsLoopbackHost(rpc::HostOf(serve.listen)));
   return absl::OkStatus();
