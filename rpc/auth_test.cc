@@ -1,5 +1,6 @@
 #include "rpc/auth.h"
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -103,22 +104,30 @@ TEST(ServerSecurityFlagsTest, PlaintextOnlyWhenAskedAndOnLoopback) {
 }
 
 TEST(ServerSecurityFlagsTest, TlsFlagsAreCheckedTogether) {
-  const std::string pem = TempPath("pem"), junk = TempPath("junk");
-  WriteFile(pem, "-----BEGIN CERTIFICATE-----\nAAAA\n-----END CERTIFICATE-----\n");
+  // Real certificates (deploy/gen-certs.sh), and files that only look like them.
+  const std::string dir = TempPath("certs");
+  ASSERT_EQ(std::system(("bash " MS_GEN_CERTS_SCRIPT " --out " + dir + " --force >/dev/null").c_str()), 0);
+  const std::string cert = dir + "/shard.crt", key = dir + "/shard.key", ca = dir + "/ca.crt";
+  const std::string fake = TempPath("fake"), junk = TempPath("junk");
+  WriteFile(fake, "-----BEGIN CERTIFICATE-----\nAAAA\n-----END CERTIFICATE-----\n");
   WriteFile(junk, "not a certificate");
-  EXPECT_THAT(Parse({"--tls-cert", pem}).status().message(), HasSubstr("go together"));
-  EXPECT_THAT(Parse({"--tls-cert", pem, "--tls-key", pem, "--insecure"}).status().message(),
+  EXPECT_THAT(Parse({"--tls-cert", cert}).status().message(), HasSubstr("go together"));
+  EXPECT_THAT(Parse({"--tls-cert", cert, "--tls-key", key, "--insecure"}).status().message(),
               HasSubstr("--insecure cannot go with"));
-  EXPECT_THAT(Parse({"--tls-cert", junk, "--tls-key", pem}).status().message(), HasSubstr("is not a PEM certificate"));
-  EXPECT_THAT(Parse({"--tls-cert", pem, "--tls-key", "/no/such/key"}).status().message(), HasSubstr("--tls-key"));
-  EXPECT_THAT(Parse({"--tls-cert", pem, "--tls-key", pem, "--allowed-client-identity", "x"}).status().message(),
+  EXPECT_THAT(Parse({"--tls-cert", junk, "--tls-key", key}).status().message(), HasSubstr("is not a PEM certificate"));
+  EXPECT_THAT(Parse({"--tls-cert", fake, "--tls-key", key}).status().message(), HasSubstr("holds no PEM certificate"));
+  EXPECT_THAT(Parse({"--tls-cert", cert, "--tls-key", "/no/such/key"}).status().message(), HasSubstr("--tls-key"));
+  EXPECT_THAT(Parse({"--tls-cert", cert, "--tls-key", dir + "/coordinator.key"}).status().message(),
+              HasSubstr("does not belong to the certificate"));
+  EXPECT_THAT(Parse({"--tls-cert", cert, "--tls-key", key, "--allowed-client-identity", "x"}).status().message(),
               HasSubstr("needs --tls-client-ca"));
-  absl::StatusOr<ServeOptions> ok = Parse({"--listen", "0.0.0.0:0", "--tls-cert", pem, "--tls-key", pem,
-                                           "--tls-client-ca", pem, "--allowed-client-identity", "coordinator"});
+  absl::StatusOr<ServeOptions> ok = Parse({"--listen", "0.0.0.0:0", "--tls-cert", cert, "--tls-key", key,
+                                           "--tls-client-ca", ca, "--allowed-client-identity", "coordinator"});
   ASSERT_TRUE(ok.ok()) << ok.status();
   EXPECT_FALSE(ok->security.insecure);
   EXPECT_EQ(ok->security.allowed_client_identities, std::vector<std::string>{"coordinator"});
-  std::filesystem::remove(pem);
+  std::filesystem::remove_all(dir);
+  std::filesystem::remove(fake);
   std::filesystem::remove(junk);
 }
 

@@ -19,6 +19,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "common/util/files.h"
 
 namespace motionsearch::rpc {
@@ -82,6 +83,18 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(co
   }
   absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = MakeServerCredentials(security);
   if (!credentials.ok()) return credentials.status();
+  if (!security.insecure) {
+    // One line that says what the server checks, for whoever reads its log.
+    std::string what = absl::StrCat("security: TLS with ", security.cert_file, " (reread every ",
+                                    security.reload_interval_s, " s)");
+    if (!security.client_ca_file.empty()) absl::StrAppend(&what, "; client certificates of ", security.client_ca_file);
+    if (!security.allowed_client_identities.empty()) {
+      absl::StrAppend(&what, "; identities allowed: ", absl::StrJoin(security.allowed_client_identities, ", "));
+    }
+    if (options.tokens != nullptr) absl::StrAppend(&what, "; bearer tokens from ", security.auth_token_file);
+    absl::StrAppend(&what, "; reflection ", security.reflection ? "on" : "off");
+    absl::FPrintF(stderr, "%s\n", what);
+  }
   if (options.tokens != nullptr || !security.allowed_client_identities.empty()) {
     // Plaintext credentials cannot carry a processor: ServerSecurityFromArgs
     // refuses tokens and identities without TLS, and so does this.

@@ -1,6 +1,11 @@
 #include "rpc/tls.h"
 
 #include <arpa/inet.h>
+#include <openssl/bio.h>
+#include <openssl/err.h>
+#include <openssl/evp.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
 
 #include <grpcpp/security/tls_certificate_provider.h>
 #include <grpcpp/security/tls_credentials_options.h>
@@ -24,6 +29,71 @@ absl::Status CheckPemFile(const std::string& flag, const std::string& path, absl
   if (!absl::StrContains(*text, "-----BEGIN")) {
     return absl::InvalidArgumentError(absl::StrCat("--", flag, ": ", path, " is not a PEM ", what,
                                                    " (no '-----BEGIN' line)"));
+  }
+  return absl::OkStatus();
+}
+
+// OpenSSL objects freed on scope exit.
+struct BioFree {
+  void operator()(BIO* b) const { BIO_free(b); }
+};
+struct X509Free {
+  void operator()(X509* x) const { X509_free(x); }
+};
+struct KeyFree {
+  void operator()(EVP_PKEY* k) const { EVP_PKEY_free(k); }
+};
+using Bio = std::unique_ptr<BIO, BioFree>;
+using Cert = std::unique_ptr<X509, X509Free>;
+using Key = std::unique_ptr<EVP_PKEY, KeyFree>;
+
+Bio MemoryBio(const std::string& text) { return Bio(BIO_new_mem_buf(text.data(), static_cast<int>(text.size()))); }
+
+// The certificates of a PEM file, in order; InvalidArgument naming `flag` if none parses.
+absl::StatusOr<std::vector<Cert>> ReadCertificates(const std::string& flag, const std::string& path) {
+  absl::StatusOr<std::string> text = ReadFileToString(path, kMaxPemBytes);
+  if (!text.ok()) return absl::InvalidArgumentError(absl::StrCat("--", flag, ": ", text.status().message()));
+  Bio bio = MemoryBio(*text);
+  std::vector<Cert> certs;
+  while (X509* x = PEM_read_bio_X509(bio.get(), nullptr, nullptr, nullptr)) certs.emplace_back(x);
+  ERR_clear_error();  // the end of the file reads as an error
+  if (certs.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("--", flag, ": ", path, " holds no PEM certificate"));
+  }
+  return certs;
+}
+
+// A certificate in force now: InvalidArgument if it has expired or is not valid yet.
+absl::Status CheckValidNow(const std::string& flag, const std::string& path, X509* cert) {
+  if (X509_cmp_current_time(X509_get0_notAfter(cert)) <= 0) {
+    return absl::InvalidArgumentError(absl::StrCat("--", flag, ": the certificate in ", path, " has expired"));
+  }
+  if (X509_cmp_current_time(X509_get0_notBefore(cert)) > 0) {
+    return absl::InvalidArgumentError(absl::StrCat("--", flag, ": the certificate in ", path, " is not valid yet"));
+  }
+  return absl::OkStatus();
+}
+
+// A certificate chain and the private key of its first certificate, in force now.
+absl::Status CheckKeyPair(const std::string& cert_flag, const std::string& cert_path, const std::string& key_flag,
+                          const std::string& key_path) {
+  absl::StatusOr<std::vector<Cert>> chain = ReadCertificates(cert_flag, cert_path);
+  if (!chain.ok()) return chain.status();
+  if (absl::Status st = CheckValidNow(cert_flag, cert_path, (*chain)[0].get()); !st.ok()) return st;
+  absl::StatusOr<std::string> text = ReadFileToString(key_path, kMaxPemBytes);
+  if (!text.ok()) return absl::InvalidArgumentError(absl::StrCat("--", key_flag, ": ", text.status().message()));
+  Bio bio = MemoryBio(*text);
+  Key key(PEM_read_bio_PrivateKey(bio.get(), nullptr, nullptr, nullptr));
+  ERR_clear_error();
+  if (key == nullptr) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--", key_flag, ": ", key_path, " holds no unencrypted PEM private key"));
+  }
+  if (X509_check_private_key((*chain)[0].get(), key.get()) != 1) {
+    ERR_clear_error();
+    return absl::InvalidArgumentError(absl::StrCat("--", key_flag, ": the key in ", key_path,
+                                                   " does not belong to the certificate in --", cert_flag, " ",
+                                                   cert_path));
   }
   return absl::OkStatus();
 }
@@ -124,8 +194,12 @@ absl::StatusOr<ServerSecurity> ServerSecurityFromArgs(const cli::Args& args, abs
   }
   if (absl::Status st = CheckPemFile("tls-cert", s.cert_file, "certificate"); !st.ok()) return st;
   if (absl::Status st = CheckPemFile("tls-key", s.key_file, "private key"); !st.ok()) return st;
+  if (absl::Status st = CheckKeyPair("tls-cert", s.cert_file, "tls-key", s.key_file); !st.ok()) return st;
   if (!s.client_ca_file.empty()) {
     if (absl::Status st = CheckPemFile("tls-client-ca", s.client_ca_file, "certificate"); !st.ok()) return st;
+    if (absl::StatusOr<std::vector<Cert>> ca = ReadCertificates("tls-client-ca", s.client_ca_file); !ca.ok()) {
+      return ca.status();
+    }
   }
   return s;
 }
@@ -179,10 +253,12 @@ absl::StatusOr<ClientSecurity> ClientSecurityFromArgs(const cli::Args& args, con
   }
   if (!s.ca_file.empty()) {
     if (absl::Status st = CheckPemFile(ca, s.ca_file, "certificate"); !st.ok()) return st;
+    if (absl::StatusOr<std::vector<Cert>> certs = ReadCertificates(ca, s.ca_file); !certs.ok()) return certs.status();
   }
   if (!s.cert_file.empty()) {
     if (absl::Status st = CheckPemFile(cert, s.cert_file, "certificate"); !st.ok()) return st;
     if (absl::Status st = CheckPemFile(key, s.key_file, "private key"); !st.ok()) return st;
+    if (absl::Status st = CheckKeyPair(cert, s.cert_file, key, s.key_file); !st.ok()) return st;
   }
   return s;
 }

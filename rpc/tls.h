@@ -45,7 +45,8 @@ struct ServerSecurity {
 std::vector<cli::FlagSpec> ServerSecurityFlags();
 // Their values, checked against the rule: TLS (--tls-cert and --tls-key),
 // or --insecure with a loopback `listen_host`; InvalidArgument naming the
-// flag otherwise. The files are checked to be readable PEM.
+// flag otherwise. The files are checked now: readable PEM, a key that
+// belongs to its certificate, a certificate in force (not expired).
 absl::StatusOr<ServerSecurity> ServerSecurityFromArgs(const cli::Args& args, absl::string_view listen_host);
 
 // 127.0.0.0/8, ::1 (bracketed or not) and localhost.

@@ -30,6 +30,7 @@ if(TARGET tls_test)
   target_compile_definitions(tls_test PRIVATE
     MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
     MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_CLI_BINARY="$<TARGET_FILE:motionsearch>"
     MS_GEN_CERTS_SCRIPT="${PROJECT_SOURCE_DIR}/deploy/gen-certs.sh")
-  add_dependencies(tls_test motionsearch-shard motionsearch-coordinator)
+  add_dependencies(tls_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()

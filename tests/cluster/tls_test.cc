@@ -256,6 +256,34 @@ TEST_F(TlsTest, SourcePathsOnlyForAdmins) {
   EXPECT_THAT(response.hits(0).source_path(), HasSubstr("takes/"));
 }
 
+TEST_F(TlsTest, TheCliSpeaksTlsWithTokensAndProbesHealth) {
+  testing::TempDir work;
+  const std::string token_file = work.File("user.token");
+  testing::WriteFileOrDie(token_file, kUserToken + "\n");
+  auto run = [&](std::vector<std::string> args) {
+    absl::StatusOr<cluster::CompletedRun> r = cluster::RunToCompletion(MS_CLI_BINARY, args, work.path());
+    EXPECT_TRUE(r.ok()) << r.status();
+    return r.ok() ? *r : cluster::CompletedRun{};
+  };
+  const std::string coordinator = cluster_->coordinator_address();
+  cluster::CompletedRun ok = run({"status", "--server", coordinator, "--tls-ca", Cert("ca.crt"), "--token-file", token_file});
+  EXPECT_EQ(ok.exit_code, 0);
+  EXPECT_THAT(ok.out, HasSubstr("healthy"));
+  // No token: refused (stderr says UNAUTHENTICATED); plaintext with a token: bad usage.
+  EXPECT_EQ(run({"status", "--server", coordinator, "--tls-ca", Cert("ca.crt")}).exit_code, 1);
+  EXPECT_EQ(run({"status", "--server", coordinator, "--insecure", "--token-file", token_file}).exit_code, 2);
+  // The probes' command: health over TLS, no token; on a shard with the shard's own certificate.
+  EXPECT_EQ(run({"health", "--server", coordinator, "--tls-ca", Cert("ca.crt"), "--service",
+                 "motionsearch.v1.MotionSearch"}).exit_code, 0);
+  cluster::CompletedRun shard = run({"health", "--server", cluster_->replica(1).address(), "--tls-ca", Cert("ca.crt"),
+                                     "--tls-cert", Cert("shard.crt"), "--tls-key", Cert("shard.key")});
+  EXPECT_EQ(shard.exit_code, 0);
+  EXPECT_THAT(shard.out, HasSubstr("SERVING"));
+  EXPECT_EQ(run({"health", "--server", cluster_->replica(1).address(), "--tls-ca", Cert("ca.crt")}).exit_code, 1);
+  EXPECT_EQ(run({"health", "--server", coordinator, "--tls-ca", Cert("ca.crt"), "--service", "no.such.Service"}).exit_code,
+            1);
+}
+
 TEST_F(TlsTest, ReflectionIsOffUnlessAsked) {
   EXPECT_EQ(ReflectionCode(TlsChannel(cluster_->coordinator_address(), Cert("ca.crt")), kUserToken),
             grpc::StatusCode::UNIMPLEMENTED);
