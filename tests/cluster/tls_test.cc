@@ -353,6 +353,29 @@ TEST_F(TlsTest, ARotatedCertificateIsServedWithoutARestart) {
   EXPECT_FALSE(Health(TlsChannel(address, Cert("ca.crt"))).ok());
 }
 
+TEST_F(TlsTest, ACoordinatorCanWantClientCertificatesInsteadOfTokens) {
+  testing::TempDir work;
+  std::vector<std::string> args = {"--library", dir_->File("index/library.msl"), "--tls-cert", Cert("coordinator.crt"),
+                                   "--tls-key", Cert("coordinator.key"), "--tls-client-ca", Cert("ca.crt"),
+                                   "--allowed-client-identity", "motionsearch-client", "--shard-tls-ca", Cert("ca.crt"),
+                                   "--shard-tls-cert", Cert("coordinator-client.crt"), "--shard-tls-key",
+                                   Cert("coordinator-client.key")};
+  for (int s = 0; s < kShards; ++s) args.insert(args.end(), {"--shard", cluster_->replica(s).address()});
+  absl::StatusOr<std::unique_ptr<cluster::ServerProcess>> coordinator =
+      cluster::ServerProcess::Start(MS_COORDINATOR_BINARY, args, work.path(), "mtls-coordinator");
+  ASSERT_TRUE(coordinator.ok()) << coordinator.status();
+  const std::string address = (*coordinator)->address();
+  v1::ListMotionsResponse list;
+  EXPECT_TRUE(ListMotions(TlsChannel(address, Cert("ca.crt"), "client"), "", &list).ok());
+  EXPECT_EQ(ListMotions(TlsChannel(address, Cert("ca.crt")), "", &list).error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(ListMotions(TlsChannel(address, Cert("ca.crt"), "coordinator-client"), "", &list).error_code(),
+            grpc::StatusCode::PERMISSION_DENIED);
+  // Without tokens, a coordinator on loopback shows server paths (docs/security.md).
+  ASSERT_TRUE(ListMotions(TlsChannel(address, Cert("ca.crt"), "client"), "", &list).ok());
+  ASSERT_GT(list.motions_size(), 0);
+  EXPECT_THAT(list.motions(0).source_path(), HasSubstr("takes/"));
+}
+
 TEST_F(TlsTest, AChangedTokenFileIsReread) {
   // A coordinator of its own, so that the shared one's tokens stay as they are.
   testing::TempDir work;

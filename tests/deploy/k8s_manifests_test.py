@@ -160,7 +160,8 @@ def check_security(role, name, args, c, pod, where, f):
 
 
 def check_network_policy(objects, shard, coord, where, f):
-    """One NetworkPolicy selects the shard pods and admits only coordinator pods, on the shard port."""
+    """One NetworkPolicy selects the shard pods and admits only coordinator pods to the shard port
+    (rules for other ports, such as a metrics port, may admit others)."""
     policies = [o for o in objects if o.get("kind") == "NetworkPolicy"
                 and matches(o.get("spec", {}).get("podSelector", {}).get("matchLabels"), shard["labels"])]
     if not f.check(len(policies) == 1, f"{where}: expected one NetworkPolicy selecting the shard pods, found {len(policies)}"):
@@ -168,16 +169,21 @@ def check_network_policy(objects, shard, coord, where, f):
     spec = policies[0]["spec"]
     f.check("Ingress" in (spec.get("policyTypes") or []), f"{where}: the shard NetworkPolicy does not restrict Ingress")
     rules = spec.get("ingress") or []
-    f.check(len(rules) >= 1, f"{where}: the shard NetworkPolicy admits nothing, not even the coordinators")
+    grpc_rules = 0
     for rule in rules:
         sources = rule.get("from") or []
+        ports = [resolve_port(p.get("port"), shard["container"]) for p in rule.get("ports") or []]
+        # A rule without ports opens every port, the gRPC one included.
+        if ports and shard["port"] not in ports:
+            continue
+        grpc_rules += 1
         f.check(bool(sources) and all(set(src) == {"podSelector"}
                                       and matches(src["podSelector"].get("matchLabels"), coord["labels"])
                                       and not matches(src["podSelector"].get("matchLabels"), shard["labels"])
                                       for src in sources),
-                f"{where}: a shard NetworkPolicy rule admits more than the coordinator pods: {sources}")
-        ports = [resolve_port(p.get("port"), shard["container"]) for p in rule.get("ports") or []]
-        f.check(ports == [shard["port"]], f"{where}: a shard NetworkPolicy rule opens ports {ports}, expected [{shard['port']}]")
+                f"{where}: a shard NetworkPolicy rule admits more than the coordinator pods to port "
+                f"{shard['port']}: {sources}")
+    f.check(grpc_rules >= 1, f"{where}: the shard NetworkPolicy does not admit the coordinators to port {shard['port']}")
 
 
 def check_objects(objects, config_maps, where, f):
