@@ -31,7 +31,7 @@ RUN apt-get update \
 COPY --from=build /out/bin/ /usr/local/bin/
 COPY --from=build /opt/motionsearch/ /opt/motionsearch/
 RUN useradd --uid 10001 --user-group --no-create-home --shell /usr/sbin/nologin motionsearch \
- && motionsearch --help >/dev/null && motionsearch-shard --help >/dev/null && motionsearch-coordinator --help >/dev/null
+ && motionsearch --help >/dev/null && motionsearch health --help >/dev/null && motionsearch-shard --help >/dev/null && motionsearch-coordinator --help >/dev/null
 USER 10001:10001
 EXPOSE 50051
 CMD ["motionsearch", "--help"]
