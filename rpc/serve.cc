@@ -11,12 +11,15 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/security/credentials.h>
 #include <grpcpp/security/server_credentials.h>
+#include <grpcpp/impl/server_builder_option.h>
+#include <grpcpp/impl/server_builder_plugin.h>
 #include <grpcpp/server_builder.h>
 #include <grpcpp/support/channel_arguments.h>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "common/util/files.h"
 #include "rpc/metrics.h"
 
@@ -52,22 +55,77 @@ absl::StatusOr<HostPort> SplitListenAddress(const std::string& address) {
 
 int MessageBytes(int mb) { return mb * (1 << 20); }
 
+// Linking gRPC's reflection library registers its plugin with every
+// ServerBuilder (a static initializer), so reflection is on unless removed:
+// this option takes it out of the builder's plugins.
+class WithoutReflection final : public grpc::ServerBuilderOption {
+ public:
+  void UpdateArguments(grpc::ChannelArguments*) override {}
+  void UpdatePlugins(std::vector<std::unique_ptr<grpc::ServerBuilderPlugin>>* plugins) override {
+    std::erase_if(*plugins, [](const std::unique_ptr<grpc::ServerBuilderPlugin>& p) {
+      return dynamic_cast<grpc::reflection::ProtoServerReflectionPlugin*>(p.get()) != nullptr;
+    });
+  }
+};
+
+// The credentials of `security` with its call checks; plaintext only on loopback, and loudly.
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(const ServeOptions& options,
+                                                                              const std::string& host) {
+  const ServerSecurity& security = options.security;
+  if (security.insecure) {
+    if (!IsLoopbackHost(host)) {
+      return absl::InvalidArgumentError(absl::StrCat("plaintext (insecure) serving is allowed only on a loopback address, not on '",
+                                                     host, "' (docs/security.md)"));
+    }
+    absl::FPrintF(stderr,
+                  "WARNING: INSECURE: serving plaintext gRPC on %s with no TLS and no authentication; anyone who can "
+                  "reach this address can call it (loopback only; docs/security.md)\n",
+                  options.listen);
+  }
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = MakeServerCredentials(security);
+  if (!credentials.ok()) return credentials.status();
+  if (!security.insecure) {
+    // One line that says what the server checks, for whoever reads its log.
+    std::string what = absl::StrCat("security: TLS with ", security.cert_file, " (reread every ",
+                                    security.reload_interval_s, " s)");
+    if (!security.client_ca_file.empty()) absl::StrAppend(&what, "; client certificates of ", security.client_ca_file);
+    if (!security.allowed_client_identities.empty()) {
+      absl::StrAppend(&what, "; identities allowed: ", absl::StrJoin(security.allowed_client_identities, ", "));
+    }
+    if (options.tokens != nullptr) absl::StrAppend(&what, "; bearer tokens from ", security.auth_token_file);
+    absl::StrAppend(&what, "; reflection ", security.reflection ? "on" : "off");
+    absl::FPrintF(stderr, "%s\n", what);
+  }
+  if (options.tokens != nullptr || !security.allowed_client_identities.empty()) {
+    // Plaintext credentials cannot carry a processor: ServerSecurityFromArgs
+    // refuses tokens and identities without TLS, and so does this.
+    if (security.insecure) return absl::InvalidArgumentError("bearer tokens and client identities need TLS");
+    (*credentials)
+        ->SetAuthMetadataProcessor(std::make_shared<CallGuard>(options.tokens, security.allowed_client_identities));
+  }
+  return credentials;
+}
+
 }  // namespace
 
 std::vector<cli::FlagSpec> ServeFlags() {
-  return {{"listen", "ADDR", "HOST:PORT to listen on; port 0 picks a free one (default 127.0.0.1:0)"},
-          {"port-file", "FILE", "write the bound port to FILE (atomically) once serving"},
-          {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")},
-          {"metrics-listen", "ADDR",
-           "serve Prometheus metrics on http://HOST:PORT/metrics; port 0 picks a free one (default: off; "
-           "docs/observability.md)"},
-          {"metrics-port-file", "FILE", "write the bound metrics port to FILE (atomically)"}};
+  std::vector<cli::FlagSpec> flags = {
+      {"listen", "ADDR", "HOST:PORT to listen on; port 0 picks a free one (default 127.0.0.1:0)"},
+      {"port-file", "FILE", "write the bound port to FILE (atomically) once serving"},
+      {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")},
+      {"metrics-listen", "ADDR",
+       "serve Prometheus metrics on http://HOST:PORT/metrics; port 0 picks a free one (default: off; "
+       "docs/observability.md)"},
+      {"metrics-port-file", "FILE", "write the bound metrics port to FILE (atomically)"}};
+  for (cli::FlagSpec& f : ServerSecurityFlags()) flags.push_back(std::move(f));
+  return flags;
 }
 
 absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
   ServeOptions options;
   if (std::optional<std::string> v = args.Get("listen")) options.listen = *v;
-  if (absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen); !hp.ok()) return hp.status();
+  absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen);
+  if (!hp.ok()) return hp.status();
   if (std::optional<std::string> v = args.Get("port-file")) options.port_file = *v;
   if (std::optional<std::string> v = args.Get("max-message-mb");
       v && (!absl::SimpleAtoi(*v, &options.max_message_mb) || options.max_message_mb < 1 ||
@@ -85,6 +143,14 @@ absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
   if (!options.metrics_port_file.empty() && options.metrics_listen.empty()) {
     return absl::InvalidArgumentError("--metrics-port-file needs --metrics-listen");
   }
+  absl::StatusOr<ServerSecurity> security = ServerSecurityFromArgs(args, hp->host);
+  if (!security.ok()) return security.status();
+  options.security = *std::move(security);
+  if (!options.security.auth_token_file.empty()) {
+    absl::StatusOr<std::shared_ptr<TokenStore>> tokens = TokenStore::Load(options.security.auth_token_file);
+    if (!tokens.ok()) return absl::InvalidArgumentError(absl::StrCat("--auth-token-file: ", tokens.status().message()));
+    options.tokens = *std::move(tokens);
+  }
   return options;
 }
 
@@ -98,12 +164,15 @@ void BlockShutdownSignals() {
 absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std::vector<NamedService>& services) {
   absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen);
   if (!hp.ok()) return hp.status();
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = ServerCredentialsFor(options, hp->host);
+  if (!credentials.ok()) return credentials.status();
   grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  if (options.security.reflection) grpc::reflection::InitProtoReflectionServerBuilderPlugin();
 
   grpc::ServerBuilder builder;
+  if (!options.security.reflection) builder.SetOption(std::make_unique<WithoutReflection>());
   int port = 0;
-  builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &port);
+  builder.AddListeningPort(options.listen, *credentials, &port);
   builder.SetMaxReceiveMessageSize(MessageBytes(options.max_message_mb));
   builder.SetMaxSendMessageSize(MessageBytes(options.max_message_mb));
   // gRPC sets SO_REUSEPORT by default, which lets a second server bind the
@@ -188,13 +257,18 @@ absl::Status ServeUntilSignal(const ServeOptions& options, const std::vector<Nam
 }
 
 std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address, int max_message_mb) {
+  return MakeChannel(address, grpc::InsecureChannelCredentials(), max_message_mb);
+}
+
+std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address,
+                                           std::shared_ptr<grpc::ChannelCredentials> credentials, int max_message_mb) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(MessageBytes(max_message_mb));
   args.SetMaxSendMessageSize(MessageBytes(max_message_mb));
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
-  return grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  return grpc::CreateCustomChannel(address, credentials, args);
 }
 
 }  // namespace motionsearch::rpc

@@ -43,4 +43,14 @@ if(TARGET soak_test)
     MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
     MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
   add_dependencies(soak_test motionsearch-shard motionsearch-coordinator)
+# TLS, mutual TLS, tokens and the rest of docs/security.md, against real processes.
+ms_add_test(tls_test tls_test.cc)
+if(TARGET tls_test)
+  target_link_libraries(tls_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth ms_health_proto)
+  target_compile_definitions(tls_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_CLI_BINARY="$<TARGET_FILE:motionsearch>"
+    MS_GEN_CERTS_SCRIPT="${PROJECT_SOURCE_DIR}/deploy/gen-certs.sh")
+  add_dependencies(tls_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
