@@ -43,6 +43,8 @@ if(TARGET soak_test)
     MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
     MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
   add_dependencies(soak_test motionsearch-shard motionsearch-coordinator)
+endif()
+
 # TLS, mutual TLS, tokens and the rest of docs/security.md, against real processes.
 ms_add_test(tls_test tls_test.cc)
 if(TARGET tls_test)
