@@ -301,7 +301,7 @@ TEST(ServerMetricsTest, APortInUseIsRefusedAndFlagsAreChecked) {
   };
   EXPECT_THAT(parse({"--metrics-listen", "9090"}).status().message(), HasSubstr("--metrics-listen: expected HOST:PORT"));
   EXPECT_THAT(parse({"--metrics-port-file", "/tmp/x"}).status().message(), HasSubstr("needs --metrics-listen"));
-  absl::StatusOr<ServeOptions> off = parse({});
+  absl::StatusOr<ServeOptions> off = parse({"--insecure"});
   ASSERT_TRUE(off.ok());
   EXPECT_TRUE(off->metrics_listen.empty());
   absl::StatusOr<std::unique_ptr<ServerMetrics>> unserved = StartMetrics(*off);
@@ -309,7 +309,7 @@ TEST(ServerMetricsTest, APortInUseIsRefusedAndFlagsAreChecked) {
   EXPECT_FALSE((*unserved)->serving());
 
   ::motionsearch::testing::TempDir dir;
-  absl::StatusOr<ServeOptions> on = parse({"--metrics-listen", "127.0.0.1:0", "--metrics-port-file", dir.File("m.port")});
+  absl::StatusOr<ServeOptions> on = parse({"--insecure", "--metrics-listen", "127.0.0.1:0", "--metrics-port-file", dir.File("m.port")});
   ASSERT_TRUE(on.ok()) << on.status();
   absl::StatusOr<std::unique_ptr<ServerMetrics>> served = StartMetrics(*on);
   ASSERT_TRUE(served.ok()) << served.status();

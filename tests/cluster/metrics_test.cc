@@ -85,12 +85,12 @@ class ServerMetricsClusterTest : public ::testing::Test {
   // Starts a server with metrics on a free port; the metrics port, or 0.
   int StartWithMetrics(const std::string& binary, std::vector<std::string> args, const std::string& name) {
     const std::string port_file = work_->File(name + ".metrics-port");
-    args.insert(args.end(), {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--metrics-port-file",
+    args.insert(args.end(), {"--listen", "127.0.0.1:0", "--insecure", "--metrics-listen", "127.0.0.1:0", "--metrics-port-file",
                              port_file});
     absl::StatusOr<std::unique_ptr<cluster::ServerProcess>> p =
         cluster::ServerProcess::Start(binary, args, work_->File("servers"), name);
     EXPECT_TRUE(p.ok()) << p.status();
-    if (!p.ok()) return 0;
+    if (!p.ok()) return 0;  // the caller's ASSERT then stops before servers_.back()
     servers_.push_back(*std::move(p));
     // Written before the gRPC port file, which Start waited for.
     return ReadPort(port_file);
@@ -104,15 +104,15 @@ testing::TempDir* ServerMetricsClusterTest::dir_ = nullptr;
 
 TEST_F(ServerMetricsClusterTest, BothServersCountTheCallsTheyServed) {
   std::vector<int> shard_metrics;
-  std::vector<std::string> coordinator_args = {"--library", LibraryPath()};
+  std::vector<std::string> coordinator_args = {"--library", LibraryPath(), "--shard-insecure"};
   for (int s = 0; s < kShards; ++s) {
     shard_metrics.push_back(StartWithMetrics(MS_SHARD_BINARY, {"--index", IndexDir(), "--shard", absl::StrCat(s)},
                                              absl::StrCat("shard", s)));
-    ASSERT_GT(shard_metrics.back(), 0) << servers_.back()->LogTail();
+    ASSERT_GT(shard_metrics.back(), 0);
     coordinator_args.insert(coordinator_args.end(), {"--shard", servers_.back()->address()});
   }
   const int coordinator_metrics = StartWithMetrics(MS_COORDINATOR_BINARY, coordinator_args, "coordinator");
-  ASSERT_GT(coordinator_metrics, 0) << servers_.back()->LogTail();
+  ASSERT_GT(coordinator_metrics, 0);
   EXPECT_THAT(servers_.back()->LogTail(), HasSubstr(absl::StrCat("metrics on http://127.0.0.1:", coordinator_metrics,
                                                                  "/metrics")));
 
@@ -164,12 +164,12 @@ TEST_F(ServerMetricsClusterTest, BothServersCountTheCallsTheyServed) {
 TEST_F(ServerMetricsClusterTest, BadMetricsFlagsStopTheServerWithAClearExit) {
   testing::TempDir dir;
   absl::StatusOr<cluster::CompletedRun> bad_address = cluster::RunToCompletion(
-      MS_SHARD_BINARY, {"--index", IndexDir(), "--shard", "0", "--metrics-listen", "9090"}, dir.path());
+      MS_SHARD_BINARY, {"--index", IndexDir(), "--shard", "0", "--insecure", "--metrics-listen", "9090"}, dir.path());
   ASSERT_TRUE(bad_address.ok()) << bad_address.status();
   EXPECT_EQ(bad_address->exit_code, 2);
   absl::StatusOr<cluster::CompletedRun> lone_port_file = cluster::RunToCompletion(
       MS_COORDINATOR_BINARY,
-      {"--library", LibraryPath(), "--shard", "127.0.0.1:1", "--metrics-port-file", "x"},
+      {"--library", LibraryPath(), "--shard", "127.0.0.1:1", "--insecure", "--shard-insecure", "--metrics-port-file", "x"},
       dir.path());
   ASSERT_TRUE(lone_port_file.ok()) << lone_port_file.status();
   EXPECT_EQ(lone_port_file->exit_code, 2);
