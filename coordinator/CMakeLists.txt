@@ -1,5 +1,6 @@
 # motionsearch-coordinator: the public MotionSearch service over the shards.
-add_library(motionsearch_coordinator_service STATIC topology.cc shard_calls.cc coordinator_service.cc)
+add_library(motionsearch_coordinator_service STATIC topology.cc topology_watcher.cc replica_stats.cc shard_calls.cc
+  coordinator_service.cc)
 target_include_directories(motionsearch_coordinator_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto motionsearch_rpc absl::synchronization
   absl::time)
@@ -7,7 +8,7 @@ target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto
 add_executable(motionsearch-coordinator main.cc)
 target_link_libraries(motionsearch-coordinator PRIVATE motionsearch_coordinator_service)
 
-ms_add_test(coordinator_test topology_test.cc shard_calls_test.cc)
+ms_add_test(coordinator_test topology_test.cc shard_calls_test.cc replica_stats_test.cc)
 if(TARGET coordinator_test)
   target_link_libraries(coordinator_test PRIVATE motionsearch_coordinator_service)
 endif()

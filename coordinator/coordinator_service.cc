@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <set>
 
 #include <grpc/support/time.h>
 
@@ -23,7 +24,7 @@ constexpr int kMaxPageSize = 10000;
 // The most a call keeps back from its shard calls to answer in time.
 constexpr std::chrono::milliseconds kMaxReplyMargin{100};
 
-bool HasNoDeadline(const grpc::ServerContext* context) {
+bool HasNoDeadline(const grpc::ServerContextBase* context) {
   const gpr_timespec raw = context->raw_deadline();
   return gpr_time_cmp(raw, gpr_inf_future(raw.clock_type)) == 0;
 }
@@ -100,28 +101,168 @@ void MergeAnswers(const std::vector<CallResult<v1::ShardSearchResponse>>& answer
   response->set_motions_searched(searched);
 }
 
+// Every stored take a request names, for prefetching.
+std::vector<std::string> MotionIdsOf(const v1::SearchRequest& request) {
+  std::set<std::string> ids;
+  if (request.has_query() && request.query().has_motion_id() && !request.query().motion_id().empty()) {
+    ids.insert(request.query().motion_id());
+  }
+  for (const v1::QueryPart& part : request.parts()) {
+    if (part.source().has_motion_id() && !part.source().motion_id().empty()) ids.insert(part.source().motion_id());
+  }
+  return {ids.begin(), ids.end()};
+}
+
+StopToken::Clock::time_point SteadyDeadline(Clock::time_point deadline) {
+  return StopToken::Clock::now() +
+         std::chrono::duration_cast<StopToken::Clock::duration>(deadline - Clock::now());
+}
+
 }  // namespace
+
+// ---- Calls in flight ----
+
+// One call: a reactor that deletes itself when gRPC is done with it, and
+// remembers the shard calls in flight so that a caller who goes away cancels
+// them. Each step of a call runs after the one before it ends, so a call's
+// own fields need no lock; only what OnCancel reads does.
+class CoordinatorService::CallBase : public grpc::ServerUnaryReactor {
+ public:
+  CallBase(grpc::CallbackServerContext* context, grpc::ByteBuffer* raw_response)
+      : context_(context), raw_response_(raw_response) {}
+  ~CallBase() override = default;
+
+  void OnCancel() override {
+    std::shared_ptr<FanOut> in_flight;
+    {
+      absl::MutexLock lock(&mu_);
+      cancelled_ = true;
+      in_flight = fan_out_;
+    }
+    if (in_flight) in_flight->Cancel();
+  }
+  void OnDone() override { delete this; }
+
+  // The shard calls now in flight, for OnCancel; cancelled at once when the
+  // caller has already gone.
+  void Track(std::shared_ptr<FanOut> fan_out) {
+    bool cancelled = false;
+    {
+      absl::MutexLock lock(&mu_);
+      fan_out_ = fan_out;
+      cancelled = cancelled_;
+    }
+    if (cancelled && fan_out) fan_out->Cancel();
+  }
+
+  // Finishes with `st`, and `response` when it is OK.
+  void FinishWith(absl::Status st, const google::protobuf::Message& response) {
+    Track(nullptr);
+    if (st.ok()) st = rpc::SerializeResponse(response, raw_response_);
+    Finish(wire::ToGrpcStatus(st));
+  }
+
+  grpc::CallbackServerContext* context() const { return context_; }
+  CallScope scope;
+
+ private:
+  grpc::CallbackServerContext* const context_;
+  grpc::ByteBuffer* const raw_response_;
+  absl::Mutex mu_;
+  bool cancelled_ ABSL_GUARDED_BY(mu_) = false;
+  std::shared_ptr<FanOut> fan_out_ ABSL_GUARDED_BY(mu_);
+};
+
+class CoordinatorService::SearchCall : public CallBase {
+ public:
+  using CallBase::CallBase;
+  v1::SearchRequest request;
+  v1::SearchResponse response;
+  PrefetchedMotions prefetched;
+  PreparedSearch prepared;
+};
+
+class CoordinatorService::ListCall : public CallBase {
+ public:
+  using CallBase::CallBase;
+  v1::ListMotionsRequest request;
+  v1::ListMotionsResponse response;
+};
+
+class CoordinatorService::GetCall : public CallBase {
+ public:
+  using CallBase::CallBase;
+  v1::GetMotionRequest request;
+  v1::Motion response;
+};
+
+class CoordinatorService::StatusCall : public CallBase {
+ public:
+  using CallBase::CallBase;
+  v1::ClusterStatusRequest request;
+  v1::ClusterStatus response;
+};
 
 CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topology& topology,
                                        CoordinatorOptions options)
-    : library_(library), options_(std::move(options)), pool_(topology, options_.max_message_mb) {}
+    : library_(library),
+      options_(std::move(options)),
+      observer_(options_.observer != nullptr ? options_.observer : &log_observer_),
+      pool_(std::make_shared<ShardPool>(topology, options_.max_message_mb, observer_)),
+      workers_(std::make_unique<rpc::WorkerPool>(options_.workers > 0 ? options_.workers : rpc::DefaultWorkerCount(),
+                                                 options_.worker_queue)) {
+  rpc::InstallProtobufLogFilter();
+}
 
-CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerContext* context) const {
+CoordinatorService::~CoordinatorService() { workers_.reset(); }
+
+std::shared_ptr<const ShardPool> CoordinatorService::Pool() const {
+  absl::MutexLock lock(&pool_mu_);
+  return pool_;
+}
+
+absl::Status CoordinatorService::UpdateTopology(const Topology& topology) {
+  absl::MutexLock lock(&pool_mu_);
+  if (topology.num_shards() != pool_->num_shards()) {
+    return absl::FailedPreconditionError(absl::StrCat("the new topology has ", topology.num_shards(),
+                                                      " shards, the index ", pool_->num_shards(),
+                                                      ": refused (a new shard count needs a new index and a restart)"));
+  }
+  pool_ = std::make_shared<ShardPool>(topology, options_.max_message_mb, observer_, pool_.get());
+  return absl::OkStatus();
+}
+
+Topology CoordinatorService::CurrentTopology() const { return Pool()->topology(); }
+
+CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerContextBase* context) const {
   const Clock::time_point now = Clock::now();
   Deadlines d;
-  d.caller = HasNoDeadline(context) ? now + options_.default_deadline : context->deadline();
+  d.caller = now + options_.default_deadline;
+  if (context != nullptr && !HasNoDeadline(context)) d.caller = std::min(context->deadline(), now + options_.max_deadline);
   const auto left = std::max(Clock::duration::zero(), d.caller - now);
   d.shards = d.caller - std::min<Clock::duration>(kMaxReplyMargin, left / 10);
-  return {d, context};
+  CallScope scope;
+  scope.deadlines = d;
+  scope.context = context;
+  std::function<bool()> cancelled;
+  if (context != nullptr) cancelled = [context] { return context->IsCancelled(); };
+  scope.stop = StopToken(SteadyDeadline(d.caller), std::move(cancelled));
+  scope.pool = Pool();
+  return scope;
 }
 
 CallPolicy CoordinatorService::PolicyUntil(Clock::time_point deadline) const {
-  return {deadline, options_.attempt_timeout};
+  CallPolicy policy;
+  policy.deadline = deadline;
+  policy.attempt_timeout = options_.attempt_timeout;
+  policy.shard_budget = options_.shard_budget;
+  policy.hedge = options_.hedge;
+  return policy;
 }
 
-std::vector<std::vector<std::shared_ptr<Replica>>> CoordinatorService::AllShardOrders() {
+std::vector<std::vector<std::shared_ptr<Replica>>> CoordinatorService::AllShardOrders(const ShardPool& pool) {
   std::vector<std::vector<std::shared_ptr<Replica>>> orders;
-  for (int s = 0; s < pool_.num_shards(); ++s) orders.push_back(pool_.AttemptOrder(s));
+  for (int s = 0; s < pool.num_shards(); ++s) orders.push_back(pool.AttemptOrder(s));
   return orders;
 }
 
@@ -136,15 +277,80 @@ absl::StatusOr<std::vector<RigMap>> CoordinatorService::RigMapsFor(const v1::Sea
   return maps;
 }
 
+template <typename Call>
+grpc::ServerUnaryReactor* CoordinatorService::Begin(Call* call, const grpc::ByteBuffer& raw,
+                                                    void (CoordinatorService::*step)(Call*)) {
+  if (absl::Status st = rpc::ParseRequest(raw, &call->request); !st.ok()) {
+    call->FinishWith(st, call->response);
+    return call;
+  }
+  call->scope = ScopeOf(call->context());
+  if (!workers_->TrySubmit([this, call, step] { (this->*step)(call); })) {
+    call->FinishWith(absl::ResourceExhaustedError(absl::StrCat(
+                         "the coordinator is busy: ", workers_->max_queued(), " calls already wait for its ",
+                         workers_->threads(), " workers (--workers, --worker-queue); retry later")),
+                     call->response);
+  }
+  return call;
+}
+
 // ---- Search ----
 
-grpc::Status CoordinatorService::Search(grpc::ServerContext* context, const v1::SearchRequest* request,
-                                        v1::SearchResponse* response) {
-  return wire::ToGrpcStatus(DoSearch(ScopeOf(context), *request, response));
+grpc::ServerUnaryReactor* CoordinatorService::Search(grpc::CallbackServerContext* context,
+                                                     const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  return Begin(new SearchCall(context, response), *request, &CoordinatorService::SearchStart);
+}
+
+// On a worker: fetches the stored takes the query names (without holding
+// the worker), then encodes.
+void CoordinatorService::SearchStart(SearchCall* call) {
+  const std::vector<std::string> ids = MotionIdsOf(call->request);
+  if (ids.empty()) {
+    SearchEncode(call);
+    return;
+  }
+  struct Pending {
+    absl::Mutex mu;
+    size_t left;
+  };
+  auto pending = std::make_shared<Pending>();
+  pending->left = ids.size();
+  // Every fetch's slot exists before any answer comes, so no map rehash races.
+  for (const std::string& id : ids) call->prefetched.emplace(id, absl::UnknownError("not fetched"));
+  for (const std::string& id : ids) {
+    absl::StatusOr<v1::Motion>* slot = &call->prefetched.at(id);
+    StartFetchMotion(call->scope, id, [this, call, pending, slot](absl::StatusOr<v1::Motion> m) {
+      *slot = std::move(m);
+      {
+        absl::MutexLock lock(&pending->mu);
+        if (--pending->left > 0) return;
+      }
+      workers_->Submit([this, call] { SearchEncode(call); });
+    });
+  }
+}
+
+// On a worker: encodes, then fans out; the last shard's answer hands the
+// merge back to a worker.
+void CoordinatorService::SearchEncode(SearchCall* call) {
+  call->scope.prefetched = &call->prefetched;
+  if (absl::Status st = DoSearch(call->scope, call->request, &call->prepared); !st.ok()) {
+    call->FinishWith(st, call->response);
+    return;
+  }
+  const ShardPool& pool = *call->scope.pool;
+  call->Track(StartCallsWithFailover<v1::ShardSearchRequest, v1::ShardSearchResponse>(
+      AllShardOrders(pool), call->prepared.shard_request, &StartSearch, PolicyUntil(call->scope.deadlines.shards),
+      FromListedShard(pool.num_shards()), [this, call](std::vector<CallResult<v1::ShardSearchResponse>> answers) {
+        workers_->Submit([this, call, answers = std::move(answers)] {
+          call->FinishWith(FinishSearch(call->scope, call->request, call->prepared, answers, &call->response),
+                           call->response);
+        });
+      }));
 }
 
 absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::SearchRequest& request,
-                                          v1::SearchResponse* response) {
+                                          PreparedSearch* prepared) {
   absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromRequest(request, options_.match_defaults);
   if (!options.ok()) return options.status();
   absl::StatusOr<std::vector<RigMap>> rig_maps = RigMapsFor(request);
@@ -158,10 +364,16 @@ absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::Sear
   shard_request->set_library_id(library_->id());
   wire::ToWire(*query, shard_request->mutable_query());
   wire::ToWire(*options, shard_request.get());
-  std::vector<CallResult<v1::ShardSearchResponse>> answers =
-      CallWithFailover<v1::ShardSearchRequest, v1::ShardSearchResponse>(
-          AllShardOrders(), shard_request, &StartSearch, PolicyUntil(scope.deadlines.shards),
-          FromListedShard(pool_.num_shards()), scope.context);
+  prepared->shard_request = std::move(shard_request);
+  prepared->options = *std::move(options);
+  return absl::OkStatus();
+}
+
+absl::Status CoordinatorService::FinishSearch(const CallScope& scope, const v1::SearchRequest& request,
+                                              const PreparedSearch& prepared,
+                                              const std::vector<CallResult<v1::ShardSearchResponse>>& answers,
+                                              v1::SearchResponse* response) {
+  const SearchOptions* options = &prepared.options;
   MergeAnswers(answers, options->top_n, response);
   if (response->shards_answered() == 0) {
     return NoShardAnswered(scope.deadlines.shards, {response->shard_errors().begin(), response->shard_errors().end()});
@@ -253,36 +465,81 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeFile(const v1::MotionFile
   return q;
 }
 
-absl::StatusOr<v1::Motion> CoordinatorService::FetchMotion(const CallScope& scope, const std::string& id) {
-  const int shard = ShardOf(id, pool_.num_shards());
-  auto request = std::make_shared<v1::ShardGetMotionRequest>();
-  request->set_library_id(library_->id());
-  request->set_id(id);
-  AcceptFn<v1::Motion> same_take = [id](const Replica&, const v1::Motion& m) {
-    if (m.info().id() == id) return absl::OkStatus();
-    return absl::InternalError(absl::StrCat("asked for motion ", id, ", sent ", m.info().id()));
-  };
-  std::vector<CallResult<v1::Motion>> result = CallWithFailover<v1::ShardGetMotionRequest, v1::Motion>(
-      {pool_.AttemptOrder(shard)}, request, &StartGetMotion, PolicyUntil(scope.deadlines.shards), same_take,
-      scope.context);
-  const absl::Status& st = result[0].status;
+namespace {
+
+// A fetch's result as the caller sees it: NOT_FOUND naming the id, or the
+// shard that holds it, which did not answer.
+absl::StatusOr<v1::Motion> MotionFromResult(int shard, const std::string& id, CallResult<v1::Motion> result) {
+  const absl::Status& st = result.status;
   if (st.code() == absl::StatusCode::kNotFound) return absl::NotFoundError(absl::StrCat("no motion '", id, "' in the index"));
   if (!st.ok()) {
     return absl::Status(st.code(), absl::StrCat("shard ", shard, ", which holds motion ", id,
                                                 " if any does, did not answer: ", st.message()));
   }
-  return std::move(result[0].response);
+  return std::move(result.response);
+}
+
+AcceptFn<v1::Motion> SameTake(const std::string& id) {
+  return [id](const Replica&, const v1::Motion& m) {
+    if (m.info().id() == id) return absl::OkStatus();
+    return absl::InternalError(absl::StrCat("asked for motion ", id, ", sent ", m.info().id()));
+  };
+}
+
+}  // namespace
+
+absl::StatusOr<v1::Motion> CoordinatorService::FetchMotion(const CallScope& scope, const std::string& id) {
+  if (scope.prefetched != nullptr) {
+    if (auto it = scope.prefetched->find(id); it != scope.prefetched->end()) return it->second;
+  }
+  const int shard = ShardOf(id, scope.pool->num_shards());
+  auto request = std::make_shared<v1::ShardGetMotionRequest>();
+  request->set_library_id(library_->id());
+  request->set_id(id);
+  std::vector<CallResult<v1::Motion>> result = CallWithFailover<v1::ShardGetMotionRequest, v1::Motion>(
+      {scope.pool->AttemptOrder(shard)}, request, &StartGetMotion, PolicyUntil(scope.deadlines.shards), SameTake(id),
+      scope.context);
+  return MotionFromResult(shard, id, std::move(result[0]));
+}
+
+std::shared_ptr<FanOut> CoordinatorService::StartFetchMotion(const CallScope& scope, const std::string& id,
+                                                             std::function<void(absl::StatusOr<v1::Motion>)> done) {
+  const int shard = ShardOf(id, scope.pool->num_shards());
+  auto request = std::make_shared<v1::ShardGetMotionRequest>();
+  request->set_library_id(library_->id());
+  request->set_id(id);
+  return StartCallsWithFailover<v1::ShardGetMotionRequest, v1::Motion>(
+      {scope.pool->AttemptOrder(shard)}, request, &StartGetMotion, PolicyUntil(scope.deadlines.shards), SameTake(id),
+      [shard, id, done = std::move(done)](std::vector<CallResult<v1::Motion>> results) {
+        done(MotionFromResult(shard, id, std::move(results[0])));
+      });
 }
 
 // ---- ListMotions, GetMotion ----
 
-grpc::Status CoordinatorService::ListMotions(grpc::ServerContext* context, const v1::ListMotionsRequest* request,
-                                             v1::ListMotionsResponse* response) {
-  return wire::ToGrpcStatus(DoListMotions(ScopeOf(context), *request, response));
+grpc::ServerUnaryReactor* CoordinatorService::ListMotions(grpc::CallbackServerContext* context,
+                                                          const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  return Begin(new ListCall(context, response), *request, &CoordinatorService::ListStart);
 }
 
-absl::Status CoordinatorService::DoListMotions(const CallScope& scope, const v1::ListMotionsRequest& request,
-                                               v1::ListMotionsResponse* response) {
+void CoordinatorService::ListStart(ListCall* call) {
+  absl::StatusOr<std::shared_ptr<v1::ShardListMotionsRequest>> shard_request = DoListMotions(call->scope, call->request);
+  if (!shard_request.ok()) {
+    call->FinishWith(shard_request.status(), call->response);
+    return;
+  }
+  call->Track(StartCallsWithFailover<v1::ShardListMotionsRequest, v1::ShardListMotionsResponse>(
+      AllShardOrders(*call->scope.pool), *shard_request, &StartListMotions, PolicyUntil(call->scope.deadlines.shards),
+      nullptr, [this, call](std::vector<CallResult<v1::ShardListMotionsResponse>> results) {
+        workers_->Submit([this, call, results = std::move(results)]() mutable {
+          call->FinishWith(FinishListMotions(call->scope, call->request, std::move(results), &call->response),
+                           call->response);
+        });
+      }));
+}
+
+absl::StatusOr<std::shared_ptr<v1::ShardListMotionsRequest>> CoordinatorService::DoListMotions(
+    const CallScope&, const v1::ListMotionsRequest& request) {
   if (request.page_size() < 0 || request.page_size() > kMaxPageSize) {
     return absl::InvalidArgumentError(absl::StrCat("page_size must be from 0 to ", kMaxPageSize, " (0 = ",
                                                    kDefaultPageSize, "), found ", request.page_size()));
@@ -293,11 +550,13 @@ absl::Status CoordinatorService::DoListMotions(const CallScope& scope, const v1:
   shard_request->set_after_id(request.page_token());
   // One more than a page: whether any shard has more says if another page follows.
   shard_request->set_limit(page_size + 1);
-  std::vector<CallResult<v1::ShardListMotionsResponse>> results =
-      CallWithFailover<v1::ShardListMotionsRequest, v1::ShardListMotionsResponse>(
-          AllShardOrders(), shard_request, &StartListMotions, PolicyUntil(scope.deadlines.shards), nullptr,
-          scope.context);
+  return shard_request;
+}
 
+absl::Status CoordinatorService::FinishListMotions(const CallScope& scope, const v1::ListMotionsRequest& request,
+                                                   std::vector<CallResult<v1::ShardListMotionsResponse>> results,
+                                                   v1::ListMotionsResponse* response) {
+  const int page_size = request.page_size() == 0 ? kDefaultPageSize : request.page_size();
   std::vector<v1::MotionInfo> motions;
   std::vector<std::string> errors;
   for (int s = 0; s < static_cast<int>(results.size()); ++s) {
@@ -319,28 +578,62 @@ absl::Status CoordinatorService::DoListMotions(const CallScope& scope, const v1:
   return absl::OkStatus();
 }
 
-grpc::Status CoordinatorService::GetMotion(grpc::ServerContext* context, const v1::GetMotionRequest* request,
-                                           v1::Motion* response) {
-  if (request->id().empty()) return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "id is empty");
-  absl::StatusOr<v1::Motion> motion = FetchMotion(ScopeOf(context), request->id());
-  if (!motion.ok()) return wire::ToGrpcStatus(motion.status());
-  *response = *std::move(motion);
-  return grpc::Status::OK;
+grpc::ServerUnaryReactor* CoordinatorService::GetMotion(grpc::CallbackServerContext* context,
+                                                        const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  auto* call = new GetCall(context, response);
+  if (absl::Status st = rpc::ParseRequest(*request, &call->request); !st.ok()) {
+    call->FinishWith(st, call->response);
+    return call;
+  }
+  if (call->request.id().empty()) {
+    call->FinishWith(absl::InvalidArgumentError("id is empty"), call->response);
+    return call;
+  }
+  call->scope = ScopeOf(context);
+  // No CPU work but the answer's serialization, done by gRPC's thread.
+  call->Track(StartFetchMotion(call->scope, call->request.id(), [call](absl::StatusOr<v1::Motion> motion) {
+    if (motion.ok()) call->response = *std::move(motion);
+    call->FinishWith(motion.status(), call->response);
+  }));
+  return call;
 }
 
 // ---- GetClusterStatus ----
 
-grpc::Status CoordinatorService::GetClusterStatus(grpc::ServerContext* context, const v1::ClusterStatusRequest*,
-                                                  v1::ClusterStatus* response) {
-  DoClusterStatus(ScopeOf(context), response);
-  return grpc::Status::OK;
+grpc::ServerUnaryReactor* CoordinatorService::GetClusterStatus(grpc::CallbackServerContext* context,
+                                                               const grpc::ByteBuffer* request,
+                                                               grpc::ByteBuffer* response) {
+  auto* call = new StatusCall(context, response);
+  if (absl::Status st = rpc::ParseRequest(*request, &call->request); !st.ok()) {
+    call->FinishWith(st, call->response);
+    return call;
+  }
+  call->scope = ScopeOf(context);
+  call->Track(StartClusterStatus(call->scope, [call](v1::ClusterStatus status) {
+    call->response = std::move(status);
+    call->FinishWith(absl::OkStatus(), call->response);
+  }));
+  return call;
 }
 
 bool CoordinatorService::AnyShardServing() {
+  CallScope scope = ScopeOf(nullptr);
   const Clock::time_point deadline = Clock::now() + std::min<Clock::duration>(options_.attempt_timeout, std::chrono::seconds(1));
-  v1::ClusterStatus status;
-  DoClusterStatus({{deadline, deadline}, nullptr}, &status);
-  for (const v1::ShardStatus& shard : status.shards()) {
+  scope.deadlines = {deadline, deadline};
+  struct Wait {
+    absl::Notification done;
+    v1::ClusterStatus status;
+  };
+  auto wait = std::make_shared<Wait>();
+  StartClusterStatus(scope, [wait](v1::ClusterStatus status) {
+    wait->status = std::move(status);
+    wait->done.Notify();
+  });
+  // Every attempt has the deadline above; a second more is only a guard.
+  if (!wait->done.WaitForNotificationWithTimeout(absl::FromChrono(deadline - Clock::now()) + absl::Seconds(1))) {
+    return false;
+  }
+  for (const v1::ShardStatus& shard : wait->status.shards()) {
     for (const v1::ReplicaStatus& replica : shard.replicas()) {
       if (replica.serving()) return true;
     }
@@ -348,14 +641,16 @@ bool CoordinatorService::AnyShardServing() {
   return false;
 }
 
-void CoordinatorService::DoClusterStatus(const CallScope& scope, v1::ClusterStatus* response) {
-  const int num_shards = pool_.num_shards();
+std::shared_ptr<FanOut> CoordinatorService::StartClusterStatus(const CallScope& scope,
+                                                               std::function<void(v1::ClusterStatus)> done) {
+  std::shared_ptr<const ShardPool> pool = scope.pool;
+  const int num_shards = pool->num_shards();
   // Every replica on its own, so that each one's state is seen.
   std::vector<std::vector<std::shared_ptr<Replica>>> orders;
   for (int s = 0; s < num_shards; ++s) {
-    for (const std::shared_ptr<Replica>& r : pool_.replicas(s)) orders.push_back({r});
+    for (const std::shared_ptr<Replica>& r : pool->replicas(s)) orders.push_back({r});
   }
-  const std::string& library_id = library_->id();
+  const std::string library_id = library_->id();
   AcceptFn<v1::ShardInfo> same_cluster = [library_id, num_shards](const Replica& r, const v1::ShardInfo& info) {
     if (info.library_id() != library_id) {
       return absl::FailedPreconditionError(
@@ -370,38 +665,44 @@ void CoordinatorService::DoClusterStatus(const CallScope& scope, v1::ClusterStat
   };
   // A short deadline: status is for launchers and people, who want it now.
   const Clock::time_point deadline = std::min(scope.deadlines.shards, Clock::now() + options_.attempt_timeout);
-  std::vector<CallResult<v1::ShardInfo>> results = CallWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
-      orders, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, PolicyUntil(deadline), same_cluster,
-      scope.context);
-
-  response->set_library_id(library_id);
-  response->set_num_shards(num_shards);
-  for (int n = 0; n < kNumBodyNodes; ++n) response->add_nodes(std::string(NodeName(NodeAt(n))));
-  bool healthy = true;
-  int motions = 0;
-  size_t next = 0;
-  for (int s = 0; s < num_shards; ++s) {
-    v1::ShardStatus* shard = response->add_shards();
-    shard->set_shard(s);
-    bool counted = false;
-    for (const std::shared_ptr<Replica>& r : pool_.replicas(s)) {
-      const CallResult<v1::ShardInfo>& result = results[next++];
-      v1::ReplicaStatus* replica = shard->add_replicas();
-      replica->set_address(r->address());
-      replica->set_serving(result.status.ok());
-      if (result.status.ok()) {
-        replica->set_num_motions(result.response.num_motions());
-        if (!counted) motions += result.response.num_motions();
-        counted = true;
-      } else {
-        const absl::Status& why = result.last_attempt.ok() ? result.status : result.last_attempt;
-        replica->set_error(absl::StrCat(absl::StatusCodeToString(why.code()), ": ", why.message()));
-      }
-    }
-    healthy = healthy && counted;
-  }
-  response->set_num_motions(motions);
-  response->set_healthy(healthy);
+  CallPolicy policy = PolicyUntil(deadline);
+  policy.hedge.enabled = false;  // one replica per call anyway
+  return StartCallsWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
+      orders, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy, same_cluster,
+      [pool, library_id, done = std::move(done)](std::vector<CallResult<v1::ShardInfo>> results) {
+        const int num_shards = pool->num_shards();
+        v1::ClusterStatus status;
+        v1::ClusterStatus* response = &status;
+        response->set_library_id(library_id);
+        response->set_num_shards(num_shards);
+        for (int n = 0; n < kNumBodyNodes; ++n) response->add_nodes(std::string(NodeName(NodeAt(n))));
+        bool healthy = true;
+        int motions = 0;
+        size_t next = 0;
+        for (int s = 0; s < num_shards; ++s) {
+          v1::ShardStatus* shard = response->add_shards();
+          shard->set_shard(s);
+          bool counted = false;
+          for (const std::shared_ptr<Replica>& r : pool->replicas(s)) {
+            const CallResult<v1::ShardInfo>& result = results[next++];
+            v1::ReplicaStatus* replica = shard->add_replicas();
+            replica->set_address(r->address());
+            replica->set_serving(result.status.ok());
+            if (result.status.ok()) {
+              replica->set_num_motions(result.response.num_motions());
+              if (!counted) motions += result.response.num_motions();
+              counted = true;
+            } else {
+              const absl::Status& why = result.last_attempt.ok() ? result.status : result.last_attempt;
+              replica->set_error(absl::StrCat(absl::StatusCodeToString(why.code()), ": ", why.message()));
+            }
+          }
+          healthy = healthy && counted;
+        }
+        response->set_num_motions(motions);
+        response->set_healthy(healthy);
+        done(std::move(status));
+      });
 }
 
 }  // namespace motionsearch::coordinator

@@ -1,77 +1,140 @@
 // motionsearch.v1.MotionSearch, the public service of the cluster: encodes
 // each query once against the coordinator's own copy of the pattern
-// library, fans it out to every shard in parallel (failing over between a
-// shard's replicas), and merges the shards' top-N lists exactly as the
-// embedded engine merges its shards, so a cluster and an EmbeddedIndex over
-// the same index folder rank alike, score for score.
+// library, fans it out to every shard in parallel (failing over and hedging
+// between a shard's replicas), and merges the shards' top-N lists exactly as
+// the embedded engine merges its shards, so a cluster and an EmbeddedIndex
+// over the same index folder rank alike, score for score.
 //
-// Deadlines: a call's own deadline, or --default-deadline-ms when it has
-// none, bounds everything it causes; shard calls end a little before it
-// (a tenth of the time left, at most 100 ms) so that a partial answer still
-// reaches the caller in time.
+// Serving model (docs/cluster.md): gRPC's callback API with raw methods, so
+// no thread waits per call and a request that does not decode answers
+// INVALID_ARGUMENT. CPU work (parsing and encoding query files, merging)
+// runs on a small pool of the coordinator's own workers with a bounded
+// queue (full: RESOURCE_EXHAUSTED); the fan-out to shards is asynchronous
+// and its last answer hands the merge back to the pool. A caller who goes
+// away cancels the shard calls.
 //
-// Thread-safety: every method may run on many threads at once.
+// Deadlines: a call's own deadline (cut to max_deadline), or
+// default_deadline when it has none, bounds everything it causes; shard
+// calls end a little before it (a tenth of the time left, at most 100 ms)
+// so that a partial answer still reaches the caller in time, and each shard
+// has at most shard_budget.
+//
+// Thread-safety: every method may run on many threads at once; the
+// topology may be replaced (UpdateTopology) while calls run.
 #ifndef MOTIONSEARCH_COORDINATOR_COORDINATOR_SERVICE_H_
 #define MOTIONSEARCH_COORDINATOR_COORDINATOR_SERVICE_H_
 
 #include <chrono>
+#include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
 #include "common/body/rig_map.h"
 #include "common/library/pattern_library.h"
 #include "common/search/query.h"
+#include "common/util/stop.h"
+#include "coordinator/replica_stats.h"
 #include "coordinator/shard_calls.h"
 #include "coordinator/topology.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
+#include "rpc/raw_calls.h"
 
 namespace motionsearch::coordinator {
 
 struct CoordinatorOptions {
   std::chrono::milliseconds default_deadline{10000};  // for calls that come without one
+  std::chrono::milliseconds max_deadline{60000};      // a longer deadline asked for is cut to this
   std::chrono::milliseconds attempt_timeout{2000};    // per shard attempt while another replica remains
+  std::chrono::milliseconds shard_budget{2000};       // the most one shard may take in a call
+  HedgePolicy hedge;
+  int workers = 0;        // CPU workers; 0: one per core
+  int worker_queue = 64;  // calls that may wait for a worker; more: RESOURCE_EXHAUSTED
+  ReplicaObserver* observer = nullptr;  // replica state and answers; null: JSON lines on stderr
   int max_message_mb = 64;
   std::vector<RigMap> rig_maps;  // --rig-map, tried after a request's own rig_maps
   // For the match constants a request leaves unset: the index's defaults.
   MatchParams match_defaults;
 };
 
-class CoordinatorService final : public v1::MotionSearch::Service {
+// The four methods as raw callback methods: the bytes in, parsed here.
+using MotionSearchRawBase = v1::MotionSearch::WithRawCallbackMethod_Search<
+    v1::MotionSearch::WithRawCallbackMethod_ListMotions<v1::MotionSearch::WithRawCallbackMethod_GetMotion<
+        v1::MotionSearch::WithRawCallbackMethod_GetClusterStatus<v1::MotionSearch::Service>>>>;
+
+class CoordinatorService final : public MotionSearchRawBase {
  public:
   // `library` must outlive the service and be the one the shards serve.
   CoordinatorService(const PatternLibrary* library, const Topology& topology, CoordinatorOptions options);
+  ~CoordinatorService() override;
 
-  grpc::Status Search(grpc::ServerContext* context, const v1::SearchRequest* request,
-                      v1::SearchResponse* response) override;
-  grpc::Status ListMotions(grpc::ServerContext* context, const v1::ListMotionsRequest* request,
-                           v1::ListMotionsResponse* response) override;
-  grpc::Status GetMotion(grpc::ServerContext* context, const v1::GetMotionRequest* request,
-                         v1::Motion* response) override;
-  grpc::Status GetClusterStatus(grpc::ServerContext* context, const v1::ClusterStatusRequest* request,
-                                v1::ClusterStatus* response) override;
+  grpc::ServerUnaryReactor* Search(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                   grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* ListMotions(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* GetMotion(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                      grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* GetClusterStatus(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                             grpc::ByteBuffer* response) override;
 
   // Whether some shard has a replica that answers now (each asked with a
   // deadline of at most a second): the coordinator's readiness, since it can
-  // answer, if only partially, as long as one shard serves.
+  // answer, if only partially, as long as one shard serves. Blocks.
   bool AnyShardServing();
 
+  // Uses `topology` for the calls that start from now on; replicas listed
+  // again keep their channels and statistics. FailedPrecondition (and the
+  // old topology stays) when it has another shard count than the current.
+  absl::Status UpdateTopology(const Topology& topology);
+  Topology CurrentTopology() const;
+
  private:
+  class CallBase;
+  class SearchCall;
+  class ListCall;
+  class GetCall;
+  class StatusCall;
+
   struct Deadlines {
-    Clock::time_point caller;  // the call's own, or now + default_deadline
+    Clock::time_point caller;  // the call's own (at most max_deadline away), or now + default_deadline
     Clock::time_point shards;  // for calls to shards: a little earlier
   };
+  // Stored takes a query names, fetched before it is encoded.
+  using PrefetchedMotions = std::map<std::string, absl::StatusOr<v1::Motion>>;
   // What one call may use, and what it needs to reach the shards.
   struct CallScope {
     Deadlines deadlines;
-    const grpc::ServerContext* context;
+    const grpc::ServerContextBase* context = nullptr;
+    // Stops at the caller's deadline or when the caller goes away; for the
+    // loops of parsing, encoding and merging to poll.
+    StopToken stop;
+    // The topology this call uses, whatever happens to it meanwhile.
+    std::shared_ptr<const ShardPool> pool;
+    const PrefetchedMotions* prefetched = nullptr;
   };
-  CallScope ScopeOf(const grpc::ServerContext* context) const;
+  CallScope ScopeOf(const grpc::ServerContextBase* context) const;
 
-  absl::Status DoSearch(const CallScope& scope, const v1::SearchRequest& request, v1::SearchResponse* response);
-  absl::Status DoListMotions(const CallScope& scope, const v1::ListMotionsRequest& request,
-                             v1::ListMotionsResponse* response);
-  void DoClusterStatus(const CallScope& scope, v1::ClusterStatus* response);
+  // Search in three steps: DoSearch checks and encodes the request into the
+  // shard request (on a worker), the fan-out runs, FinishSearch merges the
+  // shards' answers (on a worker).
+  struct PreparedSearch {
+    std::shared_ptr<v1::ShardSearchRequest> shard_request;
+    SearchOptions options;
+  };
+  absl::Status DoSearch(const CallScope& scope, const v1::SearchRequest& request, PreparedSearch* prepared);
+  absl::Status FinishSearch(const CallScope& scope, const v1::SearchRequest& request, const PreparedSearch& prepared,
+                            const std::vector<CallResult<v1::ShardSearchResponse>>& answers,
+                            v1::SearchResponse* response);
+  // ListMotions likewise: the shard request, then the merge.
+  absl::StatusOr<std::shared_ptr<v1::ShardListMotionsRequest>> DoListMotions(const CallScope& scope,
+                                                                              const v1::ListMotionsRequest& request);
+  absl::Status FinishListMotions(const CallScope& scope, const v1::ListMotionsRequest& request,
+                                 std::vector<CallResult<v1::ShardListMotionsResponse>> results,
+                                 v1::ListMotionsResponse* response);
+  // Asks every replica for its info; `done` gets the status (on gRPC's thread).
+  std::shared_ptr<FanOut> StartClusterStatus(const CallScope& scope, std::function<void(v1::ClusterStatus)> done);
 
   // The query's lists: a source, or the hybrid of the parts. Adds the
   // query's own frames in its own take to `options`' excluded regions unless
@@ -82,18 +145,37 @@ class CoordinatorService final : public v1::MotionSearch::Service {
                                             const std::string& field, const std::vector<RigMap>& rig_maps);
   absl::StatusOr<EncodedQuery> EncodeFile(const v1::MotionFile& file, const std::optional<FrameRange>& frames,
                                           const std::vector<RigMap>& rig_maps);
-  // A stored take, from the shard that owns it (its replicas in turn).
+  // A stored take: prefetched (scope.prefetched), else from the shard that
+  // owns it (its replicas in turn), waiting.
   absl::StatusOr<v1::Motion> FetchMotion(const CallScope& scope, const std::string& id);
+  // Starts fetching stored take `id`; `done` gets it (or the error FetchMotion gives).
+  std::shared_ptr<FanOut> StartFetchMotion(const CallScope& scope, const std::string& id,
+                                           std::function<void(absl::StatusOr<v1::Motion>)> done);
 
   // The request's rig maps, then the coordinator's.
   absl::StatusOr<std::vector<RigMap>> RigMapsFor(const v1::SearchRequest& request) const;
   // Every shard's replicas in attempt order.
-  std::vector<std::vector<std::shared_ptr<Replica>>> AllShardOrders();
+  static std::vector<std::vector<std::shared_ptr<Replica>>> AllShardOrders(const ShardPool& pool);
   CallPolicy PolicyUntil(Clock::time_point deadline) const;
+  std::shared_ptr<const ShardPool> Pool() const;
+
+  // Parses the request and hands `step` to a worker; else finishes the call
+  // (INVALID_ARGUMENT, or RESOURCE_EXHAUSTED when every worker is busy and
+  // the queue full).
+  template <typename Call>
+  grpc::ServerUnaryReactor* Begin(Call* call, const grpc::ByteBuffer& raw, void (CoordinatorService::*step)(Call*));
+  void SearchStart(SearchCall* call);
+  void SearchEncode(SearchCall* call);
+  void ListStart(ListCall* call);
 
   const PatternLibrary* library_;
   const CoordinatorOptions options_;
-  ShardPool pool_;
+  LogReplicaObserver log_observer_;
+  ReplicaObserver* const observer_;
+  mutable absl::Mutex pool_mu_;
+  std::shared_ptr<const ShardPool> pool_ ABSL_GUARDED_BY(pool_mu_);
+  // Last: destroyed first, running what is queued while the rest still exists.
+  std::unique_ptr<rpc::WorkerPool> workers_;
 };
 
 }  // namespace motionsearch::coordinator

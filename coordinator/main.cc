@@ -13,6 +13,8 @@
 #include "common/search/match_defaults.h"
 #include "coordinator/coordinator_service.h"
 #include "coordinator/topology.h"
+#include "coordinator/topology_watcher.h"
+#include "common/util/files.h"
 #include "rpc/serve.h"
 
 namespace motionsearch {
@@ -23,7 +25,8 @@ cli::VerbSpec Spec() {
       "motionsearch-coordinator",
       "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
       "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
-      "    [--max-message-mb N]",
+      "    [--max-message-mb N] [--max-deadline-ms N] [--shard-budget-ms N] [--hedge-floor-ms N] [--no-hedge]\n"
+      "    [--workers N] [--worker-queue N] [--topology-poll-ms N]",
       "Serves motionsearch.v1.MotionSearch: encodes each query once against the pattern library, fans it\n"
       "out to every shard in parallel, retrying on a shard's next replica when one fails, and merges the\n"
       "shards' top-N lists. Shards may be down at start: answers are then partial (or UNAVAILABLE in\n"
@@ -36,6 +39,15 @@ cli::VerbSpec Spec() {
        {"rig-map", "MAP", "a rig map file for query files on other rigs; repeatable"},
        {"default-deadline-ms", "N", "deadline of calls that come without one (default 10000)"},
        {"attempt-timeout-ms", "N", "longest attempt on one replica while another remains (default 2000)"},
+       {"max-deadline-ms", "N", "a caller's deadline longer than this is cut to it (default 60000)"},
+       {"shard-budget-ms", "N",
+        "the most one shard may take in a call; later it is left out, the answer partial (default 2000)"},
+       {"hedge-floor-ms", "N",
+        "a second replica is asked once the first has not answered within its p95, at least this (default 20)"},
+       {"no-hedge", "", "never send a hedged second request"},
+       {"workers", "N", "threads for CPU work: parsing, encoding, merging (default: one per core)"},
+       {"worker-queue", "N", "calls that may wait for a worker; more are refused RESOURCE_EXHAUSTED (default 64)"},
+       {"topology-poll-ms", "N", "how often the --topology file is checked for changes (default 1000)"},
        {"readiness-interval-ms", "N",
         "how often health rechecks that some shard serves (default 2000); the service reports SERVING only then"}},
   };
@@ -73,13 +85,33 @@ int Run(const std::vector<std::string>& argv) {
   coordinator::CoordinatorOptions options;
   options.max_message_mb = serve->max_message_mb;
   rpc::Readiness readiness;
+  std::chrono::milliseconds topology_poll{1000};
   for (const auto& [flag, field] : {std::pair{"default-deadline-ms", &options.default_deadline},
                                     std::pair{"attempt-timeout-ms", &options.attempt_timeout},
+                                    std::pair{"max-deadline-ms", &options.max_deadline},
+                                    std::pair{"shard-budget-ms", &options.shard_budget},
+                                    std::pair{"hedge-floor-ms", &options.hedge.floor},
+                                    std::pair{"topology-poll-ms", &topology_poll},
                                     std::pair{"readiness-interval-ms", &readiness.interval}}) {
     if (absl::Status st = ParseMillis(*args, flag, field); !st.ok()) return Fail(st.message(), 2);
   }
-  absl::StatusOr<Topology> topology = args->Has("topology") ? ReadTopologyFile(*args->Get("topology"))
-                                                            : TopologyFromFlags(args->GetAll("shard"));
+  options.hedge.enabled = !args->Has("no-hedge");
+  for (const auto& [flag, field] : {std::pair{"workers", &options.workers}, std::pair{"worker-queue", &options.worker_queue}}) {
+    if (std::optional<std::string> v = args->Get(flag); v && (!absl::SimpleAtoi(*v, field) || *field < 1 || *field > 4096)) {
+      return Fail(absl::StrCat("--", flag, " takes a whole number from 1 to 4096"), 2);
+    }
+  }
+  // The topology file's text, kept to notice when it changes.
+  std::string topology_text;
+  absl::StatusOr<Topology> topology = absl::InvalidArgumentError("no topology");
+  if (args->Has("topology")) {
+    absl::StatusOr<std::string> text = ReadFileToString(*args->Get("topology"), 1 << 20, "topology file");
+    if (!text.ok()) return Fail(text.status().message(), 2);
+    topology_text = *text;
+    topology = ParseTopology(topology_text, *args->Get("topology"));
+  } else {
+    topology = TopologyFromFlags(args->GetAll("shard"));
+  }
   if (!topology.ok()) return Fail(topology.status().message(), 2);
   absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());
@@ -95,6 +127,14 @@ int Run(const std::vector<std::string>& argv) {
                 DescribeTopology(*topology));
 
   coordinator::CoordinatorService service(&*library, *topology, std::move(options));
+  // Membership: a changed topology file is used without a restart.
+  std::unique_ptr<coordinator::TopologyWatcher> watcher;
+  if (args->Has("topology")) {
+    watcher = std::make_unique<coordinator::TopologyWatcher>(
+        *args->Get("topology"), topology_text, topology_poll,
+        [&service](const Topology& t) { return service.UpdateTopology(t); });
+    watcher->Start();
+  }
   // Ready while it can answer at all, if only partially: with one shard.
   readiness.ready = [&service] { return service.AnyShardServing(); };
   absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::MotionSearch::service_full_name()}}, &readiness);

@@ -1,6 +1,6 @@
 # What both servers share: building and running a grpc::Server (health,
 # reflection, port file, graceful SIGTERM) and the client channel settings.
-add_library(motionsearch_rpc STATIC serve.cc)
+add_library(motionsearch_rpc STATIC serve.cc raw_calls.cc)
 target_include_directories(motionsearch_rpc PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_rpc PUBLIC motionsearch_common motionsearch_args gRPC::grpc++ gRPC::grpc++_reflection)
 

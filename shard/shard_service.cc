@@ -15,6 +15,8 @@ namespace {
 
 // The most motions one ListMotions call returns.
 constexpr int kMaxListLimit = 100000;
+// Calls that may wait for a worker; more are refused (RESOURCE_EXHAUSTED).
+constexpr int kMaxQueuedCalls = 256;
 
 }  // namespace
 
@@ -36,7 +38,59 @@ absl::StatusOr<int> ShardFromHostname(const std::string& hostname, int num_shard
   return static_cast<int>(ordinal % num_shards);
 }
 
-ShardServiceImpl::ShardServiceImpl(LoadedShard shard) : shard_(std::move(shard)) {}
+ShardServiceImpl::ShardServiceImpl(LoadedShard shard)
+    : shard_(std::move(shard)), workers_(rpc::DefaultWorkerCount(), kMaxQueuedCalls) {
+  rpc::InstallProtobufLogFilter();
+}
+
+template <typename Request, typename Response>
+grpc::ServerUnaryReactor* ShardServiceImpl::Serve(grpc::CallbackServerContext* context,
+                                                  const grpc::ByteBuffer* raw_request, grpc::ByteBuffer* raw_response,
+                                                  grpc::Status (ShardServiceImpl::*body)(grpc::ServerContextBase*,
+                                                                                         const Request*, Response*),
+                                                  bool inline_body) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  auto request = std::make_shared<Request>();
+  if (absl::Status st = rpc::ParseRequest(*raw_request, request.get()); !st.ok()) {
+    reactor->Finish(wire::ToGrpcStatus(st));
+    return reactor;
+  }
+  auto run = [this, context, reactor, request, raw_response, body] {
+    Response response;
+    grpc::Status st = (this->*body)(context, request.get(), &response);
+    if (st.ok()) st = wire::ToGrpcStatus(rpc::SerializeResponse(response, raw_response));
+    reactor->Finish(st);
+  };
+  if (inline_body) {
+    run();
+  } else if (!workers_.TrySubmit(run)) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                 absl::StrCat("shard ", shard_number(), " is busy: ", kMaxQueuedCalls,
+                                              " calls already wait for its ", workers_.threads(), " workers")));
+  }
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* ShardServiceImpl::Search(grpc::CallbackServerContext* context,
+                                                   const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  return Serve(context, request, response, &ShardServiceImpl::DoSearch);
+}
+
+grpc::ServerUnaryReactor* ShardServiceImpl::GetMotion(grpc::CallbackServerContext* context,
+                                                      const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  return Serve(context, request, response, &ShardServiceImpl::DoGetMotion);
+}
+
+grpc::ServerUnaryReactor* ShardServiceImpl::ListMotions(grpc::CallbackServerContext* context,
+                                                        const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  return Serve(context, request, response, &ShardServiceImpl::DoListMotions);
+}
+
+// Cheap, and what readiness and status ask: answered at once, never queued.
+grpc::ServerUnaryReactor* ShardServiceImpl::GetInfo(grpc::CallbackServerContext* context,
+                                                    const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  return Serve(context, request, response, &ShardServiceImpl::DoGetInfo, /*inline_body=*/true);
+}
 
 absl::Status ShardServiceImpl::CheckLibrary(const std::string& requested) const {
   if (requested == library_id()) return absl::OkStatus();
@@ -44,7 +98,7 @@ absl::Status ShardServiceImpl::CheckLibrary(const std::string& requested) const 
                                                     ", but the request is for library '", requested, "'"));
 }
 
-grpc::Status ShardServiceImpl::Search(grpc::ServerContext* context, const v1::ShardSearchRequest* request,
+grpc::Status ShardServiceImpl::DoSearch(grpc::ServerContextBase* context, const v1::ShardSearchRequest* request,
                                       v1::ShardSearchResponse* response) {
   // A call that waited in the queue past its deadline is not worth scoring.
   if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "the caller gave up before scoring");
@@ -64,7 +118,7 @@ grpc::Status ShardServiceImpl::Search(grpc::ServerContext* context, const v1::Sh
   return grpc::Status::OK;
 }
 
-grpc::Status ShardServiceImpl::GetMotion(grpc::ServerContext*, const v1::ShardGetMotionRequest* request,
+grpc::Status ShardServiceImpl::DoGetMotion(grpc::ServerContextBase*, const v1::ShardGetMotionRequest* request,
                                          v1::Motion* response) {
   if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
   const EncodedMotion* m = shard_.searcher().FindMotion(request->id());
@@ -76,7 +130,7 @@ grpc::Status ShardServiceImpl::GetMotion(grpc::ServerContext*, const v1::ShardGe
   return grpc::Status::OK;
 }
 
-grpc::Status ShardServiceImpl::ListMotions(grpc::ServerContext*, const v1::ShardListMotionsRequest* request,
+grpc::Status ShardServiceImpl::DoListMotions(grpc::ServerContextBase*, const v1::ShardListMotionsRequest* request,
                                            v1::ShardListMotionsResponse* response) {
   if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
   if (request->limit() < 1 || request->limit() > kMaxListLimit) {
@@ -93,7 +147,7 @@ grpc::Status ShardServiceImpl::ListMotions(grpc::ServerContext*, const v1::Shard
   return grpc::Status::OK;
 }
 
-grpc::Status ShardServiceImpl::GetInfo(grpc::ServerContext*, const v1::ShardInfoRequest*, v1::ShardInfo* response) {
+grpc::Status ShardServiceImpl::DoGetInfo(grpc::ServerContextBase*, const v1::ShardInfoRequest*, v1::ShardInfo* response) {
   response->set_library_id(library_id());
   response->set_shard(shard_number());
   response->set_num_shards(num_shards());

@@ -5,6 +5,11 @@
 // checked before use (INVALID_ARGUMENT), so no request can index out of
 // bounds or exhaust memory.
 //
+// The methods are raw callback methods: a request that does not decode
+// answers INVALID_ARGUMENT with a message (rpc/raw_calls.h), and the Do*
+// bodies run on a pool of one worker per core (a full queue answers
+// RESOURCE_EXHAUSTED), GetInfo at once.
+//
 // Thread-safety: the service and the shard it serves are immutable after
 // construction; gRPC may call every method from many threads at once.
 #ifndef MOTIONSEARCH_SHARD_SHARD_SERVICE_H_
@@ -17,6 +22,7 @@
 #include "common/library/pattern_library.h"
 #include "common/search/searcher.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
+#include "rpc/raw_calls.h"
 
 namespace motionsearch {
 
@@ -36,18 +42,32 @@ absl::StatusOr<LoadedShard> LoadShardFromIndex(const std::string& dir, int shard
 // are replicas of shard k. InvalidArgument when the name ends in no number.
 absl::StatusOr<int> ShardFromHostname(const std::string& hostname, int num_shards);
 
-class ShardServiceImpl final : public v1::ShardService::Service {
+using ShardServiceRawBase = v1::ShardService::WithRawCallbackMethod_Search<
+    v1::ShardService::WithRawCallbackMethod_GetMotion<v1::ShardService::WithRawCallbackMethod_ListMotions<
+        v1::ShardService::WithRawCallbackMethod_GetInfo<v1::ShardService::Service>>>>;
+
+class ShardServiceImpl final : public ShardServiceRawBase {
  public:
   explicit ShardServiceImpl(LoadedShard shard);
 
-  grpc::Status Search(grpc::ServerContext* context, const v1::ShardSearchRequest* request,
-                      v1::ShardSearchResponse* response) override;
-  grpc::Status GetMotion(grpc::ServerContext* context, const v1::ShardGetMotionRequest* request,
-                         v1::Motion* response) override;
-  grpc::Status ListMotions(grpc::ServerContext* context, const v1::ShardListMotionsRequest* request,
-                           v1::ShardListMotionsResponse* response) override;
-  grpc::Status GetInfo(grpc::ServerContext* context, const v1::ShardInfoRequest* request,
-                       v1::ShardInfo* response) override;
+  grpc::ServerUnaryReactor* Search(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                   grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* GetMotion(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                      grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* ListMotions(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* GetInfo(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                    grpc::ByteBuffer* response) override;
+
+  // The methods' bodies, on parsed messages.
+  grpc::Status DoSearch(grpc::ServerContextBase* context, const v1::ShardSearchRequest* request,
+                        v1::ShardSearchResponse* response);
+  grpc::Status DoGetMotion(grpc::ServerContextBase* context, const v1::ShardGetMotionRequest* request,
+                           v1::Motion* response);
+  grpc::Status DoListMotions(grpc::ServerContextBase* context, const v1::ShardListMotionsRequest* request,
+                             v1::ShardListMotionsResponse* response);
+  grpc::Status DoGetInfo(grpc::ServerContextBase* context, const v1::ShardInfoRequest* request,
+                         v1::ShardInfo* response);
 
   const ShardSearcher& searcher() const { return shard_.searcher(); }
   const std::string& library_id() const { return shard_.library().id(); }
@@ -58,7 +78,18 @@ class ShardServiceImpl final : public v1::ShardService::Service {
   int shard_number() const { return shard_.searcher().shard().shard; }
   int num_shards() const { return shard_.searcher().shard().num_shards; }
 
+  // Parses the request, runs `body` (on a worker unless `inline_body`),
+  // answers.
+  template <typename Request, typename Response>
+  grpc::ServerUnaryReactor* Serve(grpc::CallbackServerContext* context, const grpc::ByteBuffer* raw_request,
+                                  grpc::ByteBuffer* raw_response,
+                                  grpc::Status (ShardServiceImpl::*body)(grpc::ServerContextBase*, const Request*,
+                                                                         Response*),
+                                  bool inline_body = false);
+
   LoadedShard shard_;
+  // Last: destroyed first, finishing what is queued.
+  rpc::WorkerPool workers_;
 };
 
 }  // namespace motionsearch

@@ -1,0 +1,86 @@
+#include "coordinator/replica_stats.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+
+namespace motionsearch::coordinator {
+
+void LatencyTracker::Record(Clock::duration latency) {
+  const int64_t ns = std::max<int64_t>(0, std::chrono::duration_cast<std::chrono::nanoseconds>(latency).count());
+  absl::MutexLock lock(&mu_);
+  ring_ns_[next_] = ns;
+  next_ = (next_ + 1) % kWindow;
+  count_ = std::min(count_ + 1, kWindow);
+  ewma_ns_ = total_ == 0 ? static_cast<double>(ns) : kEwmaWeight * ns + (1 - kEwmaWeight) * ewma_ns_;
+  ++total_;
+}
+
+std::optional<Clock::duration> LatencyTracker::P95() const {
+  std::vector<int64_t> sorted;
+  {
+    absl::MutexLock lock(&mu_);
+    if (count_ < kMinForP95) return std::nullopt;
+    sorted.assign(ring_ns_.begin(), ring_ns_.begin() + count_);
+  }
+  // The smallest latency at or above which 5% of the samples lie.
+  const size_t rank = (sorted.size() * 95 + 99) / 100 - 1;
+  std::nth_element(sorted.begin(), sorted.begin() + rank, sorted.end());
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::nanoseconds(sorted[rank]));
+}
+
+std::optional<Clock::duration> LatencyTracker::Ewma() const {
+  absl::MutexLock lock(&mu_);
+  if (total_ == 0) return std::nullopt;
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::nanoseconds(static_cast<int64_t>(ewma_ns_)));
+}
+
+int LatencyTracker::samples() const {
+  absl::MutexLock lock(&mu_);
+  return total_;
+}
+
+const char* ReplicaStateName(ReplicaState state) {
+  return state == ReplicaState::kServing ? "serving" : "failing";
+}
+
+std::string JsonQuote(const std::string& s) {
+  std::string out = "\"";
+  for (const char c : s) {
+    const unsigned char u = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\') {
+      absl::StrAppend(&out, "\\", std::string(1, c));
+    } else if (u < 0x20) {
+      absl::StrAppendFormat(&out, "\\u%04x", u);
+    } else {
+      out.push_back(c);
+    }
+  }
+  out.push_back('"');
+  return out;
+}
+
+std::string ReplicaStateLine(int shard, const std::string& replica, ReplicaState state, const absl::Status& reason) {
+  std::string line = absl::StrCat("{\"event\":\"replica_state\",\"shard\":", shard, ",\"replica\":", JsonQuote(replica),
+                                  ",\"state\":\"", ReplicaStateName(state), "\"");
+  if (!reason.ok()) {
+    // A reason is an error message: bounded, so a log line stays a line.
+    std::string why = absl::StrCat(absl::StatusCodeToString(reason.code()), ": ", reason.message());
+    if (why.size() > 300) why = why.substr(0, 300) + "...";
+    absl::StrAppend(&line, ",\"reason\":", JsonQuote(why));
+  }
+  line.push_back('}');
+  return line;
+}
+
+void LogReplicaObserver::OnStateChange(int shard, const std::string& replica, ReplicaState state,
+                                       const absl::Status& reason) {
+  const std::string line = ReplicaStateLine(shard, replica, state, reason) + "\n";
+  std::fwrite(line.data(), 1, line.size(), stderr);
+  std::fflush(stderr);
+}
+
+}  // namespace motionsearch::coordinator
