@@ -22,3 +22,12 @@ if(TARGET rpc_cluster_test)
     MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(rpc_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
+
+ms_add_test(resilience_test resilience_test.cc)
+if(TARGET resilience_test)
+  target_link_libraries(resilience_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth)
+  target_compile_definitions(resilience_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
+  add_dependencies(resilience_test motionsearch-shard motionsearch-coordinator)
+endif()
