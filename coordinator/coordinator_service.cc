@@ -1,6 +1,7 @@
 #include "coordinator/coordinator_service.h"
 
 #include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <set>
 
@@ -141,7 +142,14 @@ class CoordinatorService::CallBase : public grpc::ServerUnaryReactor {
     }
     if (in_flight) in_flight->Cancel();
   }
-  void OnDone() override { delete this; }
+  void OnDone() override { Release(); }
+
+  // Keeps the call alive past its Finish: held while a step still touches
+  // the call after starting shard calls whose answer may finish it at once.
+  void Hold() { refs_.fetch_add(1, std::memory_order_relaxed); }
+  void Release() {
+    if (refs_.fetch_sub(1, std::memory_order_acq_rel) == 1) delete this;
+  }
 
   // The shard calls now in flight, for OnCancel; cancelled at once when the
   // caller has already gone.
@@ -168,6 +176,7 @@ class CoordinatorService::CallBase : public grpc::ServerUnaryReactor {
  private:
   grpc::CallbackServerContext* const context_;
   grpc::ByteBuffer* const raw_response_;
+  std::atomic<int> refs_{1};  // gRPC's, released in OnDone
   absl::Mutex mu_;
   bool cancelled_ ABSL_GUARDED_BY(mu_) = false;
   std::shared_ptr<FanOut> fan_out_ ABSL_GUARDED_BY(mu_);
@@ -339,6 +348,7 @@ void CoordinatorService::SearchEncode(SearchCall* call) {
     return;
   }
   const ShardPool& pool = *call->scope.pool;
+  call->Hold();
   call->Track(StartCallsWithFailover<v1::ShardSearchRequest, v1::ShardSearchResponse>(
       AllShardOrders(pool), call->prepared.shard_request, &StartSearch, PolicyUntil(call->scope.deadlines.shards),
       FromListedShard(pool.num_shards()), [this, call](std::vector<CallResult<v1::ShardSearchResponse>> answers) {
@@ -347,6 +357,7 @@ void CoordinatorService::SearchEncode(SearchCall* call) {
                            call->response);
         });
       }));
+  call->Release();
 }
 
 absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::SearchRequest& request,
@@ -528,6 +539,7 @@ void CoordinatorService::ListStart(ListCall* call) {
     call->FinishWith(shard_request.status(), call->response);
     return;
   }
+  call->Hold();
   call->Track(StartCallsWithFailover<v1::ShardListMotionsRequest, v1::ShardListMotionsResponse>(
       AllShardOrders(*call->scope.pool), *shard_request, &StartListMotions, PolicyUntil(call->scope.deadlines.shards),
       nullptr, [this, call](std::vector<CallResult<v1::ShardListMotionsResponse>> results) {
@@ -536,6 +548,7 @@ void CoordinatorService::ListStart(ListCall* call) {
                            call->response);
         });
       }));
+  call->Release();
 }
 
 absl::StatusOr<std::shared_ptr<v1::ShardListMotionsRequest>> CoordinatorService::DoListMotions(
@@ -591,10 +604,12 @@ grpc::ServerUnaryReactor* CoordinatorService::GetMotion(grpc::CallbackServerCont
   }
   call->scope = ScopeOf(context);
   // No CPU work but the answer's serialization, done by gRPC's thread.
+  call->Hold();
   call->Track(StartFetchMotion(call->scope, call->request.id(), [call](absl::StatusOr<v1::Motion> motion) {
     if (motion.ok()) call->response = *std::move(motion);
     call->FinishWith(motion.status(), call->response);
   }));
+  call->Release();
   return call;
 }
 
@@ -609,10 +624,12 @@ grpc::ServerUnaryReactor* CoordinatorService::GetClusterStatus(grpc::CallbackSer
     return call;
   }
   call->scope = ScopeOf(context);
+  call->Hold();
   call->Track(StartClusterStatus(call->scope, [call](v1::ClusterStatus status) {
     call->response = std::move(status);
     call->FinishWith(absl::OkStatus(), call->response);
   }));
+  call->Release();
   return call;
 }
 

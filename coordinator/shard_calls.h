@@ -215,7 +215,7 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     // Outside the lock: gRPC may run the attempt's callback on this thread.
     // Contexts live as long as this call; cancelling a finished call is allowed.
     for (grpc::ClientContext* c : in_flight) c->TryCancel();
-    hedge_alarm_.Cancel();
+    CancelHedge();
   }
 
  private:
@@ -258,10 +258,20 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     // A weak pointer: the alarm keeps its callback until it is destroyed,
     // and the call owns the alarm.
     std::weak_ptr<FailoverCall> weak = this->shared_from_this();
+    // Set and Cancel may come from two threads (this one and the first
+    // answer's): one at a time, and no Set after a Cancel.
+    absl::MutexLock lock(&alarm_mu_);
+    if (alarm_cancelled_) return;
     hedge_alarm_.Set(at, [weak](bool fired) {
       if (!fired) return;
       if (std::shared_ptr<FailoverCall> self = weak.lock()) self->Hedge();
     });
+  }
+
+  void CancelHedge() {
+    absl::MutexLock lock(&alarm_mu_);
+    alarm_cancelled_ = true;
+    hedge_alarm_.Cancel();
   }
 
   void Hedge() {
@@ -322,7 +332,7 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     if (next != nullptr) Send(next);
     if (result) {
       for (grpc::ClientContext* c : to_cancel) c->TryCancel();
-      hedge_alarm_.Cancel();
+      CancelHedge();
       done_(*std::move(result));
     }
   }
@@ -357,7 +367,9 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
   const AcceptFn<Response> accept_;
   const DoneFn done_;
   Clock::time_point shard_deadline_;
-  grpc::Alarm hedge_alarm_;
+  absl::Mutex alarm_mu_;
+  bool alarm_cancelled_ ABSL_GUARDED_BY(alarm_mu_) = false;
+  grpc::Alarm hedge_alarm_ ABSL_GUARDED_BY(alarm_mu_);
 
   absl::Mutex mu_;
   std::vector<std::unique_ptr<Attempt>> attempts_ ABSL_GUARDED_BY(mu_);
