@@ -8,3 +8,8 @@ ms_add_test(serve_test serve_test.cc)
 if(TARGET serve_test)
   target_link_libraries(serve_test PRIVATE motionsearch_rpc)
 endif()
+
+ms_add_test(raw_calls_test raw_calls_test.cc)
+if(TARGET raw_calls_test)
+  target_link_libraries(raw_calls_test PRIVATE motionsearch_rpc motionsearch_proto)
+endif()
