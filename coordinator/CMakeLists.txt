@@ -8,7 +8,7 @@ target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto
 add_executable(motionsearch-coordinator main.cc)
 target_link_libraries(motionsearch-coordinator PRIVATE motionsearch_coordinator_service)
 
-ms_add_test(coordinator_test topology_test.cc shard_calls_test.cc replica_stats_test.cc)
+ms_add_test(coordinator_test topology_test.cc topology_watcher_test.cc shard_calls_test.cc replica_stats_test.cc)
 if(TARGET coordinator_test)
   target_link_libraries(coordinator_test PRIVATE motionsearch_coordinator_service)
 endif()

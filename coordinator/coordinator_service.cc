@@ -216,7 +216,8 @@ CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topo
                                        CoordinatorOptions options)
     : library_(library),
       options_(std::move(options)),
-      observer_(options_.observer != nullptr ? options_.observer : &log_observer_),
+      observers_({&log_observer_, options_.observer}),
+      observer_(&observers_),
       pool_(std::make_shared<ShardPool>(topology, options_.max_message_mb, observer_)),
       workers_(std::make_unique<rpc::WorkerPool>(options_.workers > 0 ? options_.workers : rpc::DefaultWorkerCount(),
                                                  options_.worker_queue)) {
@@ -326,17 +327,22 @@ void CoordinatorService::SearchStart(SearchCall* call) {
   pending->left = ids.size();
   // Every fetch's slot exists before any answer comes, so no map rehash races.
   for (const std::string& id : ids) call->prefetched.emplace(id, absl::UnknownError("not fetched"));
+  // Tracked as one, so that a caller who goes away cancels them all.
+  auto fetches = std::make_shared<FanOutGroup>();
+  call->Hold();
+  call->Track(fetches);
   for (const std::string& id : ids) {
     absl::StatusOr<v1::Motion>* slot = &call->prefetched.at(id);
-    StartFetchMotion(call->scope, id, [this, call, pending, slot](absl::StatusOr<v1::Motion> m) {
+    fetches->Add(StartFetchMotion(call->scope, id, [this, call, pending, slot](absl::StatusOr<v1::Motion> m) {
       *slot = std::move(m);
       {
         absl::MutexLock lock(&pending->mu);
         if (--pending->left > 0) return;
       }
       workers_->Submit([this, call] { SearchEncode(call); });
-    });
+    }));
   }
+  call->Release();
 }
 
 // On a worker: encodes, then fans out; the last shard's answer hands the
@@ -603,11 +609,14 @@ grpc::ServerUnaryReactor* CoordinatorService::GetMotion(grpc::CallbackServerCont
     return call;
   }
   call->scope = ScopeOf(context);
-  // No CPU work but the answer's serialization, done by gRPC's thread.
+  // No CPU work but the answer's serialization (a take's features may be
+  // megabytes): on a worker, never refused once the call is taken.
   call->Hold();
-  call->Track(StartFetchMotion(call->scope, call->request.id(), [call](absl::StatusOr<v1::Motion> motion) {
-    if (motion.ok()) call->response = *std::move(motion);
-    call->FinishWith(motion.status(), call->response);
+  call->Track(StartFetchMotion(call->scope, call->request.id(), [this, call](absl::StatusOr<v1::Motion> motion) {
+    workers_->Submit([call, motion = std::move(motion)]() mutable {
+      if (motion.ok()) call->response = *std::move(motion);
+      call->FinishWith(motion.status(), call->response);
+    });
   }));
   call->Release();
   return call;

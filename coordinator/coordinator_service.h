@@ -52,7 +52,10 @@ struct CoordinatorOptions {
   HedgePolicy hedge;
   int workers = 0;        // CPU workers; 0: one per core
   int worker_queue = 64;  // calls that may wait for a worker; more: RESOURCE_EXHAUSTED
-  ReplicaObserver* observer = nullptr;  // replica state and answers; null: JSON lines on stderr
+  // Also told of replica state changes and every shard answer (e.g. for
+  // metrics), besides the JSON state lines on stderr; may be null; must
+  // outlive the service.
+  ReplicaObserver* observer = nullptr;
   int max_message_mb = 64;
   std::vector<RigMap> rig_maps;  // --rig-map, tried after a request's own rig_maps
   // For the match constants a request leaves unset: the index's defaults.
@@ -171,6 +174,7 @@ class CoordinatorService final : public MotionSearchRawBase {
   const PatternLibrary* library_;
   const CoordinatorOptions options_;
   LogReplicaObserver log_observer_;
+  ReplicaObservers observers_;  // the log, then options_.observer
   ReplicaObserver* const observer_;
   mutable absl::Mutex pool_mu_;
   std::shared_ptr<const ShardPool> pool_ ABSL_GUARDED_BY(pool_mu_);

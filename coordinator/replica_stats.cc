@@ -83,4 +83,20 @@ void LogReplicaObserver::OnStateChange(int shard, const std::string& replica, Re
   std::fflush(stderr);
 }
 
+ReplicaObservers::ReplicaObservers(std::vector<ReplicaObserver*> observers) {
+  for (ReplicaObserver* o : observers) {
+    if (o != nullptr) observers_.push_back(o);
+  }
+}
+
+void ReplicaObservers::OnStateChange(int shard, const std::string& replica, ReplicaState state,
+                                     const absl::Status& reason) {
+  for (ReplicaObserver* o : observers_) o->OnStateChange(shard, replica, state, reason);
+}
+
+void ReplicaObservers::OnAnswer(int shard, const std::string& replica, Clock::duration latency,
+                                const absl::Status& status) {
+  for (ReplicaObserver* o : observers_) o->OnAnswer(shard, replica, latency, status);
+}
+
 }  // namespace motionsearch::coordinator

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
@@ -66,6 +67,17 @@ class LogReplicaObserver : public ReplicaObserver {
  public:
   void OnStateChange(int shard, const std::string& replica, ReplicaState state, const absl::Status& reason) override;
   void OnAnswer(int, const std::string&, Clock::duration, const absl::Status&) override {}
+};
+
+// Passes every event to each of `observers` (not owned; nulls skipped), in order.
+class ReplicaObservers : public ReplicaObserver {
+ public:
+  explicit ReplicaObservers(std::vector<ReplicaObserver*> observers);
+  void OnStateChange(int shard, const std::string& replica, ReplicaState state, const absl::Status& reason) override;
+  void OnAnswer(int shard, const std::string& replica, Clock::duration latency, const absl::Status& status) override;
+
+ private:
+  std::vector<ReplicaObserver*> observers_;
 };
 
 // The JSON line LogReplicaObserver writes (without the newline).

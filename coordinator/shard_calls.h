@@ -417,6 +417,34 @@ class FanOut {
   virtual void Cancel() = 0;
 };
 
+// Several fan-outs as one; one added after Cancel is cancelled at once.
+class FanOutGroup : public FanOut {
+ public:
+  void Add(std::shared_ptr<FanOut> fan_out) {
+    bool cancelled = false;
+    {
+      absl::MutexLock lock(&mu_);
+      members_.push_back(fan_out);
+      cancelled = cancelled_;
+    }
+    if (cancelled) fan_out->Cancel();
+  }
+  void Cancel() override {
+    std::vector<std::shared_ptr<FanOut>> members;
+    {
+      absl::MutexLock lock(&mu_);
+      cancelled_ = true;
+      members = members_;
+    }
+    for (auto& m : members) m->Cancel();
+  }
+
+ private:
+  absl::Mutex mu_;
+  bool cancelled_ ABSL_GUARDED_BY(mu_) = false;
+  std::vector<std::shared_ptr<FanOut>> members_ ABSL_GUARDED_BY(mu_);
+};
+
 namespace internal {
 template <typename Request, typename Response>
 class FanOutOf : public FanOut {

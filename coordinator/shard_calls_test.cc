@@ -1,5 +1,10 @@
 #include "coordinator/shard_calls.h"
 
+#include <grpcpp/security/server_credentials.h>
+#include <grpcpp/server_builder.h>
+
+#include <thread>
+
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
@@ -62,6 +67,147 @@ TEST(CallWithFailoverTest, APassedDeadlineTriesNothing) {
     EXPECT_EQ(r.status.code(), absl::StatusCode::kDeadlineExceeded);
     EXPECT_THAT(r.status.message(), ::testing::HasSubstr("no replica could be tried before the deadline"));
   }
+}
+
+// A ShardService whose GetInfo answers at once, or never (until released):
+// a hung server behind a live connection, as a SIGSTOPped shard looks.
+class TestShard final : public v1::ShardService::CallbackService {
+ public:
+  explicit TestShard(bool hang) : hang_(hang) {
+    grpc::ServerBuilder builder;
+    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port_);
+    builder.RegisterService(this);
+    server_ = builder.BuildAndStart();
+  }
+  ~TestShard() override {
+    {
+      absl::MutexLock lock(&mu_);
+      for (grpc::ServerUnaryReactor* r : held_) r->Finish(grpc::Status::CANCELLED);
+      held_.clear();
+    }
+    server_->Shutdown(std::chrono::system_clock::now());
+  }
+  std::string address() const { return absl::StrCat("127.0.0.1:", port_); }
+
+  grpc::ServerUnaryReactor* GetInfo(grpc::CallbackServerContext* context, const v1::ShardInfoRequest*,
+                                    v1::ShardInfo* response) override {
+    grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+    if (!hang_) {
+      response->set_num_motions(7);
+      reactor->Finish(grpc::Status::OK);
+      return reactor;
+    }
+    absl::MutexLock lock(&mu_);
+    held_.push_back(reactor);
+    return reactor;
+  }
+
+ private:
+  const bool hang_;
+  int port_ = 0;
+  std::unique_ptr<grpc::Server> server_;
+  absl::Mutex mu_;
+  std::vector<grpc::ServerUnaryReactor*> held_ ABSL_GUARDED_BY(mu_);
+};
+
+TEST(CallWithFailoverTest, AHungSingleReplicaCostsItsBudgetNotTheDeadline) {
+  TestShard hung(/*hang=*/true);
+  Topology t;
+  t.shards = {{hung.address()}};
+  ShardPool pool(t, 4);
+  CallPolicy policy;
+  policy.deadline = Clock::now() + std::chrono::seconds(20);
+  policy.shard_budget = std::chrono::milliseconds(300);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<CallResult<v1::ShardInfo>> results = CallWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
+      {pool.AttemptOrder(0)}, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy, nullptr, nullptr);
+  ASSERT_EQ(results.size(), 1u);
+  EXPECT_EQ(results[0].status.code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_THAT(std::string(results[0].status.message()),
+              ::testing::StartsWith("no answer within the shard budget (300 ms): " + hung.address()));
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));  // 20 s without the budget
+}
+
+TEST(CallWithFailoverTest, StartCallsWithFailoverCallsBackWithoutAWaitingThread) {
+  TestShard hung(/*hang=*/true);
+  Topology t;
+  t.shards = {{hung.address()}, {"127.0.0.1:1"}};
+  ShardPool pool(t, 4);
+  CallPolicy policy;
+  policy.deadline = Clock::now() + std::chrono::seconds(20);
+  policy.shard_budget = std::chrono::milliseconds(300);
+  absl::Notification done;
+  std::vector<CallResult<v1::ShardInfo>> got;
+  std::shared_ptr<FanOut> calls = StartCallsWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
+      {pool.AttemptOrder(0), pool.AttemptOrder(1)}, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy,
+      nullptr, [&](std::vector<CallResult<v1::ShardInfo>> r) {
+        got = std::move(r);
+        done.Notify();
+      });
+  ASSERT_TRUE(done.WaitForNotificationWithTimeout(absl::Seconds(5)));
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].status.code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_EQ(got[1].status.code(), absl::StatusCode::kUnavailable);
+}
+
+TEST(CallWithFailoverTest, AHedgeToTheNextReplicaAnswersForAHungFirstOne) {
+  TestShard hung(/*hang=*/true), fast(/*hang=*/false);
+  auto first = std::make_shared<Replica>(hung.address(), 0, 4);
+  auto second = std::make_shared<Replica>(fast.address(), 0, 4);
+  CallPolicy policy;
+  policy.deadline = Clock::now() + std::chrono::seconds(20);
+  policy.attempt_timeout = std::chrono::seconds(10);  // failover alone would wait this long
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<CallResult<v1::ShardInfo>> results = CallWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
+      {{first, second}}, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy, nullptr, nullptr);
+  ASSERT_TRUE(results[0].status.ok()) << results[0].status;
+  EXPECT_EQ(results[0].replica, fast.address());
+  EXPECT_EQ(results[0].response.num_motions(), 7);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));
+  // The loser counts as at least as slow as the hedge delay (once its
+  // cancellation comes back, which may be just after the answer); the winner answered.
+  for (int i = 0; i < 200 && first->latency().samples() == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(first->latency().samples(), 1);
+  EXPECT_EQ(second->latency().samples(), 1);
+  EXPECT_GE(*first->latency().Ewma(), Clock::duration(policy.hedge.unknown));
+}
+
+TEST(CallWithFailoverTest, WithoutHedgingAHungFirstReplicaCostsTheAttemptTimeout) {
+  TestShard hung(/*hang=*/true), fast(/*hang=*/false);
+  auto first = std::make_shared<Replica>(hung.address(), 0, 4);
+  auto second = std::make_shared<Replica>(fast.address(), 0, 4);
+  CallPolicy policy;
+  policy.deadline = Clock::now() + std::chrono::seconds(20);
+  policy.attempt_timeout = std::chrono::milliseconds(400);
+  policy.hedge.enabled = false;
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<CallResult<v1::ShardInfo>> results = CallWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
+      {{first, second}}, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy, nullptr, nullptr);
+  ASSERT_TRUE(results[0].status.ok()) << results[0].status;
+  EXPECT_EQ(results[0].replica, fast.address());
+  EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(400));
+  EXPECT_TRUE(first->failing());
+}
+
+TEST(CallWithFailoverTest, CancelEndsTheCallsAtOnce) {
+  TestShard hung(/*hang=*/true);
+  Topology t;
+  t.shards = {{hung.address()}};
+  ShardPool pool(t, 4);
+  CallPolicy policy;
+  policy.deadline = Clock::now() + std::chrono::seconds(20);
+  absl::Notification done;
+  absl::Status status;
+  std::shared_ptr<FanOut> calls = StartCallsWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
+      {pool.AttemptOrder(0)}, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy, nullptr,
+      [&](std::vector<CallResult<v1::ShardInfo>> r) {
+        status = r[0].status;
+        done.Notify();
+      });
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  calls->Cancel();
+  ASSERT_TRUE(done.WaitForNotificationWithTimeout(absl::Seconds(5)));
+  EXPECT_EQ(status.code(), absl::StatusCode::kCancelled);
 }
 
 }  // namespace
