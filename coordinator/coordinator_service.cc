@@ -290,12 +290,17 @@ absl::StatusOr<std::vector<RigMap>> CoordinatorService::RigMapsFor(const v1::Sea
 template <typename Call>
 grpc::ServerUnaryReactor* CoordinatorService::Begin(Call* call, const grpc::ByteBuffer& raw,
                                                     void (CoordinatorService::*step)(Call*)) {
-  if (absl::Status st = rpc::ParseRequest(raw, &call->request); !st.ok()) {
-    call->FinishWith(st, call->response);
-    return call;
-  }
   call->scope = ScopeOf(call->context());
-  if (!workers_->TrySubmit([this, call, step] { (this->*step)(call); })) {
+  // Parsed on the worker too: a request of many megabytes must not hold
+  // gRPC's few callback threads. `raw` lives until the call finishes.
+  const grpc::ByteBuffer* bytes = &raw;
+  if (!workers_->TrySubmit([this, call, bytes, step] {
+        if (absl::Status st = rpc::ParseRequest(*bytes, &call->request); !st.ok()) {
+          call->FinishWith(st, call->response);
+          return;
+        }
+        (this->*step)(call);
+      })) {
     call->FinishWith(absl::ResourceExhaustedError(absl::StrCat(
                          "the coordinator is busy: ", workers_->max_queued(), " calls already wait for its ",
                          workers_->threads(), " workers (--workers, --worker-queue); retry later")),

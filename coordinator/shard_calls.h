@@ -36,7 +36,6 @@
 #include <string>
 #include <vector>
 
-#include <grpcpp/alarm.h>
 #include <grpcpp/client_context.h>
 #include <grpcpp/server_context.h>
 
@@ -47,6 +46,7 @@
 #include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
 #include "coordinator/replica_stats.h"
+#include "coordinator/timer_thread.h"
 #include "coordinator/topology.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
 #include "proto/wire.h"
@@ -215,7 +215,6 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     // Outside the lock: gRPC may run the attempt's callback on this thread.
     // Contexts live as long as this call; cancelling a finished call is allowed.
     for (grpc::ClientContext* c : in_flight) c->TryCancel();
-    CancelHedge();
   }
 
  private:
@@ -255,23 +254,11 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     if (!policy_.hedge.enabled || order_.size() < 2) return;
     const Clock::time_point at = Clock::now() + HedgeDelay(first, policy_.hedge);
     if (at >= shard_deadline_) return;
-    // A weak pointer: the alarm keeps its callback until it is destroyed,
-    // and the call owns the alarm.
+    // A weak pointer: a finished call need not wait for its timer.
     std::weak_ptr<FailoverCall> weak = this->shared_from_this();
-    // Set and Cancel may come from two threads (this one and the first
-    // answer's): one at a time, and no Set after a Cancel.
-    absl::MutexLock lock(&alarm_mu_);
-    if (alarm_cancelled_) return;
-    hedge_alarm_.Set(at, [weak](bool fired) {
-      if (!fired) return;
+    TimerThread::Shared().At(at, [weak] {
       if (std::shared_ptr<FailoverCall> self = weak.lock()) self->Hedge();
     });
-  }
-
-  void CancelHedge() {
-    absl::MutexLock lock(&alarm_mu_);
-    alarm_cancelled_ = true;
-    hedge_alarm_.Cancel();
   }
 
   void Hedge() {
@@ -332,7 +319,6 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     if (next != nullptr) Send(next);
     if (result) {
       for (grpc::ClientContext* c : to_cancel) c->TryCancel();
-      CancelHedge();
       done_(*std::move(result));
     }
   }
@@ -367,9 +353,6 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
   const AcceptFn<Response> accept_;
   const DoneFn done_;
   Clock::time_point shard_deadline_;
-  absl::Mutex alarm_mu_;
-  bool alarm_cancelled_ ABSL_GUARDED_BY(alarm_mu_) = false;
-  grpc::Alarm hedge_alarm_ ABSL_GUARDED_BY(alarm_mu_);
 
   absl::Mutex mu_;
   std::vector<std::unique_ptr<Attempt>> attempts_ ABSL_GUARDED_BY(mu_);

@@ -110,6 +110,19 @@ class TestShard final : public v1::ShardService::CallbackService {
   std::vector<grpc::ServerUnaryReactor*> held_ ABSL_GUARDED_BY(mu_);
 };
 
+// gRPC 1.51 runs callbacks on a process-wide completion queue that lives
+// while some server or channel uses it; destroyed and recreated between
+// tests, from inside a callback that drops the last channel, it aborts. A
+// server for the whole test program keeps it (as a real coordinator's own
+// server does).
+class KeepCallbackQueue : public ::testing::Environment {
+ public:
+  // Never deleted: it must outlive every channel, also those gRPC releases at exit.
+  void SetUp() override { new TestShard(/*hang=*/false); }
+};
+const ::testing::Environment* const keep_callback_queue =
+    ::testing::AddGlobalTestEnvironment(new KeepCallbackQueue);
+
 TEST(CallWithFailoverTest, AHungSingleReplicaCostsItsBudgetNotTheDeadline) {
   TestShard hung(/*hang=*/true);
   Topology t;
