@@ -5,9 +5,14 @@
 // undecodable requests answer INVALID_ARGUMENT, a caller who cancels frees
 // the call, and a deadline past the cap is cut. Every bound is generous:
 // the shared CI machine is slow, the failures tested are seconds long.
+#include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <map>
 #include <filesystem>
 #include <fstream>
+#include <random>
+#include <set>
 #include <thread>
 
 #include <grpcpp/client_context.h>
@@ -16,6 +21,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
@@ -392,6 +398,113 @@ TEST_F(ResilienceTest, ADeadlineBeyondTheCapIsCut) {
   EXPECT_THAT(response.shard_errors(0), StartsWith("shard 2: DEADLINE_EXCEEDED"));
   ExpectHits(response, Expected({0, 1, 3}));
   cluster_->replica(2).Resume();
+}
+
+// A few seconds of four clients against replicas stopped and resumed at
+// random: every answer is whole and right, or partial and equal to the
+// answering shards' merge, or a clean DEADLINE_EXCEEDED / UNAVAILABLE;
+// never wrong, never a hang, and the coordinator survives.
+TEST_F(ResilienceTest, ClientsAgainstReplicasStoppedAtRandomGetRightOrPartialAnswers) {
+  StartCluster({1, 2, 1, 2}, {"--shard-budget-ms", "400", "--attempt-timeout-ms", "300"});
+  std::vector<std::pair<int, int>> replicas = {{0, 0}, {1, 0}, {1, 1}, {2, 0}, {3, 0}, {3, 1}};
+  std::map<std::set<int>, std::vector<SearchHit>> expected;  // by the shards that answered
+  absl::Mutex mu;
+  std::vector<std::string> problems;
+  std::atomic<int> answers{0}, partial{0}, errors{0};
+  std::atomic<bool> stop{false};
+  auto client = [&](int seed) {
+    std::mt19937 rng(seed);
+    while (!stop.load()) {
+      const Clock::time_point start = Clock::now();
+      if (rng() % 4 == 0) {
+        v1::ListMotionsRequest request;
+        v1::ListMotionsResponse response;
+        grpc::ClientContext context;
+        context.set_deadline(std::chrono::system_clock::now() + milliseconds(5000));
+        grpc::Status st = stub_->ListMotions(&context, request, &response);
+        if (!st.ok() && st.error_code() != grpc::StatusCode::UNAVAILABLE &&
+            st.error_code() != grpc::StatusCode::DEADLINE_EXCEEDED) {
+          absl::MutexLock lock(&mu);
+          problems.push_back(absl::StrCat("ListMotions: ", st.error_code(), " ", st.error_message()));
+        }
+        continue;
+      }
+      v1::SearchResponse response;
+      grpc::Status st = Search(UploadRequest(), &response, milliseconds(5000));
+      if (Clock::now() - start > milliseconds(4000)) {
+        absl::MutexLock lock(&mu);
+        problems.push_back("an upload took more than 4 s with a 400 ms shard budget");
+      }
+      if (!st.ok()) {
+        ++errors;
+        if (st.error_code() != grpc::StatusCode::UNAVAILABLE && st.error_code() != grpc::StatusCode::DEADLINE_EXCEEDED) {
+          absl::MutexLock lock(&mu);
+          problems.push_back(absl::StrCat("Search: ", st.error_code(), " ", st.error_message()));
+        }
+        continue;
+      }
+      std::set<int> answered = {0, 1, 2, 3};
+      for (const std::string& e : response.shard_errors()) {
+        for (int s = 0; s < kShards; ++s) {
+          if (absl::StartsWith(e, absl::StrCat("shard ", s, ":"))) answered.erase(s);
+        }
+      }
+      if (response.partial() != (answered.size() < kShards) || response.shards_answered() != static_cast<int>(answered.size())) {
+        absl::MutexLock lock(&mu);
+        problems.push_back(absl::StrCat("partial flags disagree: ", absl::StrJoin(response.shard_errors(), "; ")));
+        continue;
+      }
+      std::vector<SearchHit> want;
+      {
+        absl::MutexLock lock(&mu);
+        auto it = expected.find(answered);
+        if (it == expected.end()) {
+          it = expected.emplace(answered, Expected(std::vector<int>(answered.begin(), answered.end()))).first;
+        }
+        want = it->second;
+      }
+      bool same = response.hits_size() == static_cast<int>(want.size());
+      for (int i = 0; same && i < response.hits_size(); ++i) {
+        same = response.hits(i).motion_id() == want[i].motion_id && response.hits(i).score() == want[i].score;
+      }
+      if (!same) {
+        absl::MutexLock lock(&mu);
+        problems.push_back(absl::StrCat("a ranking that is not the merge of shards ", absl::StrJoin(answered, ",")));
+      }
+      ++answers;
+      if (response.partial()) ++partial;
+    }
+  };
+  std::vector<std::thread> clients;
+  for (int c = 0; c < 4; ++c) clients.emplace_back(client, 100 + c);
+  std::mt19937 chaos(7);
+  std::set<std::pair<int, int>> paused;
+  const Clock::time_point until = Clock::now() + milliseconds(6000);
+  while (Clock::now() < until) {
+    const auto& r = replicas[chaos() % replicas.size()];
+    if (paused.count(r)) {
+      cluster_->replica(r.first, r.second).Resume();
+      paused.erase(r);
+    } else {
+      cluster_->replica(r.first, r.second).Pause();
+      paused.insert(r);
+    }
+    std::this_thread::sleep_for(milliseconds(250));
+  }
+  for (const auto& r : paused) cluster_->replica(r.first, r.second).Resume();
+  stop = true;
+  for (std::thread& t : clients) t.join();
+  EXPECT_THAT(problems, ::testing::IsEmpty());
+  EXPECT_GT(answers.load(), 8);
+  EXPECT_TRUE(cluster_->coordinator().running());
+  // Whole again once every replica runs.
+  bool whole = false;
+  for (int i = 0; i < 50 && !whole; ++i) {
+    v1::SearchResponse response;
+    whole = Search(UploadRequest(), &response).ok() && !response.partial();
+  }
+  EXPECT_TRUE(whole);
+  std::printf("stress: %d answers (%d partial), %d clean errors\n", answers.load(), partial.load(), errors.load());
 }
 
 }  // namespace
