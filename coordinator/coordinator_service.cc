@@ -302,8 +302,9 @@ grpc::ServerUnaryReactor* CoordinatorService::Begin(Call* call, const grpc::Byte
         (this->*step)(call);
       })) {
     call->FinishWith(absl::ResourceExhaustedError(absl::StrCat(
-                         "the coordinator is busy: ", workers_->max_queued(), " calls already wait for its ",
-                         workers_->threads(), " workers (--workers, --worker-queue); retry later")),
+                         "the coordinator is busy: its ", workers_->threads(), " workers and the ",
+                         workers_->max_queued(), " places in their queue are all taken (--workers, --worker-queue); "
+                         "retry later")),
                      call->response);
   }
   return call;

@@ -65,8 +65,9 @@ grpc::ServerUnaryReactor* ShardServiceImpl::Serve(grpc::CallbackServerContext* c
     run();
   } else if (!workers_.TrySubmit(run)) {
     reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                                 absl::StrCat("shard ", shard_number(), " is busy: ", kMaxQueuedCalls,
-                                              " calls already wait for its ", workers_.threads(), " workers")));
+                                 absl::StrCat("shard ", shard_number(), " is busy: its ", workers_.threads(),
+                                              " workers and the ", kMaxQueuedCalls,
+                                              " places in their queue are all taken")));
   }
   return reactor;
 }

@@ -384,6 +384,34 @@ TEST_F(ResilienceTest, CancelledCallsEndAndTheCoordinatorKeepsAnswering) {
   EXPECT_TRUE(cluster_->coordinator().running());
 }
 
+// More calls at once than the workers and their queue take: the rest are
+// refused at once, saying why, and the ones taken are answered right.
+TEST_F(ResilienceTest, AFullWorkerQueueAnswersResourceExhausted) {
+  StartCluster({}, {"--workers", "1", "--worker-queue", "1"});
+  const std::vector<SearchHit> all = Expected({0, 1, 2, 3});
+  constexpr int kCallers = 12;
+  std::vector<grpc::Status> results(kCallers);
+  std::vector<v1::SearchResponse> responses(kCallers);
+  std::vector<std::thread> callers;
+  const v1::SearchRequest request = UploadRequest();
+  for (int i = 0; i < kCallers; ++i) {
+    callers.emplace_back([&, i] { results[i] = Search(request, &responses[i]); });
+  }
+  for (std::thread& t : callers) t.join();
+  int refused = 0;
+  for (int i = 0; i < kCallers; ++i) {
+    if (results[i].error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) {
+      ++refused;
+      EXPECT_THAT(results[i].error_message(), HasSubstr("the coordinator is busy: its 1 workers and the 1 places in their queue are all taken"));
+    } else {
+      ASSERT_TRUE(results[i].ok()) << results[i].error_message();
+      ExpectHits(responses[i], all);
+    }
+  }
+  EXPECT_GT(refused, 0);
+  EXPECT_LT(refused, kCallers);
+}
+
 // A caller's deadline longer than --max-deadline-ms is cut to it.
 TEST_F(ResilienceTest, ADeadlineBeyondTheCapIsCut) {
   StartCluster({}, {"--max-deadline-ms", "1500", "--shard-budget-ms", "60000"});
