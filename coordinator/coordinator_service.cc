@@ -238,7 +238,14 @@ absl::Status CoordinatorService::UpdateTopology(const Topology& topology) {
                                                       " shards, the index ", pool_->num_shards(),
                                                       ": refused (a new shard count needs a new index and a restart)"));
   }
-  pool_ = std::make_shared<ShardPool>(topology, options_.max_message_mb, observer_, pool_.get());
+  auto next = std::make_shared<ShardPool>(topology, options_.max_message_mb, observer_, pool_.get());
+  for (int s = 0; s < pool_->num_shards(); ++s) {
+    for (const std::shared_ptr<Replica>& old : pool_->replicas(s)) {
+      const auto& kept = next->replicas(s);
+      if (std::find(kept.begin(), kept.end(), old) == kept.end()) observer_->OnReplicaRemoved(s, old->address());
+    }
+  }
+  pool_ = std::move(next);
   return absl::OkStatus();
 }
 
@@ -301,6 +308,7 @@ grpc::ServerUnaryReactor* CoordinatorService::Begin(Call* call, const grpc::Byte
         }
         (this->*step)(call);
       })) {
+    observer_->OnRefused("workers_busy");
     call->FinishWith(absl::ResourceExhaustedError(absl::StrCat(
                          "the coordinator is busy: its ", workers_->threads(), " workers and the ",
                          workers_->max_queued(), " places in their queue are all taken (--workers, --worker-queue); "
@@ -406,6 +414,7 @@ absl::Status CoordinatorService::FinishSearch(const CallScope& scope, const v1::
                                                " of ", response->shards_total(), " shards did not answer: ",
                                                absl::StrJoin(response->shard_errors(), "; ")));
   }
+  if (response->partial()) observer_->OnPartialAnswer();
   response->set_library_id(library_->id());
   wire::ToWire(options->match, response->mutable_match());
   return absl::OkStatus();
@@ -600,6 +609,7 @@ absl::Status CoordinatorService::FinishListMotions(const CallScope& scope, const
   for (v1::MotionInfo& m : motions) *response->add_motions() = std::move(m);
   response->set_next_page_token(more ? response->motions(page_size - 1).id() : "");
   response->set_partial(!errors.empty());
+  if (response->partial()) observer_->OnPartialAnswer();
   return absl::OkStatus();
 }
 

@@ -99,4 +99,24 @@ void ReplicaObservers::OnAnswer(int shard, const std::string& replica, Clock::du
   for (ReplicaObserver* o : observers_) o->OnAnswer(shard, replica, latency, status);
 }
 
+void ReplicaObservers::OnShardDone(int shard, const absl::Status& status, Clock::duration elapsed, bool over_budget) {
+  for (ReplicaObserver* o : observers_) o->OnShardDone(shard, status, elapsed, over_budget);
+}
+
+void ReplicaObservers::OnHedge(int shard, const std::string& replica) {
+  for (ReplicaObserver* o : observers_) o->OnHedge(shard, replica);
+}
+
+void ReplicaObservers::OnReplicaRemoved(int shard, const std::string& replica) {
+  for (ReplicaObserver* o : observers_) o->OnReplicaRemoved(shard, replica);
+}
+
+void ReplicaObservers::OnPartialAnswer() {
+  for (ReplicaObserver* o : observers_) o->OnPartialAnswer();
+}
+
+void ReplicaObservers::OnRefused(const std::string& reason) {
+  for (ReplicaObserver* o : observers_) o->OnRefused(reason);
+}
+
 }  // namespace motionsearch::coordinator

@@ -59,6 +59,20 @@ class ReplicaObserver {
   // Every finished attempt: how long it took and how it ended.
   virtual void OnAnswer(int shard, const std::string& replica, Clock::duration latency,
                         const absl::Status& status) = 0;
+
+  // The rest have empty defaults, for observers that want them (metrics).
+  // One shard's part of a call ended (all its attempts and hedges):
+  // `over_budget` when it was left out for not answering within its budget.
+  virtual void OnShardDone(int /*shard*/, const absl::Status& /*status*/, Clock::duration /*elapsed*/,
+                           bool /*over_budget*/) {}
+  // A hedged second request went to `replica`.
+  virtual void OnHedge(int /*shard*/, const std::string& /*replica*/) {}
+  // A replica left the topology (UpdateTopology).
+  virtual void OnReplicaRemoved(int /*shard*/, const std::string& /*replica*/) {}
+  // The coordinator answered without every shard.
+  virtual void OnPartialAnswer() {}
+  // A call was refused before any work: `reason` such as "workers_busy".
+  virtual void OnRefused(const std::string& /*reason*/) {}
 };
 
 // One JSON line on stderr per state change:
@@ -75,6 +89,11 @@ class ReplicaObservers : public ReplicaObserver {
   explicit ReplicaObservers(std::vector<ReplicaObserver*> observers);
   void OnStateChange(int shard, const std::string& replica, ReplicaState state, const absl::Status& reason) override;
   void OnAnswer(int shard, const std::string& replica, Clock::duration latency, const absl::Status& status) override;
+  void OnShardDone(int shard, const absl::Status& status, Clock::duration elapsed, bool over_budget) override;
+  void OnHedge(int shard, const std::string& replica) override;
+  void OnReplicaRemoved(int shard, const std::string& replica) override;
+  void OnPartialAnswer() override;
+  void OnRefused(const std::string& reason) override;
 
  private:
   std::vector<ReplicaObserver*> observers_;

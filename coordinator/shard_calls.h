@@ -70,6 +70,7 @@ class Replica {
   void MarkFailed();
   bool RecentlyFailed(Clock::time_point now) const;
   bool failing() const { return failing_.load(std::memory_order_relaxed); }
+  ReplicaObserver* observer() const { return observer_; }
 
   // How an attempt ended, for the statistics and the state: an answer
   // (OK, or an error that is the request's fault) or a failure.
@@ -181,8 +182,9 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
         method_(method),
         policy_(policy),
         accept_(std::move(accept)),
-        done_(std::move(done)) {
-    const Clock::time_point now = Clock::now();
+        done_(std::move(done)),
+        start_(Clock::now()) {
+    const Clock::time_point now = start_;
     shard_deadline_ = policy_.deadline;
     if (policy_.shard_budget < policy_.deadline - now) shard_deadline_ = now + policy_.shard_budget;
   }
@@ -194,7 +196,14 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
       attempt = LaunchLocked(Clock::now());
     }
     if (attempt == nullptr) {
-      Finish({absl::DeadlineExceededError("no replica could be tried before the deadline"), {}, "", {}});
+      CallResult<Response> result{absl::DeadlineExceededError("no replica could be tried before the deadline"), {}, "", {}};
+      {
+        absl::MutexLock lock(&mu_);
+        if (finished_) return;
+        finished_ = true;
+      }
+      Report(result.status);
+      done_(std::move(result));
       return;
     }
     Send(attempt);
@@ -269,7 +278,20 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
       hedged_ = true;
       attempt = LaunchLocked(Clock::now());
     }
-    if (attempt != nullptr) Send(attempt);
+    if (attempt == nullptr) return;
+    if (ReplicaObserver* o = attempt->replica->observer()) o->OnHedge(attempt->replica->shard(), attempt->replica->address());
+    Send(attempt);
+  }
+
+  // Tells the observer how this shard's part of the call ended.
+  void Report(const absl::Status& status) {
+    if (order_.empty() || order_[0]->observer() == nullptr) return;
+    bool over_budget = false;
+    {
+      absl::MutexLock lock(&mu_);
+      over_budget = over_budget_;
+    }
+    order_[0]->observer()->OnShardDone(order_[0]->shard(), status, Clock::now() - start_, over_budget);
   }
 
   void OnAttemptDone(Attempt* attempt, const grpc::Status& status) {
@@ -319,6 +341,7 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     if (next != nullptr) Send(next);
     if (result) {
       for (grpc::ClientContext* c : to_cancel) c->TryCancel();
+      Report(result->status);
       done_(*std::move(result));
     }
   }
@@ -328,6 +351,7 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
                                           : absl::StrJoin(failures_, "; ");
     const bool out_of_time = now >= shard_deadline_;
     if (out_of_time && shard_deadline_ < policy_.deadline) {
+      over_budget_ = true;
       tried = absl::StrCat("no answer within the shard budget (", 
                            std::chrono::duration_cast<std::chrono::milliseconds>(policy_.shard_budget).count(),
                            " ms): ", tried);
@@ -337,21 +361,13 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     return absl::Status(code, tried);
   }
 
-  void Finish(CallResult<Response> result) {
-    {
-      absl::MutexLock lock(&mu_);
-      if (finished_) return;
-      finished_ = true;
-    }
-    done_(std::move(result));
-  }
-
   const std::vector<std::shared_ptr<Replica>> order_;
   const std::shared_ptr<const Request> request_;
   const AsyncMethod<Request, Response> method_;
   const CallPolicy policy_;
   const AcceptFn<Response> accept_;
   const DoneFn done_;
+  const Clock::time_point start_;
   Clock::time_point shard_deadline_;
 
   absl::Mutex mu_;
@@ -361,6 +377,7 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
   bool hedged_ ABSL_GUARDED_BY(mu_) = false;
   bool cancelled_ ABSL_GUARDED_BY(mu_) = false;
   bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  bool over_budget_ ABSL_GUARDED_BY(mu_) = false;  // ended by the shard budget, not the call's deadline
   std::vector<std::string> failures_ ABSL_GUARDED_BY(mu_);
   absl::Status last_attempt_ ABSL_GUARDED_BY(mu_);
 };

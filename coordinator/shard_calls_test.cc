@@ -110,6 +110,26 @@ class TestShard final : public v1::ShardService::CallbackService {
   std::vector<grpc::ServerUnaryReactor*> held_ ABSL_GUARDED_BY(mu_);
 };
 
+// What a metrics observer would count.
+class CountingObserver : public ReplicaObserver {
+ public:
+  void OnStateChange(int, const std::string&, ReplicaState, const absl::Status&) override {}
+  void OnAnswer(int, const std::string&, Clock::duration, const absl::Status&) override {}
+  void OnShardDone(int, const absl::Status& status, Clock::duration, bool over_budget) override {
+    absl::MutexLock lock(&mu);
+    done.push_back(status.code());
+    budget_exceeded += over_budget ? 1 : 0;
+  }
+  void OnHedge(int, const std::string& replica) override {
+    absl::MutexLock lock(&mu);
+    hedged.push_back(replica);
+  }
+  absl::Mutex mu;
+  std::vector<absl::StatusCode> done;
+  std::vector<std::string> hedged;
+  int budget_exceeded = 0;
+};
+
 // gRPC 1.51 runs callbacks on a process-wide completion queue that lives
 // while some server or channel uses it; destroyed and recreated between
 // tests, from inside a callback that drops the last channel, it aborts. A
@@ -127,7 +147,8 @@ TEST(CallWithFailoverTest, AHungSingleReplicaCostsItsBudgetNotTheDeadline) {
   TestShard hung(/*hang=*/true);
   Topology t;
   t.shards = {{hung.address()}};
-  ShardPool pool(t, 4);
+  CountingObserver observer;
+  ShardPool pool(t, 4, &observer);
   CallPolicy policy;
   policy.deadline = Clock::now() + std::chrono::seconds(20);
   policy.shard_budget = std::chrono::milliseconds(300);
@@ -139,6 +160,9 @@ TEST(CallWithFailoverTest, AHungSingleReplicaCostsItsBudgetNotTheDeadline) {
   EXPECT_THAT(std::string(results[0].status.message()),
               ::testing::StartsWith("no answer within the shard budget (300 ms): " + hung.address()));
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));  // 20 s without the budget
+  absl::MutexLock lock(&observer.mu);
+  EXPECT_THAT(observer.done, ::testing::ElementsAre(absl::StatusCode::kDeadlineExceeded));
+  EXPECT_EQ(observer.budget_exceeded, 1);
 }
 
 TEST(CallWithFailoverTest, StartCallsWithFailoverCallsBackWithoutAWaitingThread) {
@@ -165,8 +189,9 @@ TEST(CallWithFailoverTest, StartCallsWithFailoverCallsBackWithoutAWaitingThread)
 
 TEST(CallWithFailoverTest, AHedgeToTheNextReplicaAnswersForAHungFirstOne) {
   TestShard hung(/*hang=*/true), fast(/*hang=*/false);
-  auto first = std::make_shared<Replica>(hung.address(), 0, 4);
-  auto second = std::make_shared<Replica>(fast.address(), 0, 4);
+  CountingObserver observer;
+  auto first = std::make_shared<Replica>(hung.address(), 0, 4, &observer);
+  auto second = std::make_shared<Replica>(fast.address(), 0, 4, &observer);
   CallPolicy policy;
   policy.deadline = Clock::now() + std::chrono::seconds(20);
   policy.attempt_timeout = std::chrono::seconds(10);  // failover alone would wait this long
@@ -183,6 +208,10 @@ TEST(CallWithFailoverTest, AHedgeToTheNextReplicaAnswersForAHungFirstOne) {
   EXPECT_EQ(first->latency().samples(), 1);
   EXPECT_EQ(second->latency().samples(), 1);
   EXPECT_GE(*first->latency().Ewma(), Clock::duration(policy.hedge.unknown));
+  absl::MutexLock lock(&observer.mu);
+  EXPECT_THAT(observer.hedged, ::testing::ElementsAre(fast.address()));
+  EXPECT_THAT(observer.done, ::testing::ElementsAre(absl::StatusCode::kOk));
+  EXPECT_EQ(observer.budget_exceeded, 0);
 }
 
 TEST(CallWithFailoverTest, WithoutHedgingAHungFirstReplicaCostsTheAttemptTimeout) {

@@ -21,6 +21,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
 #include "common/import/import.h"
@@ -154,6 +155,17 @@ class ResilienceTest : public ::testing::Test {
     }
   }
 
+  // How many lines of `log` hold every one of `parts`.
+  static int LinesWithAll(const std::string& log, const std::vector<std::string>& parts) {
+    int n = 0;
+    for (absl::string_view line : absl::StrSplit(log, '\n')) {
+      bool all = true;
+      for (const std::string& p : parts) all = all && absl::StrContains(line, p);
+      n += all ? 1 : 0;
+    }
+    return n;
+  }
+
   // Writes a topology file atomically, as a config management tool would.
   static void WriteTopology(const std::string& path, const std::string& text) {
     const std::string tmp = path + ".tmp";
@@ -199,14 +211,13 @@ TEST_F(ResilienceTest, AStoppedSingleReplicaShardCostsAQueryAtMostItsBudget) {
     if (whole) ExpectHits(response, Expected({0, 1, 2, 3}));
   }
   EXPECT_TRUE(whole);
+  // One line per transition, not per query (whatever else the JSON line holds).
   const std::string log = cluster_->coordinator().LogTail(100000);
-  const std::string failing = absl::StrCat("{\"event\":\"replica_state\",\"shard\":1,\"replica\":\"",
-                                           cluster_->replica(1).address(), "\",\"state\":\"failing\"");
-  const std::string serving = absl::StrCat("{\"event\":\"replica_state\",\"shard\":1,\"replica\":\"",
-                                           cluster_->replica(1).address(), "\",\"state\":\"serving\"}");
-  EXPECT_THAT(log, HasSubstr(failing));
-  EXPECT_THAT(log, HasSubstr(serving));
-  EXPECT_EQ(log.find(failing), log.rfind(failing)) << "one line per transition, not per query:\n" << log;
+  const std::string address = absl::StrCat("\"", cluster_->replica(1).address(), "\"");
+  EXPECT_EQ(LinesWithAll(log, {"\"event\":\"replica_state\"", "\"shard\":1", address, "\"state\":\"failing\""}), 1)
+      << log;
+  EXPECT_EQ(LinesWithAll(log, {"\"event\":\"replica_state\"", "\"shard\":1", address, "\"state\":\"serving\""}), 1)
+      << log;
 }
 
 // With two replicas and one stopped, the hedge (after the p95, or 50 ms
