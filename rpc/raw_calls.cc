@@ -10,6 +10,7 @@
 #include <grpcpp/impl/codegen/proto_utils.h>
 #include <grpcpp/support/proto_buffer_reader.h>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 
@@ -69,6 +70,7 @@ absl::Status ParseRequest(const grpc::ByteBuffer& buffer, google::protobuf::Mess
     }
   }
   if (parsed) return absl::OkStatus();
+  diagnostics = std::string(absl::StripAsciiWhitespace(diagnostics));
   if (diagnostics.size() > kMaxDiagnosticBytes) diagnostics = absl::StrCat(diagnostics.substr(0, kMaxDiagnosticBytes), "...");
   if (diagnostics.empty()) diagnostics = "the bytes are not a protobuf encoding of it (truncated or malformed)";
   return absl::InvalidArgumentError(
