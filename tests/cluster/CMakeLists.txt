@@ -56,3 +56,13 @@ if(TARGET tls_test)
     MS_GEN_CERTS_SCRIPT="${PROJECT_SOURCE_DIR}/deploy/gen-certs.sh")
   add_dependencies(tls_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
+
+# Budgets, hedging, membership, undecodable requests, cancellation (docs/cluster.md).
+ms_add_test(resilience_test resilience_test.cc)
+if(TARGET resilience_test)
+  target_link_libraries(resilience_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth)
+  target_compile_definitions(resilience_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
+  add_dependencies(resilience_test motionsearch-shard motionsearch-coordinator)
+endif()
