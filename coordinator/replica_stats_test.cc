@@ -54,7 +54,7 @@ class RecordingObserver : public ReplicaObserver {
 
 TEST(ReplicaTest, StateChangesAreReportedOncePerTransition) {
   RecordingObserver observer;
-  Replica r("127.0.0.1:1", 2, 4, &observer);
+  Replica r("127.0.0.1:1", 2, 4, nullptr, &observer);
   r.RecordAttempt(milliseconds(3), absl::OkStatus(), false);  // serving from the start: no line
   r.RecordAttempt(milliseconds(3), absl::UnavailableError("connection refused"), false);
   r.RecordAttempt(milliseconds(3), absl::UnavailableError("connection refused"), false);

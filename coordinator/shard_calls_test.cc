@@ -148,7 +148,7 @@ TEST(CallWithFailoverTest, AHungSingleReplicaCostsItsBudgetNotTheDeadline) {
   Topology t;
   t.shards = {{hung.address()}};
   CountingObserver observer;
-  ShardPool pool(t, 4, &observer);
+  ShardPool pool(t, 4, nullptr, &observer);
   CallPolicy policy;
   policy.deadline = Clock::now() + std::chrono::seconds(20);
   policy.shard_budget = std::chrono::milliseconds(300);
