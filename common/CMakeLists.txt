@@ -5,6 +5,8 @@ add_library(motionsearch_common STATIC
   motion/rotation.cc
   motion/resample.cc
   util/files.cc
+  util/quote.cc
+  import/import_cost.cc
   import/text_scanner.cc
   import/bvh_reader.cc
   import/bvh_writer.cc
@@ -52,13 +54,13 @@ target_include_directories(motionsearch_common PRIVATE $<TARGET_PROPERTY:flann::
 
 ms_add_test(motion_test motion/motion_test.cc motion/resample_test.cc motion/rotation_test.cc)
 ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
-  import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc)
+  import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc import/import_cost_test.cc)
 ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/features_test.cc)
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(index_test index/record_file_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
-ms_add_test(util_test util/files_test.cc)
+ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc
   search/refine_test.cc)
 ms_add_test(weights_test search/weights_test.cc)

@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/search/match_defaults.h"
+#include "common/util/quote.h"
 
 namespace motionsearch::wire {
 namespace {
@@ -68,7 +69,10 @@ absl::StatusOr<FrameFeatures> FeaturesFromWire(const v1::FrameFeatures& features
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
-  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+  // Capped: gRPC sends the message as trailing metadata, and a message past
+  // its metadata limit (about 8 KB) would reach the caller as a misleading
+  // RESOURCE_EXHAUSTED instead of the real code.
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), CapErrorMessage(status.message()));
 }
 
 absl::Status FromGrpcStatus(const grpc::Status& status) {

@@ -28,7 +28,8 @@
 
 namespace motionsearch::wire {
 
-// The same code and message (absl and gRPC number their codes alike).
+// The same code and message (absl and gRPC number their codes alike); the
+// message cut to kMaxErrorMessageBytes (common/util/quote.h).
 grpc::Status ToGrpcStatus(const absl::Status& status);
 absl::Status FromGrpcStatus(const grpc::Status& status);
 

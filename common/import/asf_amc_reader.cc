@@ -627,7 +627,9 @@ class AmcReader {
 
   absl::Status Read() {
     if (absl::Status s = ReadHeader(); !s.ok()) return s;
+    const StopToken* stop = limits_.stop;
     while (r_.Next()) {
+      if (stop != nullptr && stop->ShouldStop()) return stop->StopStatus("reading the AMC frames");
       const Line& line = r_.line();
       long long number;
       absl::Status s = line.tokens.size() == 1 && ParseInt(line.tokens[0], &number) ? StartFrame(number)

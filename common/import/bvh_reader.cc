@@ -118,6 +118,7 @@ class BvhParser {
       : text_(text), file_(file), scanner_(text, file), limits_(limits) {}
 
   absl::StatusOr<Motion> Parse();
+  absl::StatusOr<BvhHeader> ParseHeader();
 
  private:
   absl::Status ParseHierarchy();
@@ -158,6 +159,15 @@ absl::StatusOr<Motion> BvhParser::Parse() {
   motion.num_frames = num_frames;
   if (absl::Status s = ParseFrames(num_frames, &motion); !s.ok()) return s;
   return motion;
+}
+
+absl::StatusOr<BvhHeader> BvhParser::ParseHeader() {
+  if (absl::Status s = ParseHierarchy(); !s.ok()) return s;
+  BvhHeader header;
+  if (absl::Status s = ParseMotionHeader(&header.frames, &header.frame_time); !s.ok()) return s;
+  header.joints = static_cast<int>(joints_.size());
+  header.channels = num_channels_;
+  return header;
 }
 
 absl::Status BvhParser::ExpectToken(absl::string_view expected, absl::string_view context) {
@@ -349,7 +359,9 @@ absl::Status BvhParser::ParseFrames(int num_frames, Motion* motion) {
   motion->translations.reserve(reserve);
 
   std::vector<double> values(num_channels_);
+  const StopToken* stop = limits_.stop;
   for (int f = 0; f < num_frames; ++f) {
+    if (stop != nullptr && stop->ShouldStop()) return stop->StopStatus("reading the BVH frames");
     if (absl::Status s = ReadFrameLine(motion->skeleton, f, num_frames, absl::MakeSpan(values)); !s.ok()) {
       return s;
     }
@@ -405,6 +417,15 @@ absl::StatusOr<Motion> ParseBvh(absl::string_view text, absl::string_view file, 
   // Editors on Windows may prefix a byte-order mark; it carries no meaning here.
   if (absl::StartsWith(text, kUtf8Bom)) text.remove_prefix(kUtf8Bom.size());
   return BvhParser(text, file, limits).Parse();
+}
+
+absl::StatusOr<BvhHeader> ParseBvhHeader(absl::string_view text, absl::string_view file, const ImportLimits& limits) {
+  if (static_cast<int64_t>(text.size()) > limits.max_file_bytes) {
+    return absl::InvalidArgumentError(absl::StrCat(file, ": expected at most ", limits.max_file_bytes,
+                                                   " bytes (ImportLimits::max_file_bytes), found ", text.size()));
+  }
+  if (absl::StartsWith(text, kUtf8Bom)) text.remove_prefix(kUtf8Bom.size());
+  return BvhParser(text, file, limits).ParseHeader();
 }
 
 absl::StatusOr<Motion> ReadBvhFile(const std::string& path, const ImportLimits& limits) {

@@ -18,6 +18,18 @@ namespace motionsearch {
 // the file name's stem.
 absl::StatusOr<Motion> ParseBvh(absl::string_view text, absl::string_view file,
                                 const ImportLimits& limits = {});
+// What a BVH file declares before its frames: the hierarchy's joints and
+// channels and the Frames: and Frame Time: lines, checked as ParseBvh checks
+// them (the same errors), without reading a single frame line. For
+// estimating a file's cost before parsing it (import_cost.h).
+struct BvhHeader {
+  int joints = 0;
+  int channels = 0;
+  int frames = 0;
+  double frame_time = 0;
+};
+absl::StatusOr<BvhHeader> ParseBvhHeader(absl::string_view text, absl::string_view file,
+                                         const ImportLimits& limits = {});
 absl::StatusOr<Motion> ReadBvhFile(const std::string& path, const ImportLimits& limits = {});
 
 }  // namespace motionsearch

@@ -5,6 +5,8 @@
 
 #include <cstdint>
 
+#include "common/util/stop.h"
+
 namespace motionsearch {
 
 struct ImportLimits {
@@ -18,6 +20,10 @@ struct ImportLimits {
   // Frame Time bounds, seconds: 1000 fps down to 1 fps.
   double min_frame_time = 0.001;
   double max_frame_time = 1.0;
+  // Polled while frames are read (not owned; may be null): a server's
+  // request stops reading once its deadline passes or its caller goes away,
+  // and the reader returns the token's StopStatus.
+  const StopToken* stop = nullptr;
 };
 
 }  // namespace motionsearch
