@@ -85,6 +85,7 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
       return absl::InvalidArgumentError(absl::StrCat("--weights: ", st.message()));
     }
   }
+  if (absl::Status st = CheckSomeWeight(plan.options.weights); !st.ok()) return st;
   std::optional<FrameRange> range;
   if (std::optional<std::string> v = args.Get("frames")) {
     absl::StatusOr<FrameRange> r = ParseFrameRange(*v);
@@ -100,6 +101,12 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
     absl::StatusOr<QuerySource> source = ParseQuerySource(p.substr(eq + 1));
     if (!source.ok()) return source.status();
     plan.parts.emplace_back(*node, *std::move(source));
+  }
+  // The cluster's rule for hybrid parts (query.h), checked before any file is read.
+  if (!plan.parts.empty()) {
+    std::vector<BodyNode> nodes;
+    for (const auto& part : plan.parts) nodes.push_back(part.first);
+    if (absl::Status st = CheckHybridNodes(nodes, "--part"); !st.ok()) return st;
   }
   plan.include_self = args.Has("include-self");
   plan.options.refine = !args.Has("no-refine");
@@ -251,6 +258,10 @@ absl::StatusOr<QuerySource> ParseQuerySource(std::string text) {
   constexpr absl::string_view kStored = "motion:";
   source.stored = absl::StartsWith(text, kStored);
   source.name = source.stored ? text.substr(kStored.size()) : text;
+  if (source.name.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("expected SOURCE as FILE or motion:ID (then @A:B), found '", text,
+                                                   "' with no ", source.stored ? "motion id" : "file name"));
+  }
   return source;
 }
 

@@ -1,5 +1,5 @@
 # motionsearch-coordinator: the public MotionSearch service over the shards.
-add_library(motionsearch_coordinator_service STATIC topology.cc shard_calls.cc coordinator_service.cc)
+add_library(motionsearch_coordinator_service STATIC topology.cc shard_calls.cc coordinator_service.cc request_cost.cc)
 target_include_directories(motionsearch_coordinator_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto motionsearch_rpc absl::synchronization
   absl::time)

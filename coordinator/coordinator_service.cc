@@ -13,6 +13,7 @@
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
 #include "common/search/searcher.h"
+#include "common/util/quote.h"
 #include "proto/wire.h"
 
 namespace motionsearch::coordinator {
@@ -104,7 +105,10 @@ void MergeAnswers(const std::vector<CallResult<v1::ShardSearchResponse>>& answer
 
 CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topology& topology,
                                        CoordinatorOptions options)
-    : library_(library), options_(std::move(options)), pool_(topology, options_.max_message_mb) {}
+    : library_(library),
+      options_(std::move(options)),
+      pool_(topology, options_.max_message_mb),
+      admission_(options_.max_inflight_bytes) {}
 
 CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerContext* context) const {
   const Clock::time_point now = Clock::now();
@@ -112,7 +116,10 @@ CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerCont
   d.caller = HasNoDeadline(context) ? now + options_.default_deadline : context->deadline();
   const auto left = std::max(Clock::duration::zero(), d.caller - now);
   d.shards = d.caller - std::min<Clock::duration>(kMaxReplyMargin, left / 10);
-  return {d, context};
+  // IsCancelled may be asked from any thread while the call runs.
+  std::function<bool()> cancelled;
+  if (context != nullptr) cancelled = [context] { return context->IsCancelled(); };
+  return {d, context, StopToken::ForSystemDeadline(d.caller, std::move(cancelled))};
 }
 
 CallPolicy CoordinatorService::PolicyUntil(Clock::time_point deadline) const {
@@ -147,6 +154,13 @@ absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::Sear
                                           v1::SearchResponse* response) {
   absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromRequest(request, options_.match_defaults);
   if (!options.ok()) return options.status();
+  // Cost before work: refused from what the request declares, then reserved
+  // against the server's in-flight budget until the answer is built.
+  absl::StatusOr<RequestCost> cost = EstimateRequestCost(request, library_->params().canonical_fps,
+                                                         pool_.num_shards(), options_.request_limits);
+  if (!cost.ok()) return cost.status();
+  absl::StatusOr<rpc::AdmissionBudget::Ticket> ticket = admission_.Reserve(cost->bytes);
+  if (!ticket.ok()) return ticket.status();
   absl::StatusOr<std::vector<RigMap>> rig_maps = RigMapsFor(request);
   if (!rig_maps.ok()) return rig_maps.status();
   absl::StatusOr<EncodedQuery> query = EncodeQuery(scope, request, *rig_maps, &*options);
@@ -192,14 +206,23 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeQuery(const CallScope& sc
     }
     return query;
   }
+  // Every node first (cheap), so that overlapping parts are refused before any is encoded.
+  std::vector<BodyNode> nodes;
+  for (int i = 0; i < request.parts_size(); ++i) {
+    const std::optional<BodyNode> node = NodeFromName(request.parts(i).node());
+    if (!node) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("parts[", i, "].node: unknown body node '", QuoteForError(request.parts(i).node()), "'"));
+    }
+    nodes.push_back(*node);
+  }
+  if (absl::Status st = CheckHybridNodes(nodes); !st.ok()) return st;
   std::vector<QueryPart> parts;
   for (int i = 0; i < request.parts_size(); ++i) {
-    const v1::QueryPart& part = request.parts(i);
-    const std::optional<BodyNode> node = NodeFromName(part.node());
-    if (!node) return absl::InvalidArgumentError(absl::StrCat("parts[", i, "].node: unknown body node '", part.node(), "'"));
-    absl::StatusOr<EncodedQuery> q = EncodeSource(scope, part.source(), absl::StrCat("parts[", i, "].source"), rig_maps);
+    absl::StatusOr<EncodedQuery> q =
+        EncodeSource(scope, request.parts(i).source(), absl::StrCat("parts[", i, "].source"), rig_maps);
     if (!q.ok()) return q.status();
-    parts.push_back({*node, *std::move(q)});
+    parts.push_back({nodes[i], *std::move(q)});
   }
   return HybridQuery(parts, FeatureLayoutOf(*library_));
 }
@@ -221,7 +244,7 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeSource(const CallScope& s
       return q;
     }
     case v1::MotionSource::kFile:
-      return EncodeFile(source.file(), *frames, rig_maps);
+      return EncodeFile(source.file(), *frames, rig_maps, scope.stop);
     case v1::MotionSource::SOURCE_NOT_SET:
       break;
   }
@@ -230,25 +253,30 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeSource(const CallScope& s
 
 absl::StatusOr<EncodedQuery> CoordinatorService::EncodeFile(const v1::MotionFile& file,
                                                             const std::optional<FrameRange>& frames,
-                                                            const std::vector<RigMap>& rig_maps) {
-  const std::string& name = file.name();
-  if (name.empty()) return absl::InvalidArgumentError("file.name is required: its extension (.bvh, .amc) gives the format");
-  const std::string ext = absl::AsciiStrToLower(std::filesystem::path(name).extension().string());
+                                                            const std::vector<RigMap>& rig_maps,
+                                                            const StopToken& stop) {
+  if (file.name().empty()) return absl::InvalidArgumentError("file.name is required: its extension (.bvh, .amc) gives the format");
+  // The name as errors quote it: client input, so cut short and escaped.
+  const std::string name = QuoteForError(file.name());
+  const std::string ext = absl::AsciiStrToLower(std::filesystem::path(file.name()).extension().string());
+  ImportLimits limits;
+  limits.stop = &stop;
   absl::StatusOr<Motion> motion;
   if (ext == ".bvh") {
-    motion = ParseBvh(file.content(), name);
+    motion = ParseBvh(file.content(), name, limits);
   } else if (ext == ".amc") {
     if (file.asf_content().empty()) {
       return absl::InvalidArgumentError(absl::StrCat(name, ": an .amc file needs its .asf skeleton in asf_content"));
     }
-    motion = ParseAsfAmc(file.asf_content(), absl::StrCat(name, " (asf_content)"), file.content(), name);
+    motion = ParseAsfAmc(file.asf_content(), absl::StrCat(name, " (asf_content)"), file.content(), name, kCmuAmcFps,
+                         limits);
   } else {
     return absl::InvalidArgumentError(absl::StrCat(name, ": expected a .bvh or .amc file"));
   }
   if (!motion.ok()) return AsBadRequest(motion.status());
   absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
   if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(name, ": ", rig.status().message()));
-  absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, *library_, frames);
+  absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, *library_, frames, &stop);
   if (!q.ok()) return AsBadRequest(q.status());
   return q;
 }

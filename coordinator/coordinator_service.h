@@ -22,9 +22,12 @@
 #include "common/body/rig_map.h"
 #include "common/library/pattern_library.h"
 #include "common/search/query.h"
+#include "common/util/stop.h"
+#include "coordinator/request_cost.h"
 #include "coordinator/shard_calls.h"
 #include "coordinator/topology.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
+#include "rpc/admission.h"
 
 namespace motionsearch::coordinator {
 
@@ -35,6 +38,11 @@ struct CoordinatorOptions {
   std::vector<RigMap> rig_maps;  // --rig-map, tried after a request's own rig_maps
   // For the match constants a request leaves unset: the index's defaults.
   MatchParams match_defaults;
+  // Per-request cost limits (--max-request-mb, --max-query-frames) and the
+  // bytes all requests in flight may reserve at once (--max-inflight-mb):
+  // docs/limits.md.
+  RequestLimits request_limits;
+  int64_t max_inflight_bytes = int64_t{1024} << 20;
 };
 
 class CoordinatorService final : public v1::MotionSearch::Service {
@@ -56,6 +64,9 @@ class CoordinatorService final : public v1::MotionSearch::Service {
   // answer, if only partially, as long as one shard serves.
   bool AnyShardServing();
 
+  // Bytes reserved by the Search calls in flight now (for a metrics gauge).
+  int64_t in_flight_bytes() const { return admission_.in_flight_bytes(); }
+
  private:
   struct Deadlines {
     Clock::time_point caller;  // the call's own, or now + default_deadline
@@ -65,6 +76,9 @@ class CoordinatorService final : public v1::MotionSearch::Service {
   struct CallScope {
     Deadlines deadlines;
     const grpc::ServerContext* context;
+    // Fires at deadlines.caller or when the caller goes away: polled by the
+    // parsing and encoding of query files.
+    StopToken stop;
   };
   CallScope ScopeOf(const grpc::ServerContext* context) const;
 
@@ -81,7 +95,7 @@ class CoordinatorService final : public v1::MotionSearch::Service {
   absl::StatusOr<EncodedQuery> EncodeSource(const CallScope& scope, const v1::MotionSource& source,
                                             const std::string& field, const std::vector<RigMap>& rig_maps);
   absl::StatusOr<EncodedQuery> EncodeFile(const v1::MotionFile& file, const std::optional<FrameRange>& frames,
-                                          const std::vector<RigMap>& rig_maps);
+                                          const std::vector<RigMap>& rig_maps, const StopToken& stop);
   // A stored take, from the shard that owns it (its replicas in turn).
   absl::StatusOr<v1::Motion> FetchMotion(const CallScope& scope, const std::string& id);
 
@@ -94,6 +108,7 @@ class CoordinatorService final : public v1::MotionSearch::Service {
   const PatternLibrary* library_;
   const CoordinatorOptions options_;
   ShardPool pool_;
+  rpc::AdmissionBudget admission_;
 };
 
 }  // namespace motionsearch::coordinator

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -13,6 +14,7 @@
 #include "common/search/match_defaults.h"
 #include "coordinator/coordinator_service.h"
 #include "coordinator/topology.h"
+#include "rpc/admission.h"
 #include "rpc/serve.h"
 
 namespace motionsearch {
@@ -23,7 +25,7 @@ cli::VerbSpec Spec() {
       "motionsearch-coordinator",
       "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
       "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
-      "    [--max-message-mb N]",
+      "    [--max-message-mb N] [--max-request-mb N] [--max-query-frames N] [--max-inflight-mb N]",
       "Serves motionsearch.v1.MotionSearch: encodes each query once against the pattern library, fans it\n"
       "out to every shard in parallel, retrying on a shard's next replica when one fails, and merges the\n"
       "shards' top-N lists. Shards may be down at start: answers are then partial (or UNAVAILABLE in\n"
@@ -37,7 +39,11 @@ cli::VerbSpec Spec() {
        {"default-deadline-ms", "N", "deadline of calls that come without one (default 10000)"},
        {"attempt-timeout-ms", "N", "longest attempt on one replica while another remains (default 2000)"},
        {"readiness-interval-ms", "N",
-        "how often health rechecks that some shard serves (default 2000); the service reports SERVING only then"}},
+        "how often health rechecks that some shard serves (default 2000); the service reports SERVING only then"},
+       {"max-request-mb", "N", "the most memory one Search may be estimated to need, MB (default 256; docs/limits.md)"},
+       {"max-query-frames", "N", "the longest query (or hybrid part) after resampling to the library's rate, frames "
+                                 "(default 9000: 5 min at 30 fps)"},
+       {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 1024)"}},
   };
   for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
   return spec;
@@ -57,6 +63,18 @@ absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::ch
     return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes milliseconds from 1 to 86400000"));
   }
   *out = std::chrono::milliseconds(ms);
+  return absl::OkStatus();
+}
+
+// A whole number from 1 to 1e6; MB flags are stored in bytes.
+absl::Status ParsePositive(const cli::Args& args, const std::string& flag, bool megabytes, int64_t* out) {
+  std::optional<std::string> v = args.Get(flag);
+  if (!v) return absl::OkStatus();
+  int64_t n = 0;
+  if (!absl::SimpleAtoi(*v, &n) || n < 1 || n > 1'000'000) {
+    return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes a whole number from 1 to 1000000"));
+  }
+  *out = megabytes ? n << 20 : n;
   return absl::OkStatus();
 }
 
@@ -80,6 +98,11 @@ int Run(const std::vector<std::string>& argv) {
   }
   absl::StatusOr<Topology> topology = args->Has("topology") ? ReadTopologyFile(*args->Get("topology"))
                                                             : TopologyFromFlags(args->GetAll("shard"));
+  for (const auto& [flag, field, mb] : {std::tuple{"max-request-mb", &options.request_limits.max_request_bytes, true},
+                                        std::tuple{"max-query-frames", &options.request_limits.max_query_frames, false},
+                                        std::tuple{"max-inflight-mb", &options.max_inflight_bytes, true}}) {
+    if (absl::Status st = ParsePositive(*args, flag, mb, field); !st.ok()) return Fail(st.message(), 2);
+  }
   if (!topology.ok()) return Fail(topology.status().message(), 2);
   absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());
@@ -108,5 +131,8 @@ int Run(const std::vector<std::string>& argv) {
 int main(int argc, char** argv) {
   // Before any thread exists, so that every thread inherits the mask.
   motionsearch::rpc::BlockShutdownSignals();
+  // Few malloc arenas: freed memory is then reused (and trimmed) instead of
+  // stranded in one of dozens (issue 10, defect 8).
+  motionsearch::rpc::LimitMallocArenas();
   return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
 }

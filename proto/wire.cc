@@ -307,6 +307,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
       out.weights[n] = w;
     }
   }
+  if (absl::Status st = CheckSomeWeight(out.weights); !st.ok()) return st;
   absl::StatusOr<MatchMode> mode = ModeFromWire(request.mode(), MatchMode::kSubsequence);
   if (!mode.ok()) return mode.status();
   out.match = {request.max_tolerance(), request.min_con_num(), request.alpha(), *mode, request.salience()};
@@ -341,6 +342,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& 
       return absl::InvalidArgumentError(absl::StrCat("weights: ", st.message()));
     }
   }
+  if (absl::Status st = CheckSomeWeight(out.weights); !st.ok()) return st;
   absl::StatusOr<MatchParams> match = MatchFromWire(request.match(), defaults);
   if (!match.ok()) return match.status();
   out.match = *match;

@@ -72,7 +72,7 @@ void WeightsToWire(const NodeWeights& weights, google::protobuf::Map<std::string
 // regions, and whether to refine.
 void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out);
 // Checks top_n in [1, 100000], weights 18 long (or empty: all 1) and each in
-// [0, kMaxNodeWeight], and the match parameters' ranges.
+// [0, kMaxNodeWeight] and not all 0 (CheckSomeWeight), and the match parameters' ranges.
 absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request);
 
 // The options of a public SearchRequest: top_n (0 = 10), the preset, then

@@ -5,12 +5,16 @@
 
 namespace motionsearch {
 
-absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library) {
-  return EncodeFeatures(CanonicalFeatures(motion, rig, library.params()), MotionInfo::Of(motion), library);
+absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library,
+                                           const StopToken* stop) {
+  if (stop != nullptr && stop->CheckNow()) return stop->StopStatus("encoding the query");
+  return EncodeFeatures(CanonicalFeatures(motion, rig, library.params()), MotionInfo::Of(motion), library, nullptr,
+                        stop);
 }
 
 absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, const MotionInfo& info,
-                                             const PatternLibrary& library, const MotionCuts* given_cuts) {
+                                             const PatternLibrary& library, const MotionCuts* given_cuts,
+                                             const StopToken* stop) {
   const IndexParams& params = library.params();
   if (features.rows() < 2) {
     return absl::InvalidArgumentError(absl::StrCat("motion '", info.id, "' is too short to encode: ",
@@ -21,6 +25,7 @@ absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, cons
   const FeatureLayout layout = FeatureLayoutOf(library);
   out.features = EmptyFeatures(layout, static_cast<int>(features.rows()), params.canonical_fps);
   for (int i = 0; i < kNumBodyNodes; ++i) {
+    if (stop != nullptr && stop->CheckNow()) return stop->StopStatus("encoding the query");
     const BodyNode node = NodeAt(i);
     const NodeModel& model = library.node(node);
     const Eigen::MatrixXf projected = model.frame_pca.Project(NodeFrames(features, node));

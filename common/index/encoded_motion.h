@@ -21,6 +21,7 @@
 #include "common/library/pattern_library.h"
 #include "common/library/segment_vectors.h"
 #include "common/motion/motion.h"
+#include "common/util/stop.h"
 
 namespace motionsearch {
 
@@ -55,14 +56,17 @@ struct EncodedMotion {
 // Segments, normalizes and looks up every node of `motion`. `rig` must be
 // resolved for motion.skeleton. Fails only on a motion too short to segment
 // (fewer than 2 frames at the canonical rate).
-absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library);
+// `stop` (may be null) is checked before each node: once it fires, its StopStatus.
+absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library,
+                                           const StopToken* stop = nullptr);
 
 // The same from features already at the library's canonical rate
 // (CanonicalFeatures). `cuts`, when given, are the motion's segment
 // boundaries as SegmentNode finds them with this library (the library
 // builder hands them out), so they are not computed again.
 absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& canonical, const MotionInfo& info,
-                                             const PatternLibrary& library, const MotionCuts* cuts = nullptr);
+                                             const PatternLibrary& library, const MotionCuts* cuts = nullptr,
+                                             const StopToken* stop = nullptr);
 
 }  // namespace motionsearch
 

@@ -88,12 +88,13 @@ absl::StatusOr<FrameRange> ResolveFrameRange(const std::optional<FrameRange>& ra
 }
 
 absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const ResolvedRig& rig,
-                                             const PatternLibrary& library, const std::optional<FrameRange>& range) {
+                                             const PatternLibrary& library, const std::optional<FrameRange>& range,
+                                             const StopToken* stop) {
   absl::StatusOr<FrameRange> r = ResolveFrameRange(range, motion.num_frames, motion.source_path);
   if (!r.ok()) return r.status();
   const bool whole = r->begin == 0 && r->end == motion.num_frames;
   absl::StatusOr<EncodedMotion> encoded =
-      EncodeMotion(whole ? motion : SliceFrames(motion, r->begin, r->end), rig, library);
+      EncodeMotion(whole ? motion : SliceFrames(motion, r->begin, r->end), rig, library, stop);
   if (!encoded.ok()) return encoded.status();
   absl::StatusOr<EncodedQuery> query = QueryFromEncoded(*encoded, std::nullopt);
   if (!query.ok()) return query.status();
@@ -143,6 +144,27 @@ EncodedQuery HybridQuery(const std::vector<QueryPart>& parts, const FeatureLayou
   EncodedQuery q = HybridQuery(parts);
   q.features = HybridFeatures(parts, layout, &q.feature_frames);
   return q;
+}
+
+absl::Status CheckHybridNodes(const std::vector<BodyNode>& nodes, const std::string& field) {
+  if (nodes.empty()) return absl::InvalidArgumentError(absl::StrCat(field, ": a hybrid query needs at least one part"));
+  for (size_t i = 0; i < nodes.size(); ++i) {
+    for (size_t j = 0; j < i; ++j) {
+      const std::string both = absl::StrCat(field, "[", j, "] (", NodeName(nodes[j]), ") and ", field, "[", i, "] (",
+                                            NodeName(nodes[i]), ")");
+      if (nodes[i] == nodes[j]) {
+        return absl::InvalidArgumentError(absl::StrCat(both, " name the same node: give each node at most once"));
+      }
+      const bool i_under_j = IsUnder(nodes[i], nodes[j]);
+      if (i_under_j || IsUnder(nodes[j], nodes[i])) {
+        const BodyNode lower = i_under_j ? nodes[i] : nodes[j], upper = i_under_j ? nodes[j] : nodes[i];
+        return absl::InvalidArgumentError(absl::StrCat(both, " overlap: ", NodeName(lower), " lies under ",
+                                                       NodeName(upper), "; hybrid parts must name disjoint parts of "
+                                                       "the body (docs/scoring.md)"));
+      }
+    }
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace motionsearch

@@ -50,14 +50,17 @@ absl::StatusOr<FrameRange> ResolveFrameRange(const std::optional<FrameRange>& ra
                                              const std::string& what);
 
 // Encodes a motion (or its frames `range`) against the library.
+// `stop` (may be null) is polled while it encodes: once it fires, its StopStatus.
 absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const ResolvedRig& rig,
-                                             const PatternLibrary& library, const std::optional<FrameRange>& range);
+                                             const PatternLibrary& library, const std::optional<FrameRange>& range,
+                                             const StopToken* stop = nullptr);
 
 // The lists of a take in the index, keeping the segments that overlap `range`.
 absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const std::optional<FrameRange>& range);
 
 // A hybrid: each part gives its node, and every node below it, the lists of
-// its own query. A node under several parts takes the deepest one's; nodes
+// its own query. Requests are held to CheckHybridNodes (parts do not
+// overlap); for parts that do, a node under several parts takes the deepest one's; nodes
 // under none (such as whole_body when the parts are upper_body and
 // lower_body) get empty lists, which score 0.
 // This form has no per-frame features: the hybrid is not refined.
@@ -75,6 +78,14 @@ EncodedQuery HybridQuery(const std::vector<QueryPart>& parts);
 // (or one has no features), the hybrid has none and is not refined.
 // feature_frames are the first such part's.
 EncodedQuery HybridQuery(const std::vector<QueryPart>& parts, const FeatureLayout& layout);
+
+// The rule for a hybrid query's parts, the same for the CLI and the cluster
+// (docs/scoring.md): at least one part, and no two parts that overlap, that
+// is name the same node or a node and one of its ancestors. InvalidArgument
+// naming the two parts ("parts[0] (upper_body) and parts[2] (left_arm)
+// overlap: left_arm lies under upper_body ..."); `field` is how the message
+// names the list ("parts", "--part").
+absl::Status CheckHybridNodes(const std::vector<BodyNode>& nodes, const std::string& field = "parts");
 
 }  // namespace motionsearch
 

@@ -177,3 +177,30 @@ TEST(HybridQueryTest, AWholeBodyPartIsTheQueryItself) {
 
 }  // namespace
 }  // namespace motionsearch
+
+namespace motionsearch {
+namespace {
+
+TEST(CheckHybridNodesTest, DisjointPartsPass) {
+  EXPECT_TRUE(CheckHybridNodes({BodyNode::kUpperBody, BodyNode::kLowerBody}).ok());
+  EXPECT_TRUE(CheckHybridNodes({BodyNode::kLeftArm, BodyNode::kRightHand, BodyNode::kLowerBody}).ok());
+}
+
+TEST(CheckHybridNodesTest, RepeatedOrNestedPartsAreRefused) {
+  const absl::Status twice = CheckHybridNodes({BodyNode::kUpperBody, BodyNode::kUpperBody});
+  EXPECT_EQ(twice.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(twice.message().find("parts[0] (upper_body) and parts[1] (upper_body) name the same node"),
+            absl::string_view::npos)
+      << twice;
+  const absl::Status nested = CheckHybridNodes({BodyNode::kLeftHand, BodyNode::kLowerBody, BodyNode::kUpperBody}, "--part");
+  EXPECT_EQ(nested.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(nested.message().find("--part[0] (left_hand) and --part[2] (upper_body) overlap: left_hand lies under "
+                                  "upper_body"),
+            absl::string_view::npos)
+      << nested;
+  EXPECT_FALSE(CheckHybridNodes({BodyNode::kWholeBody, BodyNode::kHead}).ok());
+  EXPECT_FALSE(CheckHybridNodes({}).ok());
+}
+
+}  // namespace
+}  // namespace motionsearch

@@ -314,6 +314,8 @@ std::vector<SearchHit> RefineAndRank(const RefineQuery& query, std::vector<Searc
   std::vector<SearchHit> best;  // a heap whose front is the worst of the best top_n so far
   std::vector<FrameRange> excluded;
   for (SearchHit& hit : candidates) {
+    // Each alignment can take a while: checked before every one.
+    if (options.stop.CheckNow()) break;  // the caller answers the token's status
     const EncodedMotion* take = find(hit.motion_id);
     if (take == nullptr || top_n == 0) continue;  // not this shard's: cannot happen for its own candidates
     excluded.clear();

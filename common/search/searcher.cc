@@ -334,6 +334,7 @@ std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const S
   std::vector<SearchHit> best;
   best.reserve(std::min(top_n, order.size()) + 1);
   for (uint32_t m : order) {
+    if (options.stop.ShouldStop()) break;  // the caller answers the token's status, not these hits
     if (!bounds.empty() && best.size() == top_n && bounds[m] < best.front().score) break;
     const auto region = excluded.find(m);
     PushTopN(Score(m, query, options, region == excluded.end() ? nullptr : &region->second), top_n, &best);

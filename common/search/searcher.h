@@ -21,6 +21,7 @@
 #include "common/search/query.h"
 #include "common/search/refine.h"
 #include "common/search/scoring.h"
+#include "common/util/stop.h"
 
 namespace motionsearch {
 
@@ -43,6 +44,12 @@ struct SearchOptions {
   // Frame-level refinement of the best candidates (refine.h,
   // docs/refinement.md); only in MatchMode::kSubsequence.
   bool refine = true;
+  // Polled while motions are scored and candidates refined; never on the
+  // wire (each server builds its own from its call's deadline and
+  // cancellation). Once it fires, Search stops early and returns what it has,
+  // which is not the answer: a caller with an armed token checks
+  // stop.CheckNow() after Search and answers stop.StopStatus(...) instead.
+  StopToken stop;
 
   SearchOptions() { weights.fill(1.0f); }
 };

@@ -34,6 +34,11 @@ absl::Status SetNodeWeight(absl::string_view node, float weight, NodeWeights* we
 // last). On error nothing is applied and the message names the bad item.
 absl::Status ApplyWeightsText(absl::string_view text, NodeWeights* weights);
 
+// InvalidArgument "every weight is 0: nothing would be scored" unless some
+// node's weight is above 0: a search with every node off would rank every
+// take alike, which is never what was asked.
+absl::Status CheckSomeWeight(const NodeWeights& weights);
+
 }  // namespace motionsearch
 
 #endif  // MOTIONSEARCH_COMMON_SEARCH_WEIGHTS_H_

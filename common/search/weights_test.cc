@@ -1,6 +1,7 @@
 #include "common/search/weights.h"
 
 #include <cmath>
+#include <string>
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -87,6 +88,23 @@ TEST(ApplyWeightsTextTest, ABadItemAppliesNothingAndIsNamed) {
   EXPECT_THAT(ApplyWeightsText("shoulder=1", &w).message(), HasSubstr("unknown body node 'shoulder'"));
   EXPECT_EQ(ApplyWeightsText("head", &w).code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(ApplyWeightsText("head=-2", &w).code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(CheckSomeWeightTest, AllZeroIsRefused) {
+  NodeWeights w;
+  w.fill(0);
+  const absl::Status st = CheckSomeWeight(w);
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(st.message(), "every weight is 0: nothing would be scored");
+  w[3] = 0.5f;
+  EXPECT_TRUE(CheckSomeWeight(w).ok());
+}
+
+TEST(CheckSomeWeightTest, AHugeNodeNameIsQuotedShort) {
+  NodeWeights w;
+  const absl::Status st = SetNodeWeight(std::string(100000, 'n'), 1, &w);
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_LT(st.message().size(), 300u);
 }
 
 }  // namespace

@@ -29,6 +29,16 @@ class StopToken {
   explicit StopToken(Clock::time_point deadline, std::function<bool()> cancelled = nullptr)
       : deadline_(deadline), cancelled_(std::move(cancelled)), armed_(true) {}
 
+  // The same for a deadline on the system clock (gRPC's and the
+  // coordinator's), carried over to the steady clock now.
+  static StopToken ForSystemDeadline(std::chrono::system_clock::time_point deadline,
+                                     std::function<bool()> cancelled = nullptr) {
+    const auto left = deadline - std::chrono::system_clock::now();
+    const auto steady = left > std::chrono::hours(24 * 365) ? Clock::time_point::max()
+                                                            : Clock::now() + std::chrono::duration_cast<Clock::duration>(left);
+    return StopToken(steady, std::move(cancelled));
+  }
+
   // Polls the clock and the callback every kCheckEvery calls; once true,
   // stays true.
   bool ShouldStop() const {
