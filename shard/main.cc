@@ -13,6 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "cli/args.h"
 #include "common/index/manifest.h"
+#include "rpc/admission.h"
 #include "rpc/serve.h"
 #include "shard/shard_service.h"
 
@@ -22,14 +23,17 @@ namespace {
 cli::VerbSpec Spec() {
   cli::VerbSpec spec{
       "motionsearch-shard",
-      "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]",
+      "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]\n"
+      "    [--max-inflight-mb N]",
       "Serves shard S of an index folder (motionsearch index --out): loads the pattern library and only\n"
       "that shard's file, and answers the coordinator's ShardService calls. With --shard-from-hostname,\n"
       "S is the trailing number of $HOSTNAME modulo the index's shard count, so the pods k, k+N, ... of\n"
       "a Kubernetes StatefulSet are the replicas of shard k. SIGTERM or SIGINT stops it gracefully.",
       {{"index", "DIR", "the index folder (manifest.json, library.msl, shard files)"},
        {"shard", "S", "the shard to serve, from 0"},
-       {"shard-from-hostname", "", "S = trailing number of $HOSTNAME mod the shard count"}},
+       {"shard-from-hostname", "", "S = trailing number of $HOSTNAME mod the shard count"},
+       {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 512; "
+                                "docs/limits.md)"}},
   };
   for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
   return spec;
@@ -76,7 +80,15 @@ int Run(const std::vector<std::string>& argv) {
   absl::FPrintF(stderr, "motionsearch-shard: shard %d of %d, %d motions, library %s\n", index.shard, index.num_shards,
                 index.motions.size(), loaded->library().id());
 
-  ShardServiceImpl service(*std::move(loaded));
+  ShardServiceOptions service_options;
+  if (std::optional<std::string> v = args->Get("max-inflight-mb")) {
+    int64_t mb = 0;
+    if (!absl::SimpleAtoi(*v, &mb) || mb < 1 || mb > 1'000'000) {
+      return Fail("--max-inflight-mb takes a whole number from 1 to 1000000", 2);
+    }
+    service_options.max_inflight_bytes = mb << 20;
+  }
+  ShardServiceImpl service(*std::move(loaded), service_options);
   absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::ShardService::service_full_name()}});
   if (!st.ok()) return Fail(st.message());
   return 0;
@@ -88,5 +100,6 @@ int Run(const std::vector<std::string>& argv) {
 int main(int argc, char** argv) {
   // Before any thread exists, so that every thread inherits the mask.
   motionsearch::rpc::BlockShutdownSignals();
+  motionsearch::rpc::LimitMallocArenas();  // freed memory reused, not stranded (docs/limits.md)
   return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
 }

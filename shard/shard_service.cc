@@ -8,6 +8,7 @@
 #include "common/index/manifest.h"
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
+#include "common/util/quote.h"
 #include "proto/wire.h"
 
 namespace motionsearch {
@@ -36,7 +37,24 @@ absl::StatusOr<int> ShardFromHostname(const std::string& hostname, int num_shard
   return static_cast<int>(ordinal % num_shards);
 }
 
-ShardServiceImpl::ShardServiceImpl(LoadedShard shard) : shard_(std::move(shard)) {}
+int64_t EstimateShardSearchBytes(const v1::ShardSearchRequest& request, const PatternLibrary& library,
+                                 int num_motions) {
+  const v1::EncodedQuery& query = request.query();
+  int64_t bytes = 0;
+  for (int n = 0; n < std::min(query.lists_size(), kNumBodyNodes); ++n) {
+    const int64_t length = query.lists(n).entries_size();
+    // The table is length x patterns floats; the failure links, rewards and frames a few words per entry.
+    bytes += length * library.num_patterns(NodeAt(n)) * 4 + length * 48;
+  }
+  // Refinement: the codes dequantized to floats, twice over (values and rows at half frames).
+  bytes += static_cast<int64_t>(query.features().codes().size()) * 8;
+  const int64_t hits = std::max<int64_t>(request.top_n(), kRefineCandidates);
+  bytes += static_cast<int64_t>(num_motions) * 16 + hits * 512;
+  return bytes;
+}
+
+ShardServiceImpl::ShardServiceImpl(LoadedShard shard, ShardServiceOptions options)
+    : shard_(std::move(shard)), admission_(options.max_inflight_bytes) {}
 
 absl::Status ShardServiceImpl::CheckLibrary(const std::string& requested) const {
   if (requested == library_id()) return absl::OkStatus();
@@ -54,8 +72,14 @@ grpc::Status ShardServiceImpl::Search(grpc::ServerContext* context, const v1::Sh
   if (absl::Status st = CheckEncodedQuery(*query, shard_.library()); !st.ok()) return wire::ToGrpcStatus(st);
   absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromWire(*request);
   if (!options.ok()) return wire::ToGrpcStatus(options.status());
+  absl::StatusOr<rpc::AdmissionBudget::Ticket> ticket =
+      admission_.Reserve(EstimateShardSearchBytes(*request, shard_.library(), shard_.searcher().num_motions()));
+  if (!ticket.ok()) return wire::ToGrpcStatus(ticket.status());
 
+  // Scoring stops at the call's deadline or when the coordinator gives up.
+  options->stop = StopToken::ForSystemDeadline(context->deadline(), [context] { return context->IsCancelled(); });
   const std::vector<SearchHit> hits = shard_.searcher().Search(*query, *options);
+  if (options->stop.CheckNow()) return wire::ToGrpcStatus(options->stop.StopStatus("scoring"));
   response->mutable_hits()->Reserve(static_cast<int>(hits.size()));
   for (const SearchHit& h : hits) wire::ToWire(h, response->add_hits());
   response->set_shard(shard_number());
@@ -69,7 +93,7 @@ grpc::Status ShardServiceImpl::GetMotion(grpc::ServerContext*, const v1::ShardGe
   if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
   const EncodedMotion* m = shard_.searcher().FindMotion(request->id());
   if (m == nullptr) {
-    return grpc::Status(grpc::StatusCode::NOT_FOUND, absl::StrCat("no motion '", request->id(), "' in shard ",
+    return grpc::Status(grpc::StatusCode::NOT_FOUND, absl::StrCat("no motion '", QuoteForError(request->id()), "' in shard ",
                                                                   shard_number(), " of ", num_shards()));
   }
   wire::ToWire(*m, shard_number(), response);

@@ -17,6 +17,7 @@
 #include "common/library/pattern_library.h"
 #include "common/search/searcher.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
+#include "rpc/admission.h"
 
 namespace motionsearch {
 
@@ -36,9 +37,21 @@ absl::StatusOr<LoadedShard> LoadShardFromIndex(const std::string& dir, int shard
 // are replicas of shard k. InvalidArgument when the name ends in no number.
 absl::StatusOr<int> ShardFromHostname(const std::string& hostname, int num_shards);
 
+// What one Search is estimated to need on a shard: the query's
+// dissimilarity tables (list length x the node's patterns, per node), its
+// refinement features, and the motions' bounds and hits
+// (docs/limits.md). Cheap: sizes only.
+int64_t EstimateShardSearchBytes(const v1::ShardSearchRequest& request, const PatternLibrary& library,
+                                 int num_motions);
+
+struct ShardServiceOptions {
+  // The memory all Search calls in flight may reserve at once (--max-inflight-mb).
+  int64_t max_inflight_bytes = int64_t{512} << 20;
+};
+
 class ShardServiceImpl final : public v1::ShardService::Service {
  public:
-  explicit ShardServiceImpl(LoadedShard shard);
+  explicit ShardServiceImpl(LoadedShard shard, ShardServiceOptions options = {});
 
   grpc::Status Search(grpc::ServerContext* context, const v1::ShardSearchRequest* request,
                       v1::ShardSearchResponse* response) override;
@@ -51,6 +64,8 @@ class ShardServiceImpl final : public v1::ShardService::Service {
 
   const ShardSearcher& searcher() const { return shard_.searcher(); }
   const std::string& library_id() const { return shard_.library().id(); }
+  // Bytes reserved by the Search calls in flight now (for a metrics gauge).
+  int64_t in_flight_bytes() const { return admission_.in_flight_bytes(); }
 
  private:
   // FailedPrecondition unless `requested` is this shard's library id.
@@ -59,6 +74,7 @@ class ShardServiceImpl final : public v1::ShardService::Service {
   int num_shards() const { return shard_.searcher().shard().num_shards; }
 
   LoadedShard shard_;
+  rpc::AdmissionBudget admission_;
 };
 
 }  // namespace motionsearch
