@@ -5,12 +5,14 @@
 
 #include <chrono>
 #include <cstdio>
+#include <tuple>
 
 #include <grpcpp/create_channel.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/security/credentials.h>
 #include <grpcpp/security/server_credentials.h>
+#include <grpcpp/resource_quota.h>
 #include <grpcpp/server_builder.h>
 #include <grpcpp/support/channel_arguments.h>
 
@@ -56,7 +58,14 @@ int MessageBytes(int mb) { return mb * (1 << 20); }
 std::vector<cli::FlagSpec> ServeFlags() {
   return {{"listen", "ADDR", "HOST:PORT to listen on; port 0 picks a free one (default 127.0.0.1:0)"},
           {"port-file", "FILE", "write the bound port to FILE (atomically) once serving"},
-          {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")}};
+          {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")},
+          {"max-streams-per-connection", "N", "concurrent calls one connection may have open (default 64)"},
+          {"transport-memory-mb", "N", "memory gRPC's transport may use for all connections, MB (default 256)"},
+          {"max-threads", "N", "most threads serving calls (default 128)"},
+          {"max-connection-age-ms", "N",
+           "connections are asked to go away after this long (default 60000; docs/limits.md)"},
+          {"connection-age-grace-ms", "N",
+           "then closed this long after, unfinished calls and all (default 30000)"}};
 }
 
 absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
@@ -68,6 +77,16 @@ absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
       v && (!absl::SimpleAtoi(*v, &options.max_message_mb) || options.max_message_mb < 1 ||
             options.max_message_mb > kMaxMessageMbLimit)) {
     return absl::InvalidArgumentError(absl::StrCat("--max-message-mb takes a whole number from 1 to ", kMaxMessageMbLimit));
+  }
+  for (const auto& [flag, field, max] : {std::tuple{"max-streams-per-connection", &options.max_streams_per_connection, 100000},
+                                         std::tuple{"transport-memory-mb", &options.transport_memory_mb, 1000000},
+                                         std::tuple{"max-threads", &options.max_threads, 100000},
+                                         std::tuple{"max-connection-age-ms", &options.max_connection_age_ms, 86400000},
+                                         std::tuple{"connection-age-grace-ms", &options.connection_age_grace_ms, 86400000}}) {
+    std::optional<std::string> v = args.Get(flag);
+    if (v && (!absl::SimpleAtoi(*v, field) || *field < 1 || *field > max)) {
+      return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes a whole number from 1 to ", max));
+    }
   }
   return options;
 }
@@ -93,6 +112,7 @@ absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std
   // gRPC sets SO_REUSEPORT by default, which lets a second server bind the
   // same port silently and take half of its calls; a clash must fail instead.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  ApplyServerLimits(&builder, options);
   for (const NamedService& s : services) builder.RegisterService(s.service);
 
   StartedServer out;
@@ -109,6 +129,24 @@ absl::StatusOr<StartedServer> StartServer(const ServeOptions& options, const std
     for (const NamedService& s : services) health->SetServingStatus(s.name, true);
   }
   return out;
+}
+
+void ApplyServerLimits(grpc::ServerBuilder* builder, const ServeOptions& options) {
+  builder->AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, options.max_streams_per_connection);
+  // One quota for every connection's buffers: past it gRPC reads less and
+  // refuses new calls instead of growing (and the threads bound the
+  // synchronous server's pool).
+  grpc::ResourceQuota quota("motionsearch-transport");
+  quota.Resize(static_cast<size_t>(options.transport_memory_mb) << 20);
+  quota.SetMaxThreads(options.max_threads);
+  builder->SetResourceQuota(quota);
+  builder->AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, options.max_connection_age_ms);
+  builder->AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, options.connection_age_grace_ms);
+  // A peer that connects and never finishes the handshake is dropped.
+  builder->AddChannelArgument(GRPC_ARG_SERVER_HANDSHAKE_TIMEOUT_MS, 10000);
+  // Pings find peers that vanished without closing (their calls then end).
+  builder->AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 60000);
+  builder->AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20000);
 }
 
 namespace {

@@ -20,6 +20,7 @@
 #include <grpcpp/channel.h>
 #include <grpcpp/impl/service_type.h>
 #include <grpcpp/server.h>
+#include <grpcpp/server_builder.h>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -34,13 +35,29 @@ struct ServeOptions {
   std::string port_file;               // "" for none
   int max_message_mb = kDefaultMaxMessageMb;
   int shutdown_grace_ms = 5000;        // how long in-flight calls may still run
+  // Transport limits (ApplyServerLimits, docs/limits.md).
+  int max_streams_per_connection = 64;     // --max-streams-per-connection
+  int transport_memory_mb = 256;           // --transport-memory-mb: gRPC's ResourceQuota
+  int max_threads = 128;                   // --max-threads: the synchronous server's threads
+  // --max-connection-age-ms and --connection-age-grace-ms: a connection is
+  // told to go away after its age and closed after the grace, so that no
+  // request, finished or not, holds its memory longer than their sum.
+  int max_connection_age_ms = 60000;
+  int connection_age_grace_ms = 30000;
 };
 
-// --listen, --port-file and --max-message-mb, for a server's flag spec.
+// --listen, --port-file, --max-message-mb and the transport limits, for a server's flag spec.
 std::vector<cli::FlagSpec> ServeFlags();
 // The ServeFlags values; InvalidArgument for a listen address that is not
 // HOST:PORT or a message size outside 1..2047 MB.
 absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args);
+
+// The transport limits of `options` on `builder`: concurrent streams per
+// connection (HTTP/2 SETTINGS), a ResourceQuota bounding the transport's
+// memory and the synchronous server's threads, the maximum connection age and
+// its grace (the read timeout for unfinished requests: gRPC 1.51 has no
+// per-stream one), a handshake timeout and keepalive pings that find dead peers.
+void ApplyServerLimits(grpc::ServerBuilder* builder, const ServeOptions& options);
 
 // Blocks SIGTERM and SIGINT in the calling thread (and so in every thread it
 // starts later), for ServeUntilSignal to take; ignores SIGPIPE.
