@@ -60,13 +60,16 @@ absl::StatusOr<AdmissionBudget::Ticket> AdmissionBudget::Reserve(int64_t bytes) 
 }
 
 void AdmissionBudget::Return(int64_t bytes) {
-  in_flight_.fetch_sub(bytes, std::memory_order_relaxed);
+  const int64_t left = in_flight_.fetch_sub(bytes, std::memory_order_relaxed) - bytes;
 #if defined(__GLIBC__)
   if (trim_above_bytes_ <= 0 || bytes < trim_above_bytes_) return;
+  // At most once per interval while requests keep coming, and always when
+  // the last one of a burst is done (nothing left in flight).
   const int64_t now = NowNs();
   int64_t last = last_trim_ns_.load(std::memory_order_relaxed);
   const int64_t interval = std::chrono::duration_cast<std::chrono::nanoseconds>(trim_interval_).count();
-  if (now - last < interval || !last_trim_ns_.compare_exchange_strong(last, now)) return;
+  if (left != 0 && now - last < interval) return;
+  if (!last_trim_ns_.compare_exchange_strong(last, now) && left != 0) return;
   malloc_trim(0);
 #endif
 }
