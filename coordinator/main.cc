@@ -66,13 +66,13 @@ absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::ch
   return absl::OkStatus();
 }
 
-// A whole number from 1 to 1e6; MB flags are stored in bytes.
+// A whole number from 1 to 1e9; MB flags are stored in bytes.
 absl::Status ParsePositive(const cli::Args& args, const std::string& flag, bool megabytes, int64_t* out) {
   std::optional<std::string> v = args.Get(flag);
   if (!v) return absl::OkStatus();
   int64_t n = 0;
-  if (!absl::SimpleAtoi(*v, &n) || n < 1 || n > 1'000'000) {
-    return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes a whole number from 1 to 1000000"));
+  if (!absl::SimpleAtoi(*v, &n) || n < 1 || n > 1'000'000'000) {
+    return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes a whole number from 1 to 1000000000"));
   }
   *out = megabytes ? n << 20 : n;
   return absl::OkStatus();

@@ -22,3 +22,13 @@ if(TARGET rpc_cluster_test)
     MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(rpc_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
+
+ms_add_test(limits_cluster_test limits_cluster_test.cc)
+if(TARGET limits_cluster_test)
+  target_link_libraries(limits_cluster_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth)
+  target_compile_definitions(limits_cluster_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_UNFINISHED_STREAMS_SCRIPT="${PROJECT_SOURCE_DIR}/tests/limits/unfinished_streams.py")
+  add_dependencies(limits_cluster_test motionsearch-shard motionsearch-coordinator)
+endif()
