@@ -61,6 +61,10 @@ endfunction()
 add_subdirectory(common)
 
 if(MS_FUZZ)
+  # The wire decoders' target needs the generated protocol too.
+  find_package(Protobuf REQUIRED)
+  find_package(gRPC CONFIG REQUIRED)
+  add_subdirectory(proto)
   add_subdirectory(tests/fuzz)
   return()
 endif()

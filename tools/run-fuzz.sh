@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets with clang (ASan + UBSan) and runs each for a
+# Builds the libFuzzer targets (the readers and the wire decoders,
+# tests/fuzz/wire_fuzz.cc) with clang (ASan + UBSan) and runs each for a
 # fixed number of inputs over its seed corpus, failing on any crash, hang or
 # memory blow-up.
 #
@@ -14,7 +15,7 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-build-fuzz}"
 runs="${2:-${MS_FUZZ_RUNS:-20000}}"
-targets=(bvh_fuzz asf_amc_fuzz)
+targets=(bvh_fuzz asf_amc_fuzz wire_fuzz)
 
 CC=clang CXX=clang++ cmake -S "$root" -B "$build" -G Ninja -DMS_FUZZ=ON \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null

@@ -1,4 +1,4 @@
-# libFuzzer targets, one per reader. Built with -DMS_FUZZ=ON and clang;
+# libFuzzer targets, one per reader, and wire_fuzz for the wire decoders. Built with -DMS_FUZZ=ON and clang;
 # tools/run-fuzz.sh runs each for a fixed number of iterations.
 foreach(target bvh_fuzz asf_amc_fuzz)
   add_executable(${target} ${target}.cc)
@@ -6,3 +6,10 @@ foreach(target bvh_fuzz asf_amc_fuzz)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer)
   target_link_libraries(${target} PRIVATE motionsearch_common)
 endforeach()
+
+# The coordinator's request cost estimate is fuzzed with the decoders: it
+# reads the query files' headers of every Search.
+add_executable(wire_fuzz wire_fuzz.cc ${PROJECT_SOURCE_DIR}/coordinator/request_cost.cc)
+target_compile_options(wire_fuzz PRIVATE -fsanitize=fuzzer)
+target_link_options(wire_fuzz PRIVATE -fsanitize=fuzzer)
+target_link_libraries(wire_fuzz PRIVATE motionsearch_proto)
