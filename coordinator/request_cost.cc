@@ -50,6 +50,11 @@ absl::StatusOr<SourceCost> FileCost(const v1::MotionFile& file, const v1::Motion
         absl::StrCat(field, ".file.name is empty: its extension (.bvh, .amc) gives the format"));
   }
   const std::string ext = LowerExtension(file.name());
+  // The stem names the query take (its id): " .bvh" has none to speak of.
+  if (absl::StripAsciiWhitespace(std::filesystem::path(file.name()).stem().string()).empty() && !ext.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ".file.name '", quoted, "': expected a name before the extension"));
+  }
   absl::StatusOr<ImportCost> cost;
   if (ext == ".bvh") {
     cost = EstimateBvhCost(file.content(), quoted);

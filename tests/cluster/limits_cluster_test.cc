@@ -272,6 +272,7 @@ TEST_F(LimitsClusterTest, OverlappingPartsZeroWeightsAndNamelessFilesAreRefused)
       {FileRequest("", "HIERARCHY"), "file.name is empty"},
       {FileRequest("walk", "HIERARCHY"), "expected a name ending in .bvh or .amc"},
       {FileRequest(".bvh", "HIERARCHY"), "expected a name ending in .bvh or .amc"},
+      {FileRequest(" .bvh", "HIERARCHY"), "expected a name before the extension"},
   };
   v1::SearchRequest zero;
   zero.mutable_query()->set_motion_id("no_such_take");
