@@ -66,7 +66,7 @@ absl::StatusOr<SourceCost> FileCost(const v1::MotionFile& file, const v1::Motion
                               kCmuAmcFps);
   } else {
     return absl::InvalidArgumentError(
-        absl::StrCat(field, ".file.name '", quoted, "': expected a name ending in .bvh or .amc (which gives the format)"));
+        absl::StrCat(quoted, ": expected a .bvh or .amc file (", field, ".file.name's extension gives the format)"));
   }
   if (!cost.ok()) return cost.status();
 
