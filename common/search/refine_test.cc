@@ -289,6 +289,37 @@ TEST_F(RefineWithLibraryTest, SimilarityFallsWithTheMismatch) {
   EXPECT_LT(unrelated.similarity, 0.5f);
 }
 
+// The shard's cancellation: once the token fires, no further candidate is
+// aligned, and the caller (which sees CheckNow) answers the token's status.
+TEST_F(RefineWithLibraryTest, AFiredStopTokenAlignsNoMoreCandidates) {
+  std::map<std::string, EncodedMotion> takes;
+  takes["a_source"] = SignalTake("a_source", layout_, 30, 600, 0);
+  takes["b_other"] = SignalTake("b_other", layout_, 30, 600, 3000);
+  std::array<float, kNumBodyNodes> weights;
+  weights.fill(1);
+  const RefineQuery q = PrepareRefineQuery(library_, QueryOf(takes["a_source"], {300, 420}), weights);
+  std::vector<SearchHit> candidates(2);
+  candidates[0].motion_id = "b_other";
+  candidates[1].motion_id = "a_source";
+  for (SearchHit& h : candidates) h.frames = {0, 600};
+  int asked = 0;
+  const auto find = [&](const std::string& id) {
+    ++asked;
+    return &takes.at(id);
+  };
+  SearchOptions options;
+  options.top_n = 2;
+  EXPECT_EQ(RefineAndRank(q, candidates, options, find).size(), 2u);
+  EXPECT_EQ(asked, 2);
+  asked = 0;
+  bool cancelled = false;
+  options.stop = StopToken(StopToken::Clock::time_point::max(), [&] { return cancelled; });
+  cancelled = true;
+  EXPECT_TRUE(RefineAndRank(q, candidates, options, find).empty());
+  EXPECT_EQ(asked, 0);
+  EXPECT_EQ(options.stop.StopStatus("scoring").code(), absl::StatusCode::kCancelled);
+}
+
 TEST_F(RefineWithLibraryTest, RerankingOrdersByTheBlendAndKeepsTopN) {
   std::map<std::string, EncodedMotion> takes;
   takes["a_source"] = SignalTake("a_source", layout_, 30, 600, 0);
