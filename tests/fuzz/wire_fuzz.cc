@@ -7,6 +7,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include <google/protobuf/stubs/logging.h>
+
 #include "common/util/quote.h"
 #include "coordinator/request_cost.h"
 #include "motionsearch/v1/motionsearch.pb.h"
@@ -72,6 +74,13 @@ void FuzzErrorText(absl::string_view bytes) {
 
 }  // namespace
 }  // namespace motionsearch
+
+// Protobuf logs a line for every string field of invalid UTF-8 it parses;
+// the fuzzer makes millions of them.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  google::protobuf::SetLogHandler(nullptr);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace motionsearch;
