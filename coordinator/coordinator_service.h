@@ -38,10 +38,12 @@
 #include "common/search/query.h"
 #include "common/util/stop.h"
 #include "coordinator/replica_stats.h"
+#include "coordinator/request_cost.h"
 #include "coordinator/server_paths.h"
 #include "coordinator/shard_calls.h"
 #include "coordinator/topology.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
+#include "rpc/admission.h"
 #include "rpc/raw_calls.h"
 
 namespace motionsearch::coordinator {
@@ -66,6 +68,11 @@ struct CoordinatorOptions {
   std::shared_ptr<grpc::ChannelCredentials> shard_credentials;
   // Whether a call's caller may see source_path (docs/security.md); null: no one.
   ShowsServerPaths shows_source_paths;
+  // Per-request cost limits (--max-request-mb, --max-query-frames) and the
+  // bytes all requests in flight may reserve at once (--max-inflight-mb):
+  // docs/limits.md.
+  RequestLimits request_limits;
+  int64_t max_inflight_bytes = int64_t{1024} << 20;
 };
 
 // The four methods as raw callback methods: the bytes in, parsed here.
@@ -99,6 +106,9 @@ class CoordinatorService final : public MotionSearchRawBase {
   absl::Status UpdateTopology(const Topology& topology);
   Topology CurrentTopology() const;
 
+  // Bytes reserved by the Search calls in flight now (for a metrics gauge).
+  int64_t in_flight_bytes() const { return admission_.in_flight_bytes(); }
+
  private:
   class CallBase;
   class SearchCall;
@@ -131,6 +141,8 @@ class CoordinatorService final : public MotionSearchRawBase {
   struct PreparedSearch {
     std::shared_ptr<v1::ShardSearchRequest> shard_request;
     SearchOptions options;
+    // The request's estimated memory, reserved until its answer is built.
+    std::optional<rpc::AdmissionBudget::Ticket> ticket;
   };
   absl::Status DoSearch(const CallScope& scope, const v1::SearchRequest& request, PreparedSearch* prepared);
   absl::Status FinishSearch(const CallScope& scope, const v1::SearchRequest& request, const PreparedSearch& prepared,
@@ -153,7 +165,7 @@ class CoordinatorService final : public MotionSearchRawBase {
   absl::StatusOr<EncodedQuery> EncodeSource(const CallScope& scope, const v1::MotionSource& source,
                                             const std::string& field, const std::vector<RigMap>& rig_maps);
   absl::StatusOr<EncodedQuery> EncodeFile(const v1::MotionFile& file, const std::optional<FrameRange>& frames,
-                                          const std::vector<RigMap>& rig_maps);
+                                          const std::vector<RigMap>& rig_maps, const StopToken& stop);
   // A stored take: prefetched (scope.prefetched), else from the shard that
   // owns it (its replicas in turn), waiting.
   absl::StatusOr<v1::Motion> FetchMotion(const CallScope& scope, const std::string& id);
@@ -184,6 +196,7 @@ class CoordinatorService final : public MotionSearchRawBase {
   ReplicaObserver* const observer_;
   mutable absl::Mutex pool_mu_;
   std::shared_ptr<const ShardPool> pool_ ABSL_GUARDED_BY(pool_mu_);
+  rpc::AdmissionBudget admission_;
   // Last: destroyed first, running what is queued while the rest still exists.
   std::unique_ptr<rpc::WorkerPool> workers_;
 };

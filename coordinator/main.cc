@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -15,6 +16,7 @@
 #include "coordinator/coordinator_service.h"
 #include "coordinator/topology.h"
 #include "coordinator/topology_watcher.h"
+#include "rpc/admission.h"
 #include "rpc/auth.h"
 #include "rpc/metrics.h"
 #include "rpc/serve.h"
@@ -31,7 +33,8 @@ cli::VerbSpec Spec() {
       "    [--max-message-mb N] [--max-deadline-ms N] [--shard-budget-ms N] [--hedge-floor-ms N] [--no-hedge]\n"
       "    [--workers N] [--worker-queue N] [--topology-poll-ms N] [--metrics-listen ADDR [--metrics-port-file FILE]]\n"
       "    (--tls-cert FILE --tls-key FILE [--tls-client-ca FILE] [--auth-token-file FILE] | --insecure)\n"
-      "    (--shard-tls-ca FILE [--shard-tls-cert FILE --shard-tls-key FILE] | --shard-insecure) [--reflection]",
+      "    (--shard-tls-ca FILE [--shard-tls-cert FILE --shard-tls-key FILE] | --shard-insecure) [--reflection]\n"
+      "    [--max-request-mb N] [--max-query-frames N] [--max-inflight-mb N]",
       "Serves motionsearch.v1.MotionSearch: encodes each query once against the pattern library, fans it\n"
       "out to every shard in parallel, retrying on a shard's next replica when one fails, and merges the\n"
       "shards' top-N lists. Shards may be down at start: answers are then partial (or UNAVAILABLE in\n"
@@ -56,7 +59,11 @@ cli::VerbSpec Spec() {
        {"worker-queue", "N", "calls that may wait for a worker; more are refused RESOURCE_EXHAUSTED (default 64)"},
        {"topology-poll-ms", "N", "how often the --topology file is checked for changes (default 1000)"},
        {"readiness-interval-ms", "N",
-        "how often health rechecks that some shard serves (default 2000); the service reports SERVING only then"}},
+        "how often health rechecks that some shard serves (default 2000); the service reports SERVING only then"},
+       {"max-request-mb", "N", "the most memory one Search may be estimated to need, MB (default 256; docs/limits.md)"},
+       {"max-query-frames", "N", "the longest query (or hybrid part) after resampling to the library's rate, frames "
+                                 "(default 9000: 5 min at 30 fps)"},
+       {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 1024)"}},
   };
   for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
   for (cli::FlagSpec& f : rpc::ClientSecurityFlags("shard", "the shards")) spec.flags.push_back(std::move(f));
@@ -101,6 +108,18 @@ absl::Status SetSecurity(const cli::Args& args, const rpc::ServeOptions& serve, 
   return absl::OkStatus();
 }
 
+// A whole number from 1 to 1e9; MB flags are stored in bytes.
+absl::Status ParsePositive(const cli::Args& args, const std::string& flag, bool megabytes, int64_t* out) {
+  std::optional<std::string> v = args.Get(flag);
+  if (!v) return absl::OkStatus();
+  int64_t n = 0;
+  if (!absl::SimpleAtoi(*v, &n) || n < 1 || n > 1'000'000'000) {
+    return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes a whole number from 1 to 1000000000"));
+  }
+  *out = megabytes ? n << 20 : n;
+  return absl::OkStatus();
+}
+
 int Run(const std::vector<std::string>& argv) {
   const cli::VerbSpec spec = Spec();
   int exit_code = 0;
@@ -140,6 +159,11 @@ int Run(const std::vector<std::string>& argv) {
     topology = ParseTopology(topology_text, *args->Get("topology"));
   } else {
     topology = TopologyFromFlags(args->GetAll("shard"));
+  }
+  for (const auto& [flag, field, mb] : {std::tuple{"max-request-mb", &options.request_limits.max_request_bytes, true},
+                                        std::tuple{"max-query-frames", &options.request_limits.max_query_frames, false},
+                                        std::tuple{"max-inflight-mb", &options.max_inflight_bytes, true}}) {
+    if (absl::Status st = ParsePositive(*args, flag, mb, field); !st.ok()) return Fail(st.message(), 2);
   }
   if (!topology.ok()) return Fail(topology.status().message(), 2);
   if (absl::Status st = SetSecurity(*args, *serve, *topology, &options); !st.ok()) return Fail(st.message(), 2);
@@ -182,5 +206,8 @@ int Run(const std::vector<std::string>& argv) {
 int main(int argc, char** argv) {
   // Before any thread exists, so that every thread inherits the mask.
   motionsearch::rpc::BlockShutdownSignals();
+  // Few malloc arenas: freed memory is then reused (and trimmed) instead of
+  // stranded in one of dozens (issue 10, defect 8).
+  motionsearch::rpc::LimitMallocArenas();
   return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
 }

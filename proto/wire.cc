@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/search/match_defaults.h"
+#include "common/util/quote.h"
 
 namespace motionsearch::wire {
 namespace {
@@ -68,7 +69,10 @@ absl::StatusOr<FrameFeatures> FeaturesFromWire(const v1::FrameFeatures& features
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
-  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+  // Capped: gRPC sends the message as trailing metadata, and a message past
+  // its metadata limit (about 8 KB) would reach the caller as a misleading
+  // RESOURCE_EXHAUSTED instead of the real code.
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), CapErrorMessage(status.message()));
 }
 
 absl::Status FromGrpcStatus(const grpc::Status& status) {
@@ -303,6 +307,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
       out.weights[n] = w;
     }
   }
+  if (absl::Status st = CheckSomeWeight(out.weights); !st.ok()) return st;
   absl::StatusOr<MatchMode> mode = ModeFromWire(request.mode(), MatchMode::kSubsequence);
   if (!mode.ok()) return mode.status();
   out.match = {request.max_tolerance(), request.min_con_num(), request.alpha(), *mode, request.salience()};
@@ -337,6 +342,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& 
       return absl::InvalidArgumentError(absl::StrCat("weights: ", st.message()));
     }
   }
+  if (absl::Status st = CheckSomeWeight(out.weights); !st.ok()) return st;
   absl::StatusOr<MatchParams> match = MatchFromWire(request.match(), defaults);
   if (!match.ok()) return match.status();
   out.match = *match;

@@ -1,11 +1,11 @@
 # What both servers share: building and running a grpc::Server (health,
 # reflection, port file, graceful SIGTERM); raw calls and a worker pool
-# (raw_calls.h); TLS and call checks (tls.h, auth.h); the client channel
+# (raw_calls.h); an in-flight memory budget (admission.h); TLS and call checks (tls.h, auth.h); the client channel
 # settings; Prometheus metrics (metrics.h, with Debian's prometheus-cpp
 # behind it) and JSON log lines (log.h).
 find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # to check certificate and key files at start (tls.cc)
-add_library(motionsearch_rpc STATIC serve.cc raw_calls.cc tls.cc auth.cc metrics.cc log.cc)
+add_library(motionsearch_rpc STATIC serve.cc raw_calls.cc admission.cc tls.cc auth.cc metrics.cc log.cc)
 target_include_directories(motionsearch_rpc PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_rpc PUBLIC motionsearch_common motionsearch_args gRPC::grpc++ gRPC::grpc++_reflection
   absl::synchronization absl::time)
@@ -44,4 +44,9 @@ endif()
 ms_add_test(raw_calls_test raw_calls_test.cc)
 if(TARGET raw_calls_test)
   target_link_libraries(raw_calls_test PRIVATE motionsearch_rpc motionsearch_proto)
+endif()
+
+ms_add_test(admission_test admission_test.cc)
+if(TARGET admission_test)
+  target_link_libraries(admission_test PRIVATE motionsearch_rpc)
 endif()

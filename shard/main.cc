@@ -13,6 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "cli/args.h"
 #include "common/index/manifest.h"
+#include "rpc/admission.h"
 #include "rpc/metrics.h"
 #include "rpc/serve.h"
 #include "shard/shard_service.h"
@@ -26,7 +27,7 @@ cli::VerbSpec Spec() {
       "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]\n"
       "    [--metrics-listen ADDR [--metrics-port-file FILE]]\n"
       "    (--tls-cert FILE --tls-key FILE [--tls-client-ca FILE [--allowed-client-identity NAME]...] | --insecure)\n"
-      "    [--reflection]",
+      "    [--reflection] [--max-inflight-mb N]",
       "Serves shard S of an index folder (motionsearch index --out): loads the pattern library and only\n"
       "that shard's file, and answers the coordinator's ShardService calls. With --shard-from-hostname,\n"
       "S is the trailing number of $HOSTNAME modulo the index's shard count, so the pods k, k+N, ... of\n"
@@ -35,7 +36,9 @@ cli::VerbSpec Spec() {
       "--insecure on a loopback address only (docs/security.md). SIGTERM or SIGINT stops it gracefully.",
       {{"index", "DIR", "the index folder (manifest.json, library.msl, shard files)"},
        {"shard", "S", "the shard to serve, from 0"},
-       {"shard-from-hostname", "", "S = trailing number of $HOSTNAME mod the shard count"}},
+       {"shard-from-hostname", "", "S = trailing number of $HOSTNAME mod the shard count"},
+       {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 512; "
+                                "docs/limits.md)"}},
   };
   for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
   return spec;
@@ -85,7 +88,15 @@ int Run(const std::vector<std::string>& argv) {
   absl::StatusOr<std::unique_ptr<rpc::ServerMetrics>> metrics = rpc::StartMetrics(*serve);
   if (!metrics.ok()) return Fail(metrics.status().message());
   serve->metrics = metrics->get();
-  ShardServiceImpl service(*std::move(loaded));
+  ShardServiceOptions service_options;
+  if (std::optional<std::string> v = args->Get("max-inflight-mb")) {
+    int64_t mb = 0;
+    if (!absl::SimpleAtoi(*v, &mb) || mb < 1 || mb > 1'000'000) {
+      return Fail("--max-inflight-mb takes a whole number from 1 to 1000000", 2);
+    }
+    service_options.max_inflight_bytes = mb << 20;
+  }
+  ShardServiceImpl service(*std::move(loaded), service_options);
   absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::ShardService::service_full_name()}});
   if (!st.ok()) return Fail(st.message());
   return 0;
@@ -97,5 +108,6 @@ int Run(const std::vector<std::string>& argv) {
 int main(int argc, char** argv) {
   // Before any thread exists, so that every thread inherits the mask.
   motionsearch::rpc::BlockShutdownSignals();
+  motionsearch::rpc::LimitMallocArenas();  // freed memory reused, not stranded (docs/limits.md)
   return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
 }

@@ -22,6 +22,7 @@
 #include "common/library/pattern_library.h"
 #include "common/search/searcher.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
+#include "rpc/admission.h"
 #include "rpc/raw_calls.h"
 
 namespace motionsearch {
@@ -46,9 +47,21 @@ using ShardServiceRawBase = v1::ShardService::WithRawCallbackMethod_Search<
     v1::ShardService::WithRawCallbackMethod_GetMotion<v1::ShardService::WithRawCallbackMethod_ListMotions<
         v1::ShardService::WithRawCallbackMethod_GetInfo<v1::ShardService::Service>>>>;
 
+// What one Search is estimated to need on a shard: the query's
+// dissimilarity tables (list length x the node's patterns, per node), its
+// refinement features, and the motions' bounds and hits
+// (docs/limits.md). Cheap: sizes only.
+int64_t EstimateShardSearchBytes(const v1::ShardSearchRequest& request, const PatternLibrary& library,
+                                 int num_motions);
+
+struct ShardServiceOptions {
+  // The memory all Search calls in flight may reserve at once (--max-inflight-mb).
+  int64_t max_inflight_bytes = int64_t{512} << 20;
+};
+
 class ShardServiceImpl final : public ShardServiceRawBase {
  public:
-  explicit ShardServiceImpl(LoadedShard shard);
+  explicit ShardServiceImpl(LoadedShard shard, ShardServiceOptions options = {});
 
   grpc::ServerUnaryReactor* Search(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
                                    grpc::ByteBuffer* response) override;
@@ -71,6 +84,8 @@ class ShardServiceImpl final : public ShardServiceRawBase {
 
   const ShardSearcher& searcher() const { return shard_.searcher(); }
   const std::string& library_id() const { return shard_.library().id(); }
+  // Bytes reserved by the Search calls in flight now (for a metrics gauge).
+  int64_t in_flight_bytes() const { return admission_.in_flight_bytes(); }
 
  private:
   // FailedPrecondition unless `requested` is this shard's library id.
@@ -88,6 +103,7 @@ class ShardServiceImpl final : public ShardServiceRawBase {
                                   bool inline_body = false);
 
   LoadedShard shard_;
+  rpc::AdmissionBudget admission_;
   // Last: destroyed first, finishing what is queued.
   rpc::WorkerPool workers_;
 };
