@@ -1,6 +1,6 @@
 # motionsearch-coordinator: the public MotionSearch service over the shards.
 add_library(motionsearch_coordinator_service STATIC topology.cc topology_watcher.cc replica_stats.cc timer_thread.cc
-  shard_calls.cc server_paths.cc request_cost.cc coordinator_service.cc)
+  shard_calls.cc server_paths.cc request_cost.cc metrics_observer.cc coordinator_service.cc)
 target_include_directories(motionsearch_coordinator_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto motionsearch_rpc absl::synchronization
   absl::time)

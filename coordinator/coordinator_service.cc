@@ -388,9 +388,15 @@ absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::Sear
   // against the server's in-flight budget until the answer is built.
   absl::StatusOr<RequestCost> cost = EstimateRequestCost(request, library_->params().canonical_fps,
                                                          scope.pool->num_shards(), options_.request_limits);
-  if (!cost.ok()) return cost.status();
+  if (!cost.ok()) {
+    if (cost.status().code() == absl::StatusCode::kResourceExhausted) observer_->OnRefused("cost");
+    return cost.status();
+  }
   absl::StatusOr<rpc::AdmissionBudget::Ticket> ticket = admission_.Reserve(cost->bytes);
-  if (!ticket.ok()) return ticket.status();
+  if (!ticket.ok()) {
+    observer_->OnRefused("inflight");
+    return ticket.status();
+  }
   prepared->ticket = *std::move(ticket);
   absl::StatusOr<std::vector<RigMap>> rig_maps = RigMapsFor(request);
   if (!rig_maps.ok()) return rig_maps.status();

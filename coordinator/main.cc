@@ -14,6 +14,7 @@
 #include "common/search/match_defaults.h"
 #include "common/util/files.h"
 #include "coordinator/coordinator_service.h"
+#include "coordinator/metrics_observer.h"
 #include "coordinator/topology.h"
 #include "coordinator/topology_watcher.h"
 #include "rpc/admission.h"
@@ -184,7 +185,10 @@ int Run(const std::vector<std::string>& argv) {
   absl::StatusOr<std::unique_ptr<rpc::ServerMetrics>> metrics = rpc::StartMetrics(*serve);
   if (!metrics.ok()) return Fail(metrics.status().message());
   serve->metrics = metrics->get();
+  coordinator::MetricsObserver metrics_observer(metrics->get());
+  options.observer = &metrics_observer;
   coordinator::CoordinatorService service(&*library, *topology, std::move(options));
+  (*metrics)->SetInFlightBytesSource([&service] { return service.in_flight_bytes(); });
   // Membership: a changed topology file is used without a restart.
   std::unique_ptr<coordinator::TopologyWatcher> watcher;
   if (args->Has("topology")) {
@@ -196,6 +200,7 @@ int Run(const std::vector<std::string>& argv) {
   // Ready while it can answer at all, if only partially: with one shard.
   readiness.ready = [&service] { return service.AnyShardServing(); };
   absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::MotionSearch::service_full_name()}}, &readiness);
+  (*metrics)->SetInFlightBytesSource(nullptr);  // the service goes first
   if (!st.ok()) return Fail(st.message());
   return 0;
 }
@@ -207,7 +212,7 @@ int main(int argc, char** argv) {
   // Before any thread exists, so that every thread inherits the mask.
   motionsearch::rpc::BlockShutdownSignals();
   // Few malloc arenas: freed memory is then reused (and trimmed) instead of
-  // stranded in one of dozens (issue 10, defect 8).
+  // stranded in one of dozens (docs/limits.md).
   motionsearch::rpc::LimitMallocArenas();
   return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
 }

@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "rpc/log.h"
 
 namespace motionsearch::coordinator {
 
@@ -47,40 +48,17 @@ const char* ReplicaStateName(ReplicaState state) {
   return state == ReplicaState::kServing ? "serving" : "failing";
 }
 
-std::string JsonQuote(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    const unsigned char u = static_cast<unsigned char>(c);
-    if (c == '"' || c == '\\') {
-      absl::StrAppend(&out, "\\", std::string(1, c));
-    } else if (u < 0x20) {
-      absl::StrAppendFormat(&out, "\\u%04x", u);
-    } else {
-      out.push_back(c);
-    }
-  }
-  out.push_back('"');
-  return out;
-}
-
-std::string ReplicaStateLine(int shard, const std::string& replica, ReplicaState state, const absl::Status& reason) {
-  std::string line = absl::StrCat("{\"event\":\"replica_state\",\"shard\":", shard, ",\"replica\":", JsonQuote(replica),
-                                  ",\"state\":\"", ReplicaStateName(state), "\"");
-  if (!reason.ok()) {
-    // A reason is an error message: bounded, so a log line stays a line.
-    std::string why = absl::StrCat(absl::StatusCodeToString(reason.code()), ": ", reason.message());
-    if (why.size() > 300) why = why.substr(0, 300) + "...";
-    absl::StrAppend(&line, ",\"reason\":", JsonQuote(why));
-  }
-  line.push_back('}');
-  return line;
-}
-
 void LogReplicaObserver::OnStateChange(int shard, const std::string& replica, ReplicaState state,
                                        const absl::Status& reason) {
-  const std::string line = ReplicaStateLine(shard, replica, state, reason) + "\n";
-  std::fwrite(line.data(), 1, line.size(), stderr);
-  std::fflush(stderr);
+  if (reason.ok()) {
+    rpc::LogEvent("replica_state", {{"shard", shard}, {"replica", replica}, {"state", ReplicaStateName(state)}});
+    return;
+  }
+  // A reason is an error message: bounded, so a log line stays short.
+  std::string why = absl::StrCat(absl::StatusCodeToString(reason.code()), ": ", reason.message());
+  if (why.size() > 300) why = why.substr(0, 300) + "...";
+  rpc::LogEvent("replica_state",
+                {{"shard", shard}, {"replica", replica}, {"state", ReplicaStateName(state)}, {"reason", why}});
 }
 
 ReplicaObservers::ReplicaObservers(std::vector<ReplicaObserver*> observers) {

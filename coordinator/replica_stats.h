@@ -99,12 +99,6 @@ class ReplicaObservers : public ReplicaObserver {
   std::vector<ReplicaObserver*> observers_;
 };
 
-// The JSON line LogReplicaObserver writes (without the newline).
-std::string ReplicaStateLine(int shard, const std::string& replica, ReplicaState state, const absl::Status& reason);
-
-// A string as a JSON string literal, quotes included.
-std::string JsonQuote(const std::string& s);
-
 }  // namespace motionsearch::coordinator
 
 #endif  // MOTIONSEARCH_COORDINATOR_REPLICA_STATS_H_

@@ -45,7 +45,7 @@ TEST(LatencyTrackerTest, EwmaFollowsTheNewestSamples) {
 class RecordingObserver : public ReplicaObserver {
  public:
   void OnStateChange(int shard, const std::string& replica, ReplicaState state, const absl::Status& reason) override {
-    lines.push_back(ReplicaStateLine(shard, replica, state, reason));
+    lines.push_back(absl::StrCat(shard, " ", replica, " ", ReplicaStateName(state), " ", reason.ToString()));
   }
   void OnAnswer(int, const std::string&, Clock::duration, const absl::Status&) override { ++answers; }
   std::vector<std::string> lines;
@@ -62,15 +62,8 @@ TEST(ReplicaTest, StateChangesAreReportedOncePerTransition) {
   r.RecordAttempt(milliseconds(3), absl::OkStatus(), false);
   EXPECT_EQ(observer.answers, 5);
   EXPECT_THAT(observer.lines,
-              ::testing::ElementsAre("{\"event\":\"replica_state\",\"shard\":2,\"replica\":\"127.0.0.1:1\","
-                                     "\"state\":\"failing\",\"reason\":\"UNAVAILABLE: connection refused\"}",
-                                     "{\"event\":\"replica_state\",\"shard\":2,\"replica\":\"127.0.0.1:1\","
-                                     "\"state\":\"serving\"}"));
+              ::testing::ElementsAre("2 127.0.0.1:1 failing UNAVAILABLE: connection refused", "2 127.0.0.1:1 serving OK"));
   EXPECT_TRUE(r.RecentlyFailed(Clock::now()));
-}
-
-TEST(ReplicaTest, JsonQuotingKeepsALogLineOneLine) {
-  EXPECT_EQ(JsonQuote("a\"b\\c\nd"), "\"a\\\"b\\\\c\\u000ad\"");
 }
 
 // Replica choice by observed latency.

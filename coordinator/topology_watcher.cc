@@ -6,17 +6,12 @@
 #include "absl/time/time.h"
 #include "common/util/files.h"
 #include "coordinator/replica_stats.h"
+#include "rpc/log.h"
 
 namespace motionsearch::coordinator {
 namespace {
 
 constexpr int64_t kMaxTopologyFileBytes = int64_t{1} << 20;
-
-void LogLine(const std::string& line) {
-  const std::string out = line + "\n";
-  std::fwrite(out.data(), 1, out.size(), stderr);
-  std::fflush(stderr);
-}
 
 }  // namespace
 
@@ -44,12 +39,11 @@ void TopologyWatcher::CheckOnce() {
   absl::StatusOr<Topology> topology = ParseTopology(*text, path_);
   absl::Status st = topology.ok() ? apply_(*topology) : topology.status();
   if (!st.ok()) {
-    LogLine(absl::StrCat("{\"event\":\"topology_refused\",\"file\":", JsonQuote(path_),
-                         ",\"reason\":", JsonQuote(std::string(st.message())), "}"));
+    rpc::LogEvent("topology_refused", {{"file", path_}, {"reason", st.message()}});
     return;
   }
-  LogLine(absl::StrCat("{\"event\":\"topology_changed\",\"file\":", JsonQuote(path_), ",\"shards\":",
-                       topology->num_shards(), ",\"topology\":", JsonQuote(DescribeTopology(*topology)), "}"));
+  rpc::LogEvent("topology_changed",
+                {{"file", path_}, {"shards", topology->num_shards()}, {"topology", DescribeTopology(*topology)}});
 }
 
 }  // namespace motionsearch::coordinator

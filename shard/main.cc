@@ -97,7 +97,9 @@ int Run(const std::vector<std::string>& argv) {
     service_options.max_inflight_bytes = mb << 20;
   }
   ShardServiceImpl service(*std::move(loaded), service_options);
+  (*metrics)->SetInFlightBytesSource([&service] { return service.in_flight_bytes(); });
   absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::ShardService::service_full_name()}});
+  (*metrics)->SetInFlightBytesSource(nullptr);  // the service goes first
   if (!st.ok()) return Fail(st.message());
   return 0;
 }

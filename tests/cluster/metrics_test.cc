@@ -161,6 +161,58 @@ TEST_F(ServerMetricsClusterTest, BothServersCountTheCallsTheyServed) {
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(8));
 }
 
+// What the coordinator reports of its fan-out: per-shard answers by
+// outcome, partial answers, replica states, refusals by reason, and the
+// in-flight gauge (back at 0 once the calls are answered).
+TEST_F(ServerMetricsClusterTest, TheCoordinatorReportsShardAnswersPartialsStatesAndRefusals) {
+  // Readiness asks the shards too: once at start, then not again in this test.
+  std::vector<std::string> coordinator_args = {"--library", LibraryPath(), "--shard-insecure",
+                                               "--readiness-interval-ms", "86400000"};
+  for (int s = 0; s < kShards; ++s) {
+    ASSERT_GT(StartWithMetrics(MS_SHARD_BINARY, {"--index", IndexDir(), "--shard", absl::StrCat(s)},
+                               absl::StrCat("shard", s)),
+              0);
+    coordinator_args.insert(coordinator_args.end(), {"--shard", servers_.back()->address()});
+  }
+  const int metrics_port = StartWithMetrics(MS_COORDINATOR_BINARY, coordinator_args, "coordinator");
+  ASSERT_GT(metrics_port, 0);
+  const Samples before = ScrapeOrFail(metrics_port);
+  auto stub = v1::MotionSearch::NewStub(rpc::MakeChannel(servers_.back()->address()));
+  v1::SearchRequest upload;
+  upload.mutable_query()->mutable_file()->set_name("walk_01.bvh");
+  upload.mutable_query()->mutable_file()->set_content(testing::ReadFileForTest(dir_->File("takes/walk_01.bvh")));
+  v1::SearchResponse response;
+  grpc::Status st = stub->Search(Deadline().get(), upload, &response);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_FALSE(response.partial());
+
+  // A file that declares far more frames than a query may have: refused on its cost.
+  v1::SearchRequest costly;
+  costly.mutable_query()->mutable_file()->set_name("long.bvh");
+  costly.mutable_query()->mutable_file()->set_content(
+      "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n"
+      "    OFFSET 0 1 0\n  }\n}\nMOTION\nFrames: 1900000\nFrame Time: 0.008333\n0 0 0\n");
+  EXPECT_EQ(stub->Search(Deadline().get(), costly, &response).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+
+  servers_[1]->Kill();  // shard 1's only replica
+  st = stub->Search(Deadline().get(), upload, &response);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_TRUE(response.partial());
+
+  const Samples m = ScrapeOrFail(metrics_port);
+  const std::string answers = "motionsearch_shard_answer_duration_seconds_count";
+  const auto added = [&](const rpc::testing::Labels& labels) {
+    return SampleOr0(m, answers, labels) - SampleOr0(before, answers, labels);
+  };
+  EXPECT_EQ(added({{"shard", "0"}, {"outcome", "ok"}}), 2);
+  EXPECT_EQ(added({{"shard", "1"}, {"outcome", "ok"}}), 1);
+  EXPECT_EQ(Sample(m, answers, {{"shard", "1"}, {"outcome", "unavailable"}}), 1);
+  EXPECT_EQ(Sample(m, "motionsearch_partial_answers_total", {}), 1);
+  EXPECT_EQ(Sample(m, "motionsearch_refused_requests_total", {{"reason", "cost"}}), 1);
+  EXPECT_EQ(Sample(m, "motionsearch_replica_serving", {{"shard", "1"}, {"address", servers_[1]->address()}}), 0);
+  EXPECT_EQ(Sample(m, "motionsearch_inflight_bytes", {}), 0);
+}
+
 TEST_F(ServerMetricsClusterTest, BadMetricsFlagsStopTheServerWithAClearExit) {
   testing::TempDir dir;
   absl::StatusOr<cluster::CompletedRun> bad_address = cluster::RunToCompletion(
