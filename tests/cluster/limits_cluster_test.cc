@@ -67,13 +67,9 @@ class LimitsClusterTest : public ::testing::Test {
     set.per_class = 2;
     set.seed = 5;
     set.fps = 60;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
-    ASSERT_TRUE(files.ok());
+    absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(set, dir_->File("index"), 2);
+    ASSERT_TRUE(files.ok()) << files.status();
     take_ = new std::string((*files)[0]);
-    IndexBuildOptions options;
-    options.num_shards = 2;
-    ASSERT_TRUE(BuildIndex(*files, dir_->File("index"), options).ok());
   }
   static void TearDownTestSuite() {
     delete take_;

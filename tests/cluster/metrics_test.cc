@@ -60,13 +60,8 @@ class ServerMetricsClusterTest : public ::testing::Test {
     set.per_class = 1;
     set.seed = 5;
     set.fps = 30;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
+    absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(set, IndexDir(), kShards);
     ASSERT_TRUE(files.ok()) << files.status();
-    IndexBuildOptions options;
-    options.num_shards = kShards;
-    absl::StatusOr<IndexBuildReport> report = BuildIndex(*files, IndexDir(), options);
-    ASSERT_TRUE(report.ok()) << report.status();
   }
   static void TearDownTestSuite() { delete dir_; }
   static std::string IndexDir() { return dir_->File("index"); }

@@ -57,12 +57,8 @@ class ResilienceTest : public ::testing::Test {
     set.per_class = 2;
     set.seed = 23;
     set.fps = 60;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
-    ASSERT_TRUE(files.ok());
-    IndexBuildOptions options;
-    options.num_shards = kShards;
-    ASSERT_TRUE(BuildIndex(*files, dir_->File("index"), options).ok());
+    absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(set, dir_->File("index"), kShards);
+    ASSERT_TRUE(files.ok()) << files.status();
     absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(dir_->File("index"));
     ASSERT_TRUE(index.ok()) << index.status();
     index_ = index->release();

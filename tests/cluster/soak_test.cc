@@ -146,13 +146,8 @@ class SoakTest : public ::testing::Test {
     set.per_class = 2;
     set.seed = 23;
     set.fps = 60;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
+    absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(set, dir_.File("index"), kShards);
     ASSERT_TRUE(files.ok()) << files.status();
-    IndexBuildOptions options;
-    options.num_shards = kShards;
-    absl::StatusOr<IndexBuildReport> report = BuildIndex(*files, dir_.File("index"), options);
-    ASSERT_TRUE(report.ok()) << report.status();
     absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(dir_.File("index"));
     ASSERT_TRUE(index.ok()) << index.status();
     index_ = *std::move(index);

@@ -48,13 +48,8 @@ class TlsTest : public ::testing::Test {
     set.out_dir = dir_->File("takes");
     set.per_class = 2;
     set.seed = 5;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
+    absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(set, dir_->File("index"), kShards);
     ASSERT_TRUE(files.ok()) << files.status();
-    IndexBuildOptions options;
-    options.num_shards = kShards;
-    absl::StatusOr<IndexBuildReport> report = BuildIndex(*files, dir_->File("index"), options);
-    ASSERT_TRUE(report.ok()) << report.status();
     // The cluster's certificates, and a second CA's, for the wrong ones.
     for (const std::string& folder : {Certs(), OtherCerts()}) {
       absl::Status st = cluster::GenerateTestCertificates(MS_GEN_CERTS_SCRIPT, folder);

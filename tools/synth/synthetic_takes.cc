@@ -21,6 +21,8 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/strip.h"
 #include "absl/types/span.h"
+#include "common/import/import.h"
+#include "common/index/index_builder.h"
 #include "common/import/bvh_writer.h"
 #include "common/motion/rotation.h"
 
@@ -794,6 +796,21 @@ absl::StatusOr<std::vector<WrittenTake>> WriteSyntheticSet(const SetOptions& opt
   labels.close();
   if (!labels) return absl::InternalError(absl::StrCat("cannot write '", labels_path, "'"));
   return written;
+}
+
+absl::StatusOr<std::vector<std::string>> WriteAndIndexSyntheticSet(const SetOptions& options,
+                                                                   const std::string& index_dir, int num_shards) {
+  if (absl::StatusOr<std::vector<WrittenTake>> written = WriteSyntheticSet(options); !written.ok()) {
+    return written.status();
+  }
+  absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({options.out_dir});
+  if (!files.ok()) return files.status();
+  IndexBuildOptions build;
+  build.num_shards = num_shards;
+  if (absl::StatusOr<IndexBuildReport> report = BuildIndex(*files, index_dir, build); !report.ok()) {
+    return report.status();
+  }
+  return files;
 }
 
 }  // namespace motionsearch::synth

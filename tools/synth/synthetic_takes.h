@@ -87,6 +87,12 @@ struct WrittenTake {
 // the order written.
 absl::StatusOr<std::vector<WrittenTake>> WriteSyntheticSet(const SetOptions& options);
 
+// WriteSyntheticSet, then an index of the takes in `index_dir` with
+// `num_shards` shards (default build options): the fixture of the cluster
+// tests. The takes' paths, in the order FindMotionFiles gives them.
+absl::StatusOr<std::vector<std::string>> WriteAndIndexSyntheticSet(const SetOptions& options,
+                                                                   const std::string& index_dir, int num_shards);
+
 }  // namespace motionsearch::synth
 
 #endif  // MOTIONSEARCH_TOOLS_SYNTH_SYNTHETIC_TAKES_H_
