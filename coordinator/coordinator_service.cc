@@ -363,6 +363,7 @@ void CoordinatorService::SearchStart(SearchCall* call) {
 void CoordinatorService::SearchEncode(SearchCall* call) {
   call->scope.prefetched = &call->prefetched;
   if (absl::Status st = DoSearch(call->scope, call->request, &call->prepared); !st.ok()) {
+    call->prepared.ticket.reset();
     call->FinishWith(st, call->response);
     return;
   }
@@ -373,6 +374,8 @@ void CoordinatorService::SearchEncode(SearchCall* call) {
       FromListedShard(pool.num_shards()), [this, call](std::vector<CallResult<v1::ShardSearchResponse>> answers) {
         workers_->Submit([this, call, answers = std::move(answers)] {
           const absl::Status st = FinishSearch(call->scope, call->request, call->prepared, answers, &call->response);
+          // The answer is built: its memory is no longer reserved, before the caller can hear of it.
+          call->prepared.ticket.reset();
           StripServerPaths(options_.shows_source_paths, *call->context(), &call->response);
           call->FinishWith(st, call->response);
         });
