@@ -43,7 +43,7 @@ class AdmissionBudget {
   // After a ticket of at least `trim_above_bytes` is released, memory the
   // allocator holds free is given back to the system (glibc malloc_trim), at
   // most once per `trim_interval`: a burst of large requests then leaves the
-  // process small again (issue 10, defect 8); and always when such a ticket
+  // process small again; and always when such a ticket
   // is the last in flight. 0 never trims.
   explicit AdmissionBudget(int64_t max_bytes, std::string flag = "--max-inflight-mb",
                            int64_t trim_above_bytes = int64_t{64} << 20,

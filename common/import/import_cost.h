@@ -6,8 +6,8 @@
 //
 // Every joint counts, whatever its channels: the motion model keeps a
 // rotation and a translation for every joint of every frame, so a joint with
-// CHANNELS 0 costs as much memory as one with 6 (issue 10's amplification
-// file: 31 joints, 30 of them CHANNELS 0, 1.6M frames of 12 bytes each).
+// CHANNELS 0 costs as much memory as one with 6 (an amplification file of
+// 31 joints, 30 of them CHANNELS 0, 1.6M frames of 12 bytes each).
 // Pure functions; thread-safe.
 #ifndef MOTIONSEARCH_COMMON_IMPORT_IMPORT_COST_H_
 #define MOTIONSEARCH_COMMON_IMPORT_IMPORT_COST_H_

@@ -1,10 +1,9 @@
-// Issue 10's cost and limit defects against real server processes on
-// loopback: the amplification file refused before work and with little
-// memory (defect 1), a flood answered RESOURCE_EXHAUSTED and never UNKNOWN,
-// a deadline that stops the work (CPU stops being used), unfinished HTTP/2
-// streams closed within the stated time with RSS bounded (defect 2), bounded
-// error text (defect 5), overlapping parts, zero weights and nameless files
-// refused (defect 7), and memory returned after a burst (defect 8).
+// Costs and limits against real server processes on loopback: an
+// amplification file refused before work and with little memory, a flood
+// answered RESOURCE_EXHAUSTED and never UNKNOWN, a deadline that stops the
+// work (CPU stops being used), unfinished HTTP/2 streams closed within the
+// stated time with RSS bounded, bounded error text, overlapping parts, zero
+// weights and nameless files refused, and memory returned after a burst.
 // docs/limits.md gives every limit.
 #include <unistd.h>
 
@@ -97,7 +96,7 @@ class LimitsClusterTest : public ::testing::Test {
   pid_t coordinator_pid() { return cluster_->coordinator().pid(); }
 
   // The synthetic take's hierarchy with CHANNELS 0 on every joint but the
-  // root, and `frames` frame lines of 6 zeros: issue 10's amplification file.
+  // root, and `frames` frame lines of 6 zeros: an amplification file.
   static std::string ZeroChannelFile(int frames) {
     const std::string text = testing::ReadFileForTest(*take_);
     std::string head = text.substr(0, text.find("MOTION"));

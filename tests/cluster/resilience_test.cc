@@ -1,5 +1,5 @@
 // The coordinator's serving model under trouble, with real motionsearch-shard
-// and -coordinator processes on loopback (issue 10): a stopped shard costs a
+// and -coordinator processes on loopback: a stopped shard costs a
 // query at most its budget, hedging routes around a stopped replica, a
 // changed topology file is used without a restart (and a bad one refused),
 // undecodable requests answer INVALID_ARGUMENT, a caller who cancels frees

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 10, defect 2: many HTTP/2 streams on one connection, each sending a
+"""Unfinished requests: many HTTP/2 streams on one connection, each sending a
 gRPC message that its length prefix says is 16 MB but stopping one byte
 short, so that the server holds every unfinished message. A hand-written
 HTTP/2 client (preface, SETTINGS, HEADERS with literal HPACK, DATA within the

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the issue 10 amplification file: a BVH whose non-root joints all say
+"""Writes an amplification file: a BVH whose non-root joints all say
 CHANNELS 0, so each frame line is a few bytes while the reader's motion model
 still keeps every joint of every frame (56 bytes each).
 
