@@ -50,7 +50,7 @@ namespace motionsearch::coordinator {
 
 struct CoordinatorOptions {
   std::chrono::milliseconds default_deadline{10000};  // for calls that come without one
-  std::chrono::milliseconds max_deadline{60000};      // a longer deadline asked for is cut to this
+  std::chrono::milliseconds max_deadline{30000};      // a longer deadline asked for is cut to this
   std::chrono::milliseconds attempt_timeout{2000};    // per shard attempt while another replica remains
   std::chrono::milliseconds shard_budget{2000};       // the most one shard may take in a call
   HedgePolicy hedge;

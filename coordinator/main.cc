@@ -50,7 +50,7 @@ cli::VerbSpec Spec() {
        {"rig-map", "MAP", "a rig map file for query files on other rigs; repeatable"},
        {"default-deadline-ms", "N", "deadline of calls that come without one (default 10000)"},
        {"attempt-timeout-ms", "N", "longest attempt on one replica while another remains (default 2000)"},
-       {"max-deadline-ms", "N", "a caller's deadline longer than this is cut to it (default 60000)"},
+       {"max-deadline-ms", "N", "a caller's deadline longer than this is cut to it (default 30000)"},
        {"shard-budget-ms", "N",
         "the most one shard may take in a call; later it is left out, the answer partial (default 2000)"},
        {"hedge-floor-ms", "N",
