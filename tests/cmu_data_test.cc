@@ -74,7 +74,7 @@ void ExpectSaneForwardKinematics(const Motion& m) {
 TEST(CmuDataTest, EveryManifestRowLoadsWithItsFramesAndFps) {
   MS_CMU_DATA_OR_SKIP(data);
   const std::vector<ManifestRow> rows = ReadManifest(data + "/manifest.tsv");
-  EXPECT_EQ(rows.size(), 305u);  // SOURCES.md: 291 CMU31 + 14 iClone takes
+  EXPECT_EQ(rows.size(), 305u);  // docs/import.md: 291 CMU31 + 14 iClone takes
   int64_t total_frames = 0;
   for (const ManifestRow& row : rows) {
     SCOPED_TRACE(row.file);
@@ -83,7 +83,7 @@ TEST(CmuDataTest, EveryManifestRowLoadsWithItsFramesAndFps) {
     EXPECT_EQ(m->num_frames, row.frames);
     EXPECT_EQ(std::lround(m->fps), row.fps);
     EXPECT_EQ(m->rotations.size(), static_cast<size_t>(m->num_frames) * m->skeleton.num_joints());
-    // Two skeletons (SOURCES.md): CMU31 with 96 channels, the iClone rig with 100 joints and 303.
+    // Two skeletons (docs/import.md): CMU31 with 96 channels, the iClone rig with 100 joints and 303.
     const bool iclone = row.file.rfind("iclone_cc/", 0) == 0;
     EXPECT_EQ(m->skeleton.num_joints(), iclone ? 100 : 31);
     EXPECT_EQ(m->skeleton.num_channels(), iclone ? 303 : 96);

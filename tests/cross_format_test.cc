@@ -1,6 +1,6 @@
 // The same CMU takes read from their original ASF/AMC and from the BVH that
-// data/cmu derived from them (SOURCES.md, "The CMU31 BVH skeleton and
-// conversion") must give the same motion: skeleton, local rotations, root
+// data/cmu derived from them (docs/import.md, "ASF/AMC", the CMU data)
+// must give the same motion: skeleton, local rotations, root
 // path and world joint positions. This pins the ASF/AMC reader's conventions
 // (L = C·M·C⁻¹, application order, offsets) to an independent conversion.
 #include <algorithm>
@@ -21,7 +21,7 @@
 namespace motionsearch {
 namespace {
 
-// BVH joint name -> ASF bone name (SOURCES.md's joint list).
+// BVH joint name -> ASF bone name (docs/import.md, "ASF/AMC").
 const std::vector<std::pair<std::string, std::string>>& JointMap() {
   static const auto* map = new std::vector<std::pair<std::string, std::string>>{
       {"Hips", "root"},          {"LHipJoint", "lhipjoint"},    {"LeftUpLeg", "lfemur"},
@@ -91,7 +91,7 @@ void ExpectSameSkeleton(const Motion& bvh, const Motion& asf, const std::vector<
       EXPECT_EQ(a.parent, parent->asf) << p.bvh_name;
     }
     // Children of multi-child bones get the true parent vector in this BVH
-    // (SOURCES.md), so every offset must match, not only single-child ones.
+    // (docs/import.md), so every offset must match, not only single-child ones.
     EXPECT_LT((b.offset - a.offset).cwiseAbs().maxCoeff(), kOffsetTolerance)
         << p.bvh_name << ": bvh " << b.offset.transpose() << " asf " << a.offset.transpose();
     ASSERT_EQ(b.end_site.has_value(), a.end_site.has_value()) << p.bvh_name;

@@ -8,7 +8,7 @@
 // - An axis order ("axis 0 0 20 XYZ", root "axis XYZ") and a dof list name
 //   the order in which the rotations are applied to a vector: "XYZ" turns
 //   about X first, so C = Rz(az)·Ry(ay)·Rx(ax), and "dof rx ry rz" gives
-//   M = Rz·Ry·Rx. This is how CMU's tools read them (SOURCES.md); in
+//   M = Rz·Ry·Rx. This is how CMU's tools read them (docs/import.md); in
 //   EulerToQuaternion terms it is the reversed list.
 // - The root's C comes from its "orientation" in its "axis" order; its
 //   translation dofs are world coordinates, as CMU's AMC root position is.
