@@ -45,7 +45,7 @@ if(MS_BUILD_TESTS AND NOT MS_FUZZ)
   add_library(ms_test_support STATIC tests/support/test_support.cc)
   target_include_directories(ms_test_support PUBLIC ${PROJECT_SOURCE_DIR})
   target_compile_definitions(ms_test_support PRIVATE MS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  target_link_libraries(ms_test_support PUBLIC GTest::gtest)
+  target_link_libraries(ms_test_support PUBLIC GTest::gtest motionsearch_common)
 endif()
 
 # Unit tests live beside the code they test; each is one gtest binary.

@@ -34,6 +34,7 @@
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
 #include "common/index/manifest.h"
+#include "common/util/scratch_dir.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
 #include "tools/cluster/local_cluster.h"
 #include "tools/synth/synthetic_takes.h"
@@ -58,19 +59,6 @@ int Fail(absl::string_view message) {
   absl::FPrintF(stderr, "cluster_bench: %s\n", message);
   return 1;
 }
-
-// A folder removed with everything in it on exit.
-struct ScratchDir {
-  std::string path;
-  ScratchDir() {
-    std::string pattern = (std::filesystem::temp_directory_path() / "ms-cluster-bench-XXXXXX").string();
-    path = mkdtemp(pattern.data()) ? pattern : "";
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    if (!path.empty()) std::filesystem::remove_all(path, ec);
-  }
-};
 
 absl::StatusOr<std::string> BuildSyntheticIndex(const std::string& dir, int per_class) {
   synth::SetOptions set;
@@ -145,13 +133,13 @@ int Run(const std::vector<std::string>& argv) {
       return Fail(absl::StrCat("--", flag, " takes a whole number of at least 1"));
     }
   }
-  ScratchDir scratch;
-  if (scratch.path.empty()) return Fail("cannot make a temporary folder");
+  absl::StatusOr<std::unique_ptr<ScratchDir>> scratch = ScratchDir::Create("ms-cluster-bench-");
+  if (!scratch.ok()) return Fail(scratch.status().message());
   std::string index_dir;
   if (std::optional<std::string> dir = args->Get("index")) {
     index_dir = *dir;
   } else {
-    absl::StatusOr<std::string> built = BuildSyntheticIndex(scratch.path, per_class);
+    absl::StatusOr<std::string> built = BuildSyntheticIndex((*scratch)->path(), per_class);
     if (!built.ok()) return Fail(built.status().message());
     index_dir = *built;
   }
@@ -162,7 +150,7 @@ int Run(const std::vector<std::string>& argv) {
   layout.shard_binary = MS_SHARD_BINARY;
   layout.coordinator_binary = MS_COORDINATOR_BINARY;
   layout.index_dir = index_dir;
-  layout.work_dir = scratch.path + "/servers";
+  layout.work_dir = (*scratch)->path() + "/servers";
   absl::StatusOr<std::unique_ptr<cluster::LocalCluster>> cluster = cluster::LocalCluster::Start(layout);
   if (!cluster.ok()) return Fail(cluster.status().message());
   absl::PrintF("cluster: %d shards and a coordinator on loopback, %d cores on this machine\n",

@@ -31,6 +31,7 @@
 #include "common/eval/metrics.h"
 #include "common/index/index_builder.h"
 #include "common/search/searcher.h"
+#include "common/util/scratch_dir.h"
 
 namespace motionsearch::cli {
 namespace {
@@ -109,28 +110,6 @@ std::vector<std::string> TakeFiles(const std::string& data_dir) {
   std::sort(files.begin(), files.end());
   return files;
 }
-
-// A fresh folder under $TMPDIR (or /tmp), removed with its contents on destruction.
-class ScratchDir {
- public:
-  static absl::StatusOr<std::unique_ptr<ScratchDir>> Create() {
-    const char* tmp = getenv("TMPDIR");
-    std::string pattern = std::string(tmp != nullptr && *tmp ? tmp : "/tmp") + "/motionsearch-eval-XXXXXX";
-    if (mkdtemp(pattern.data()) == nullptr) {
-      return absl::InternalError(absl::StrCat("cannot create a temporary folder ", pattern));
-    }
-    return std::unique_ptr<ScratchDir>(new ScratchDir(pattern));
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  explicit ScratchDir(std::string path) : path_(std::move(path)) {}
-  std::string path_;
-};
 
 // How the index came about, for the report.
 struct IndexSource {
@@ -460,7 +439,7 @@ absl::StatusOr<std::unique_ptr<EmbeddedIndex>> OpenIndex(const Args& args, const
     index_dir = *v;
     run.index.description = absl::StrCat("loaded from ", *v);
   } else {
-    absl::StatusOr<std::unique_ptr<ScratchDir>> dir = ScratchDir::Create();
+    absl::StatusOr<std::unique_ptr<ScratchDir>> dir = ScratchDir::Create("motionsearch-eval-");
     if (!dir.ok()) return dir.status();
     scratch = *std::move(dir);
     index_dir = scratch->path();

@@ -5,6 +5,8 @@ add_library(motionsearch_common STATIC
   motion/rotation.cc
   motion/resample.cc
   util/files.cc
+  util/parallel.cc
+  util/scratch_dir.cc
   util/quote.cc
   import/import_cost.cc
   import/text_scanner.cc

@@ -1,18 +1,16 @@
 #include "common/cluster/kmeans.h"
 
 #include <algorithm>
-#include <cassert>
 #include <cmath>
-#include <condition_variable>
-#include <functional>
 #include <limits>
-#include <mutex>
 #include <numeric>
 #include <random>
-#include <thread>
 #include <vector>
 
 #include "common/cluster/kmeans_internal.h"
+#include "common/util/check.h"
+#include "common/util/parallel.h"
+#include "common/util/random.h"
 
 // Lloyd iterations are exact (every point ends with the center a brute-force
 // scan would pick, ties to the lower index) but skip most distances with
@@ -37,80 +35,6 @@ constexpr float kFloatMax = std::numeric_limits<float>::max();
 constexpr int kPointsPerTask = 1024;
 constexpr int kCentersPerTask = 16;
 constexpr int kMaxGroupSize = 32;
-
-// Runs batches of tasks on the calling thread and `threads - 1` helpers that
-// live as long as the runner. Run returns once every task has run; a helper
-// that wakes late finds nothing left, so the caller never waits on a helper
-// that had not started (spawning and joining threads per batch did: about a
-// scheduler delay per batch on a busy machine, more than the work saved).
-class TaskRunner {
- public:
-  explicit TaskRunner(int threads) {
-    for (int i = 1; i < threads; ++i) helpers_.emplace_back([this] { Help(); });
-  }
-  ~TaskRunner() {
-    {
-      const std::lock_guard<std::mutex> lock(mutex_);
-      stopping_ = true;
-    }
-    wake_.notify_all();
-    for (std::thread& helper : helpers_) helper.join();
-  }
-  TaskRunner(const TaskRunner&) = delete;
-  TaskRunner& operator=(const TaskRunner&) = delete;
-
-  // fn(0) .. fn(tasks - 1), in any order and on any thread.
-  void Run(int tasks, const std::function<void(int)>& fn) {
-    if (helpers_.empty() || tasks <= 1) {
-      for (int t = 0; t < tasks; ++t) fn(t);
-      return;
-    }
-    std::unique_lock<std::mutex> lock(mutex_);
-    fn_ = &fn;
-    tasks_ = tasks;
-    next_ = 0;
-    unfinished_ = tasks;
-    wake_.notify_all();
-    Work(lock);
-    finished_.wait(lock, [&] { return unfinished_ == 0; });
-    fn_ = nullptr;
-  }
-
- private:
-  // Called with the lock held; runs (unlocked) tasks until none is left.
-  void Work(std::unique_lock<std::mutex>& lock) {
-    while (fn_ != nullptr && next_ < tasks_) {
-      const std::function<void(int)>& fn = *fn_;
-      const int task = next_++;
-      lock.unlock();
-      fn(task);
-      lock.lock();
-      if (--unfinished_ == 0) finished_.notify_one();
-    }
-  }
-  void Help() {
-    std::unique_lock<std::mutex> lock(mutex_);
-    while (true) {
-      wake_.wait(lock, [&] { return stopping_ || (fn_ != nullptr && next_ < tasks_); });
-      if (stopping_) return;
-      Work(lock);
-    }
-  }
-
-  std::mutex mutex_;
-  std::condition_variable wake_;
-  std::condition_variable finished_;
-  const std::function<void(int)>* fn_ = nullptr;  // the batch being run, if any
-  int tasks_ = 0;
-  int next_ = 0;
-  int unfinished_ = 0;
-  bool stopping_ = false;
-  std::vector<std::thread> helpers_;
-};
-
-// Uniform in [0, 1) from the top 53 bits: the standard distributions are not
-// specified bit for bit, so they would make the seeding library-dependent.
-double Uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 // The squared distance that decides assignments: float, 8 lanes (vectorised
 // by Eigen), the lanes summed after every 16 dimensions to stop early,
@@ -862,7 +786,7 @@ Clustering AdaptiveKMeansSolver::Result() const {
 }  // namespace
 
 Clustering AdaptiveKMeans(const Eigen::Ref<const RowMatrixXf>& points, const AdaptiveKMeansParams& params) {
-  assert(points.rows() >= 1 && points.cols() >= 1);
+  MS_CHECK(points.rows() >= 1 && points.cols() >= 1) << "clustering " << points.rows() << " x " << points.cols() << " points";
   return AdaptiveKMeansSolver(points, params).Run();
 }
 
@@ -870,7 +794,8 @@ namespace kmeans_internal {
 
 Clustering LloydFrom(const Eigen::Ref<const RowMatrixXf>& points, const RowMatrixXf& centers,
                      const AdaptiveKMeansParams& params) {
-  assert(points.rows() >= 1 && centers.rows() >= 1 && centers.cols() == points.cols());
+  MS_CHECK(points.rows() >= 1 && centers.rows() >= 1 && centers.cols() == points.cols())
+      << points.rows() << " x " << points.cols() << " points, " << centers.rows() << " x " << centers.cols() << " centers";
   return AdaptiveKMeansSolver(points, params).LloydFrom(centers);
 }
 

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+
 namespace motionsearch::testing {
 
 std::optional<std::string> CmuDataDir() {
@@ -20,16 +21,13 @@ std::optional<std::string> CmuDataDir() {
 }
 
 TempDir::TempDir() {
-  const char* tmp = std::getenv("TMPDIR");
-  std::string pattern = std::string(tmp != nullptr && *tmp ? tmp : "/tmp") + "/motionsearch-test-XXXXXX";
-  if (mkdtemp(pattern.data()) == nullptr) std::abort();
-  path_ = pattern;
+  absl::StatusOr<std::unique_ptr<ScratchDir>> dir = ScratchDir::Create("motionsearch-test-");
+  if (!dir.ok()) std::abort();
+  dir_ = *std::move(dir);
+  path_ = dir_->path();
 }
 
-TempDir::~TempDir() {
-  std::error_code ec;
-  std::filesystem::remove_all(path_, ec);
-}
+TempDir::~TempDir() = default;
 
 void WriteFileOrDie(const std::string& path, const std::string& content) {
   std::filesystem::create_directories(std::filesystem::path(path).parent_path());

@@ -2,10 +2,12 @@
 #ifndef MOTIONSEARCH_TESTS_SUPPORT_TEST_SUPPORT_H_
 #define MOTIONSEARCH_TESTS_SUPPORT_TEST_SUPPORT_H_
 
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "common/util/scratch_dir.h"
 #include "gtest/gtest.h"
 
 namespace motionsearch::testing {
@@ -25,6 +27,7 @@ class TempDir {
   std::string File(const std::string& name) const { return path_ + "/" + name; }
 
  private:
+  std::unique_ptr<ScratchDir> dir_;
   std::string path_;
 };
 

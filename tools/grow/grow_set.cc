@@ -1,12 +1,10 @@
 #include "tools/grow/grow_set.h"
 
 #include <algorithm>
-#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <system_error>
-#include <thread>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/ascii.h"
@@ -19,6 +17,7 @@
 #include "common/import/bvh_reader.h"
 #include "common/import/bvh_writer.h"
 #include "common/import/import.h"
+#include "common/util/parallel.h"
 #include "tools/grow/variation.h"
 
 namespace motionsearch::grow {
@@ -140,30 +139,6 @@ absl::StatusOr<std::vector<SourceTake>> CollectTakes(const std::vector<std::stri
   return takes;
 }
 
-// --- Threads ---
-
-// Runs body(i) for i in [0, n) on `threads` threads; stops handing out work
-// after the first error and returns the error of the lowest failed index.
-absl::Status ParallelFor(int n, int threads, const std::function<absl::Status(int)>& body) {
-  std::vector<absl::Status> results(n);
-  std::atomic<int> next{0};
-  std::atomic<bool> failed{false};
-  auto work = [&] {
-    for (int i; !failed && (i = next++) < n;) {
-      results[i] = body(i);
-      if (!results[i].ok()) failed = true;
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < std::min(threads, n); ++t) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
-  for (const absl::Status& s : results) {
-    if (!s.ok()) return s;
-  }
-  return absl::OkStatus();
-}
-
 // One note per reason, naming the takes (a rig's takes share their reason).
 void NoteUnmirrored(const std::vector<SourceTake>& takes, const std::vector<std::string>& reasons,
                     std::vector<std::string>* notes) {
@@ -183,7 +158,7 @@ void NoteUnmirrored(const std::vector<SourceTake>& takes, const std::vector<std:
 // Reads each take once for what planning needs: length, rate, symmetry.
 absl::Status ScanTakes(int threads, std::vector<SourceTake>* takes, std::vector<std::string>* notes) {
   std::vector<std::string> unmirrored_reasons(takes->size());
-  absl::Status s = ParallelFor(static_cast<int>(takes->size()), threads, [&](int i) {
+  absl::Status s = ParallelForStatus(static_cast<int>(takes->size()), threads, [&](int i) {
     SourceTake& take = (*takes)[i];
     absl::StatusOr<Motion> motion = ReadBvhFile(take.path);
     if (!motion.ok()) return motion.status();
@@ -355,7 +330,7 @@ absl::StatusOr<GrowSummary> GrowSet(const GrowOptions& options,
   fs::create_directories(options.out_dir, ec);
   if (ec) return absl::InternalError(absl::StrCat(options.out_dir, ": cannot create folder: ", ec.message()));
   ProgressTracker tracker(static_cast<int>(plan.size()), summary.frames, progress);
-  absl::Status written = ParallelFor(static_cast<int>(units.size()), options.threads, [&](int u) {
+  absl::Status written = ParallelForStatus(static_cast<int>(units.size()), options.threads, [&](int u) {
     return WriteVariantsOf((*takes)[units[u].front().source], units[u], options.out_dir, &tracker);
   });
   if (!written.ok()) return written;
