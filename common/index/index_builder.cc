@@ -195,10 +195,10 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& file
   for (ShardIndex& shard : shards) {
     std::sort(shard.motions.begin(), shard.motions.end(),
               [](const EncodedMotion& a, const EncodedMotion& b) { return a.info.id < b.info.id; });
-    const std::string bytes = SerializeShard(shard);
     const std::string path = (fs::path(out_dir) / ShardFileName(shard.shard, shard.num_shards)).string();
-    if (absl::Status st = WriteFileAtomically(path, bytes); !st.ok()) return st;
-    report.shard_bytes += static_cast<int64_t>(bytes.size());
+    absl::StatusOr<int64_t> bytes = SaveShard(shard, path);
+    if (!bytes.ok()) return bytes.status();
+    report.shard_bytes += *bytes;
     report.shard_motions.push_back(static_cast<int>(shard.motions.size()));
     report.motions += static_cast<int>(shard.motions.size());
     progress.Report("write", shard.shard + 1, options.num_shards);

@@ -114,8 +114,10 @@ std::string SerializeShard(const ShardIndex& shard) {
   return SerializeRecordFile(file);
 }
 
-absl::Status SaveShard(const ShardIndex& shard, const std::string& path) {
-  return WriteFileAtomically(path, SerializeShard(shard));
+absl::StatusOr<int64_t> SaveShard(const ShardIndex& shard, const std::string& path) {
+  const std::string bytes = SerializeShard(shard);
+  if (absl::Status st = WriteFileAtomically(path, bytes); !st.ok()) return st;
+  return static_cast<int64_t>(bytes.size());
 }
 
 namespace {

@@ -6,6 +6,7 @@
 #ifndef MOTIONSEARCH_COMMON_INDEX_SHARD_INDEX_H_
 #define MOTIONSEARCH_COMMON_INDEX_SHARD_INDEX_H_
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -28,8 +29,11 @@ int ShardOf(absl::string_view motion_id, int num_shards);
 std::string ShardFileName(int shard, int num_shards);
 
 std::string SerializeShard(const ShardIndex& shard);
-absl::Status SaveShard(const ShardIndex& shard, const std::string& path);
-// `expected_library_id` empty accepts any library.
+// Writes SerializeShard's bytes to `path` atomically (WriteFileAtomically);
+// returns how many bytes were written.
+absl::StatusOr<int64_t> SaveShard(const ShardIndex& shard, const std::string& path);
+// `expected_library_id` empty accepts any library. ParseShard reads bytes
+// already in memory (the tests' way in); LoadShard reads a file.
 absl::StatusOr<ShardIndex> ParseShard(absl::string_view bytes, const std::string& file,
                                       absl::string_view expected_library_id);
 absl::StatusOr<ShardIndex> LoadShard(const std::string& path, absl::string_view expected_library_id);

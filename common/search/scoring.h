@@ -105,6 +105,8 @@ std::vector<double> QueryRewards(absl::Span<const int32_t> query, absl::Span<con
 // similarity: 1 for the query itself and for any region that quasi-matches
 // all of it, whatever the motion's length.
 // `salience` is needed only with params.salience (see QueryRewards).
+// Nothing outside the tests calls this: it is the plain form of the loop, the
+// tests' reference for ScoreListWithTable, which search uses.
 ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> query, absl::Span<const int> fail,
                     const DissimilarityMap& map, float weight, const MatchParams& params,
                     absl::Span<const double> salience = {});
