@@ -1,9 +1,10 @@
 #include "common/cluster/pca.h"
 
 #include <algorithm>
-#include <cassert>
 
 #include <Eigen/Eigenvalues>
+
+#include "common/util/check.h"
 
 namespace motionsearch {
 namespace {
@@ -59,12 +60,12 @@ int ComponentsToKeep(const Eigen::VectorXd& descending, double variance_kept, in
 }  // namespace
 
 Eigen::MatrixXf Pca::Project(const Eigen::Ref<const Eigen::MatrixXf>& rows) const {
-  assert(rows.cols() == input_dims());
+  MS_CHECK(rows.cols() == input_dims()) << "rows of " << rows.cols() << " values, the PCA takes " << input_dims();
   return (rows.rowwise() - mean.transpose()) * components;
 }
 
 Pca FitPca(const Eigen::Ref<const Eigen::MatrixXf>& rows, double variance_kept, int max_components) {
-  assert(rows.rows() >= 1 && rows.cols() >= 1);
+  MS_CHECK(rows.rows() >= 1 && rows.cols() >= 1) << "fitting a PCA to " << rows.rows() << " x " << rows.cols();
   const Eigen::VectorXd mean = MeanOf(rows);
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(CovarianceOf(rows, mean));
 

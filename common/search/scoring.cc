@@ -2,8 +2,9 @@
 
 #include <algorithm>
 #include <array>
-#include <cassert>
 #include <limits>
+
+#include "common/util/check.h"
 
 namespace motionsearch {
 
@@ -88,7 +89,7 @@ ListScore ScoreLoop(absl::Span<const int32_t> motion, int m, absl::Span<const do
   const int n = static_cast<int>(motion.size());
   const int needed = std::min(params.min_con_num, m);
   const bool whole = params.mode == MatchMode::kWhole;
-  assert(whole || static_cast<int>(rewards.size()) == m);
+  MS_CHECK(whole || static_cast<int>(rewards.size()) == m) << "expected one reward per query position";
   double score = 0;
   BestRegion region;
   double entry_gain = 0;  // of motion entry i, so far
@@ -162,7 +163,7 @@ std::vector<double> QueryRewards(absl::Span<const int32_t> query, absl::Span<con
   std::vector<double> rewards(query.size(), 1.0);
   if (!params.salience) return rewards;
   for (size_t j = 0; j < query.size(); ++j) {
-    assert(query[j] >= 0 && static_cast<size_t>(query[j]) < salience.size());
+    MS_CHECK(query[j] >= 0 && static_cast<size_t>(query[j]) < salience.size()) << "pattern " << query[j] << " has no salience";
     rewards[j] = salience[query[j]];
   }
   return rewards;

@@ -1,11 +1,12 @@
 #include "common/segment/ppca_segmenter.h"
 
 #include <algorithm>
-#include <cassert>
 #include <limits>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
+
+#include "common/util/check.h"
 
 // The cut rule. From a segment start s, H is evaluated at
 // k = s + min_length, s + min_length + step, ... giving h_0, h_1, ...
@@ -250,9 +251,9 @@ std::vector<int> Segment(const Eigen::Ref<const Eigen::MatrixXf>& frames, const 
 }  // namespace
 
 std::vector<int> SegmentPpca(const Eigen::Ref<const Eigen::MatrixXf>& frames, const PpcaSegmenterParams& params) {
-  assert(params.window >= 1 && params.step >= 1 && params.min_length >= 1);
-  assert(params.max_length >= params.min_length && params.min_variance > 0);
-  assert(frames.cols() >= 1 || frames.rows() == 0);
+  MS_CHECK(params.window >= 1 && params.step >= 1 && params.min_length >= 1) << "PpcaSegmenterParams out of range";
+  MS_CHECK(params.max_length >= params.min_length && params.min_variance > 0) << "PpcaSegmenterParams out of range";
+  MS_CHECK(frames.cols() >= 1 || frames.rows() == 0) << "frames without frames columns";
   if (frames.rows() == 0) return {0};
   // A fit holds at most max_length + confirm * step frames (the last
   // candidate and the evaluations confirming it), so its span has fewer dims.

@@ -1,8 +1,9 @@
 #include "common/segment/spline.h"
 
 #include <algorithm>
-#include <cassert>
 #include <cmath>
+
+#include "common/util/check.h"
 
 namespace motionsearch {
 namespace {
@@ -41,7 +42,7 @@ Eigen::MatrixXd NaturalSecondDerivatives(const Eigen::MatrixXd& y) {
 }  // namespace
 
 Eigen::MatrixXf ResampleCubic(const Eigen::Ref<const Eigen::MatrixXf>& frames, int length) {
-  assert(frames.rows() >= 1 && length >= 1);
+  MS_CHECK(frames.rows() >= 1 && length >= 1) << "resampling " << frames.rows() << " rows to length " << length;
   const Eigen::Index n = frames.rows();
   Eigen::MatrixXf out(length, frames.cols());
   if (n == 1) {
