@@ -79,6 +79,9 @@ struct Line {
   }
 };
 
+// ":units", ":root", ...: the line that starts a section.
+bool IsSectionLine(const Line& line) { return line.tokens[0][0] == ':'; }
+
 // Yields the lines that hold at least one token.
 class LineReader {
  public:
@@ -107,6 +110,14 @@ class LineReader {
   }
   // The next Next() returns the current line again.
   void PutBack() { put_back_ = true; }
+  // Next() within a section: false at the end of the text or at the line
+  // that starts the next section, which is put back for the caller.
+  bool NextInSection() {
+    if (!Next()) return false;
+    if (!IsSectionLine(line_)) return true;
+    PutBack();
+    return false;
+  }
 
   const Line& line() const { return line_; }
   // An error about the current line; at the end of the text, that is the
@@ -120,7 +131,6 @@ class LineReader {
   bool put_back_ = false;
 };
 
-bool IsSectionLine(const Line& line) { return line.tokens[0][0] == ':'; }
 
 // Checks the number of values after the keyword.
 absl::Status ExpectValueCount(const LineReader& r, size_t count) {
@@ -215,13 +225,9 @@ absl::StatusOr<std::vector<Channel>> ParseDofList(const LineReader& r, absl::Spa
 }
 
 absl::Status ParseUnits(LineReader& r, AsfSkeleton* asf) {
-  while (r.Next()) {
+  while (r.NextInSection()) {
     const Line& line = r.line();
     const absl::string_view key = line.tokens[0];
-    if (IsSectionLine(line)) {
-      r.PutBack();
-      break;
-    }
     if (key == "angle") {
       if (absl::Status s = ExpectValueCount(r, 1); !s.ok()) return s;
       const std::string unit = absl::AsciiStrToLower(line.tokens[1]);
@@ -243,24 +249,17 @@ absl::Status ParseUnits(LineReader& r, AsfSkeleton* asf) {
 
 // Free text up to the next section.
 void SkipDocumentation(LineReader& r) {
-  while (r.Next()) {
-    if (IsSectionLine(r.line())) {
-      r.PutBack();
-      return;
-    }
+  while (r.NextInSection()) {
+    // documentation lines are not read
   }
 }
 
 absl::Status ParseRoot(LineReader& r, AsfSkeleton* asf) {
   AsfBone& root = asf->bones[0];
   bool has_order = false;
-  while (r.Next()) {
+  while (r.NextInSection()) {
     const Line& line = r.line();
     const absl::string_view key = line.tokens[0];
-    if (IsSectionLine(line)) {
-      r.PutBack();
-      break;
-    }
     if (key == "order") {
       absl::StatusOr<std::vector<Channel>> dofs = ParseDofList(r, absl::MakeSpan(line.tokens).subspan(1));
       if (!dofs.ok()) return dofs.status();
@@ -440,11 +439,7 @@ absl::Status ParseBone(LineReader& r, AsfSkeleton* asf) {
 }
 
 absl::Status ParseBoneData(LineReader& r, AsfSkeleton* asf, const ImportLimits& limits) {
-  while (r.Next()) {
-    if (IsSectionLine(r.line())) {
-      r.PutBack();
-      break;
-    }
+  while (r.NextInSection()) {
     if (r.line().tokens[0] != "begin" || r.line().tokens.size() != 1) {
       return r.Error(absl::StrCat("expected 'begin' starting a bone, found ", Quote(r.line().text)));
     }
