@@ -97,6 +97,14 @@ spec:
             - 0.0.0.0:50051
             - --metrics-listen
             - 0.0.0.0:9090
+            # Sized to the container's limits below (2 CPUs, 1 GiB; docs/limits.md): one worker per
+            # CPU, and requests plus transport buffers well under the memory limit.
+            - --workers
+            - "2"
+            - --max-inflight-mb
+            - "512"
+            - --transport-memory-mb
+            - "128"
             # TLS for clients, bearer tokens, mutual TLS to the shards (docs/security.md). The
             # Secrets come from deploy/k8s/create-secrets.sh; the files are reread when the
             # Secrets change, without a restart.

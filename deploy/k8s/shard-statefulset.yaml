@@ -103,6 +103,11 @@ spec:
             - 0.0.0.0:50051
             - --metrics-listen
             - 0.0.0.0:9090
+            # The index itself lives in this pod's 1 GiB too (docs/limits.md).
+            - --max-inflight-mb
+            - "256"
+            - --transport-memory-mb
+            - "128"
             # Mutual TLS: only a client certificate of the cluster's CA naming the coordinator
             # may call anything but health (docs/security.md); files reread on change.
             - --tls-cert
