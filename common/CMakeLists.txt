@@ -1,34 +1,61 @@
-# The engine as one library. Folders are pipeline stages; data flows
-# motion -> import -> body (features) -> later stages.
-add_library(motionsearch_common STATIC
+# The engine, split along the runtime/offline line. Folders are pipeline
+# stages (data flows motion -> import -> body -> later stages); targets are
+# what a program needs, chosen by file rather than by folder:
+#   motionsearch_core     motion, body, util: what every other target uses.
+#   motionsearch_import   reading BVH and ASF/AMC takes (also the coordinator's
+#                         uploaded queries).
+#   motionsearch_storage  the checksummed record-file container of libraries
+#                         and shards.
+#   motionsearch_search   serving: loading a library and its shards, encoding a
+#                         query (segmentation and PCA projection run on every
+#                         query, so segment/ and cluster/pca.cc are here),
+#                         scoring, searching, refining.
+#   motionsearch_build    offline: K-means, the library and index builders.
+#   motionsearch_eval     the experiment and its baselines.
+# The servers link motionsearch_search (the coordinator motionsearch_import
+# too), never the builder or the experiment.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(xxhash REQUIRED IMPORTED_TARGET libxxhash)
+pkg_check_modules(lz4 REQUIRED IMPORTED_TARGET liblz4)
+
+add_library(motionsearch_core STATIC
   motion/motion.cc
   motion/rotation.cc
   motion/resample.cc
   util/files.cc
   util/quote.cc
+  body/hierarchy.cc
+  body/rig_map.cc
+  body/features.cc
+)
+target_include_directories(motionsearch_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(motionsearch_core PUBLIC
+  Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format absl::flat_hash_map absl::span Threads::Threads)
+
+add_library(motionsearch_import STATIC
   import/import_cost.cc
   import/text_scanner.cc
   import/bvh_reader.cc
   import/bvh_writer.cc
   import/asf_amc_reader.cc
   import/import.cc
-  body/hierarchy.cc
-  body/rig_map.cc
-  body/features.cc
+)
+target_link_libraries(motionsearch_import PUBLIC motionsearch_core)
+
+add_library(motionsearch_storage STATIC index/record_file.cc)
+target_link_libraries(motionsearch_storage PUBLIC motionsearch_core PRIVATE PkgConfig::xxhash)
+
+add_library(motionsearch_search STATIC
   segment/ppca_segmenter.cc
   segment/spline.cc
   cluster/pca.cc
-  cluster/kmeans.cc
-  index/record_file.cc
   library/params.cc
   library/segment_vectors.cc
   library/salience.cc
   library/pattern_library.cc
-  library/library_builder.cc
   index/frame_features.cc
   index/encoded_motion.cc
   index/shard_index.cc
-  index/index_builder.cc
   index/manifest.cc
   search/scoring.cc
   search/query.cc
@@ -37,6 +64,21 @@ add_library(motionsearch_common STATIC
   search/weights.cc
   search/query_check.cc
   search/match_defaults.cc
+)
+target_link_libraries(motionsearch_search PUBLIC motionsearch_core motionsearch_storage
+  PRIVATE nlohmann_json::nlohmann_json PkgConfig::xxhash PkgConfig::lz4)
+# FLANN's kd-tree is header-only; its headers need liblz4 at link time.
+target_include_directories(motionsearch_search PRIVATE $<TARGET_PROPERTY:flann::flann_cpp,INTERFACE_INCLUDE_DIRECTORIES>)
+
+add_library(motionsearch_build STATIC
+  cluster/kmeans.cc
+  library/library_builder.cc
+  index/index_builder.cc
+)
+target_link_libraries(motionsearch_build PUBLIC motionsearch_search motionsearch_import
+  PRIVATE nlohmann_json::nlohmann_json)
+
+add_library(motionsearch_eval STATIC
   eval/metrics.cc
   eval/baselines.cc
   eval/eval_set.cc
@@ -45,12 +87,11 @@ add_library(motionsearch_common STATIC
   eval/experiment.cc
   eval/tuning.cc
 )
-target_include_directories(motionsearch_common PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(motionsearch_common PUBLIC
-  Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format absl::flat_hash_map absl::span xxhash lz4 Threads::Threads
-  PRIVATE nlohmann_json::nlohmann_json)
-# FLANN's kd-tree is header-only; its headers need liblz4 at link time.
-target_include_directories(motionsearch_common PRIVATE $<TARGET_PROPERTY:flann::flann_cpp,INTERFACE_INCLUDE_DIRECTORIES>)
+target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_import)
+
+# Everything, for the tests, tools and benchmarks (never the servers).
+add_library(motionsearch_common INTERFACE)
+target_link_libraries(motionsearch_common INTERFACE motionsearch_eval motionsearch_build)
 
 ms_add_test(motion_test motion/motion_test.cc motion/resample_test.cc motion/rotation_test.cc)
 ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc

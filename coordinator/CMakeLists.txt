@@ -2,8 +2,9 @@
 add_library(motionsearch_coordinator_service STATIC topology.cc topology_watcher.cc replica_stats.cc timer_thread.cc
   shard_calls.cc server_paths.cc request_cost.cc metrics_observer.cc coordinator_service.cc)
 target_include_directories(motionsearch_coordinator_service PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto motionsearch_rpc absl::synchronization
-  absl::time)
+# Serving only: the search runtime (through the wire protocol) and the readers for uploaded query takes.
+target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto motionsearch_rpc motionsearch_import
+  absl::synchronization absl::time)
 
 add_executable(motionsearch-coordinator main.cc)
 target_link_libraries(motionsearch-coordinator PRIVATE motionsearch_coordinator_service)

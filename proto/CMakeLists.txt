@@ -10,7 +10,7 @@ protobuf_generate(TARGET motionsearch_proto LANGUAGE grpc APPEND_PATH PROTOC_OUT
   GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
   PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>")
 target_include_directories(motionsearch_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-target_link_libraries(motionsearch_proto PUBLIC motionsearch_common gRPC::grpc++ protobuf::libprotobuf)
+target_link_libraries(motionsearch_proto PUBLIC motionsearch_search gRPC::grpc++ protobuf::libprotobuf)
 
 ms_add_test(wire_test wire_test.cc)
 if(TARGET wire_test)

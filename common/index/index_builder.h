@@ -13,13 +13,11 @@
 #include "absl/status/statusor.h"
 #include "common/body/rig_map.h"
 #include "common/import/limits.h"
+#include "common/index/manifest.h"  // kLibraryFileName, kManifestFileName
 #include "common/library/library_builder.h"
 #include "common/library/params.h"
 
 namespace motionsearch {
-
-inline constexpr char kLibraryFileName[] = "library.msl";
-inline constexpr char kManifestFileName[] = "manifest.json";
 
 struct IndexBuildOptions {
   IndexParams params;

@@ -5,7 +5,6 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
-#include "common/index/index_builder.h"
 #include "common/util/files.h"
 
 namespace motionsearch {

@@ -12,6 +12,10 @@
 
 namespace motionsearch {
 
+// The names of an index folder's files the builder writes and a reader looks for.
+inline constexpr char kLibraryFileName[] = "library.msl";
+inline constexpr char kManifestFileName[] = "manifest.json";
+
 struct IndexManifest {
   std::string library_path;  // inside the index folder
   std::string library_id;
