@@ -18,6 +18,7 @@ option(MS_BUILD_TESTS "Build the tests" ON)
 option(MS_BUILD_BENCH "Build the benchmarks" ON)
 option(MS_FUZZ "Build only the libFuzzer targets (needs clang)" OFF)
 option(MS_SANITIZE "Build with ASan and UBSan" OFF)
+option(MS_THREAD_SAFETY "Check absl's lock annotations (ABSL_GUARDED_BY and friends) as errors (needs clang)" OFF)
 
 if(MS_SANITIZE OR MS_FUZZ)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
@@ -28,6 +29,14 @@ if(MS_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 add_compile_options(-Wall -Wextra -Wno-sign-compare)
+if(MS_THREAD_SAFETY)
+  # gcc ignores the annotations; clang's analysis checks each guarded member is
+  # touched only with its mutex held (tools/test.sh runs this leg).
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "MS_THREAD_SAFETY needs clang (configure with CXX=clang++)")
+  endif()
+  add_compile_options(-Wthread-safety -Werror=thread-safety)
+endif()
 
 find_package(absl CONFIG REQUIRED)
 find_package(Eigen3 3.4 CONFIG REQUIRED NO_MODULE)
