@@ -28,7 +28,7 @@ if(MS_FUZZ)
   # Coverage instrumentation for the library too, not just the fuzz entry points.
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
-add_compile_options(-Wall -Wextra -Wno-sign-compare)
+add_compile_options(-Wall -Wextra)
 if(MS_THREAD_SAFETY)
   # gcc ignores the annotations; clang's analysis checks each guarded member is
   # touched only with its mutex held (tools/test.sh runs this leg).
