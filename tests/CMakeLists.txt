@@ -29,3 +29,9 @@ ms_add_test(excerpt_refine_test excerpt_refine_test.cc)
 if(TARGET excerpt_refine_test)
   target_link_libraries(excerpt_refine_test PRIVATE ms_synth)
 endif()
+
+# No folder includes from a layer above it (the order: tools/check-layers.py, docs/layout.md).
+add_test(NAME check_layers
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/check-layers.py ${PROJECT_SOURCE_DIR})
+add_test(NAME check_layers_self_test
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/check-layers.py --self-test)
