@@ -15,7 +15,7 @@ target_link_libraries(search_bench PRIVATE motionsearch_common benchmark::benchm
 # The gRPC cluster on loopback: latency and throughput of Search calls.
 #   bench/cluster_bench [--index DIR]
 add_executable(cluster_bench cluster_bench.cc)
-target_link_libraries(cluster_bench PRIVATE motionsearch_proto motionsearch_args ms_local_cluster ms_synth)
+target_link_libraries(cluster_bench PRIVATE motionsearch_proto motionsearch_flags ms_local_cluster ms_synth)
 target_compile_definitions(cluster_bench PRIVATE
   MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
   MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")

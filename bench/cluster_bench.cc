@@ -29,7 +29,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "common/import/bvh_writer.h"
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
@@ -43,7 +43,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-const cli::VerbSpec kSpec = {
+const flags::VerbSpec kSpec = {
     "motionsearch-cluster-bench",
     "[--index DIR] [--per-class N] [--queries N] [--seconds S] [--query-file FILE.bvh] [--motion ID]",
     "Starts the index's shards and a coordinator on loopback and measures Search calls.",
@@ -136,7 +136,7 @@ double Millis(Clock::duration d) { return std::chrono::duration<double, std::mil
 
 int Run(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<cli::Args> args = cli::ParseOrExit(kSpec, argv, &exit_code);
+  std::optional<flags::Args> args = flags::ParseOrExit(kSpec, argv, &exit_code);
   if (!args) return exit_code;
   int per_class = 20, queries = 300, seconds = 4;
   for (const auto& [flag, value] : {std::pair{"per-class", &per_class}, std::pair{"queries", &queries},

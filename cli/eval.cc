@@ -20,7 +20,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "cli/match_flags.h"
 #include "cli/progress.h"
 #include "cli/verbs.h"
@@ -38,7 +38,7 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-const VerbSpec kSpec = WithMatchFlags({
+const flags::VerbSpec kSpec = WithMatchFlags({
     "eval",
     "[--data DIR] [--index DIR | --params FILE] [--rig-map MAP]... [--top N] [--threads T]\n"
     "  [--methods ours,ours-paper,dtw,window-nn] [--excerpts-per-take K] [--seed S] [--fast] [--json]",
@@ -79,7 +79,7 @@ void Warn(absl::string_view message) { absl::FPrintF(stderr, "motionsearch eval:
 
 double Since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
-absl::StatusOr<std::string> ResolveDataDir(const Args& args) {
+absl::StatusOr<std::string> ResolveDataDir(const flags::Args& args) {
   std::error_code ec;
   if (std::optional<std::string> d = args.Get("data")) {
     if (!fs::is_directory(*d, ec)) return absl::NotFoundError(absl::StrCat("--data ", *d, " is not a folder"));
@@ -197,7 +197,7 @@ struct EvalFlags {
   MatchParams match;               // what they come to, once the index is loaded
 };
 
-absl::StatusOr<EvalFlags> ParseFlags(const Args& args) {
+absl::StatusOr<EvalFlags> ParseFlags(const flags::Args& args) {
   EvalFlags f;
   f.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   if (std::optional<std::string> v = args.Get("threads");
@@ -452,7 +452,7 @@ nlohmann::json ReportJson(const Run& run) {
 }
 
 // Loads the index given, or builds one in `scratch`.
-absl::StatusOr<std::unique_ptr<EmbeddedIndex>> OpenIndex(const Args& args, const IndexBuildOptions& build,
+absl::StatusOr<std::unique_ptr<EmbeddedIndex>> OpenIndex(const flags::Args& args, const IndexBuildOptions& build,
                                                          const std::string& params_name, Run& run,
                                                          std::unique_ptr<ScratchDir>& scratch) {
   std::string index_dir;
@@ -502,7 +502,7 @@ std::vector<std::pair<std::unique_ptr<EvalMethod>, double>> MakeMethods(const Ru
 
 int RunEval(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code);
+  std::optional<flags::Args> args = flags::ParseOrExit(kSpec, argv, &exit_code);
   if (!args) return exit_code;
   const Clock::time_point run_start = Clock::now();
   if (args->Has("index") && args->Has("params"))

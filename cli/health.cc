@@ -3,14 +3,14 @@
 // Kubernetes exec probes use it, since native gRPC probes cannot do TLS.
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "cli/remote.h"
 #include "cli/verbs.h"
 
 namespace motionsearch::cli {
 namespace {
 
-const VerbSpec kSpec = {
+const flags::VerbSpec kSpec = {
     "health",
     "--server HOST:PORT [--service NAME] [--tls-ca FILE] [--tls-cert FILE --tls-key FILE] [--insecure]\n"
     "    [--deadline-ms N]",
@@ -29,10 +29,10 @@ int Fail(absl::string_view message, int code = 1) {
 }  // namespace
 
 int RunHealth(const std::vector<std::string>& argv) {
-  VerbSpec spec = kSpec;
-  for (FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
+  flags::VerbSpec spec = kSpec;
+  for (flags::FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
   int exit_code = 0;
-  std::optional<Args> args = ParseOrExit(spec, argv, &exit_code);
+  std::optional<flags::Args> args = flags::ParseOrExit(spec, argv, &exit_code);
   if (!args) return exit_code;
   RemoteOptions remote;
   remote.deadline_ms = 2000;

@@ -10,7 +10,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "cli/progress.h"
 #include "cli/verbs.h"
 #include "common/import/import.h"
@@ -19,7 +19,7 @@
 namespace motionsearch::cli {
 namespace {
 
-const VerbSpec kSpec = {
+const flags::VerbSpec kSpec = {
     "index",
     "--out DIR [--shards N] [--params FILE] [--rig-map MAP]... [--threads T] [--skip-bad] [--json] INPUT...",
     "Builds the pattern library and N disjoint shard indexes from motion files and folders\n"
@@ -136,7 +136,7 @@ int Fail(absl::string_view message, int code = 1) {
 
 int RunIndex(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code, /*allow_positional=*/true);
+  std::optional<flags::Args> args = flags::ParseOrExit(kSpec, argv, &exit_code, /*allow_positional=*/true);
   if (!args) return exit_code;
   const std::optional<std::string> out = args->Get("out");
   if (!out) return Fail("--out DIR is required (see --help)", 2);

@@ -8,7 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "cli/verbs.h"
 #include "common/body/rig_map.h"
 #include "common/import/import.h"
@@ -16,7 +16,7 @@
 namespace motionsearch::cli {
 namespace {
 
-const VerbSpec kSpec = {
+const flags::VerbSpec kSpec = {
     "inspect",
     "FILE... [--rig-map MAP]... [--json]",
     "Reads each BVH or ASF/AMC file strictly and prints its format, joints, channels, frames,\n"
@@ -94,10 +94,10 @@ void PrintText(const std::string& path, const Motion& m, const absl::StatusOr<Re
 
 int RunInspect(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code, /*allow_positional=*/true);
+  std::optional<flags::Args> args = flags::ParseOrExit(kSpec, argv, &exit_code, /*allow_positional=*/true);
   if (!args) return exit_code;
   if (args->positional().empty()) {
-    absl::FPrintF(stderr, "motionsearch inspect: name at least one FILE\n\n%s", HelpText(kSpec));
+    absl::FPrintF(stderr, "motionsearch inspect: name at least one FILE\n\n%s", flags::HelpText(kSpec));
     return 2;
   }
   absl::StatusOr<std::vector<RigMap>> read_maps = ReadRigMapFiles(args->GetAll("rig-map"));

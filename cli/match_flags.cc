@@ -16,7 +16,7 @@ MatchParams MatchOverrides::Over(MatchParams defaults) const {
   return defaults;
 }
 
-VerbSpec WithMatchFlags(VerbSpec spec) {
+flags::VerbSpec WithMatchFlags(flags::VerbSpec spec) {
   spec.flags.insert(spec.flags.end(),
                     {{"match", "MODE", "subsequence (rank takes by their best-matching region) or whole (the paper's "
                                        "whole-take scoring); default: the index's (docs/scoring.md)"},
@@ -32,7 +32,7 @@ VerbSpec WithMatchFlags(VerbSpec spec) {
 
 namespace {
 
-absl::Status ParseUnit(const Args& args, const char* flag, std::optional<float>* out) {
+absl::Status ParseUnit(const flags::Args& args, const char* flag, std::optional<float>* out) {
   std::optional<std::string> v = args.Get(flag);
   if (!v) return absl::OkStatus();
   float x;
@@ -45,7 +45,7 @@ absl::Status ParseUnit(const Args& args, const char* flag, std::optional<float>*
 
 }  // namespace
 
-absl::StatusOr<MatchOverrides> ParseMatchFlags(const Args& args) {
+absl::StatusOr<MatchOverrides> ParseMatchFlags(const flags::Args& args) {
   MatchOverrides out;
   if (args.Has("paper")) {
     const MatchParams paper = PaperMatchParams();

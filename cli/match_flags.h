@@ -8,7 +8,7 @@
 #include <optional>
 
 #include "absl/status/statusor.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "common/search/scoring.h"
 
 namespace motionsearch::cli {
@@ -26,10 +26,10 @@ struct MatchOverrides {
 };
 
 // `spec` with --match, --max-tolerance, --min-con-num, --alpha, --salience and --paper added.
-VerbSpec WithMatchFlags(VerbSpec spec);
+flags::VerbSpec WithMatchFlags(flags::VerbSpec spec);
 // InvalidArgument on a bad value. --paper sets all five to the paper's
 // reproduction (salience off), then the other flags override it.
-absl::StatusOr<MatchOverrides> ParseMatchFlags(const Args& args);
+absl::StatusOr<MatchOverrides> ParseMatchFlags(const flags::Args& args);
 
 }  // namespace motionsearch::cli
 

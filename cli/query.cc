@@ -8,7 +8,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "cli/match_flags.h"
 #include "cli/query_plan.h"
 #include "cli/remote.h"
@@ -22,7 +22,7 @@
 namespace motionsearch::cli {
 namespace {
 
-const VerbSpec kSpec = WithMatchFlags({
+const flags::VerbSpec kSpec = WithMatchFlags({
     "query",
     "(--index DIR | --server HOST:PORT) QUERY [--top N] [--weights NODE=W,...] [--preset NAME] [--json]\n"
     "  QUERY: --bvh FILE [--frames A:B] | --motion ID [--frames A:B] | --part NODE=SOURCE ...\n"
@@ -60,7 +60,7 @@ int Fail(absl::string_view message, int code = 1) {
 // ---- Flags ----
 
 // The query plan the flags describe; InvalidArgument (exit 2) for bad usage.
-absl::StatusOr<QueryPlan> PlanFromFlags(const Args& args) {
+absl::StatusOr<QueryPlan> PlanFromFlags(const flags::Args& args) {
   QueryPlan plan;
   const int forms = args.Has("bvh") + args.Has("motion") + args.Has("part");
   if (forms != 1) {
@@ -268,9 +268,9 @@ absl::StatusOr<QuerySource> ParseQuerySource(std::string text) {
 
 int RunQuery(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  VerbSpec spec = kSpec;
-  for (FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
-  std::optional<Args> args = ParseOrExit(spec, argv, &exit_code);
+  flags::VerbSpec spec = kSpec;
+  for (flags::FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
+  std::optional<flags::Args> args = flags::ParseOrExit(spec, argv, &exit_code);
   if (!args) return exit_code;
   if (args->Has("index") == args->Has("server")) return Fail("give exactly one of --index DIR and --server HOST:PORT (see --help)", 2);
   if (args->Has("index") && (args->Has("deadline-ms") || args->Has("strict"))) {

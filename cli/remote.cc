@@ -102,13 +102,13 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   return request;
 }
 
-std::vector<FlagSpec> RemoteSecurityFlags() {
-  std::vector<FlagSpec> flags = rpc::ClientSecurityFlags("", "the server");
+std::vector<flags::FlagSpec> RemoteSecurityFlags() {
+  std::vector<flags::FlagSpec> flags = rpc::ClientSecurityFlags("", "the server");
   flags.push_back({"token-file", "FILE", "send the bearer token in FILE's first line (a server's --auth-token-file)"});
   return flags;
 }
 
-absl::Status RemoteSecurityFromArgs(const Args& args, RemoteOptions* remote) {
+absl::Status RemoteSecurityFromArgs(const flags::Args& args, RemoteOptions* remote) {
   absl::StatusOr<rpc::ClientSecurity> security = rpc::ClientSecurityFromArgs(args, "", /*require_choice=*/false);
   if (!security.ok()) return security.status();
   remote->security = *std::move(security);

@@ -9,7 +9,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "cli/query_plan.h"
 #include "motionsearch/v1/motionsearch.pb.h"
 #include "rpc/tls.h"
@@ -26,9 +26,9 @@ struct RemoteOptions {
 };
 
 // --tls-ca, --tls-cert, --tls-key, --insecure and --token-file (docs/security.md).
-std::vector<FlagSpec> RemoteSecurityFlags();
+std::vector<flags::FlagSpec> RemoteSecurityFlags();
 // Their values into `remote`; the token is read from its file (first line).
-absl::Status RemoteSecurityFromArgs(const Args& args, RemoteOptions* remote);
+absl::Status RemoteSecurityFromArgs(const flags::Args& args, RemoteOptions* remote);
 
 // The request `plan` stands for: files read (an .amc with the .asf that
 // FindAsfForAmc finds), rig maps checked and sent as text, the 18 weights

@@ -6,14 +6,14 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "cli/remote.h"
 #include "cli/verbs.h"
 
 namespace motionsearch::cli {
 namespace {
 
-const VerbSpec kSpec = {
+const flags::VerbSpec kSpec = {
     "status",
     "--server HOST:PORT [--tls-ca FILE] [--tls-cert FILE --tls-key FILE] [--token-file FILE] [--insecure]\n"
     "    [--deadline-ms N] [--json]",
@@ -24,9 +24,9 @@ const VerbSpec kSpec = {
      {"deadline-ms", "N", "the call's deadline (default 10000)"},
      {"json", "", "print the status as JSON"}}};
 
-VerbSpec Spec() {
-  VerbSpec spec = kSpec;
-  for (FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
+flags::VerbSpec Spec() {
+  flags::VerbSpec spec = kSpec;
+  for (flags::FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
   return spec;
 }
 
@@ -67,7 +67,7 @@ void PrintStatus(const v1::ClusterStatus& status) {
 
 int RunStatus(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<Args> args = ParseOrExit(Spec(), argv, &exit_code);
+  std::optional<flags::Args> args = flags::ParseOrExit(Spec(), argv, &exit_code);
   if (!args) return exit_code;
   RemoteOptions remote;
   if (absl::Status st = RemoteSecurityFromArgs(*args, &remote); !st.ok()) return Fail(st.message(), 2);

@@ -10,7 +10,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "cli/verbs.h"
 #include "common/eval/tuning.h"
 #include "common/search/match_defaults.h"
@@ -19,7 +19,7 @@
 namespace motionsearch::cli {
 namespace {
 
-const VerbSpec kSpec = {
+const flags::VerbSpec kSpec = {
     "tune",
     "--index DIR --labels FILE [--match MODE] [--salience on|off] [--max-tolerance X,...]\n"
     "  [--min-con-num N,...] [--alpha A,...] [--folds K] [--top N] [--threads T] [--dry-run] [--json]",
@@ -57,7 +57,7 @@ bool ParseNumber(absl::string_view text, float* out) { return absl::SimpleAtof(t
 
 // "a,b,c" of numbers each passing `ok`.
 template <typename T>
-absl::Status ParseList(const Args& args, const char* flag, bool (*ok)(T), std::vector<T>* out) {
+absl::Status ParseList(const flags::Args& args, const char* flag, bool (*ok)(T), std::vector<T>* out) {
   std::optional<std::string> v = args.Get(flag);
   if (!v) return absl::OkStatus();
   out->clear();
@@ -74,7 +74,7 @@ absl::Status ParseList(const Args& args, const char* flag, bool (*ok)(T), std::v
 bool UnitValue(float x) { return x >= 0 && x <= 1; }
 bool AtLeastOne(int x) { return x >= 1; }
 
-absl::StatusOr<TuneGrid> GridFromFlags(const Args& args) {
+absl::StatusOr<TuneGrid> GridFromFlags(const flags::Args& args) {
   MatchMode mode = MatchMode::kSubsequence;
   if (std::optional<std::string> v = args.Get("match")) {
     std::optional<MatchMode> m = MatchModeFromName(*v);
@@ -153,7 +153,7 @@ void PrintResult(const TuneResult& r, const std::string& written) {
 
 int RunTune(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<Args> args = ParseOrExit(kSpec, argv, &exit_code);
+  std::optional<flags::Args> args = flags::ParseOrExit(kSpec, argv, &exit_code);
   if (!args) return exit_code;
   const std::optional<std::string> dir = args->Get("index"), labels_path = args->Get("labels");
   if (!dir || !labels_path) return Fail("--index DIR and --labels FILE are required (see --help)", 2);

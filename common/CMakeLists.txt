@@ -52,6 +52,11 @@ target_link_libraries(motionsearch_common PUBLIC
 # FLANN's kd-tree is header-only; its headers need liblz4 at link time.
 target_include_directories(motionsearch_common PRIVATE $<TARGET_PROPERTY:flann::flann_cpp,INTERFACE_INCLUDE_DIRECTORIES>)
 
+# The flag parser of the command, the servers and the tools.
+add_library(motionsearch_flags STATIC util/flags.cc)
+target_include_directories(motionsearch_flags PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(motionsearch_flags PUBLIC absl::status absl::statusor absl::strings)
+
 ms_add_test(motion_test motion/motion_test.cc motion/resample_test.cc motion/rotation_test.cc)
 ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
   import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc import/import_cost_test.cc)
@@ -70,4 +75,8 @@ ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test
 if(TARGET eval_test)
   # The experiment end to end on synthetic takes.
   target_link_libraries(eval_test PRIVATE ms_synth)
+endif()
+ms_add_test(flags_test util/flags_test.cc)
+if(TARGET flags_test)
+  target_link_libraries(flags_test PRIVATE motionsearch_flags)
 endif()

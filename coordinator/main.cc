@@ -10,7 +10,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "common/search/match_defaults.h"
 #include "common/util/files.h"
 #include "coordinator/coordinator_service.h"
@@ -26,8 +26,8 @@
 namespace motionsearch {
 namespace {
 
-cli::VerbSpec Spec() {
-  cli::VerbSpec spec{
+flags::VerbSpec Spec() {
+  flags::VerbSpec spec{
       "motionsearch-coordinator",
       "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
       "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
@@ -66,8 +66,8 @@ cli::VerbSpec Spec() {
                                  "(default 9000: 5 min at 30 fps)"},
        {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 1024)"}},
   };
-  for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
-  for (cli::FlagSpec& f : rpc::ClientSecurityFlags("shard", "the shards")) spec.flags.push_back(std::move(f));
+  for (flags::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
+  for (flags::FlagSpec& f : rpc::ClientSecurityFlags("shard", "the shards")) spec.flags.push_back(std::move(f));
   return spec;
 }
 
@@ -77,7 +77,7 @@ int Fail(absl::string_view message, int code = 1) {
 }
 
 // A positive number of milliseconds, at most a day.
-absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::chrono::milliseconds* out) {
+absl::Status ParseMillis(const flags::Args& args, const std::string& flag, std::chrono::milliseconds* out) {
   std::optional<std::string> v = args.Get(flag);
   if (!v) return absl::OkStatus();
   int64_t ms = 0;
@@ -90,7 +90,7 @@ absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::ch
 
 // The shard channels' credentials (mutual TLS, or plaintext to loopback
 // shards) and who may see server paths (docs/security.md).
-absl::Status SetSecurity(const cli::Args& args, const rpc::ServeOptions& serve, const Topology& topology,
+absl::Status SetSecurity(const flags::Args& args, const rpc::ServeOptions& serve, const Topology& topology,
                          coordinator::CoordinatorOptions* options) {
   absl::StatusOr<rpc::ClientSecurity> shard_security =
       rpc::ClientSecurityFromArgs(args, "shard", /*require_choice=*/true);
@@ -110,7 +110,7 @@ absl::Status SetSecurity(const cli::Args& args, const rpc::ServeOptions& serve, 
 }
 
 // A whole number from 1 to 1e9; MB flags are stored in bytes.
-absl::Status ParsePositive(const cli::Args& args, const std::string& flag, bool megabytes, int64_t* out) {
+absl::Status ParsePositive(const flags::Args& args, const std::string& flag, bool megabytes, int64_t* out) {
   std::optional<std::string> v = args.Get(flag);
   if (!v) return absl::OkStatus();
   int64_t n = 0;
@@ -122,9 +122,9 @@ absl::Status ParsePositive(const cli::Args& args, const std::string& flag, bool 
 }
 
 int Run(const std::vector<std::string>& argv) {
-  const cli::VerbSpec spec = Spec();
+  const flags::VerbSpec spec = Spec();
   int exit_code = 0;
-  std::optional<cli::Args> args = cli::ParseOrExit(spec, argv, &exit_code);
+  std::optional<flags::Args> args = flags::ParseOrExit(spec, argv, &exit_code);
   if (!args) return exit_code;
   const std::optional<std::string> library_path = args->Get("library");
   if (!library_path) return Fail("--library FILE is required (see --help)", 2);

@@ -293,9 +293,9 @@ TEST(ServerMetricsTest, APortInUseIsRefusedAndFlagsAreChecked) {
   EXPECT_EQ(b.status().code(), absl::StatusCode::kUnavailable);
   EXPECT_THAT(b.status().message(), HasSubstr("cannot listen on " + (*a)->address()));
 
-  cli::VerbSpec spec{"motionsearch-test-server", "", "", ServeFlags()};
+  flags::VerbSpec spec{"motionsearch-test-server", "", "", ServeFlags()};
   const auto parse = [&spec](const std::vector<std::string>& argv) -> absl::StatusOr<ServeOptions> {
-    absl::StatusOr<cli::Args> args = cli::Args::Parse(spec, argv);
+    absl::StatusOr<flags::Args> args = flags::Args::Parse(spec, argv);
     if (!args.ok()) return args.status();
     return ServeOptionsFromArgs(*args);
   };

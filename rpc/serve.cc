@@ -110,8 +110,8 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(co
 
 }  // namespace
 
-std::vector<cli::FlagSpec> ServeFlags() {
-  std::vector<cli::FlagSpec> flags = {
+std::vector<flags::FlagSpec> ServeFlags() {
+  std::vector<flags::FlagSpec> flags = {
       {"listen", "ADDR", "HOST:PORT to listen on; port 0 picks a free one (default 127.0.0.1:0)"},
       {"port-file", "FILE", "write the bound port to FILE (atomically) once serving"},
       {"max-message-mb", "N", absl::StrCat("largest message received or sent, MB (default ", kDefaultMaxMessageMb, ")")},
@@ -124,11 +124,11 @@ std::vector<cli::FlagSpec> ServeFlags() {
       {"max-threads", "N", "most threads serving calls (default 128)"},
       {"max-connection-age-ms", "N", "connections are asked to go away after this long (default 60000; docs/limits.md)"},
       {"connection-age-grace-ms", "N", "then closed this long after, unfinished calls and all (default 30000)"}};
-  for (cli::FlagSpec& f : ServerSecurityFlags()) flags.push_back(std::move(f));
+  for (flags::FlagSpec& f : ServerSecurityFlags()) flags.push_back(std::move(f));
   return flags;
 }
 
-absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args) {
+absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const flags::Args& args) {
   ServeOptions options;
   if (std::optional<std::string> v = args.Get("listen")) options.listen = *v;
   absl::StatusOr<HostPort> hp = SplitListenAddress(options.listen);

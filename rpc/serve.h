@@ -24,7 +24,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "rpc/auth.h"
 #include "rpc/tls.h"
 
@@ -60,11 +60,11 @@ struct ServeOptions {
 // --listen, --port-file, --max-message-mb, --metrics-listen,
 // --metrics-port-file, the security flags (ServerSecurityFlags) and the
 // transport limits, for a server's flag spec.
-std::vector<cli::FlagSpec> ServeFlags();
+std::vector<flags::FlagSpec> ServeFlags();
 // The ServeFlags values; InvalidArgument for a listen address that is not
 // HOST:PORT, a message size outside 1..2047 MB, or security flags that
 // break the rule (TLS, or --insecure on loopback; docs/security.md).
-absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const cli::Args& args);
+absl::StatusOr<ServeOptions> ServeOptionsFromArgs(const flags::Args& args);
 
 // The transport limits of `options` on `builder`: concurrent streams per
 // connection (HTTP/2 SETTINGS), a ResourceQuota bounding the transport's

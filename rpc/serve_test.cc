@@ -10,8 +10,8 @@ namespace {
 using ::testing::HasSubstr;
 
 absl::StatusOr<ServeOptions> Parse(const std::vector<std::string>& argv) {
-  cli::VerbSpec spec{"motionsearch-test-server", "", "", ServeFlags()};
-  absl::StatusOr<cli::Args> args = cli::Args::Parse(spec, argv);
+  flags::VerbSpec spec{"motionsearch-test-server", "", "", ServeFlags()};
+  absl::StatusOr<flags::Args> args = flags::Args::Parse(spec, argv);
   if (!args.ok()) return args.status();
   return ServeOptionsFromArgs(*args);
 }

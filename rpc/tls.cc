@@ -130,7 +130,7 @@ std::string HostOf(absl::string_view address) {
   return std::string(address.substr(0, colon));
 }
 
-std::vector<cli::FlagSpec> ServerSecurityFlags() {
+std::vector<flags::FlagSpec> ServerSecurityFlags() {
   return {
       {"tls-cert", "FILE", "the server's certificate chain (PEM); with --tls-key, serves TLS (docs/security.md)"},
       {"tls-key", "FILE", "the server's private key (PEM)"},
@@ -145,7 +145,7 @@ std::vector<cli::FlagSpec> ServerSecurityFlags() {
   };
 }
 
-absl::StatusOr<ServerSecurity> ServerSecurityFromArgs(const cli::Args& args, absl::string_view listen_host) {
+absl::StatusOr<ServerSecurity> ServerSecurityFromArgs(const flags::Args& args, absl::string_view listen_host) {
   ServerSecurity s;
   s.insecure = args.Has("insecure");  // never by default
   s.reflection = args.Has("reflection");
@@ -221,7 +221,7 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(c
   return credentials;
 }
 
-std::vector<cli::FlagSpec> ClientSecurityFlags(const std::string& prefix, const std::string& whom) {
+std::vector<flags::FlagSpec> ClientSecurityFlags(const std::string& prefix, const std::string& whom) {
   return {
       {Flag(prefix, "tls-ca"), "FILE", absl::StrCat("the CA that signed ", whom, "'s certificate (default: the system's)")},
       {Flag(prefix, "tls-cert"), "FILE", absl::StrCat("a client certificate to present to ", whom, " (mutual TLS)")},
@@ -230,7 +230,7 @@ std::vector<cli::FlagSpec> ClientSecurityFlags(const std::string& prefix, const 
   };
 }
 
-absl::StatusOr<ClientSecurity> ClientSecurityFromArgs(const cli::Args& args, const std::string& prefix,
+absl::StatusOr<ClientSecurity> ClientSecurityFromArgs(const flags::Args& args, const std::string& prefix,
                                                       bool require_choice) {
   ClientSecurity s;
   const std::string ca = Flag(prefix, "tls-ca"), cert = Flag(prefix, "tls-cert"), key = Flag(prefix, "tls-key"),

@@ -20,7 +20,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 
 namespace motionsearch::rpc {
 
@@ -42,12 +42,12 @@ struct ServerSecurity {
 };
 
 // The flags above, for a server's flag spec.
-std::vector<cli::FlagSpec> ServerSecurityFlags();
+std::vector<flags::FlagSpec> ServerSecurityFlags();
 // Their values, checked against the rule: TLS (--tls-cert and --tls-key),
 // or --insecure with a loopback `listen_host`; InvalidArgument naming the
 // flag otherwise. The files are checked now: readable PEM, a key that
 // belongs to its certificate, a certificate in force (not expired).
-absl::StatusOr<ServerSecurity> ServerSecurityFromArgs(const cli::Args& args, absl::string_view listen_host);
+absl::StatusOr<ServerSecurity> ServerSecurityFromArgs(const flags::Args& args, absl::string_view listen_host);
 
 // 127.0.0.0/8, ::1 (bracketed or not) and localhost.
 bool IsLoopbackHost(absl::string_view host);
@@ -68,11 +68,11 @@ struct ClientSecurity {
 // Client flags under a prefix: PREFIX-tls-ca, PREFIX-tls-cert, PREFIX-tls-key
 // and PREFIX-insecure ("" gives --tls-ca ..., "shard" gives --shard-tls-ca ...).
 // `whom` names the server in the help text.
-std::vector<cli::FlagSpec> ClientSecurityFlags(const std::string& prefix, const std::string& whom);
+std::vector<flags::FlagSpec> ClientSecurityFlags(const std::string& prefix, const std::string& whom);
 // Their values; `require_choice` makes "neither TLS flags nor --insecure"
 // an error (the coordinator's shard flags), else it means TLS with the
 // system's roots.
-absl::StatusOr<ClientSecurity> ClientSecurityFromArgs(const cli::Args& args, const std::string& prefix,
+absl::StatusOr<ClientSecurity> ClientSecurityFromArgs(const flags::Args& args, const std::string& prefix,
                                                       bool require_choice);
 // The channel credentials for `security` towards `addresses`: InvalidArgument
 // for plaintext to a non-loopback address or an unreadable file.

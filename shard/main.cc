@@ -11,7 +11,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "common/index/manifest.h"
 #include "rpc/admission.h"
 #include "rpc/metrics.h"
@@ -21,8 +21,8 @@
 namespace motionsearch {
 namespace {
 
-cli::VerbSpec Spec() {
-  cli::VerbSpec spec{
+flags::VerbSpec Spec() {
+  flags::VerbSpec spec{
       "motionsearch-shard",
       "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]\n"
       "    [--metrics-listen ADDR [--metrics-port-file FILE]]\n"
@@ -40,7 +40,7 @@ cli::VerbSpec Spec() {
        {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 512; "
                                 "docs/limits.md)"}},
   };
-  for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
+  for (flags::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
   return spec;
 }
 
@@ -57,9 +57,9 @@ std::string HostName() {
 }
 
 int Run(const std::vector<std::string>& argv) {
-  const cli::VerbSpec spec = Spec();
+  const flags::VerbSpec spec = Spec();
   int exit_code = 0;
-  std::optional<cli::Args> args = cli::ParseOrExit(spec, argv, &exit_code);
+  std::optional<flags::Args> args = flags::ParseOrExit(spec, argv, &exit_code);
   if (!args) return exit_code;
   const std::optional<std::string> dir = args->Get("index");
   if (!dir) return Fail("--index DIR is required (see --help)", 2);

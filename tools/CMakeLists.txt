@@ -6,7 +6,7 @@ target_include_directories(ms_synth PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ms_synth PUBLIC motionsearch_common absl::flat_hash_set)
 
 add_executable(motionsearch-synth synth/synth_main.cc)
-target_link_libraries(motionsearch-synth PRIVATE ms_synth motionsearch_args)
+target_link_libraries(motionsearch-synth PRIVATE ms_synth motionsearch_flags)
 
 ms_add_test(synth_test synth/synthetic_takes_test.cc)
 if(TARGET synth_test)
@@ -19,7 +19,7 @@ target_include_directories(ms_grow PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ms_grow PUBLIC motionsearch_common)
 
 add_executable(motionsearch-grow grow/grow_main.cc)
-target_link_libraries(motionsearch-grow PRIVATE ms_grow motionsearch_args)
+target_link_libraries(motionsearch-grow PRIVATE ms_grow motionsearch_flags)
 
 ms_add_test(grow_test grow/variation_test.cc)
 if(TARGET grow_test)

@@ -38,13 +38,6 @@ LAYERS = [
 # Violations known when the check was written, each to be removed by the change
 # that fixes it. Entries are "file -> included header".
 KNOWN = {
-    # The flag parser lives under its consumer cli/ (moves to common/util).
-    "coordinator/main.cc -> cli/args.h",
-    "rpc/serve.h -> cli/args.h",
-    "rpc/tls.h -> cli/args.h",
-    "shard/main.cc -> cli/args.h",
-    "tools/grow/grow_main.cc -> cli/args.h",
-    "tools/synth/synth_main.cc -> cli/args.h",
     # The record-file container lives in common/index (moves to common/storage).
     "common/library/pattern_library.cc -> common/index/record_file.h",
     # A file helper re-exported by import.h (include common/util/files.h instead).

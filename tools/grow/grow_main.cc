@@ -10,7 +10,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "tools/grow/grow_set.h"
 
 namespace motionsearch::grow {
@@ -18,7 +18,7 @@ namespace {
 
 constexpr int kUsageError = 2;
 
-cli::VerbSpec Spec() {
+flags::VerbSpec Spec() {
   return {"motionsearch-grow",
           "--out DIR --frames N [--seed S] [--threads T] [--force] INPUT...",
           "Writes variants of the BVH takes in INPUT (files, or folders searched recursively) until\n"
@@ -37,7 +37,7 @@ cli::VerbSpec Spec() {
 
 absl::Status UsageError(absl::string_view message) { return absl::InvalidArgumentError(message); }
 
-absl::Status ParseNumberFlag(const cli::Args& args, const std::string& name, auto* out) {
+absl::Status ParseNumberFlag(const flags::Args& args, const std::string& name, auto* out) {
   const std::optional<std::string> value = args.Get(name);
   if (value && !absl::SimpleAtoi(*value, out)) {
     return UsageError(absl::StrCat("--", name, " wants a whole number in range, got '", *value, "'"));
@@ -45,7 +45,7 @@ absl::Status ParseNumberFlag(const cli::Args& args, const std::string& name, aut
   return absl::OkStatus();
 }
 
-absl::StatusOr<GrowOptions> ParseOptions(const cli::Args& args) {
+absl::StatusOr<GrowOptions> ParseOptions(const flags::Args& args) {
   for (const char* flag : {"out", "frames", "seed", "threads", "force"}) {
     if (args.GetAll(flag).size() > 1) return UsageError(absl::StrCat("--", flag, " given twice"));
   }
@@ -86,7 +86,7 @@ class ProgressLine {
 
 int Run(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<cli::Args> args = cli::ParseOrExit(Spec(), argv, &exit_code, /*allow_positional=*/true);
+  std::optional<flags::Args> args = flags::ParseOrExit(Spec(), argv, &exit_code, /*allow_positional=*/true);
   if (!args) return exit_code;
   absl::StatusOr<GrowOptions> options = ParseOptions(*args);
   if (!options.ok()) {

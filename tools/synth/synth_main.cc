@@ -13,7 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "tools/synth/synthetic_takes.h"
 
 namespace motionsearch::synth {
@@ -21,7 +21,7 @@ namespace {
 
 constexpr int kUsageError = 2;
 
-cli::VerbSpec Spec() {
+flags::VerbSpec Spec() {
   return {"motionsearch-synth",
           "--out DIR [--per-class N] [--seed S] [--fps F] [--classes A,B,...]",
           "Writes N synthetic takes of each class on the CMU 31-joint skeleton as DIR/<class>_<NN>.bvh,\n"
@@ -36,7 +36,7 @@ cli::VerbSpec Spec() {
 
 absl::Status UsageError(absl::string_view message) { return absl::InvalidArgumentError(message); }
 
-absl::StatusOr<SetOptions> ParseOptions(const cli::Args& args) {
+absl::StatusOr<SetOptions> ParseOptions(const flags::Args& args) {
   for (const char* flag : {"out", "per-class", "seed", "fps", "classes"}) {
     if (args.GetAll(flag).size() > 1) return UsageError(absl::StrCat("--", flag, " given twice"));
   }
@@ -78,7 +78,7 @@ void PrintSummary(const SetOptions& o, const std::vector<WrittenTake>& takes) {
 
 int Run(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<cli::Args> args = cli::ParseOrExit(Spec(), argv, &exit_code);
+  std::optional<flags::Args> args = flags::ParseOrExit(Spec(), argv, &exit_code);
   if (!args) return exit_code;
   absl::StatusOr<SetOptions> options = ParseOptions(*args);
   absl::StatusOr<std::vector<WrittenTake>> takes =

@@ -1,11 +1,11 @@
-#include "cli/args.h"
+#include "common/util/flags.h"
 
 #include <cstdio>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 
-namespace motionsearch::cli {
+namespace motionsearch::flags {
 namespace {
 
 const FlagSpec* FindFlag(const VerbSpec& spec, const std::string& name) {
@@ -112,4 +112,4 @@ std::string HelpText(const VerbSpec& spec) {
   return out;
 }
 
-}  // namespace motionsearch::cli
+}  // namespace motionsearch::flags

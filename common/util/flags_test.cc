@@ -1,9 +1,9 @@
-#include "cli/args.h"
+#include "common/util/flags.h"
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
-namespace motionsearch::cli {
+namespace motionsearch::flags {
 namespace {
 
 using ::testing::HasSubstr;
@@ -40,4 +40,4 @@ TEST(ArgsTest, HelpListsFlags) {
 }
 
 }  // namespace
-}  // namespace motionsearch::cli
+}  // namespace motionsearch::flags

@@ -1,8 +1,9 @@
-// A small, strict command-line parser for the verbs of `motionsearch`:
+// A small, strict command-line parser for the verbs of `motionsearch`, the
+// servers and the tools:
 // "--name value", "--name=value", boolean "--name", repeatable flags, and
 // positional arguments. Unknown flags and missing values are errors.
-#ifndef MOTIONSEARCH_CLI_ARGS_H_
-#define MOTIONSEARCH_CLI_ARGS_H_
+#ifndef MOTIONSEARCH_COMMON_UTIL_FLAGS_H_
+#define MOTIONSEARCH_COMMON_UTIL_FLAGS_H_
 
 #include <map>
 #include <optional>
@@ -11,7 +12,7 @@
 
 #include "absl/status/statusor.h"
 
-namespace motionsearch::cli {
+namespace motionsearch::flags {
 
 struct FlagSpec {
   std::string name;  // without the dashes
@@ -59,6 +60,6 @@ std::string HelpText(const VerbSpec& spec);
 std::optional<Args> ParseOrExit(const VerbSpec& spec, const std::vector<std::string>& argv, int* exit_code,
                                 bool allow_positional = false);
 
-}  // namespace motionsearch::cli
+}  // namespace motionsearch::flags
 
-#endif  // MOTIONSEARCH_CLI_ARGS_H_
+#endif  // MOTIONSEARCH_COMMON_UTIL_FLAGS_H_
