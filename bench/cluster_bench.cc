@@ -54,10 +54,7 @@ const flags::VerbSpec kSpec = {
      {"query-file", "FILE", "the .bvh to upload (default: a 10-second synthetic walk)"},
      {"motion", "ID", "query by this stored take's first 10 s instead of uploading a file"}}};
 
-int Fail(absl::string_view message) {
-  absl::FPrintF(stderr, "cluster_bench: %s\n", message);
-  return 1;
-}
+constexpr flags::Failure Fail{"cluster_bench"};
 
 // A folder removed with everything in it on exit.
 struct ScratchDir {

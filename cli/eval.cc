@@ -70,10 +70,7 @@ const std::vector<std::string> kMethods = {"ours", "ours-paper", "dtw", "window-
 // --fast keeps every kFastQueryStride-th category query of each category.
 constexpr int kFastQueryStride = 4;
 
-int Fail(absl::string_view message, int code = 1) {
-  absl::FPrintF(stderr, "motionsearch eval: %s\n", message);
-  return code;
-}
+constexpr flags::Failure Fail{"motionsearch eval"};
 
 void Warn(absl::string_view message) { absl::FPrintF(stderr, "motionsearch eval: warning: %s\n", message); }
 

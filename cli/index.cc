@@ -127,10 +127,7 @@ nlohmann::json SummaryJson(const IndexBuildReport& r, const IndexBuildOptions& o
           {"nodes", nodes}};
 }
 
-int Fail(absl::string_view message, int code = 1) {
-  absl::FPrintF(stderr, "motionsearch index: %s\n", message);
-  return code;
-}
+constexpr flags::Failure Fail{"motionsearch index"};
 
 }  // namespace
 

@@ -52,10 +52,7 @@ const flags::VerbSpec kSpec = WithMatchFlags({
      {"rig-map", "MAP", "a rig map file for a query on another rig; repeatable"},
      {"json", "", "print the results as JSON"}}});
 
-int Fail(absl::string_view message, int code = 1) {
-  absl::FPrintF(stderr, "motionsearch query: %s\n", message);
-  return code;
-}
+constexpr flags::Failure Fail{"motionsearch query"};
 
 // ---- Flags ----
 

@@ -30,10 +30,7 @@ flags::VerbSpec Spec() {
   return spec;
 }
 
-int Fail(absl::string_view message, int code = 1) {
-  absl::FPrintF(stderr, "motionsearch status: %s\n", message);
-  return code;
-}
+constexpr flags::Failure Fail{"motionsearch status"};
 
 nlohmann::json StatusJson(const v1::ClusterStatus& status) {
   nlohmann::json shards = nlohmann::json::array();

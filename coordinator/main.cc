@@ -17,10 +17,10 @@
 #include "coordinator/metrics_observer.h"
 #include "coordinator/topology.h"
 #include "coordinator/topology_watcher.h"
-#include "rpc/admission.h"
 #include "rpc/auth.h"
 #include "rpc/metrics.h"
 #include "rpc/serve.h"
+#include "rpc/server_main.h"
 #include "rpc/tls.h"
 
 namespace motionsearch {
@@ -71,10 +71,7 @@ flags::VerbSpec Spec() {
   return spec;
 }
 
-int Fail(absl::string_view message, int code = 1) {
-  absl::FPrintF(stderr, "motionsearch-coordinator: %s\n", message);
-  return code;
-}
+constexpr flags::Failure Fail{"motionsearch-coordinator"};
 
 // A positive number of milliseconds, at most a day.
 absl::Status ParseMillis(const flags::Args& args, const std::string& flag, std::chrono::milliseconds* out) {
@@ -121,11 +118,7 @@ absl::Status ParsePositive(const flags::Args& args, const std::string& flag, boo
   return absl::OkStatus();
 }
 
-int Run(const std::vector<std::string>& argv) {
-  const flags::VerbSpec spec = Spec();
-  int exit_code = 0;
-  std::optional<flags::Args> args = flags::ParseOrExit(spec, argv, &exit_code);
-  if (!args) return exit_code;
+int Run(const flags::Args* args) {
   const std::optional<std::string> library_path = args->Get("library");
   if (!library_path) return Fail("--library FILE is required (see --help)", 2);
   if (args->Has("topology") == args->Has("shard")) return Fail("give exactly one of --topology FILE and --shard ADDR...", 2);
@@ -208,11 +201,4 @@ int Run(const std::vector<std::string>& argv) {
 }  // namespace
 }  // namespace motionsearch
 
-int main(int argc, char** argv) {
-  // Before any thread exists, so that every thread inherits the mask.
-  motionsearch::rpc::BlockShutdownSignals();
-  // Few malloc arenas: freed memory is then reused (and trimmed) instead of
-  // stranded in one of dozens (docs/limits.md).
-  motionsearch::rpc::LimitMallocArenas();
-  return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
-}
+int main(int argc, char** argv) { return motionsearch::rpc::ServerMain(argc, argv, motionsearch::Spec, motionsearch::Run); }

@@ -5,7 +5,7 @@
 # behind it) and JSON log lines (log.h).
 find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # to check certificate and key files at start (tls.cc)
-add_library(motionsearch_rpc STATIC serve.cc raw_calls.cc admission.cc tls.cc auth.cc metrics.cc log.cc)
+add_library(motionsearch_rpc STATIC serve.cc server_main.cc raw_calls.cc admission.cc tls.cc auth.cc metrics.cc log.cc)
 target_include_directories(motionsearch_rpc PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_rpc PUBLIC motionsearch_common motionsearch_flags gRPC::grpc++ gRPC::grpc++_reflection
   absl::synchronization absl::time)

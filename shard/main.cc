@@ -13,9 +13,9 @@
 #include "absl/strings/str_format.h"
 #include "common/util/flags.h"
 #include "common/index/manifest.h"
-#include "rpc/admission.h"
 #include "rpc/metrics.h"
 #include "rpc/serve.h"
+#include "rpc/server_main.h"
 #include "shard/shard_service.h"
 
 namespace motionsearch {
@@ -44,10 +44,7 @@ flags::VerbSpec Spec() {
   return spec;
 }
 
-int Fail(absl::string_view message, int code = 1) {
-  absl::FPrintF(stderr, "motionsearch-shard: %s\n", message);
-  return code;
-}
+constexpr flags::Failure Fail{"motionsearch-shard"};
 
 std::string HostName() {
   if (const char* env = std::getenv("HOSTNAME"); env != nullptr && *env != '\0') return env;
@@ -56,11 +53,7 @@ std::string HostName() {
   return name;
 }
 
-int Run(const std::vector<std::string>& argv) {
-  const flags::VerbSpec spec = Spec();
-  int exit_code = 0;
-  std::optional<flags::Args> args = flags::ParseOrExit(spec, argv, &exit_code);
-  if (!args) return exit_code;
+int Run(const flags::Args* args) {
   const std::optional<std::string> dir = args->Get("index");
   if (!dir) return Fail("--index DIR is required (see --help)", 2);
   if (args->Has("shard") == args->Has("shard-from-hostname")) {
@@ -107,9 +100,4 @@ int Run(const std::vector<std::string>& argv) {
 }  // namespace
 }  // namespace motionsearch
 
-int main(int argc, char** argv) {
-  // Before any thread exists, so that every thread inherits the mask.
-  motionsearch::rpc::BlockShutdownSignals();
-  motionsearch::rpc::LimitMallocArenas();  // freed memory reused, not stranded (docs/limits.md)
-  return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
-}
+int main(int argc, char** argv) { return motionsearch::rpc::ServerMain(argc, argv, motionsearch::Spec, motionsearch::Run); }

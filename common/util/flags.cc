@@ -112,4 +112,10 @@ std::string HelpText(const VerbSpec& spec) {
   return out;
 }
 
+int Failure::operator()(absl::string_view message, int code) const {
+  const std::string line = absl::StrCat(program, ": ", message, "\n");
+  std::fwrite(line.data(), 1, line.size(), stderr);
+  return code;
+}
+
 }  // namespace motionsearch::flags

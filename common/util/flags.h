@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 
 namespace motionsearch::flags {
 
@@ -59,6 +60,14 @@ std::string HelpText(const VerbSpec& spec);
 // exit with in `exit_code`.
 std::optional<Args> ParseOrExit(const VerbSpec& spec, const std::vector<std::string>& argv, int* exit_code,
                                 bool allow_positional = false);
+
+// How a program reports an error it stops on: "PROGRAM: message" on stderr,
+// then the exit code given back, as in `return Fail("--x is required", 2);`
+// with `constexpr flags::Failure Fail{"motionsearch query"};`.
+struct Failure {
+  absl::string_view program;
+  int operator()(absl::string_view message, int code = 1) const;
+};
 
 }  // namespace motionsearch::flags
 

@@ -39,5 +39,15 @@ TEST(ArgsTest, HelpListsFlags) {
   EXPECT_THAT(HelpText(kSpec), HasSubstr("--out DIR"));
 }
 
+TEST(FailureTest, NamesTheProgramAndGivesTheCodeBack) {
+  constexpr Failure fail{"demo-server"};
+  testing::internal::CaptureStderr();
+  const int usage = fail("--x is required", 2);
+  const int other = fail("disk full");
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "demo-server: --x is required\ndemo-server: disk full\n");
+  EXPECT_EQ(usage, 2);
+  EXPECT_EQ(other, 1);
+}
+
 }  // namespace
 }  // namespace motionsearch::flags
