@@ -32,6 +32,7 @@
 #include "common/util/flags.h"
 #include "common/import/bvh_writer.h"
 #include "common/import/import.h"
+#include "common/util/files.h"
 #include "common/index/index_builder.h"
 #include "common/index/manifest.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"

@@ -15,6 +15,7 @@
 #include "benchmark/benchmark.h"
 #include "common/import/bvh_reader.h"
 #include "common/import/import.h"
+#include "common/util/files.h"
 
 namespace motionsearch {
 namespace {

@@ -15,6 +15,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/body/rig_map.h"
 #include "common/import/import.h"
+#include "common/util/files.h"
 #include "common/import/limits.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
 #include "proto/wire.h"

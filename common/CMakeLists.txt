@@ -19,7 +19,7 @@ add_library(motionsearch_common STATIC
   segment/spline.cc
   cluster/pca.cc
   cluster/kmeans.cc
-  index/record_file.cc
+  storage/record_file.cc
   library/params.cc
   library/segment_vectors.cc
   library/salience.cc
@@ -63,7 +63,7 @@ ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
 ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/features_test.cc)
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
-ms_add_test(index_test index/record_file_test.cc)
+ms_add_test(storage_test storage/record_file_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc

@@ -9,7 +9,7 @@
 #include "common/import/import.h"
 #include "common/index/encoded_motion.h"
 #include "common/index/index_builder.h"
-#include "common/index/record_file.h"
+#include "common/storage/record_file.h"
 #include "common/index/shard_index.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"

@@ -37,12 +37,7 @@ LAYERS = [
 
 # Violations known when the check was written, each to be removed by the change
 # that fixes it. Entries are "file -> included header".
-KNOWN = {
-    # The record-file container lives in common/index (moves to common/storage).
-    "common/library/pattern_library.cc -> common/index/record_file.h",
-    # A file helper re-exported by import.h (include common/util/files.h instead).
-    "common/body/rig_map.cc -> common/import/import.h",
-}
+KNOWN = set()
 
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"')
 SOURCE_SUFFIXES = (".cc", ".h")

@@ -5,7 +5,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
-#include "common/import/import.h"
+#include "common/util/files.h"
 
 namespace motionsearch {
 namespace {

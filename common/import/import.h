@@ -9,8 +9,6 @@
 #include "absl/status/statusor.h"
 #include "common/import/limits.h"
 #include "common/motion/motion.h"
-// ReadFileToString, for the readers of every format and the callers that used to find it here.
-#include "common/util/files.h"  // IWYU pragma: export
 
 namespace motionsearch {
 

@@ -9,8 +9,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/import/import.h"
+#include "common/util/files.h"
 #include "common/index/encoded_motion.h"
-#include "common/index/record_file.h"
+#include "common/storage/record_file.h"
 #include "common/index/shard_index.h"
 #include "common/library/segment_vectors.h"
 #include "common/util/parallel.h"

@@ -4,7 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "common/index/record_file.h"
+#include "common/storage/record_file.h"
 
 namespace motionsearch {
 namespace {

@@ -3,7 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
-#include "common/import/import.h"
+#include "common/util/files.h"
 
 namespace motionsearch {
 namespace {

@@ -6,7 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/body/features.h"
-#include "common/index/record_file.h"
+#include "common/storage/record_file.h"
 #include "common/library/salience.h"
 
 namespace motionsearch {

@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "common/body/features.h"
-#include "common/index/record_file.h"
+#include "common/storage/record_file.h"
 #include "common/library/salience.h"
 #include "tests/support/test_support.h"
 

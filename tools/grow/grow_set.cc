@@ -19,6 +19,7 @@
 #include "common/import/bvh_reader.h"
 #include "common/import/bvh_writer.h"
 #include "common/import/import.h"
+#include "common/util/files.h"
 #include "tools/grow/variation.h"
 
 namespace motionsearch::grow {

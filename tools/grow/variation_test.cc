@@ -17,6 +17,7 @@
 #include "common/import/bvh_reader.h"
 #include "common/import/bvh_writer.h"
 #include "common/import/import.h"
+#include "common/util/files.h"
 #include "common/motion/rotation.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"

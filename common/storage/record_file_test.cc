@@ -1,4 +1,4 @@
-#include "common/index/record_file.h"
+#include "common/storage/record_file.h"
 
 #include <unistd.h>
 #include <xxhash.h>

@@ -7,8 +7,8 @@
 // checksum, every section's bounds and checksum, and that nothing follows the
 // last section: a truncated, corrupted or foreign file is an error that names
 // the file and what is wrong. Thread-safe: values, no shared state.
-#ifndef MOTIONSEARCH_COMMON_INDEX_RECORD_FILE_H_
-#define MOTIONSEARCH_COMMON_INDEX_RECORD_FILE_H_
+#ifndef MOTIONSEARCH_COMMON_STORAGE_RECORD_FILE_H_
+#define MOTIONSEARCH_COMMON_STORAGE_RECORD_FILE_H_
 
 #include <cstdint>
 #include <string>
@@ -127,4 +127,4 @@ class ByteReader {
 
 }  // namespace motionsearch
 
-#endif  // MOTIONSEARCH_COMMON_INDEX_RECORD_FILE_H_
+#endif  // MOTIONSEARCH_COMMON_STORAGE_RECORD_FILE_H_
