@@ -15,6 +15,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/body/rig_map.h"
 #include "common/import/import.h"
+#include "common/util/files.h"
 #include "common/import/limits.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
 #include "proto/wire.h"
@@ -102,13 +103,13 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   return request;
 }
 
-std::vector<FlagSpec> RemoteSecurityFlags() {
-  std::vector<FlagSpec> flags = rpc::ClientSecurityFlags("", "the server");
+std::vector<flags::FlagSpec> RemoteSecurityFlags() {
+  std::vector<flags::FlagSpec> flags = rpc::ClientSecurityFlags("", "the server");
   flags.push_back({"token-file", "FILE", "send the bearer token in FILE's first line (a server's --auth-token-file)"});
   return flags;
 }
 
-absl::Status RemoteSecurityFromArgs(const Args& args, RemoteOptions* remote) {
+absl::Status RemoteSecurityFromArgs(const flags::Args& args, RemoteOptions* remote) {
   absl::StatusOr<rpc::ClientSecurity> security = rpc::ClientSecurityFromArgs(args, "", /*require_choice=*/false);
   if (!security.ok()) return security.status();
   remote->security = *std::move(security);

@@ -42,7 +42,7 @@ add_library(motionsearch_import STATIC
 )
 target_link_libraries(motionsearch_import PUBLIC motionsearch_core)
 
-add_library(motionsearch_storage STATIC index/record_file.cc)
+add_library(motionsearch_storage STATIC storage/record_file.cc)
 target_link_libraries(motionsearch_storage PUBLIC motionsearch_core PRIVATE PkgConfig::xxhash)
 
 add_library(motionsearch_search STATIC
@@ -93,13 +93,18 @@ target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_
 add_library(motionsearch_common INTERFACE)
 target_link_libraries(motionsearch_common INTERFACE motionsearch_eval motionsearch_build)
 
+# The flag parser of the command, the servers and the tools.
+add_library(motionsearch_flags STATIC util/flags.cc)
+target_include_directories(motionsearch_flags PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(motionsearch_flags PUBLIC absl::status absl::statusor absl::strings)
+
 ms_add_test(motion_test motion/motion_test.cc motion/resample_test.cc motion/rotation_test.cc)
 ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
   import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc import/import_cost_test.cc)
 ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/features_test.cc)
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
-ms_add_test(index_test index/record_file_test.cc)
+ms_add_test(storage_test storage/record_file_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc
@@ -111,4 +116,8 @@ ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test
 if(TARGET eval_test)
   # The experiment end to end on synthetic takes.
   target_link_libraries(eval_test PRIVATE ms_synth)
+endif()
+ms_add_test(flags_test util/flags_test.cc)
+if(TARGET flags_test)
+  target_link_libraries(flags_test PRIVATE motionsearch_flags)
 endif()

@@ -10,24 +10,24 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "common/search/match_defaults.h"
 #include "common/util/files.h"
 #include "coordinator/coordinator_service.h"
 #include "coordinator/metrics_observer.h"
 #include "coordinator/topology.h"
 #include "coordinator/topology_watcher.h"
-#include "rpc/admission.h"
 #include "rpc/auth.h"
 #include "rpc/metrics.h"
 #include "rpc/serve.h"
+#include "rpc/server_main.h"
 #include "rpc/tls.h"
 
 namespace motionsearch {
 namespace {
 
-cli::VerbSpec Spec() {
-  cli::VerbSpec spec{
+flags::VerbSpec Spec() {
+  flags::VerbSpec spec{
       "motionsearch-coordinator",
       "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
       "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
@@ -66,18 +66,15 @@ cli::VerbSpec Spec() {
                                  "(default 9000: 5 min at 30 fps)"},
        {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 1024)"}},
   };
-  for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
-  for (cli::FlagSpec& f : rpc::ClientSecurityFlags("shard", "the shards")) spec.flags.push_back(std::move(f));
+  for (flags::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
+  for (flags::FlagSpec& f : rpc::ClientSecurityFlags("shard", "the shards")) spec.flags.push_back(std::move(f));
   return spec;
 }
 
-int Fail(absl::string_view message, int code = 1) {
-  absl::FPrintF(stderr, "motionsearch-coordinator: %s\n", message);
-  return code;
-}
+constexpr flags::Failure Fail{"motionsearch-coordinator"};
 
 // A positive number of milliseconds, at most a day.
-absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::chrono::milliseconds* out) {
+absl::Status ParseMillis(const flags::Args& args, const std::string& flag, std::chrono::milliseconds* out) {
   std::optional<std::string> v = args.Get(flag);
   if (!v) return absl::OkStatus();
   int64_t ms = 0;
@@ -90,7 +87,7 @@ absl::Status ParseMillis(const cli::Args& args, const std::string& flag, std::ch
 
 // The shard channels' credentials (mutual TLS, or plaintext to loopback
 // shards) and who may see server paths (docs/security.md).
-absl::Status SetSecurity(const cli::Args& args, const rpc::ServeOptions& serve, const Topology& topology,
+absl::Status SetSecurity(const flags::Args& args, const rpc::ServeOptions& serve, const Topology& topology,
                          coordinator::CoordinatorOptions* options) {
   absl::StatusOr<rpc::ClientSecurity> shard_security =
       rpc::ClientSecurityFromArgs(args, "shard", /*require_choice=*/true);
@@ -110,7 +107,7 @@ absl::Status SetSecurity(const cli::Args& args, const rpc::ServeOptions& serve, 
 }
 
 // A whole number from 1 to 1e9; MB flags are stored in bytes.
-absl::Status ParsePositive(const cli::Args& args, const std::string& flag, bool megabytes, int64_t* out) {
+absl::Status ParsePositive(const flags::Args& args, const std::string& flag, bool megabytes, int64_t* out) {
   std::optional<std::string> v = args.Get(flag);
   if (!v) return absl::OkStatus();
   int64_t n = 0;
@@ -121,11 +118,7 @@ absl::Status ParsePositive(const cli::Args& args, const std::string& flag, bool 
   return absl::OkStatus();
 }
 
-int Run(const std::vector<std::string>& argv) {
-  const cli::VerbSpec spec = Spec();
-  int exit_code = 0;
-  std::optional<cli::Args> args = cli::ParseOrExit(spec, argv, &exit_code);
-  if (!args) return exit_code;
+int Run(const flags::Args* args) {
   const std::optional<std::string> library_path = args->Get("library");
   if (!library_path) return Fail("--library FILE is required (see --help)", 2);
   if (args->Has("topology") == args->Has("shard")) return Fail("give exactly one of --topology FILE and --shard ADDR...", 2);
@@ -208,11 +201,4 @@ int Run(const std::vector<std::string>& argv) {
 }  // namespace
 }  // namespace motionsearch
 
-int main(int argc, char** argv) {
-  // Before any thread exists, so that every thread inherits the mask.
-  motionsearch::rpc::BlockShutdownSignals();
-  // Few malloc arenas: freed memory is then reused (and trimmed) instead of
-  // stranded in one of dozens (docs/limits.md).
-  motionsearch::rpc::LimitMallocArenas();
-  return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
-}
+int main(int argc, char** argv) { return motionsearch::rpc::ServerMain(argc, argv, motionsearch::Spec, motionsearch::Run); }

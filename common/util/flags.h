@@ -1,8 +1,9 @@
-// A small, strict command-line parser for the verbs of `motionsearch`:
+// A small, strict command-line parser for the verbs of `motionsearch`, the
+// servers and the tools:
 // "--name value", "--name=value", boolean "--name", repeatable flags, and
 // positional arguments. Unknown flags and missing values are errors.
-#ifndef MOTIONSEARCH_CLI_ARGS_H_
-#define MOTIONSEARCH_CLI_ARGS_H_
+#ifndef MOTIONSEARCH_COMMON_UTIL_FLAGS_H_
+#define MOTIONSEARCH_COMMON_UTIL_FLAGS_H_
 
 #include <map>
 #include <optional>
@@ -10,8 +11,9 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 
-namespace motionsearch::cli {
+namespace motionsearch::flags {
 
 struct FlagSpec {
   std::string name;  // without the dashes
@@ -59,6 +61,14 @@ std::string HelpText(const VerbSpec& spec);
 std::optional<Args> ParseOrExit(const VerbSpec& spec, const std::vector<std::string>& argv, int* exit_code,
                                 bool allow_positional = false);
 
-}  // namespace motionsearch::cli
+// How a program reports an error it stops on: "PROGRAM: message" on stderr,
+// then the exit code given back, as in `return Fail("--x is required", 2);`
+// with `constexpr flags::Failure Fail{"motionsearch query"};`.
+struct Failure {
+  absl::string_view program;
+  int operator()(absl::string_view message, int code = 1) const;
+};
 
-#endif  // MOTIONSEARCH_CLI_ARGS_H_
+}  // namespace motionsearch::flags
+
+#endif  // MOTIONSEARCH_COMMON_UTIL_FLAGS_H_
