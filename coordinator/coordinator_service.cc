@@ -534,9 +534,9 @@ namespace {
 // shard that holds it, which did not answer.
 absl::StatusOr<v1::Motion> MotionFromResult(int shard, const std::string& id, CallResult<v1::Motion> result) {
   const absl::Status& st = result.status;
-  if (st.code() == absl::StatusCode::kNotFound) return absl::NotFoundError(absl::StrCat("no motion '", id, "' in the index"));
+  if (st.code() == absl::StatusCode::kNotFound) return absl::NotFoundError(absl::StrCat("no motion '", QuoteForError(id), "' in the index"));
   if (!st.ok()) {
-    return absl::Status(st.code(), absl::StrCat("shard ", shard, ", which holds motion ", id,
+    return absl::Status(st.code(), absl::StrCat("shard ", shard, ", which holds motion ", QuoteForError(id),
                                                 " if any does, did not answer: ", st.message()));
   }
   return std::move(result.response);
