@@ -11,18 +11,18 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "cli/args.h"
+#include "common/util/flags.h"
 #include "common/index/manifest.h"
-#include "rpc/admission.h"
 #include "rpc/metrics.h"
 #include "rpc/serve.h"
+#include "rpc/server_main.h"
 #include "shard/shard_service.h"
 
 namespace motionsearch {
 namespace {
 
-cli::VerbSpec Spec() {
-  cli::VerbSpec spec{
+flags::VerbSpec Spec() {
+  flags::VerbSpec spec{
       "motionsearch-shard",
       "--index DIR (--shard S | --shard-from-hostname) [--listen ADDR] [--port-file FILE] [--max-message-mb N]\n"
       "    [--metrics-listen ADDR [--metrics-port-file FILE]]\n"
@@ -40,14 +40,11 @@ cli::VerbSpec Spec() {
        {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 512; "
                                 "docs/limits.md)"}},
   };
-  for (cli::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
+  for (flags::FlagSpec& f : rpc::ServeFlags()) spec.flags.push_back(std::move(f));
   return spec;
 }
 
-int Fail(absl::string_view message, int code = 1) {
-  absl::FPrintF(stderr, "motionsearch-shard: %s\n", message);
-  return code;
-}
+constexpr flags::Failure Fail{"motionsearch-shard"};
 
 std::string HostName() {
   if (const char* env = std::getenv("HOSTNAME"); env != nullptr && *env != '\0') return env;
@@ -56,11 +53,7 @@ std::string HostName() {
   return name;
 }
 
-int Run(const std::vector<std::string>& argv) {
-  const cli::VerbSpec spec = Spec();
-  int exit_code = 0;
-  std::optional<cli::Args> args = cli::ParseOrExit(spec, argv, &exit_code);
-  if (!args) return exit_code;
+int Run(const flags::Args* args) {
   const std::optional<std::string> dir = args->Get("index");
   if (!dir) return Fail("--index DIR is required (see --help)", 2);
   if (args->Has("shard") == args->Has("shard-from-hostname")) {
@@ -107,9 +100,4 @@ int Run(const std::vector<std::string>& argv) {
 }  // namespace
 }  // namespace motionsearch
 
-int main(int argc, char** argv) {
-  // Before any thread exists, so that every thread inherits the mask.
-  motionsearch::rpc::BlockShutdownSignals();
-  motionsearch::rpc::LimitMallocArenas();  // freed memory reused, not stranded (docs/limits.md)
-  return motionsearch::Run(std::vector<std::string>(argv + 1, argv + argc));
-}
+int main(int argc, char** argv) { return motionsearch::rpc::ServerMain(argc, argv, motionsearch::Spec, motionsearch::Run); }

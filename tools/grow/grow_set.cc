@@ -17,6 +17,7 @@
 #include "common/import/bvh_reader.h"
 #include "common/import/bvh_writer.h"
 #include "common/import/import.h"
+#include "common/util/files.h"
 #include "common/util/parallel.h"
 #include "tools/grow/variation.h"
 

@@ -1,11 +1,11 @@
-#include "cli/args.h"
+#include "common/util/flags.h"
 
 #include <cstdio>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 
-namespace motionsearch::cli {
+namespace motionsearch::flags {
 namespace {
 
 const FlagSpec* FindFlag(const VerbSpec& spec, const std::string& name) {
@@ -112,4 +112,10 @@ std::string HelpText(const VerbSpec& spec) {
   return out;
 }
 
-}  // namespace motionsearch::cli
+int Failure::operator()(absl::string_view message, int code) const {
+  const std::string line = absl::StrCat(program, ": ", message, "\n");
+  std::fwrite(line.data(), 1, line.size(), stderr);
+  return code;
+}
+
+}  // namespace motionsearch::flags
