@@ -35,6 +35,7 @@
 #include "common/util/files.h"
 #include "common/index/index_builder.h"
 #include "common/index/manifest.h"
+#include "common/util/scratch_dir.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
 #include "tools/cluster/local_cluster.h"
 #include "tools/synth/synthetic_takes.h"
@@ -56,19 +57,6 @@ const flags::VerbSpec kSpec = {
      {"motion", "ID", "query by this stored take's first 10 s instead of uploading a file"}}};
 
 constexpr flags::Failure Fail{"cluster_bench"};
-
-// A folder removed with everything in it on exit.
-struct ScratchDir {
-  std::string path;
-  ScratchDir() {
-    std::string pattern = (std::filesystem::temp_directory_path() / "ms-cluster-bench-XXXXXX").string();
-    path = mkdtemp(pattern.data()) ? pattern : "";
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    if (!path.empty()) std::filesystem::remove_all(path, ec);
-  }
-};
 
 absl::StatusOr<std::string> BuildSyntheticIndex(const std::string& dir, int per_class) {
   synth::SetOptions set;
@@ -143,13 +131,13 @@ int Run(const std::vector<std::string>& argv) {
       return Fail(absl::StrCat("--", flag, " takes a whole number of at least 1"));
     }
   }
-  ScratchDir scratch;
-  if (scratch.path.empty()) return Fail("cannot make a temporary folder");
+  absl::StatusOr<std::unique_ptr<ScratchDir>> scratch = ScratchDir::Create("ms-cluster-bench-");
+  if (!scratch.ok()) return Fail(scratch.status().message());
   std::string index_dir;
   if (std::optional<std::string> dir = args->Get("index")) {
     index_dir = *dir;
   } else {
-    absl::StatusOr<std::string> built = BuildSyntheticIndex(scratch.path, per_class);
+    absl::StatusOr<std::string> built = BuildSyntheticIndex((*scratch)->path(), per_class);
     if (!built.ok()) return Fail(built.status().message());
     index_dir = *built;
   }
@@ -160,7 +148,7 @@ int Run(const std::vector<std::string>& argv) {
   layout.shard_binary = MS_SHARD_BINARY;
   layout.coordinator_binary = MS_COORDINATOR_BINARY;
   layout.index_dir = index_dir;
-  layout.work_dir = scratch.path + "/servers";
+  layout.work_dir = (*scratch)->path() + "/servers";
   absl::StatusOr<std::unique_ptr<cluster::LocalCluster>> cluster = cluster::LocalCluster::Start(layout);
   if (!cluster.ok()) return Fail(cluster.status().message());
   absl::PrintF("cluster: %d shards and a coordinator on loopback, %d cores on this machine\n",

@@ -23,6 +23,8 @@ add_library(motionsearch_core STATIC
   motion/rotation.cc
   motion/resample.cc
   util/files.cc
+  util/parallel.cc
+  util/scratch_dir.cc
   util/quote.cc
   body/hierarchy.cc
   body/rig_map.cc
