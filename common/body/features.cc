@@ -3,6 +3,18 @@
 #include "common/motion/rotation.h"
 
 namespace motionsearch {
+
+absl::string_view FeatureKindName(FeatureKind kind) {
+  return kind == FeatureKind::kJointAngles ? "joint_angles" : "bone_directions";
+}
+
+std::optional<FeatureKind> FeatureKindFromName(absl::string_view name) {
+  for (FeatureKind kind : {FeatureKind::kJointAngles, FeatureKind::kBoneDirections}) {
+    if (FeatureKindName(kind) == name) return kind;
+  }
+  return std::nullopt;
+}
+
 ColumnRange NodeColumns(BodyNode node) {
   const LeafRange leaves = NodeLeaves(node);
   const SlotRange first = LeafSlots(NodeAt(kFirstLeaf + leaves.first));

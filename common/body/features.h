@@ -18,13 +18,26 @@
 #ifndef MOTIONSEARCH_COMMON_BODY_FEATURES_H_
 #define MOTIONSEARCH_COMMON_BODY_FEATURES_H_
 
+#include <optional>
+
 #include <Eigen/Core>
 
+#include "absl/strings/string_view.h"
 #include "common/body/hierarchy.h"
 #include "common/body/rig_map.h"
 #include "common/motion/motion.h"
 
 namespace motionsearch {
+
+// What a slot's values are. kJointAngles is the paper's: each slot's local
+// rotation, 9 values (above). kBoneDirections is the rig-independent kind
+// (docs/features.md): per slot its bone's world direction in the heading-free
+// body frame, 3 values (x toward the character's left, y up, z forward), so
+// that a left/right mirror is a swap of slots and a sign of x.
+enum class FeatureKind : int { kJointAngles = 0, kBoneDirections = 1 };
+absl::string_view FeatureKindName(FeatureKind kind);  // "joint_angles", "bone_directions"
+std::optional<FeatureKind> FeatureKindFromName(absl::string_view name);
+constexpr int ValuesPerSlot(FeatureKind kind) { return kind == FeatureKind::kJointAngles ? 9 : 3; }
 
 inline constexpr int kValuesPerSlot = 9;
 inline constexpr int kFeatureColumns = kNumSlots * kValuesPerSlot;
