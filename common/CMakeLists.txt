@@ -39,6 +39,8 @@ add_library(motionsearch_import STATIC
   import/text_scanner.cc
   import/bvh_reader.cc
   import/bvh_writer.cc
+  import/acclaim_lines.cc
+  import/asf_skeleton.cc
   import/asf_amc_reader.cc
   import/import.cc
 )
