@@ -45,7 +45,9 @@ TEST(CallWithFailoverTest, UnreachableReplicasEndInTimeNamingEachAttempt) {
   Topology t;
   t.shards = {{"127.0.0.1:1", "127.0.0.1:9"}};
   ShardPool pool(t, 4);
-  CallPolicy policy{Clock::now() + std::chrono::seconds(5), std::chrono::milliseconds(500)};
+  CallPolicy policy;
+  policy.deadline = Clock::now() + std::chrono::seconds(5);
+  policy.attempt_timeout = std::chrono::milliseconds(500);
   const auto start = std::chrono::steady_clock::now();
   std::vector<CallResult<v1::ShardInfo>> results = CallWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
       {pool.AttemptOrder(0)}, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy, nullptr, nullptr);
@@ -58,7 +60,9 @@ TEST(CallWithFailoverTest, UnreachableReplicasEndInTimeNamingEachAttempt) {
 
 TEST(CallWithFailoverTest, APassedDeadlineTriesNothing) {
   ShardPool pool(TwoShards(), 4);
-  CallPolicy policy{Clock::now() - std::chrono::seconds(1), std::chrono::milliseconds(500)};
+  CallPolicy policy;
+  policy.deadline = Clock::now() - std::chrono::seconds(1);
+  policy.attempt_timeout = std::chrono::milliseconds(500);
   std::vector<CallResult<v1::ShardInfo>> results = CallWithFailover<v1::ShardInfoRequest, v1::ShardInfo>(
       {pool.AttemptOrder(0), pool.AttemptOrder(1)}, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy,
       nullptr, nullptr);

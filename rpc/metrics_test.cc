@@ -186,7 +186,7 @@ grpc::StatusCode CallUnregistered(const std::shared_ptr<grpc::Channel>& channel,
 
 TEST_F(ServedMetricsTest, MethodsNoServiceHasAreCountedAsUnknown) {
   // Else any client could add a series per name it makes up.
-  for (const std::string& name : {"/nope.Nope/A", "/nope.Nope/B", "/motionsearch.v1.ShardService/Nope"}) {
+  for (const char* name : {"/nope.Nope/A", "/nope.Nope/B", "/motionsearch.v1.ShardService/Nope"}) {
     ASSERT_EQ(CallUnregistered(channel_, name), grpc::StatusCode::UNIMPLEMENTED) << name;
   }
   ASSERT_EQ(GetInfo(), grpc::StatusCode::OK);

@@ -82,7 +82,7 @@ TEST_F(IndexBuildTest, SameInputGivesByteIdenticalIndexWhateverTheThreads) {
   const IndexBuildReport ra = Build(a, 2, 1);
   const IndexBuildReport rb = Build(b, 2, 2);
   EXPECT_EQ(ra.library_id, rb.library_id);
-  for (const std::string name : {std::string(kLibraryFileName), ShardFileName(0, 2), ShardFileName(1, 2),
+  for (const std::string& name : {std::string(kLibraryFileName), ShardFileName(0, 2), ShardFileName(1, 2),
                                  std::string(kManifestFileName)}) {
     EXPECT_EQ(testing::ReadFileForTest(a + "/" + name), testing::ReadFileForTest(b + "/" + name)) << name;
   }

@@ -59,7 +59,9 @@ TEST(HierarchyTest, BottomUpVisitsChildrenFirst) {
   std::set<BodyNode> done;
   for (BodyNode n : NodesBottomUp()) {
     for (int c = 0; c < kNumBodyNodes; ++c) {
-      if (NodeParent(NodeAt(c)) == n) EXPECT_TRUE(done.count(NodeAt(c))) << NodeName(n);
+      if (NodeParent(NodeAt(c)) == n) {
+        EXPECT_TRUE(done.count(NodeAt(c))) << NodeName(n);
+      }
     }
     done.insert(n);
   }
