@@ -125,6 +125,11 @@ absl::StatusOr<RigMap> ParseRigMap(absl::string_view text, absl::string_view fil
       header = true;
       continue;
     }
+    if (words[0] == "partial") {
+      if (words.size() != 1) return error("expected 'partial' alone on its line");
+      map.partial = true;
+      continue;
+    }
     if (words[0] == "name") {
       if (words.size() != 2) return error("expected 'name NAME'");
       map.name = std::string(words[1]);
@@ -173,6 +178,7 @@ absl::StatusOr<std::vector<RigMap>> ReadRigMapFiles(const std::vector<std::strin
 std::string FormatRigMap(const RigMap& map) {
   std::string out = "motionsearch-rig-map 1\n";
   absl::StrAppend(&out, "name ", map.name, "\n");
+  if (map.partial) absl::StrAppend(&out, "partial\n");
   for (int s = 0; s < kNumSlots; ++s) {
     if (!map.slots[s].empty()) absl::StrAppend(&out, SlotName(s), " ", absl::StrJoin(map.slots[s], " "), "\n");
   }
@@ -244,19 +250,6 @@ absl::StatusOr<const RigMap*> BuiltInRigMapFor(const Skeleton& skeleton) {
   return absl::NotFoundError(absl::StrCat("no built-in joint map fits this skeleton (root joint '",
                                           skeleton.joint(0).name,
                                           "'); give a rig map file (see docs/rig-map.md)"));
-}
-
-absl::StatusOr<ResolvedRig> ResolveRigFor(const Skeleton& skeleton, const std::vector<RigMap>& user_maps) {
-  std::vector<std::string> reasons;
-  for (const RigMap& map : user_maps) {
-    absl::StatusOr<ResolvedRig> rig = ResolveRig(map, skeleton);
-    if (rig.ok()) return rig;
-    reasons.push_back(std::string(rig.status().message()));
-  }
-  absl::StatusOr<const RigMap*> built_in = BuiltInRigMapFor(skeleton);
-  if (built_in.ok()) return ResolveRig(**built_in, skeleton);
-  reasons.push_back(std::string(built_in.status().message()));
-  return absl::InvalidArgumentError(absl::StrJoin(reasons, "; "));
 }
 
 }  // namespace motionsearch

@@ -40,6 +40,9 @@ struct RigMap {
   std::string name;  // "cmu-bvh", "cmu-asf", or the map's own "name" line
   std::array<std::vector<std::string>, kNumSlots> slots;
   std::vector<std::string> ignored;
+  // Set by the `partial` statement: an override of an inferred map, which
+  // need not mention every joint (rig_infer.h, docs/rig-map.md).
+  bool partial = false;
 };
 
 const RigMap& CmuBvhRigMap();
@@ -72,8 +75,11 @@ absl::StatusOr<ResolvedRig> ResolveRig(const RigMap& map, const Skeleton& skelet
 // or NotFound saying that a map file is needed.
 absl::StatusOr<const RigMap*> BuiltInRigMapFor(const Skeleton& skeleton);
 
-// The map for one skeleton: the first of `user_maps` that resolves, else the
-// fitting built-in map. The error says why each candidate did not fit.
+// The map for one skeleton: the first complete map of `user_maps` that
+// resolves, else the fitting built-in map, else the inferred map with the
+// first fitting partial map as override (ChooseRigFor in rig_infer.h, which
+// defines it). The error says why each candidate did not fit, and names the
+// joints inference could not place.
 absl::StatusOr<ResolvedRig> ResolveRigFor(const Skeleton& skeleton, const std::vector<RigMap>& user_maps);
 
 }  // namespace motionsearch
