@@ -10,6 +10,7 @@
 #include "absl/strings/str_join.h"
 #include "common/util/flags.h"
 #include "cli/verbs.h"
+#include "common/body/rig_infer.h"
 #include "common/body/rig_map.h"
 #include "common/import/import.h"
 
@@ -20,9 +21,12 @@ const flags::VerbSpec kSpec = {
     "inspect",
     "FILE... [--rig-map MAP]... [--json]",
     "Reads each BVH or ASF/AMC file strictly and prints its format, joints, channels, frames,\n"
-    "fps and duration, and the joint -> body part map used for it (a built-in CMU map, or the\n"
-    "first --rig-map that fits). Exit status 1 if any file fails to read or to map.",
-    {{"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
+    "fps and duration, and the joint -> body part map used for it (the first complete --rig-map\n"
+    "that fits, a built-in CMU map, or the map inferred from the skeleton, with a 'partial'\n"
+    "--rig-map as override). An inferred map is printed in the map-file format with how each\n"
+    "slot was placed and how sure it is (docs/rig-map.md), ready to save and edit.\n"
+    "Exit status 1 if any file fails to read or to map.",
+    {{"rig-map", "MAP", "a rig map file, complete or 'partial' (docs/rig-map.md); repeatable"},
      {"json", "", "one JSON object per file, one per line"}}};
 
 std::string ChannelList(const Joint& j) {
@@ -37,7 +41,19 @@ std::string SlotOf(const absl::StatusOr<ResolvedRig>& rig, int joint) {
   return std::string(SlotName(rig->joint_slot[joint]));
 }
 
-nlohmann::json ToJson(const std::string& path, const Motion& m, const absl::StatusOr<ResolvedRig>& rig) {
+nlohmann::json InferenceJson(const InferredRig& inferred) {
+  nlohmann::json sources = nlohmann::json::object();
+  for (int s = 0; s < kNumSlots; ++s) sources[std::string(SlotName(s))] = std::string(SlotSourceName(inferred.sources[s]));
+  return {{"convention", inferred.convention},
+          {"confidence", std::string(ConfidenceName(inferred.confidence))},
+          {"notes", inferred.notes},
+          {"slot_sources", sources},
+          {"map", FormatInferredRig(inferred)}};
+}
+
+nlohmann::json ToJson(const std::string& path, const Motion& m, const absl::StatusOr<RigChoice>& choice) {
+  const absl::StatusOr<ResolvedRig> rig =
+      choice.ok() ? absl::StatusOr<ResolvedRig>(choice->rig) : absl::StatusOr<ResolvedRig>(choice.status());
   nlohmann::json joints = nlohmann::json::array();
   for (int j = 0; j < m.skeleton.num_joints(); ++j) {
     const Joint& joint = m.skeleton.joint(j);
@@ -62,18 +78,26 @@ nlohmann::json ToJson(const std::string& path, const Motion& m, const absl::Stat
     std::vector<std::string> empty;
     for (int s : rig->empty_slots) empty.emplace_back(SlotName(s));
     out["rig_map"] = {{"name", rig->map_name}, {"missing_joints", rig->missing_joints}, {"empty_slots", empty}};
+    if (choice->inferred) out["rig_map"]["inferred"] = InferenceJson(choice->inference);
   } else {
     out["rig_map"] = {{"error", std::string(rig.status().message())}};
   }
   return out;
 }
 
-void PrintText(const std::string& path, const Motion& m, const absl::StatusOr<ResolvedRig>& rig) {
+void PrintText(const std::string& path, const Motion& m, const absl::StatusOr<RigChoice>& choice) {
+  const absl::StatusOr<ResolvedRig> rig =
+      choice.ok() ? absl::StatusOr<ResolvedRig>(choice->rig) : absl::StatusOr<ResolvedRig>(choice.status());
   absl::PrintF("file      %s\nformat    %s\nmotion    %s\n", path, m.format, m.id);
   absl::PrintF("joints    %d (%d channels)\nframes    %d\nfps       %g\nduration  %.3f s\n", m.skeleton.num_joints(),
                m.skeleton.num_channels(), m.num_frames, m.fps, m.duration_seconds());
   if (rig.ok()) {
     absl::PrintF("rig map   %s\n", rig->map_name);
+    if (choice->inferred) {
+      absl::PrintF("inferred  convention %s, confidence %s\n", choice->inference.convention,
+                   ConfidenceName(choice->inference.confidence));
+      for (const std::string& note : choice->inference.notes) absl::PrintF("note      %s\n", note);
+    }
     if (!rig->missing_joints.empty()) absl::PrintF("missing   %s\n", absl::StrJoin(rig->missing_joints, ", "));
     for (int s : rig->empty_slots) absl::PrintF("empty     slot %s has no joint in this rig\n", SlotName(s));
   } else {
@@ -87,6 +111,12 @@ void PrintText(const std::string& path, const Motion& m, const absl::StatusOr<Re
     absl::PrintF("%-26s %-26s %-14s %-16s %s\n", joint.name,
                  joint.parent < 0 ? "-" : m.skeleton.joint(joint.parent).name, part, slot.empty() ? "-" : slot,
                  ChannelList(joint));
+  }
+  if (rig.ok() && choice->inferred) {
+    absl::PrintF(
+        "\nThe inferred map, as a map file (save it, edit it, pass it with --rig-map; with a line\n"
+        "'partial' it need only keep the slots you change). After '#': how each slot was placed.\n\n%s",
+        FormatInferredRig(choice->inference));
   }
 }
 
@@ -117,7 +147,7 @@ int RunInspect(const std::vector<std::string>& argv) {
       status = 1;
       continue;
     }
-    const absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, maps);
+    const absl::StatusOr<RigChoice> rig = ChooseRigFor(motion->skeleton, maps);
     if (!rig.ok()) status = 1;
     if (json) {
       std::cout << ToJson(path, *motion, rig).dump() << "\n";

@@ -1,5 +1,9 @@
 # Cross-stage tests and tests on the real data (which skip when it is absent).
-ms_add_test(data_test cmu_data_test.cc cross_format_test.cc)
+ms_add_test(data_test cmu_data_test.cc cross_format_test.cc rig_infer_data_test.cc)
+if(TARGET data_test)
+  # rig_infer_data_test reads rigs/iclone_cc.rigmap from the source tree.
+  target_compile_definitions(data_test PRIVATE MS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()
 
 # The inspect command against the manifest of the real data (skips when absent).
 add_test(NAME inspect_manifest
