@@ -58,7 +58,7 @@ const flags::VerbSpec kSpec = WithMatchFlags({
     {{"data", "DIR", "the CMU data folder (default: $MS_CMU_DATA, else the one beside the project, as the tests find it)"},
      {"index", "DIR", "evaluate this index instead of building one"},
      {"params", "FILE", "parameters of the index to build (docs/calibration.md); defaults otherwise"},
-     {"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
+     {"rig-map", "MAP", "a rig map file, complete or partial; most rigs need none (docs/rig-map.md); repeatable"},
      {"top", "N", "N of the true-positive ratio, capped at category size - 1 (default 20)"},
      {"threads", "T", "worker threads (default: all cores)"},
      {"methods", "LIST", "comma-separated subset of ours, ours-paper, dtw, window-nn (default all)"},

@@ -28,7 +28,7 @@ const flags::VerbSpec kSpec = {
     {{"out", "DIR", "the index folder to write (created; an index there is replaced)"},
      {"shards", "N", "number of shard indexes (default 1)"},
      {"params", "FILE", "index parameters as JSON (docs/calibration.md); defaults otherwise"},
-     {"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
+     {"rig-map", "MAP", "a rig map file, complete or partial; most rigs need none (docs/rig-map.md); repeatable"},
      {"threads", "T", "worker threads (default: all cores)"},
      {"skip-bad", "", "leave out files that cannot be indexed instead of failing"},
      {"quiet", "", "no progress on stderr"},

@@ -707,13 +707,36 @@ struct Limbs4 {
   std::array<bool, 2> legs_ok{}, arms_ok{}, hands_ok{};
 };
 
+// Runs a topology rule on `path` without its helper-named joints (a twist
+// inside the chain), then gives each of those to the slot of the joint above it.
+bool WithoutInlineHelpers(const Body& body, const Chain& path,
+                          bool (*rule)(const Body&, const Chain&, std::array<Chain, 4>*), std::array<Chain, 4>* out) {
+  Chain kept;
+  for (size_t i = 0; i < path.size(); ++i) {
+    if (i == 0 || !body.name(path[i]).helper_word) kept.push_back(path[i]);
+  }
+  if (!rule(body, kept, out)) return false;
+  for (size_t i = 1; i < path.size(); ++i) {
+    if (!body.name(path[i]).helper_word) continue;
+    for (Chain& slot : *out) {
+      if (!slot.empty() && slot.back() == path[i - 1]) {
+        slot.push_back(path[i]);
+        break;
+      }
+    }
+  }
+  return true;
+}
+
 Limbs4 PlaceLimbs(const Body& body, const Trunk& t, bool by_names) {
   Limbs4 out;
   for (int i = 0; i < 2; ++i) {
     const Chain leg = body.MainPath(t.legs[i]);
-    out.legs_ok[i] = by_names ? LegByNames(body, leg, &out.legs[i]) : LegByTopology(body, leg, &out.legs[i]);
+    out.legs_ok[i] = by_names ? LegByNames(body, leg, &out.legs[i])
+                              : WithoutInlineHelpers(body, leg, LegByTopology, &out.legs[i]);
     const Chain arm = body.MainPath(t.arms[i]);
-    out.arms_ok[i] = by_names ? ArmByNames(body, arm, &out.arms[i]) : ArmByTopology(body, arm, &out.arms[i]);
+    out.arms_ok[i] = by_names ? ArmByNames(body, arm, &out.arms[i])
+                              : WithoutInlineHelpers(body, arm, ArmByTopology, &out.arms[i]);
     if (out.arms_ok[i]) {
       const int wrist = out.arms[i][3][0];
       if (by_names) {
@@ -833,6 +856,23 @@ bool IsDistalSlot(int slot) {
          absl::EndsWith(n, "foot") || absl::EndsWith(n, "toes") || n == "head";
 }
 
+// A leaf on a limb joint that lies along that joint's bone (or at its
+// origin) is a twist or roll helper even when its name does not say so.
+bool LooksLikeTwistLeaf(const Body& body, const std::vector<int>& slot_of, int j) {
+  const int p = body.skeleton().joint(j).parent;
+  if (p < 0 || slot_of[p] < 0 || SlotLeaf(slot_of[p]) == BodyNode::kTorso || !body.CoreChildren(j).empty()) {
+    return false;
+  }
+  const Eigen::Vector3d offset = body.rest(j) - body.rest(p);
+  for (int c : body.CoreChildren(p)) {
+    if (slot_of[c] < 0) continue;
+    const Eigen::Vector3d bone = body.rest(c) - body.rest(p);
+    if (offset.norm() < 1e-9 * std::max(1.0, bone.norm())) return true;
+    return offset.dot(bone) > 0 && offset.cross(bone).norm() <= 0.05 * offset.norm() * bone.norm();
+  }
+  return false;
+}
+
 // Joints in no slot: helpers, and whatever hangs below a hand, foot or head
 // slot (the other fingers, the rest of a finger, extra toes), are ignored.
 // Other joints (a tail from the hips, a third arm) are reported unplaced.
@@ -841,7 +881,8 @@ void Finish(const Body& body, const std::vector<int>& slot_of, InferredRig* out)
   for (int j = 0; j < body.size(); ++j) {
     if (slot_of[j] >= 0) continue;
     const int p = body.skeleton().joint(j).parent;
-    if (!body.core(j) || (p >= 0 && (ignored[p] || (slot_of[p] >= 0 && IsDistalSlot(slot_of[p]))))) {
+    if (!body.core(j) || (p >= 0 && (ignored[p] || (slot_of[p] >= 0 && IsDistalSlot(slot_of[p])))) ||
+        LooksLikeTwistLeaf(body, slot_of, j)) {
       ignored[j] = true;
       out->map.ignored.push_back(body.joint_name(j));
     } else {
@@ -1104,9 +1145,11 @@ absl::StatusOr<RigChoice> ChooseRigFor(const Skeleton& skeleton, const std::vect
   }
   absl::StatusOr<const RigMap*> built_in = BuiltInRigMapFor(skeleton);
   if (built_in.ok()) {
+    // HumanIK and Mixamo share CMU's root and thigh names: a built-in map
+    // that does not fit leaves the skeleton to inference.
     absl::StatusOr<ResolvedRig> rig = ResolveRig(**built_in, skeleton);
-    if (!rig.ok()) return rig.status();
-    return RigChoice{*std::move(rig), false, {}};
+    if (rig.ok()) return RigChoice{*std::move(rig), false, {}};
+    reasons.push_back(std::string(rig.status().message()));
   }
   if (complete_map_touched) {
     // A complete map meant for this rig that does not fit is the user's to
