@@ -644,6 +644,8 @@ void HandByTopology(const Body& body, int wrist, std::array<Chain, 2>* out) {
   }
   int thumb = -1, index = kids[0];
   if (kids.size() >= 3) {
+    // Degenerate directions (all zero) give NaN angles: keep the last and first then.
+    thumb = kids.back();
     double worst = -1;
     for (int c : kids) {
       Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -664,6 +666,7 @@ void HandByTopology(const Body& body, int wrist, std::array<Chain, 2>* out) {
         index = c;
       }
     }
+    if (index == thumb) index = thumb == kids[0] ? kids[1] : kids[0];
   } else if (kids.size() == 2) {
     // The thumb is the shorter branch (CMU: LThumb beside FingerBase/HandIndex1).
     const bool first_shorter = body.subtree(kids[0]) < body.subtree(kids[1]);

@@ -485,5 +485,54 @@ TEST(RigInferTest, CompleteMapsAndBuiltInsComeFirst) {
   EXPECT_THAT(broken.status().message(), HasSubstr("CC_Base_Head"));
 }
 
+TEST(RigInferTest, RandomTreesNeverCrashAndSucceedOnlyWithAValidMap) {
+  // Trees of 1..60 joints with names drawn from body words, helpers and
+  // nonsense, random parents and offsets (some zero): inference answers
+  // every one, and whatever ChooseRigFor accepts resolves.
+  const std::vector<std::string> words = {"Hips", "Spine", "LeftUpLeg", "RightUpLeg", "LeftLeg", "Head",
+                                          "Neck", "LeftArm", "RightArm", "LeftHand", "thumb_01_l", "index_01_r",
+                                          "Twist", "ik_foot_l", "x", "LeftFoot", "RightToeBase", "root", ""};
+  uint64_t state = 12345;
+  auto next = [&](uint64_t n) {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return (state >> 33) % n;
+  };
+  int accepted = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const int n = 1 + static_cast<int>(next(60));
+    std::vector<Joint> joints(n);
+    for (int j = 0; j < n; ++j) {
+      joints[j].name = absl::StrCat(words[next(words.size())], "_", j);
+      joints[j].parent = j == 0 ? -1 : static_cast<int>(next(j));
+      if (next(4) != 0) {
+        joints[j].offset = Eigen::Vector3d(static_cast<double>(next(21)) - 10, static_cast<double>(next(21)) - 10,
+                                           static_cast<double>(next(21)) - 10);
+      }
+      if (next(5) != 0) joints[j].channels = {Channel::kZrotation};
+    }
+    absl::StatusOr<Skeleton> skeleton = Skeleton::Create(joints);
+    ASSERT_TRUE(skeleton.ok()) << skeleton.status();
+    const InferredRig inferred = InferRigMap(*skeleton);
+    if (!inferred.unplaced.empty()) EXPECT_FALSE(inferred.failure.empty());
+    absl::StatusOr<RigChoice> choice = ChooseRigFor(*skeleton, {});
+    if (!choice.ok()) continue;
+    ++accepted;
+    EXPECT_TRUE(ResolveRig(choice->inference.map, *skeleton).ok());
+  }
+  // The humanoid builder's trees are accepted; random ones rarely are.
+  EXPECT_LT(accepted, 400);
+}
+
+TEST(RigInferTest, CmuLookalikeNamesThatTheBuiltInMapDoesNotFitAreInferred) {
+  // HumanIK's Hips/LeftUpLeg match the CMU BVH map's signature, but its four
+  // spine joints and its hand do not fit that map.
+  HumanoidBuilder b(Style::kHumanIk, {});
+  const Skeleton skeleton = b.Build();
+  absl::StatusOr<RigChoice> choice = ChooseRigFor(skeleton, {});
+  ASSERT_TRUE(choice.ok()) << choice.status();
+  EXPECT_TRUE(choice->inferred);
+  EXPECT_EQ(choice->rig.map_name, "inferred(humanik)");
+}
+
 }  // namespace
 }  // namespace motionsearch
