@@ -63,21 +63,28 @@ TEST(RigInferDataTest, IcloneTakesInferTheHandWrittenMap) {
 
 TEST(RigInferDataTest, CmuTakesKeepTheBuiltInMapAndInferenceAgrees) {
   MS_CMU_DATA_OR_SKIP(data);
-  const std::vector<std::string> files = Takes(data, ".bvh");
+  std::vector<std::string> files = Takes(data, ".bvh");
+  for (const std::string& amc : Takes(data + "/asfamc_samples", ".amc")) files.push_back(amc);
   if (files.empty()) GTEST_SKIP() << "no CMU takes under " << data << "; skipping";
-  absl::StatusOr<Motion> motion = LoadMotion(files.front());
-  ASSERT_TRUE(motion.ok()) << motion.status();
-  absl::StatusOr<RigChoice> choice = ChooseRigFor(motion->skeleton, {});
-  ASSERT_TRUE(choice.ok()) << choice.status();
-  EXPECT_FALSE(choice->inferred);
-  EXPECT_EQ(choice->rig.map_name, "cmu-bvh");
-  // Inference alone finds the same chains as the built-in map.
-  const InferredRig inferred = InferRigMap(motion->skeleton);
-  EXPECT_EQ(inferred.convention, "cmu-bvh");
-  EXPECT_EQ(inferred.confidence, InferConfidence::kCertain) << FormatInferredRig(inferred);
-  absl::StatusOr<ResolvedRig> rig = ResolveRig(inferred.map, motion->skeleton);
-  ASSERT_TRUE(rig.ok()) << rig.status();
-  for (int s = 0; s < kNumSlots; ++s) EXPECT_EQ(rig->chains[s], choice->rig.chains[s]) << SlotName(s);
+  // One BVH take, and the ASF/AMC samples.
+  files.erase(files.begin() + 1, files.end() - std::min<size_t>(files.size() - 1, 2));
+  for (const std::string& file : files) {
+    SCOPED_TRACE(file);
+    absl::StatusOr<Motion> motion = LoadMotion(file);
+    ASSERT_TRUE(motion.ok()) << motion.status();
+    absl::StatusOr<RigChoice> choice = ChooseRigFor(motion->skeleton, {});
+    ASSERT_TRUE(choice.ok()) << choice.status();
+    EXPECT_FALSE(choice->inferred);
+    const std::string built_in = motion->format == "bvh" ? "cmu-bvh" : "cmu-asf";
+    EXPECT_EQ(choice->rig.map_name, built_in);
+    // Inference alone finds the same chains as the built-in map.
+    const InferredRig inferred = InferRigMap(motion->skeleton);
+    EXPECT_EQ(inferred.convention, built_in);
+    absl::StatusOr<ResolvedRig> rig = ResolveRig(inferred.map, motion->skeleton);
+    ASSERT_TRUE(rig.ok()) << rig.status() << "\n" << FormatInferredRig(inferred);
+    for (int s = 0; s < kNumSlots; ++s) EXPECT_EQ(rig->chains[s], choice->rig.chains[s]) << SlotName(s);
+    if (motion->format == "bvh") EXPECT_EQ(inferred.confidence, InferConfidence::kCertain) << FormatInferredRig(inferred);
+  }
 }
 
 }  // namespace
