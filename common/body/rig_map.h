@@ -4,8 +4,9 @@
 // composed (CMU's LHipJoint+LeftUpLeg, or a rig with two spine bones where we
 // have one). Joints in no slot must be listed as ignored: an unmapped joint is
 // an error, so motion is never dropped silently. Built-in maps cover the CMU
-// BVH names and the CMU ASF bone names; any other rig gives a map file
-// (format: docs/rig-map.md). Plain values; thread-safe.
+// BVH names and the CMU ASF bone names; other rigs' maps are inferred
+// (rig_infer.h), and a map file (format: docs/rig-map.md) overrides them.
+// Plain values; thread-safe.
 #ifndef MOTIONSEARCH_COMMON_BODY_RIG_MAP_H_
 #define MOTIONSEARCH_COMMON_BODY_RIG_MAP_H_
 
