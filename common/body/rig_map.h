@@ -4,8 +4,9 @@
 // composed (CMU's LHipJoint+LeftUpLeg, or a rig with two spine bones where we
 // have one). Joints in no slot must be listed as ignored: an unmapped joint is
 // an error, so motion is never dropped silently. Built-in maps cover the CMU
-// BVH names and the CMU ASF bone names; any other rig gives a map file
-// (format: docs/rig-map.md). Plain values; thread-safe.
+// BVH names and the CMU ASF bone names; other rigs' maps are inferred
+// (rig_infer.h), and a map file (format: docs/rig-map.md) overrides them.
+// Plain values; thread-safe.
 #ifndef MOTIONSEARCH_COMMON_BODY_RIG_MAP_H_
 #define MOTIONSEARCH_COMMON_BODY_RIG_MAP_H_
 
@@ -40,6 +41,9 @@ struct RigMap {
   std::string name;  // "cmu-bvh", "cmu-asf", or the map's own "name" line
   std::array<std::vector<std::string>, kNumSlots> slots;
   std::vector<std::string> ignored;
+  // Set by the `partial` statement: an override of an inferred map, which
+  // need not mention every joint (rig_infer.h, docs/rig-map.md).
+  bool partial = false;
 };
 
 const RigMap& CmuBvhRigMap();
@@ -72,8 +76,11 @@ absl::StatusOr<ResolvedRig> ResolveRig(const RigMap& map, const Skeleton& skelet
 // or NotFound saying that a map file is needed.
 absl::StatusOr<const RigMap*> BuiltInRigMapFor(const Skeleton& skeleton);
 
-// The map for one skeleton: the first of `user_maps` that resolves, else the
-// fitting built-in map. The error says why each candidate did not fit.
+// The map for one skeleton: the first complete map of `user_maps` that
+// resolves, else the fitting built-in map, else the inferred map with the
+// first fitting partial map as override (ChooseRigFor in rig_infer.h, which
+// defines it). The error says why each candidate did not fit, and names the
+// joints inference could not place.
 absl::StatusOr<ResolvedRig> ResolveRigFor(const Skeleton& skeleton, const std::vector<RigMap>& user_maps);
 
 }  // namespace motionsearch
