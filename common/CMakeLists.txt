@@ -41,8 +41,12 @@ add_library(motionsearch_import STATIC
   import/bvh_writer.cc
   import/asf_amc_reader.cc
   import/import.cc
+  import/assimp_reader.cc
+  import/assimp_writer.cc
 )
-target_link_libraries(motionsearch_import PUBLIC motionsearch_core)
+# FBX and glTF through Debian's libassimp-dev (docs/import.md).
+pkg_check_modules(assimp REQUIRED IMPORTED_TARGET assimp)
+target_link_libraries(motionsearch_import PUBLIC motionsearch_core PRIVATE PkgConfig::assimp)
 
 add_library(motionsearch_storage STATIC storage/record_file.cc)
 target_link_libraries(motionsearch_storage PUBLIC motionsearch_core PRIVATE PkgConfig::xxhash)
@@ -102,7 +106,8 @@ target_link_libraries(motionsearch_flags PUBLIC absl::status absl::statusor absl
 
 ms_add_test(motion_test motion/motion_test.cc motion/resample_test.cc motion/rotation_test.cc)
 ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
-  import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc import/import_cost_test.cc)
+  import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc import/import_cost_test.cc
+  import/assimp_reader_test.cc)
 ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/features_test.cc)
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)

@@ -7,7 +7,9 @@
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "common/import/asf_amc_reader.h"
+#include "common/import/assimp_reader.h"
 #include "common/import/bvh_reader.h"
 
 namespace motionsearch {
@@ -19,7 +21,7 @@ std::string LowerExtension(const fs::path& path) { return absl::AsciiStrToLower(
 
 bool IsMotionFile(const fs::path& path) {
   const std::string ext = LowerExtension(path);
-  return ext == ".bvh" || ext == ".amc";
+  return ext == ".bvh" || ext == ".amc" || IsAssimpExtension(ext);
 }
 
 // Adds the motion files under `folder`, at any depth.
@@ -60,15 +62,34 @@ absl::StatusOr<std::string> FindAsfForAmc(const std::string& amc_path) {
                                           " or exactly one .asf file in its folder, found ", asfs.size()));
 }
 
+absl::StatusOr<std::vector<Motion>> LoadMotions(const std::string& path, const ImportLimits& limits) {
+  if (IsAssimpExtension(LowerExtension(path))) return ReadAssimpFile(path, limits);
+  absl::StatusOr<Motion> motion = LoadMotion(path, limits);
+  if (!motion.ok()) return motion.status();
+  std::vector<Motion> motions;
+  motions.push_back(*std::move(motion));
+  return motions;
+}
+
+absl::StatusOr<Motion> OnlyTake(absl::StatusOr<std::vector<Motion>> motions, absl::string_view file) {
+  if (!motions.ok()) return motions.status();
+  if (motions->size() == 1) return std::move(motions->front());
+  std::vector<std::string> ids;
+  for (const Motion& m : *motions) ids.push_back(absl::StrCat("'", m.id, "'"));
+  return absl::InvalidArgumentError(absl::StrCat(file, ": expected one animation (take), found ", motions->size(), ": ",
+                                                 absl::StrJoin(ids, ", "), "; split them into one file each"));
+}
+
 absl::StatusOr<Motion> LoadMotion(const std::string& path, const ImportLimits& limits) {
   const std::string ext = LowerExtension(path);
   if (ext == ".bvh") return ReadBvhFile(path, limits);
+  if (IsAssimpExtension(ext)) return OnlyTake(ReadAssimpFile(path, limits), path);
   if (ext == ".amc") {
     absl::StatusOr<std::string> asf = FindAsfForAmc(path);
     if (!asf.ok()) return asf.status();
     return ReadAsfAmcFiles(*asf, path, kCmuAmcFps, limits);
   }
-  return absl::InvalidArgumentError(absl::StrCat(path, ": expected a .bvh or .amc file"));
+  return absl::InvalidArgumentError(absl::StrCat(path, ": expected a ", kMotionFileExtensions, " file"));
 }
 
 absl::StatusOr<std::vector<std::string>> FindMotionFiles(const std::vector<std::string>& inputs) {
@@ -82,7 +103,7 @@ absl::StatusOr<std::vector<std::string>> FindMotionFiles(const std::vector<std::
     } else if (IsMotionFile(input)) {
       files.push_back(fs::path(input).lexically_normal().string());
     } else {
-      return absl::InvalidArgumentError(absl::StrCat(input, ": expected a .bvh or .amc file, or a folder"));
+      return absl::InvalidArgumentError(absl::StrCat(input, ": expected a ", kMotionFileExtensions, " file, or a folder"));
     }
   }
   std::sort(files.begin(), files.end());

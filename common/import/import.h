@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "common/import/limits.h"
 #include "common/motion/motion.h"
 
@@ -16,12 +17,26 @@ namespace motionsearch {
 // folder, else the only .asf there, else an error naming what was looked for.
 absl::StatusOr<std::string> FindAsfForAmc(const std::string& amc_path);
 
-// Loads a .bvh, or an .amc with its ASF, by extension (case-insensitive).
+// Every extension LoadMotion takes, for messages: "no .bvh, ... files found".
+inline constexpr absl::string_view kMotionFileExtensions = ".bvh, .amc, .fbx, .glb or .gltf";
+
+// Loads a .bvh, an .amc with its ASF, or an FBX/glTF file (.fbx, .glb,
+// .gltf: assimp_reader.h) by extension (case-insensitive). An FBX/glTF file
+// must hold one animation here (else an error listing them): the callers
+// (index, query, eval) keep one take per file.
 absl::StatusOr<Motion> LoadMotion(const std::string& path, const ImportLimits& limits = {});
 
+// Every take of a file: an FBX/glTF file's animations (ids "stem#name" when
+// there are several), or the one take of the other formats.
+absl::StatusOr<std::vector<Motion>> LoadMotions(const std::string& path, const ImportLimits& limits = {});
+
+// A file's only take, or an error naming `file` and listing its takes.
+absl::StatusOr<Motion> OnlyTake(absl::StatusOr<std::vector<Motion>> motions, absl::string_view file);
+
 // Expands files and folders (recursively) into the sorted list of motion files:
-// *.bvh and *.amc. A path that does not exist is an error; a named file of
-// another type is an error; other files inside folders are skipped.
+// *.bvh, *.amc, *.fbx, *.glb and *.gltf. A path that does not exist is an
+// error; a named file of another type is an error; other files inside
+// folders are skipped.
 absl::StatusOr<std::vector<std::string>> FindMotionFiles(const std::vector<std::string>& inputs);
 
 }  // namespace motionsearch

@@ -77,7 +77,7 @@ TEST(FindMotionFilesTest, NamedFileOfAnotherTypeIsAnError) {
   absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({dir.File("notes.txt")});
   ASSERT_FALSE(files.ok());
   EXPECT_EQ(files.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(files.status().message(), HasSubstr(dir.File("notes.txt") + ": expected a .bvh or .amc file"));
+  EXPECT_THAT(files.status().message(), HasSubstr(dir.File("notes.txt") + ": expected a .bvh, .amc, .fbx, .glb or .gltf file"));
 }
 
 TEST(FindAsfForAmcTest, PrefersTheSubjectsAsf) {
