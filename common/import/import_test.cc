@@ -144,11 +144,11 @@ TEST(LoadMotionTest, AmcWithAsfLoadsFromRealSample) {
 
 TEST(LoadMotionTest, OtherExtensionIsAnError) {
   testing::TempDir dir;
-  testing::WriteFileOrDie(dir.File("walk.fbx"), "x");
-  absl::StatusOr<Motion> m = LoadMotion(dir.File("walk.fbx"));
+  testing::WriteFileOrDie(dir.File("walk.obj"), "x");
+  absl::StatusOr<Motion> m = LoadMotion(dir.File("walk.obj"));
   ASSERT_FALSE(m.ok());
   EXPECT_EQ(m.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(m.status().message(), HasSubstr(dir.File("walk.fbx") + ": expected a .bvh or .amc file"));
+  EXPECT_THAT(m.status().message(), HasSubstr(dir.File("walk.obj") + ": expected a .bvh, .amc, .fbx, .glb or .gltf file"));
 }
 
 TEST(LoadMotionTest, SizeLimitApplies) {
