@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/util/flags.h"
 #include "cli/progress.h"
@@ -23,7 +24,7 @@ const flags::VerbSpec kSpec = {
     "index",
     "--out DIR [--shards N] [--params FILE] [--rig-map MAP]... [--threads T] [--skip-bad] [--json] INPUT...",
     "Builds the pattern library and N disjoint shard indexes from motion files and folders\n"
-    "(recursively: *.bvh, and *.amc with their .asf). Files that fail to read or map stop the\n"
+    "(recursively: *.bvh, *.amc with their .asf, *.fbx, *.glb, *.gltf). Files that fail to read or map stop the\n"
     "build with a list of them, unless --skip-bad leaves them out (and lists them).",
     {{"out", "DIR", "the index folder to write (created; an index there is replaced)"},
      {"shards", "N", "number of shard indexes (default 1)"},
@@ -159,7 +160,7 @@ int RunIndex(const std::vector<std::string>& argv) {
   options.skip_bad_files = args->Has("skip-bad");
   absl::StatusOr<std::vector<std::string>> files = FindMotionFiles(args->positional());
   if (!files.ok()) return Fail(files.status().message());
-  if (files->empty()) return Fail("no *.bvh or *.amc files found in the inputs");
+  if (files->empty()) return Fail(absl::StrCat("no motion files (", kMotionFileExtensions, ") found in the inputs"));
 
   ProgressBar bar(!args->Has("quiet"));
   options.progress = [&bar](absl::string_view stage, int64_t done, int64_t total) { bar.Update(stage, done, total); };

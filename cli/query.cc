@@ -30,7 +30,7 @@ const flags::VerbSpec kSpec = WithMatchFlags({
     "Ranks the takes of an index by similarity to a query motion (the paper's section 4), in this\n"
     "process (--index) or on a cluster's coordinator (--server, which also says how many shards\n"
     "answered and whether the answer is PARTIAL).\n"
-    "--bvh takes a .bvh or .amc file; --motion a take already in the index, by id; --frames\n"
+    "--bvh takes a .bvh, .amc, .fbx, .glb or .gltf file; --motion a take already in the index, by id; --frames\n"
     "A:B (end exclusive) a part of either. A hybrid query gives each body node its own source:\n"
     "--part upper_body=walk.bvh --part lower_body=motion:16_15@100:400 (SOURCE is FILE or\n"
     "motion:ID, either with an optional @A:B); a part covers its node and every node below it.\n"
@@ -39,7 +39,7 @@ const flags::VerbSpec kSpec = WithMatchFlags({
      {"server", "HOST:PORT", "a cluster's coordinator (motionsearch-coordinator)"},
      {"deadline-ms", "N", "with --server: the call's deadline (default 10000)"},
      {"strict", "", "with --server: fail rather than answer without every shard"},
-     {"bvh", "FILE", "query motion file (.bvh or .amc)"},
+     {"bvh", "FILE", "query motion file (.bvh, .amc, .fbx, .glb, .gltf)"},
      {"motion", "ID", "query by a take already in the index"},
      {"frames", "A:B", "frame range of the query take (end exclusive)"},
      {"part", "NODE=SOURCE", "one node of a hybrid query; repeatable"},

@@ -11,6 +11,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "common/import/asf_amc_reader.h"
+#include "common/import/assimp_reader.h"
+#include "common/import/import.h"
 #include "common/import/bvh_reader.h"
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
@@ -502,7 +504,7 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeFile(const v1::MotionFile
                                                             const std::optional<FrameRange>& frames,
                                                             const std::vector<RigMap>& rig_maps,
                                                             const StopToken& stop) {
-  if (file.name().empty()) return absl::InvalidArgumentError("file.name is required: its extension (.bvh, .amc) gives the format");
+  if (file.name().empty()) return absl::InvalidArgumentError("file.name is required: its extension (.bvh, .amc, .fbx, .glb, .gltf) gives the format");
   // The name as errors quote it: client input, so cut short and escaped.
   const std::string name = QuoteForError(file.name());
   const std::string ext = absl::AsciiStrToLower(std::filesystem::path(file.name()).extension().string());
@@ -517,8 +519,11 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeFile(const v1::MotionFile
     }
     motion = ParseAsfAmc(file.asf_content(), absl::StrCat(name, " (asf_content)"), file.content(), name, kCmuAmcFps,
                          limits);
+  } else if (IsAssimpExtension(ext)) {
+    // Uploads are self-contained: a .gltf must embed its buffers (docs/import.md).
+    motion = OnlyTake(ParseAssimp(file.content(), file.name(), limits), name);
   } else {
-    return absl::InvalidArgumentError(absl::StrCat(name, ": expected a .bvh or .amc file"));
+    return absl::InvalidArgumentError(absl::StrCat(name, ": expected a ", kMotionFileExtensions, " file"));
   }
   if (!motion.ok()) return AsBadRequest(motion.status());
   absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);

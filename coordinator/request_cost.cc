@@ -8,6 +8,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/import/asf_amc_reader.h"
+#include "common/import/assimp_reader.h"
+#include "common/import/import.h"
 #include "common/import/import_cost.h"
 #include "common/util/quote.h"
 
@@ -47,7 +49,7 @@ absl::StatusOr<SourceCost> FileCost(const v1::MotionFile& file, const v1::Motion
   const std::string quoted = QuoteForError(file.name());
   if (file.name().empty()) {
     return absl::InvalidArgumentError(
-        absl::StrCat(field, ".file.name is empty: its extension (.bvh, .amc) gives the format"));
+        absl::StrCat(field, ".file.name is empty: its extension (.bvh, .amc, .fbx, .glb, .gltf) gives the format"));
   }
   const std::string ext = LowerExtension(file.name());
   // The stem names the query take (its id): " .bvh" has none to speak of.
@@ -64,9 +66,11 @@ absl::StatusOr<SourceCost> FileCost(const v1::MotionFile& file, const v1::Motion
     }
     cost = EstimateAsfAmcCost(file.asf_content(), absl::StrCat(quoted, " (asf_content)"), file.content(), quoted,
                               kCmuAmcFps);
+  } else if (IsAssimpExtension(ext)) {
+    cost = EstimateAssimpCost(file.content(), file.name());
   } else {
-    return absl::InvalidArgumentError(
-        absl::StrCat(quoted, ": expected a .bvh or .amc file (", field, ".file.name's extension gives the format)"));
+    return absl::InvalidArgumentError(absl::StrCat(quoted, ": expected a ", kMotionFileExtensions, " file (", field,
+                                                   ".file.name's extension gives the format)"));
   }
   if (!cost.ok()) return cost.status();
 

@@ -652,6 +652,12 @@ absl::StatusOr<std::vector<Motion>> ReadWithAssimp(absl::string_view bytes, cons
   }
   if (absl::Status s = CheckSignature(bytes, ext, file); !s.ok()) return s;
   const bool fbx = ext == ".fbx";
+  // Sampling can turn a few keys far apart into many frames: a file may not
+  // give more joint-frames than it has bytes (real takes give 0.02 to 0.04
+  // per byte), so that what a file costs is bounded by its size.
+  ImportLimits bounded = limits;
+  bounded.max_joint_frames =
+      std::min<int64_t>(limits.max_joint_frames, kMaxAssimpJointFramesPerByte * static_cast<int64_t>(bytes.size()));
 
   Assimp::Importer importer;
   KeepOnlyImporter(&importer, fbx ? "Autodesk FBX Importer" : "glTF2 Importer");
@@ -684,7 +690,7 @@ absl::StatusOr<std::vector<Motion>> ReadWithAssimp(absl::string_view bytes, cons
     return Invalid(file, absl::StrCat("expected a readable ", fbx ? "FBX" : "glTF 2.0", " file, assimp says ",
                                       Quoted(importer.GetErrorString())));
   }
-  return MotionsFromScene(*scene, fbx ? SceneConvention::kFbx : SceneConvention::kGltf, file, limits);
+  return MotionsFromScene(*scene, fbx ? SceneConvention::kFbx : SceneConvention::kGltf, file, bounded);
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #ifndef MOTIONSEARCH_COMMON_IMPORT_ASSIMP_READER_H_
 #define MOTIONSEARCH_COMMON_IMPORT_ASSIMP_READER_H_
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,11 @@ namespace motionsearch {
 // holds more than one animation: "dance#Take 001". A file of one animation
 // gives the stem alone, as a BVH does.
 inline constexpr absl::string_view kAnimationIdSeparator = "#";
+
+// A file gives at most this many joint-frames (frames x joints) per byte of
+// it, on top of ImportLimits::max_joint_frames: keys far apart cannot make a
+// small file a huge motion. Real takes give 0.02 to 0.04 (docs/import.md).
+inline constexpr int64_t kMaxAssimpJointFramesPerByte = 1;
 
 // The extensions this reader takes (lower case, with the dot).
 bool IsAssimpExtension(absl::string_view lower_extension);

@@ -449,6 +449,31 @@ TEST(AssimpSceneTest, ScaledJointsAreAnError) {
   ExpectError(b.Read(), "expected unit scale on joint 'Hips'");
 }
 
+TEST(AssimpReaderTest, FolderScanFindsFbxAndGltfBesideBvh) {
+  testing::TempDir dir;
+  for (const char* name : {"a.bvh", "b.FBX", "sub/c.glb", "sub/d.gltf", "sub/d.bin", "e.obj"}) {
+    testing::WriteFileOrDie(dir.File(name), "x");
+  }
+  absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({dir.path()});
+  ASSERT_TRUE(files.ok()) << files.status();
+  EXPECT_THAT(*files, ::testing::ElementsAre(dir.File("a.bvh"), dir.File("b.FBX"), dir.File("sub/c.glb"),
+                                             dir.File("sub/d.gltf")));
+  absl::StatusOr<std::vector<std::string>> named = FindMotionFiles({dir.File("b.FBX")});
+  ASSERT_TRUE(named.ok());
+  EXPECT_EQ(named->size(), 1u);
+}
+
+TEST(AssimpReaderTest, LoadMotionRefusesAFileOfSeveralTakes) {
+  SceneBuilder b;
+  SceneBuilder::Add(b.scene->mRootNode, "Hips");
+  b.AddAnimation("walk", {"Hips"}, {0, 1});
+  b.AddAnimation("run", {"Hips"}, {0, 1});
+  absl::StatusOr<Motion> one = OnlyTake(b.Read(), "dir/hand.glb");
+  ASSERT_FALSE(one.ok());
+  EXPECT_THAT(one.status().message(),
+              HasSubstr("dir/hand.glb: expected one animation (take), found 2: 'hand#walk', 'hand#run'"));
+}
+
 // ---- bad files --------------------------------------------------------------
 
 TEST(AssimpReaderTest, CorruptFilesAreClearErrors) {

@@ -6,7 +6,10 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "common/util/quote.h"
+#include "common/import/assimp_reader.h"
 #include "common/import/bvh_reader.h"
+#include "common/import/import.h"
 
 namespace motionsearch {
 namespace {
@@ -79,6 +82,19 @@ absl::StatusOr<ImportCost> EstimateAsfAmcCost(absl::string_view asf_text, absl::
     return absl::InvalidArgumentError(absl::StrCat(amc_file, ": expected at most ", limits.max_frames,
                                                    " frames (ImportLimits::max_frames), found ", cost.frames));
   }
+  return cost;
+}
+
+absl::StatusOr<ImportCost> EstimateAssimpCost(absl::string_view bytes, absl::string_view file,
+                                              const ImportLimits& limits) {
+  absl::StatusOr<Motion> motion = OnlyTake(ParseAssimp(bytes, file, limits), QuoteForError(file));
+  if (!motion.ok()) return motion.status();
+  ImportCost cost;
+  cost.text_bytes = static_cast<int64_t>(bytes.size());
+  cost.joints = motion->skeleton.num_joints();
+  cost.channels = motion->skeleton.num_channels();
+  cost.frames = motion->num_frames;
+  cost.fps = motion->fps;
   return cost;
 }
 

@@ -49,6 +49,13 @@ absl::StatusOr<ImportCost> EstimateAsfAmcCost(absl::string_view asf_text, absl::
                                               absl::string_view amc_text, absl::string_view amc_file, double fps,
                                               const ImportLimits& limits = {});
 
+// An FBX/glTF upload (.fbx, .glb, .gltf by `file`'s extension): assimp has
+// no header pass, so the file is read (ParseAssimp), which costs at most
+// what its size bounds (kMaxAssimpJointFramesPerByte), and its one take
+// measured. InvalidArgument as ParseAssimp, or for a file of several takes.
+absl::StatusOr<ImportCost> EstimateAssimpCost(absl::string_view bytes, absl::string_view file,
+                                              const ImportLimits& limits = {});
+
 }  // namespace motionsearch
 
 #endif  // MOTIONSEARCH_COMMON_IMPORT_IMPORT_COST_H_

@@ -4,9 +4,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/import/asf_amc_reader.h"
+#include "common/import/assimp_writer.h"
 #include "common/import/bvh_reader.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "tests/support/test_support.h"
 
 namespace motionsearch {
 namespace {
@@ -130,6 +132,29 @@ TEST(ImportCostTest, ReadersStopWhenTheTokenSays) {
   absl::StatusOr<Motion> m2 = ParseAsfAmc(kAsf, "t.asf", amc, "t_01.amc", 120, limits);
   ASSERT_FALSE(m2.ok());
   EXPECT_EQ(m2.status().code(), absl::StatusCode::kCancelled);
+}
+
+TEST(ImportCostTest, GlbUploadIsMeasuredByReadingIt) {
+  std::vector<Joint> joints(2);
+  joints[0].name = "Hips";
+  joints[1].name = "Spine";
+  joints[1].parent = 0;
+  joints[1].offset = {0, 5, 0};
+  Motion m = MakeRestMotion(*Skeleton::Create(joints), 40, 60);
+  m.id = "two";
+  for (int f = 0; f < m.num_frames; ++f) m.translations[f * 2] = Eigen::Vector3d(f, 0, 0);
+  testing::TempDir dir;
+  ASSERT_TRUE(WriteAssimpFile(m, dir.File("two.glb"), AssimpExportFormat::kGlb).ok());
+  const std::string bytes = testing::ReadFileForTest(dir.File("two.glb"));
+  absl::StatusOr<ImportCost> cost = EstimateAssimpCost(bytes, "two.glb");
+  ASSERT_TRUE(cost.ok()) << cost.status();
+  EXPECT_EQ(cost->joints, 2);
+  EXPECT_EQ(cost->frames, 40);
+  EXPECT_NEAR(cost->fps, 60, 1e-3);
+  EXPECT_EQ(cost->text_bytes, static_cast<int64_t>(bytes.size()));
+  absl::StatusOr<ImportCost> bad = EstimateAssimpCost("glTF", "x.glb");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_THAT(bad.status().message(), HasSubstr("x.glb: expected a binary glTF"));
 }
 
 }  // namespace

@@ -265,8 +265,8 @@ TEST_F(LimitsClusterTest, OverlappingPartsZeroWeightsAndNamelessFilesAreRefused)
       {parts({"upper_body", "left_arm"}), "overlap: left_arm lies under upper_body"},
       {parts({"head", "whole_body"}), "overlap: head lies under whole_body"},
       {FileRequest("", "HIERARCHY"), "file.name is empty"},
-      {FileRequest("walk", "HIERARCHY"), "expected a .bvh or .amc file"},
-      {FileRequest(".bvh", "HIERARCHY"), "expected a .bvh or .amc file"},
+      {FileRequest("walk", "HIERARCHY"), "expected a .bvh, .amc, .fbx, .glb or .gltf file"},
+      {FileRequest(".bvh", "HIERARCHY"), "expected a .bvh, .amc, .fbx, .glb or .gltf file"},
       {FileRequest(" .bvh", "HIERARCHY"), "expected a name before the extension"},
   };
   v1::SearchRequest zero;

@@ -534,7 +534,9 @@ TEST_F(ClusterTest, ListsGetsAndRejectsAsTheProtocolSays) {
   r.mutable_query()->mutable_file()->set_content("HIERARCHY\nnonsense");
   expect_error(r, grpc::StatusCode::INVALID_ARGUMENT, Take("walk_01"));
   r.mutable_query()->mutable_file()->set_name("walk.fbx");
-  expect_error(r, grpc::StatusCode::INVALID_ARGUMENT, "walk.fbx: expected a .bvh or .amc file");
+  expect_error(r, grpc::StatusCode::INVALID_ARGUMENT, "walk.fbx: expected a readable FBX file, assimp says '");
+  r.mutable_query()->mutable_file()->set_name("walk.obj");
+  expect_error(r, grpc::StatusCode::INVALID_ARGUMENT, "walk.obj: expected a .bvh, .amc, .fbx, .glb or .gltf file");
   r.mutable_query()->mutable_file()->set_name("walk.amc");
   expect_error(r, grpc::StatusCode::INVALID_ARGUMENT, "needs its .asf skeleton in asf_content");
   r.clear_query();
