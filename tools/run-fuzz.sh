@@ -15,7 +15,7 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-build-fuzz}"
 runs="${2:-${MS_FUZZ_RUNS:-20000}}"
-targets=(bvh_fuzz asf_amc_fuzz wire_fuzz)
+targets=(bvh_fuzz asf_amc_fuzz assimp_fuzz wire_fuzz)
 
 CC=clang CXX=clang++ cmake -S "$root" -B "$build" -G Ninja -DMS_FUZZ=ON \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
@@ -34,8 +34,18 @@ for target in "${targets[@]}"; do
   else
     echo "warning: no seed corpus at $seeds; $target starts from nothing" >&2
   fi
-  echo "== $target: $runs runs over $(find "$corpus" -type f | wc -l) seeds" >&2
-  if ! "$build/tests/fuzz/$target" -runs="$runs" -max_len=8192 -timeout=25 -rss_limit_mb=2048 \
+  max_len=8192
+  target_runs="$runs"
+  if [ "$target" = assimp_fuzz ]; then
+    # An ASCII FBX of two joints is 15 KB; assimp builds its forty importers
+    # for every input (about 25 inputs a second under ASan): a tenth of the runs.
+    max_len=32768
+    target_runs=$(( (runs + 9) / 10 ))
+  fi
+  echo "== $target: $target_runs runs over $(find "$corpus" -type f | wc -l) seeds" >&2
+  # assimp's own leaks on malformed input are assimp's (tests/fuzz/lsan-assimp.supp).
+  if ! LSAN_OPTIONS="suppressions=$root/tests/fuzz/lsan-assimp.supp:print_suppressions=0" \
+      "$build/tests/fuzz/$target" -runs="$target_runs" -max_len="$max_len" -timeout=25 -rss_limit_mb=2048 \
       -artifact_prefix="$artifacts/" "$corpus" >"$work/$name/log" 2>&1; then
     tail -n 40 "$work/$name/log" >&2
     echo "FAIL: $target (log and crash inputs in $work/$name)" >&2

@@ -7,6 +7,12 @@ foreach(target bvh_fuzz asf_amc_fuzz)
   target_link_libraries(${target} PRIVATE motionsearch_common)
 endforeach()
 
+# The FBX/glTF reader: the import library (and assimp) only.
+add_executable(assimp_fuzz assimp_fuzz.cc)
+target_compile_options(assimp_fuzz PRIVATE -fsanitize=fuzzer)
+target_link_options(assimp_fuzz PRIVATE -fsanitize=fuzzer)
+target_link_libraries(assimp_fuzz PRIVATE motionsearch_import)
+
 # The coordinator's request cost estimate is fuzzed with the decoders: it
 # reads the query files' headers of every Search.
 add_executable(wire_fuzz wire_fuzz.cc ${PROJECT_SOURCE_DIR}/coordinator/request_cost.cc)
