@@ -26,3 +26,9 @@ add_dependencies(cluster_bench motionsearch-shard motionsearch-coordinator)
 #   bench/excerpt_eval --index DIR [--rig-map MAP]...
 add_executable(excerpt_eval excerpt_eval.cc)
 target_link_libraries(excerpt_eval PRIVATE motionsearch_common)
+
+# FBX/glTF import + encoding against BVH's on the first N CMU takes (docs/import.md):
+#   bench/assimp_bench [N=20] [ROUNDS=3]
+add_executable(assimp_bench assimp_bench.cc)
+target_link_libraries(assimp_bench PRIVATE motionsearch_common)
+target_compile_definitions(assimp_bench PRIVATE MS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
