@@ -46,7 +46,7 @@ struct RequestCost {
 // 1,600,000 frames x 31 joints would need ~5.1 GB; this server allows 256 MB
 // per request (--max-request-mb)"); INVALID_ARGUMENT for a file whose
 // declarations are wrong (the reader's own errors), a file with no name or
-// no .bvh / .amc extension.
+// no .bvh / .amc / .fbx / .glb / .gltf extension.
 absl::StatusOr<RequestCost> EstimateRequestCost(const v1::SearchRequest& request, double canonical_fps,
                                                 int num_shards, const RequestLimits& limits);
 

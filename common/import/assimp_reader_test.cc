@@ -102,7 +102,8 @@ TEST_P(CmuRoundTripTest, ExportedTakesReadBackAsTheBvh) {
   MS_CMU_DATA_OR_SKIP(data);
   testing::TempDir dir;
   // A walk, a run with turns, a golf swing, and the iClone rig (100 joints).
-  for (const std::string take : {"16_15", "02_03", "64_01", "iclone_cc/06_01"}) {
+  for (const char* take_name : {"16_15", "02_03", "64_01", "iclone_cc/06_01"}) {
+    const std::string take = take_name;
     absl::StatusOr<Motion> bvh = ReadBvhFile(absl::StrCat(data, "/", take, ".bvh"));
     if (!bvh.ok() && take.find('/') != std::string::npos) continue;  // the iClone takes are optional
     ASSERT_TRUE(bvh.ok()) << bvh.status();

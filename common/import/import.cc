@@ -11,6 +11,7 @@
 #include "common/import/asf_amc_reader.h"
 #include "common/import/assimp_reader.h"
 #include "common/import/bvh_reader.h"
+#include "common/util/quote.h"
 
 namespace motionsearch {
 namespace {
@@ -75,7 +76,11 @@ absl::StatusOr<Motion> OnlyTake(absl::StatusOr<std::vector<Motion>> motions, abs
   if (!motions.ok()) return motions.status();
   if (motions->size() == 1) return std::move(motions->front());
   std::vector<std::string> ids;
-  for (const Motion& m : *motions) ids.push_back(absl::StrCat("'", m.id, "'"));
+  // Names from the file: bounded, and at most the first ten of them.
+  for (size_t i = 0; i < motions->size() && i < 10; ++i) {
+    ids.push_back(absl::StrCat("'", QuoteForError((*motions)[i].id, 60), "'"));
+  }
+  if (motions->size() > 10) ids.push_back("...");
   return absl::InvalidArgumentError(absl::StrCat(file, ": expected one animation (take), found ", motions->size(), ": ",
                                                  absl::StrJoin(ids, ", "), "; split them into one file each"));
 }
