@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/util/flags.h"
 #include "cli/progress.h"
@@ -21,13 +22,14 @@ namespace {
 
 const flags::VerbSpec kSpec = {
     "index",
-    "--out DIR [--shards N] [--params FILE] [--rig-map MAP]... [--threads T] [--skip-bad] [--json] INPUT...",
+    "--out DIR [--shards N] [--params FILE] [--features KIND] [--rig-map MAP]... [--threads T] [--skip-bad] [--json] INPUT...",
     "Builds the pattern library and N disjoint shard indexes from motion files and folders\n"
     "(recursively: *.bvh, and *.amc with their .asf). Files that fail to read or map stop the\n"
     "build with a list of them, unless --skip-bad leaves them out (and lists them).",
     {{"out", "DIR", "the index folder to write (created; an index there is replaced)"},
      {"shards", "N", "number of shard indexes (default 1)"},
      {"params", "FILE", "index parameters as JSON (docs/calibration.md); defaults otherwise"},
+     {"features", "KIND", "joint_angles or bone_directions (docs/features.md); overrides --params"},
      {"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
      {"threads", "T", "worker threads (default: all cores)"},
      {"skip-bad", "", "leave out files that cannot be indexed instead of failing"},
@@ -61,7 +63,8 @@ void PrintSummary(const IndexBuildReport& r, const IndexBuildOptions& options, c
   const double total = r.import_seconds + r.library_seconds + r.encode_seconds + r.write_seconds;
   absl::PrintF("indexed %d motions (%d frames, %.1f MB of motion files) into %s\n", r.motions, r.source_frames,
                Mb(r.source_bytes), out);
-  absl::PrintF("library %s, %d shard(s):", r.library_id, options.num_shards);
+  absl::PrintF("library %s (%s features), %d shard(s):", r.library_id, FeatureKindName(options.params.features),
+               options.num_shards);
   for (int n : r.shard_motions) absl::PrintF(" %d", n);
   absl::PrintF(" motions\n");
   absl::PrintF("time: import %.1f s, library %.1f s, encode %.1f s, write %.1f s; total %.1f s on %d threads\n",
@@ -111,6 +114,7 @@ nlohmann::json SummaryJson(const IndexBuildReport& r, const IndexBuildOptions& o
   }
   return {{"out", out},
           {"library_id", r.library_id},
+          {"features", std::string(FeatureKindName(options.params.features))},
           {"motions", r.motions},
           {"source_frames", r.source_frames},
           {"canonical_frames", r.canonical_frames},
@@ -152,6 +156,11 @@ int RunIndex(const std::vector<std::string>& argv) {
     absl::StatusOr<IndexParams> params = ReadIndexParamsFile(*v);
     if (!params.ok()) return Fail(params.status().message());
     options.params = *params;
+  }
+  if (std::optional<std::string> v = args->Get("features")) {
+    std::optional<FeatureKind> kind = FeatureKindFromName(*v);
+    if (!kind) return Fail(absl::StrCat("--features takes joint_angles or bone_directions (found '", *v, "')"), 2);
+    options.params.features = *kind;
   }
   absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());

@@ -11,10 +11,12 @@
 #ifndef MOTIONSEARCH_COORDINATOR_REQUEST_COST_H_
 #define MOTIONSEARCH_COORDINATOR_REQUEST_COST_H_
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "common/body/features.h"
 #include "motionsearch/v1/motionsearch.pb.h"
 
 namespace motionsearch::coordinator {
@@ -26,10 +28,13 @@ struct RequestLimits {
   int64_t max_query_frames = 9000;
 };
 
-// Working memory per canonical frame while a query is encoded: the joint
-// features (kFeatureColumns floats), one node's columns and projection at a
-// time, with room to spare.
+// Working memory per canonical frame while a query is encoded: the features
+// (FeatureColumns floats of the library's kind; joint angles, the larger, are
+// assumed), one node's columns and projection at a time, with room to spare.
 inline constexpr int64_t kEncodeBytesPerCanonicalFrame = 2048;
+static_assert(kEncodeBytesPerCanonicalFrame >=
+              2 * sizeof(float) * std::max(FeatureColumns(FeatureKind::kJointAngles),
+                                           FeatureColumns(FeatureKind::kBoneDirections)));
 // A query of a stored take: its lists and features as fetched from a shard
 // (bounded by the message limit; typical takes are far smaller).
 inline constexpr int64_t kStoredSourceBytes = int64_t{4} << 20;

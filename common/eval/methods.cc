@@ -85,9 +85,9 @@ FrameRange BaselineSpace::SourceFrames(int t, int begin, int end) const {
 
 std::string BaselineSpace::Describe() const {
   return absl::StrFormat(
-      "joint angles (%d columns) at the canonical %g fps, sampled to %g fps, one PCA of all takes' frames "
+      "%s (%d columns) at the canonical %g fps, sampled to %g fps, one PCA of all takes' frames "
       "(%g%% variance, at most %d dims) -> %d dims",
-      kFeatureColumns, params_.canonical_fps, settings_.fps, 100 * settings_.variance_kept, settings_.max_dims,
+      FeatureKindName(params_.features), FeatureColumns(params_.features), params_.canonical_fps, settings_.fps, 100 * settings_.variance_kept, settings_.max_dims,
       projected_.pca.output_dims());
 }
 

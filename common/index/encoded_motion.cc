@@ -16,6 +16,12 @@ absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, cons
                                              const PatternLibrary& library, const MotionCuts* given_cuts,
                                              const StopToken* stop) {
   const IndexParams& params = library.params();
+  if (features.cols() != FeatureColumns(params.features)) {
+    return absl::InvalidArgumentError(absl::StrCat("motion '", info.id, "': ", features.cols(),
+                                                   " feature columns, but the library holds ",
+                                                   FeatureKindName(params.features), " (",
+                                                   FeatureColumns(params.features), " columns)"));
+  }
   if (features.rows() < 2) {
     return absl::InvalidArgumentError(absl::StrCat("motion '", info.id, "' is too short to encode: ",
                                                    info.num_frames, " frames at ", info.fps, " fps"));
@@ -28,7 +34,7 @@ absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, cons
     if (stop != nullptr && stop->CheckNow()) return stop->StopStatus("encoding the query");
     const BodyNode node = NodeAt(i);
     const NodeModel& model = library.node(node);
-    const Eigen::MatrixXf projected = model.frame_pca.Project(NodeFrames(features, node));
+    const Eigen::MatrixXf projected = model.frame_pca.Project(NodeFrames(features, node, params.features));
     // The frame projections are at hand here, for the segmenter: the
     // refinement features are their leading dimensions.
     for (int g = 0; g < kFeatureGroups; ++g) {

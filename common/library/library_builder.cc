@@ -17,7 +17,12 @@ namespace {
 
 constexpr int64_t kMaxPcaFrames = 100000;
 
-int SlotsOf(BodyNode node) { return NodeColumns(node).count / kValuesPerSlot; }
+// Slots per node are the same for every kind; each slot's value is one point
+// of the chordal metric (features.h), so degrees mean the same for both.
+int SlotsOf(BodyNode node) {
+  constexpr FeatureKind kAny = FeatureKind::kBoneDirections;
+  return NodeColumns(node, kAny).count / ValuesPerSlot(kAny);
+}
 
 // Feature distance of a cluster error of `degrees` per joint and frame: the
 // chord 2*sqrt(2)*sin(theta/2) per slot-frame, summed in quadrature over the
@@ -52,7 +57,7 @@ Pca FitFramePca(const std::vector<const FeatureMatrix*>& motions, BodyNode node,
   int64_t total = 0;
   for (const FeatureMatrix* m : motions) total += m->rows();
   const int64_t stride = std::max<int64_t>(1, (total + kMaxPcaFrames - 1) / kMaxPcaFrames);
-  const ColumnRange cols = NodeColumns(node);
+  const ColumnRange cols = NodeColumns(node, params.features);
   Eigen::MatrixXf sample((total + stride - 1) / stride + motions.size(), cols.count);
   int64_t rows = 0, global = 0;
   for (const FeatureMatrix* m : motions) {
@@ -86,7 +91,7 @@ absl::StatusOr<NodeModel> BuildNode(const std::vector<const FeatureMatrix*>& mot
   double sum = 0, sum_sq = 0;
   int64_t count = 0;
   for (size_t i = 0; i < motions.size(); ++i) {
-    segmented[i].projected = model.frame_pca.Project(NodeFrames(*motions[i], node));
+    segmented[i].projected = model.frame_pca.Project(NodeFrames(*motions[i], node, params.features));
     segmented[i].cuts = SegmentNode(segmented[i].projected, node, params);
     for (size_t s = 0; s + 1 < segmented[i].cuts.size(); ++s) {
       const double len = segmented[i].cuts[s + 1] - segmented[i].cuts[s];
@@ -150,6 +155,11 @@ absl::StatusOr<PatternLibrary> BuildLibrary(const std::vector<const FeatureMatri
   std::vector<const FeatureMatrix*> usable;
   std::vector<size_t> usable_index;
   for (size_t i = 0; i < motions.size(); ++i) {
+    if (motions[i]->cols() != FeatureColumns(params.features)) {
+      return absl::InvalidArgumentError(absl::StrCat("motion ", i, " has ", motions[i]->cols(),
+                                                     " feature columns; ", FeatureKindName(params.features),
+                                                     " features have ", FeatureColumns(params.features)));
+    }
     if (motions[i]->rows() < 2) continue;
     usable.push_back(motions[i]);
     usable_index.push_back(i);

@@ -30,6 +30,16 @@ class JsonFields {
     Field(key, &levels);
     for (int i = 0; i < 4; ++i) (*value)[i + 1] = levels[i];
   }
+  void Kind(const char* key, FeatureKind* value) {
+    std::string name = std::string(FeatureKindName(*value));
+    Field(key, &name);
+    if (!status_.ok()) return;
+    if (std::optional<FeatureKind> kind = FeatureKindFromName(name)) {
+      *value = *kind;
+    } else {
+      Fail(absl::StrCat("'", key, "' must be \"joint_angles\" or \"bone_directions\" (found \"", name, "\")"));
+    }
+  }
   const Json* Object(const char* key) {
     claimed_.push_back(key);
     if (!in_.contains(key)) return nullptr;
@@ -76,6 +86,7 @@ void VisitKMeans(Visitor& v, AdaptiveKMeansParams* p) {
 
 template <typename Visitor>
 void VisitTop(Visitor& v, IndexParams* p) {
+  v.Kind("features", &p->features);
   v.Field("canonical_fps", &p->canonical_fps);
   v.Field("frame_variance_kept", &p->frame_variance_kept);
   v.Field("frame_max_dims", &p->frame_max_dims);
@@ -94,6 +105,7 @@ struct JsonWriter {
   void Field(const char* key, T* value) {
     (*out)[key] = *value;
   }
+  void Kind(const char* key, FeatureKind* value) { (*out)[key] = std::string(FeatureKindName(*value)); }
   void Levels(const char* key, std::array<double, 5>* value) {
     (*out)[key] = std::array<double, 4>{(*value)[1], (*value)[2], (*value)[3], (*value)[4]};
   }
@@ -156,6 +168,15 @@ absl::StatusOr<IndexParams> ParseIndexParamsJson(absl::string_view text, absl::s
   if (absl::Status st = ValidateIndexParams(p); !st.ok()) {
     return absl::InvalidArgumentError(absl::StrCat(file, ": ", st.message()));
   }
+  return p;
+}
+
+absl::StatusOr<IndexParams> ParseLibraryParamsJson(absl::string_view text, absl::string_view file) {
+  absl::StatusOr<IndexParams> p = ParseIndexParamsJson(text, file);
+  if (!p.ok()) return p;
+  // Libraries written before the key existed are joint-angle libraries.
+  const Json json = Json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
+  if (!json.contains("features")) p->features = FeatureKind::kJointAngles;
   return p;
 }
 

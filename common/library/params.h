@@ -12,6 +12,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "common/body/features.h"
 #include "common/body/hierarchy.h"
 #include "common/cluster/kmeans.h"
 #include "common/segment/ppca_segmenter.h"
@@ -19,10 +20,16 @@
 namespace motionsearch {
 
 struct IndexParams {
+  // What a frame's features are (common/body/features.h, docs/features.md).
+  // JSON "features": "joint_angles" or "bone_directions". A library whose
+  // stored parameters lack the key was built before the choice existed: it
+  // means joint_angles, whatever the default for new libraries is.
+  FeatureKind features = FeatureKind::kJointAngles;
+
   // Every take is resampled to this rate first, so 120, 60 and 30 fps compare.
   double canonical_fps = 30;
 
-  // Per node, the joint-angle columns are projected onto their principal
+  // Per node, the feature columns are projected onto their principal
   // components before segmentation (keeps this much variance, at most this many dims).
   double frame_variance_kept = 0.95;
   int frame_max_dims = 16;
@@ -60,6 +67,9 @@ absl::Status ValidateIndexParams(const IndexParams& params);
 // "segmenter" and "kmeans"; arrays of 4 for levels 1..4). Unknown keys are
 // errors; absent keys keep the defaults.
 absl::StatusOr<IndexParams> ParseIndexParamsJson(absl::string_view json, absl::string_view file);
+// A library's stored parameters: as above, except that a JSON without
+// "features" means joint_angles (libraries built before the key existed).
+absl::StatusOr<IndexParams> ParseLibraryParamsJson(absl::string_view json, absl::string_view file);
 absl::StatusOr<IndexParams> ReadIndexParamsFile(const std::string& path);
 std::string IndexParamsToJson(const IndexParams& params);
 

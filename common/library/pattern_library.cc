@@ -140,7 +140,7 @@ absl::StatusOr<PatternLibrary> PatternLibrary::Load(const std::string& path) {
   }
   const RecordSection* params_section = file->Find("params");
   if (params_section == nullptr) return absl::DataLossError(absl::StrCat(path, ": no 'params' section"));
-  absl::StatusOr<IndexParams> params = ParseIndexParamsJson(params_section->bytes, absl::StrCat(path, " params"));
+  absl::StatusOr<IndexParams> params = ParseLibraryParamsJson(params_section->bytes, absl::StrCat(path, " params"));
   if (!params.ok()) return absl::DataLossError(params.status().message());
   std::array<NodeModel, kNumBodyNodes> nodes;
   for (int i = 0; i < kNumBodyNodes; ++i) {
@@ -163,7 +163,7 @@ absl::Status PatternLibrary::Derive() {
     const int k = static_cast<int>(m.patterns.rows()), p = static_cast<int>(m.patterns.cols());
     if (k == 0 || p != m.segment_pca.output_dims() || m.reference_length < 1 ||
         m.segment_pca.input_dims() != m.reference_length * m.frame_pca.output_dims() ||
-        m.frame_pca.input_dims() != NodeColumns(NodeAt(i)).count) {
+        m.frame_pca.input_dims() != NodeColumns(NodeAt(i), params_.features).count) {
       return absl::InvalidArgumentError(absl::StrCat("node ", NodeName(NodeAt(i)), ": inconsistent model dimensions"));
     }
     if (m.pattern_counts.size() != static_cast<size_t>(k) ||

@@ -23,11 +23,11 @@ Pca IdentityPca(int in, int out) {
 }
 
 // Node n has 3 patterns on a line, held by 1, n + 2 and 10 * (n + 1) segments.
-std::array<NodeModel, kNumBodyNodes> SmallModels() {
+std::array<NodeModel, kNumBodyNodes> SmallModels(FeatureKind kind = IndexParams().features) {
   std::array<NodeModel, kNumBodyNodes> nodes;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     NodeModel& m = nodes[n];
-    m.frame_pca = IdentityPca(NodeColumns(NodeAt(n)).count, 1);
+    m.frame_pca = IdentityPca(NodeColumns(NodeAt(n), kind).count, 1);
     m.reference_length = 2;
     m.segment_pca = IdentityPca(2, 1);
     m.patterns.resize(3, 1);
@@ -117,6 +117,61 @@ TEST(PatternLibraryTest, AVersionOneLibraryIsRefusedWithAHint) {
   EXPECT_EQ(st.code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(st.message(), HasSubstr("format version 1 has no pattern counts"));
   EXPECT_THAT(st.message(), HasSubstr("rebuild the index"));
+}
+
+TEST(PatternLibraryTest, TheFeatureKindIsStoredAndOldLibrariesMeanJointAngles) {
+  testing::TempDir dir;
+  for (FeatureKind kind : {FeatureKind::kJointAngles, FeatureKind::kBoneDirections}) {
+    IndexParams params;
+    params.features = kind;
+    absl::StatusOr<PatternLibrary> lib = PatternLibrary::Create(params, SmallModels(kind));
+    ASSERT_TRUE(lib.ok()) << lib.status();
+    ASSERT_TRUE(lib->Save(dir.File("lib.msl")).ok());
+    absl::StatusOr<PatternLibrary> loaded = PatternLibrary::Load(dir.File("lib.msl"));
+    ASSERT_TRUE(loaded.ok()) << loaded.status();
+    EXPECT_EQ(loaded->params().features, kind);
+    // The stored kind must fit the models' dimensions.
+    IndexParams other = params;
+    other.features = kind == FeatureKind::kJointAngles ? FeatureKind::kBoneDirections : FeatureKind::kJointAngles;
+    EXPECT_THAT(PatternLibrary::Create(other, SmallModels(kind)).status().message(),
+                HasSubstr("inconsistent model dimensions"));
+  }
+  // A library written before the key existed: its params have no "features".
+  IndexParams params;
+  params.features = FeatureKind::kJointAngles;
+  absl::StatusOr<PatternLibrary> lib = PatternLibrary::Create(params, SmallModels(FeatureKind::kJointAngles));
+  ASSERT_TRUE(lib.ok()) << lib.status();
+  absl::StatusOr<RecordFile> file = ParseRecordFile(lib->bytes(), "lib", "library");
+  ASSERT_TRUE(file.ok());
+  for (RecordSection& section : file->sections) {
+    if (section.name != "params") continue;
+    const size_t at = section.bytes.find("\"features\"");
+    ASSERT_NE(at, std::string::npos);
+    section.bytes.erase(at, section.bytes.find('\n', at) + 1 - at);
+    ASSERT_EQ(section.bytes.find("features"), std::string::npos) << section.bytes;
+  }
+  testing::WriteFileOrDie(dir.File("old.msl"), SerializeRecordFile(*file));
+  absl::StatusOr<PatternLibrary> old = PatternLibrary::Load(dir.File("old.msl"));
+  ASSERT_TRUE(old.ok()) << old.status();
+  EXPECT_EQ(old->params().features, FeatureKind::kJointAngles);
+}
+
+TEST(IndexParamsTest, FeaturesKey) {
+  absl::StatusOr<IndexParams> bone = ParseIndexParamsJson(R"({"features": "bone_directions"})", "p.json");
+  ASSERT_TRUE(bone.ok()) << bone.status();
+  EXPECT_EQ(bone->features, FeatureKind::kBoneDirections);
+  absl::StatusOr<IndexParams> round = ParseIndexParamsJson(IndexParamsToJson(*bone), "p.json");
+  ASSERT_TRUE(round.ok());
+  EXPECT_EQ(round->features, FeatureKind::kBoneDirections);
+  // A params file without the key takes the default; a library's stored params, joint angles.
+  EXPECT_EQ(ParseIndexParamsJson("{}", "p.json")->features, IndexParams().features);
+  EXPECT_EQ(ParseLibraryParamsJson("{}", "lib params")->features, FeatureKind::kJointAngles);
+  EXPECT_EQ(ParseLibraryParamsJson(R"({"features": "bone_directions"})", "lib")->features,
+            FeatureKind::kBoneDirections);
+  absl::Status bad = ParseIndexParamsJson(R"({"features": "quaternions"})", "p.json").status();
+  EXPECT_THAT(bad.message(), HasSubstr("p.json: 'features' must be \"joint_angles\" or \"bone_directions\""));
+  EXPECT_THAT(bad.message(), HasSubstr("quaternions"));
+  EXPECT_FALSE(ParseIndexParamsJson(R"({"features": 3})", "p.json").ok());
 }
 
 }  // namespace

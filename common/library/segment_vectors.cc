@@ -6,16 +6,18 @@
 #include "common/motion/resample.h"
 #include "common/segment/ppca_segmenter.h"
 #include "common/segment/spline.h"
+#include "common/util/check.h"
 
 namespace motionsearch {
 
 FeatureMatrix CanonicalFeatures(const Motion& motion, const ResolvedRig& rig, const IndexParams& params) {
-  if (std::abs(motion.fps - params.canonical_fps) < 1e-9) return JointAngleFeatures(motion, rig);
-  return JointAngleFeatures(Resample(motion, params.canonical_fps), rig);
+  if (std::abs(motion.fps - params.canonical_fps) < 1e-9) return ComputeFeatures(motion, rig, params.features);
+  return ComputeFeatures(Resample(motion, params.canonical_fps), rig, params.features);
 }
 
-Eigen::MatrixXf NodeFrames(const FeatureMatrix& features, BodyNode node) {
-  const ColumnRange c = NodeColumns(node);
+Eigen::MatrixXf NodeFrames(const FeatureMatrix& features, BodyNode node, FeatureKind kind) {
+  MS_CHECK(features.cols() == FeatureColumns(kind));
+  const ColumnRange c = NodeColumns(node, kind);
   return features.middleCols(c.first, c.count);
 }
 

@@ -18,11 +18,11 @@
 
 namespace motionsearch {
 
-// Joint-angle features of the motion resampled to params.canonical_fps.
+// The features of kind params.features of the motion resampled to params.canonical_fps.
 FeatureMatrix CanonicalFeatures(const Motion& motion, const ResolvedRig& rig, const IndexParams& params);
 
-// The node's columns of `features` (all rows).
-Eigen::MatrixXf NodeFrames(const FeatureMatrix& features, BodyNode node);
+// The node's columns of `features` of `kind` (all rows).
+Eigen::MatrixXf NodeFrames(const FeatureMatrix& features, BodyNode node, FeatureKind kind);
 
 // Segment boundaries of a node's projected frames (rows = frames), with the
 // segmenter threshold of the node's level.

@@ -24,7 +24,7 @@ PatternLibrary SmallLibrary() {
   std::array<NodeModel, kNumBodyNodes> nodes;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     NodeModel& m = nodes[n];
-    m.frame_pca = IdentityPca(NodeColumns(NodeAt(n)).count, 1);
+    m.frame_pca = IdentityPca(NodeColumns(NodeAt(n), IndexParams().features).count, 1);
     m.reference_length = 2;
     m.segment_pca = IdentityPca(2, 1);
     m.patterns.resize(n + 2, 1);

@@ -157,7 +157,7 @@ PatternLibrary TestLibrary() {
   std::array<NodeModel, kNumBodyNodes> nodes;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     NodeModel& m = nodes[n];
-    m.frame_pca = SignalPca(NodeColumns(NodeAt(n)).count, 6);
+    m.frame_pca = SignalPca(NodeColumns(NodeAt(n), IndexParams().features).count, 6);
     m.reference_length = 2;
     m.segment_pca = SignalPca(12, 1);
     m.patterns.resize(2, 1);

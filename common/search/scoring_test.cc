@@ -489,7 +489,7 @@ PatternLibrary SyntheticLibrary(std::mt19937& rng) {
   std::array<NodeModel, kNumBodyNodes> nodes;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     NodeModel& m = nodes[n];
-    m.frame_pca = FakePca(NodeColumns(NodeAt(n)).count, 2);
+    m.frame_pca = FakePca(NodeColumns(NodeAt(n), IndexParams().features).count, 2);
     m.reference_length = 4;
     m.segment_pca = FakePca(m.reference_length * 2, 2);
     const int k = Uniform(rng, 3, 8);
