@@ -24,6 +24,7 @@
 #include "cli/match_flags.h"
 #include "cli/progress.h"
 #include "cli/verbs.h"
+#include "common/eval/cross_rig.h"
 #include "common/eval/eval_set.h"
 #include "common/eval/excerpts.h"
 #include "common/eval/experiment.h"
@@ -41,7 +42,7 @@ using Clock = std::chrono::steady_clock;
 
 const flags::VerbSpec kSpec = WithMatchFlags({
     "eval",
-    "[--data DIR] [--index DIR | --params FILE] [--rig-map MAP]... [--top N] [--threads T]\n"
+    "[--data DIR] [--index DIR | --params FILE] [--features KIND] [--rig-map MAP]... [--top N] [--threads T]\n"
     "  [--methods ours,ours-paper,dtw,window-nn] [--excerpts-per-take K] [--seed S] [--fast] [--json]",
     "The accuracy experiment (docs/evaluation.md). Category queries: every take of\n"
     "subset_5class.tsv on the CMU31 skeleton queries the index of all takes of the data folder\n"
@@ -58,6 +59,7 @@ const flags::VerbSpec kSpec = WithMatchFlags({
     {{"data", "DIR", "the CMU data folder (default: $MS_CMU_DATA, else the one beside the project, as the tests find it)"},
      {"index", "DIR", "evaluate this index instead of building one"},
      {"params", "FILE", "parameters of the index to build (docs/calibration.md); defaults otherwise"},
+     {"features", "KIND", "features of the index to build: joint_angles or bone_directions (docs/features.md)"},
      {"rig-map", "MAP", "a rig map file for other rigs (docs/rig-map.md); repeatable"},
      {"top", "N", "N of the true-positive ratio, capped at category size - 1 (default 20)"},
      {"threads", "T", "worker threads (default: all cores)"},
@@ -221,6 +223,7 @@ struct Run {
   std::vector<MethodRun> methods;
   std::vector<CategoryReport> categories;                                  // per method
   std::vector<std::array<ExcerptFigures, kNumExcerptWays>> excerpt_figures;  // per method, by way
+  std::optional<CrossRigReport> cross_rig;  // of ours, when it ran
   double total_seconds = 0;
 };
 
@@ -242,7 +245,7 @@ void PrintHeader(const Run& run) {
                run.set.takes.size(), run.data_dir, run.flags.threads);
   absl::PrintF("index: %s", run.index.description);
   if (run.index.build_seconds > 0) absl::PrintF(", built in %.1f s", run.index.build_seconds);
-  absl::PrintF("; library %s\n", run.library_id);
+  absl::PrintF("; library %s, %s features\n", run.library_id, FeatureKindName(run.params.features));
   if (!run.index.left_out.empty()) {
     absl::PrintF("  %d takes left out, that could not be indexed (the warnings on stderr say why)\n",
                  run.index.left_out.size());
@@ -395,6 +398,36 @@ nlohmann::json MethodJson(const Run& run, size_t i) {
           {"excerpts", excerpts}};
 }
 
+void PrintCrossRig(const Run& run) {
+  if (!run.cross_rig) return;
+  const CrossRigReport& c = *run.cross_rig;
+  absl::PrintF("\ncross-rig (ours; %s features): the iClone walk %s's top 10 are CMU31 walks: %s; the CMU walk %s "
+               "ranks it %d of %d\n",
+               FeatureKindName(run.params.features), kCrossRigWalk, Figure(c.walk_top10_cmu_walks), kCmuWalk,
+               c.cmu_walk_ranks_iclone_walk, c.ranked);
+  absl::PrintF("  TP@N, mean of the %d categories both score: both rigs mixed %s (%d queries, %d on other rigs), "
+               "CMU31 alone %s (%d queries): %+.3f\n",
+               c.categories, Figure(c.mixed_tp), c.mixed_queries, c.other_rig_queries, Figure(c.cmu31_tp),
+               c.cmu31_queries, c.mixed_tp - c.cmu31_tp);
+}
+
+nlohmann::json CrossRigJson(const Run& run) {
+  if (!run.cross_rig) return nullptr;
+  const CrossRigReport& c = *run.cross_rig;
+  auto number = [](double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); };
+  return {{"walk_query", kCrossRigWalk},
+          {"walk_top10_cmu_walks", number(c.walk_top10_cmu_walks)},
+          {"cmu_walk", kCmuWalk},
+          {"cmu_walk_ranks_iclone_walk", c.cmu_walk_ranks_iclone_walk},
+          {"ranked", c.ranked},
+          {"mixed_tp", number(c.mixed_tp)},
+          {"mixed_queries", c.mixed_queries},
+          {"other_rig_queries", c.other_rig_queries},
+          {"cmu31_tp", number(c.cmu31_tp)},
+          {"cmu31_queries", c.cmu31_queries},
+          {"categories", c.categories}};
+}
+
 nlohmann::json ReportJson(const Run& run) {
   nlohmann::json methods = nlohmann::json::object();
   for (size_t i = 0; i < run.methods.size(); ++i) methods[run.methods[i].name] = MethodJson(run, i);
@@ -404,6 +437,8 @@ nlohmann::json ReportJson(const Run& run) {
   }
   return {{"data", run.data_dir},
           {"fast", run.flags.fast},
+          {"features", std::string(FeatureKindName(run.params.features))},
+          {"cross_rig", CrossRigJson(run)},
           {"index",
            {{"source", run.index.description},
             {"build_seconds", run.index.build_seconds},
@@ -481,12 +516,17 @@ int RunEval(const std::vector<std::string>& argv) {
   std::optional<flags::Args> args = flags::ParseOrExit(kSpec, argv, &exit_code);
   if (!args) return exit_code;
   const Clock::time_point run_start = Clock::now();
-  if (args->Has("index") && args->Has("params"))
-    return Fail("--params is for the index eval builds, not with --index", 2);
+  if (args->Has("index") && (args->Has("params") || args->Has("features")))
+    return Fail("--params and --features are for the index eval builds, not with --index", 2);
   Run run;
   absl::StatusOr<EvalFlags> flags = ParseFlags(*args);
   if (!flags.ok()) return Fail(flags.status().message(), 2);
   run.flags = *std::move(flags);
+  std::optional<FeatureKind> features;
+  if (std::optional<std::string> v = args->Get("features")) {
+    features = FeatureKindFromName(*v);
+    if (!features) return Fail(absl::StrCat("--features takes joint_angles or bone_directions (found '", *v, "')"), 2);
+  }
   absl::StatusOr<std::string> data_dir = ResolveDataDir(*args);
   if (!data_dir.ok()) return Fail(data_dir.status().message());
   run.data_dir = *data_dir;
@@ -502,6 +542,10 @@ int RunEval(const std::vector<std::string>& argv) {
     if (!params.ok()) return Fail(params.status().message());
     build.params = *params;
     params_name = absl::StrCat("parameters of ", *v);
+  }
+  if (features) {
+    build.params.features = *features;
+    params_name = absl::StrCat(params_name, ", ", FeatureKindName(*features));
   }
 
   // The index lives as long as this run (a built one in a scratch folder).
@@ -550,6 +594,11 @@ int RunEval(const std::vector<std::string>& argv) {
     bar.Finish();
     if (!result.ok()) return Fail(result.status().message());
     result->precompute_seconds = precompute_seconds;
+    if (method->name() == "ours") {
+      absl::StatusOr<CrossRigReport> cross = RunCrossRig(*method, run.set, run.flags.top, run.flags.threads);
+      if (!cross.ok()) return Fail(cross.status().message());
+      run.cross_rig = *cross;
+    }
     run.categories.push_back(SummarizeCategories(run.set, *result, run.flags.top));
     std::array<ExcerptFigures, kNumExcerptWays> figures;
     for (int w = 0; w < kNumExcerptWays; ++w) figures[w] = SummarizeExcerpts(result->excerpts[w]);
@@ -564,6 +613,7 @@ int RunEval(const std::vector<std::string>& argv) {
     PrintHeadline(run);
     PrintCategories(run);
     PrintExcerpts(run);
+    PrintCrossRig(run);
     PrintLatency(run);
   }
   return 0;

@@ -88,6 +88,7 @@ add_library(motionsearch_eval STATIC
   eval/methods.cc
   eval/experiment.cc
   eval/tuning.cc
+  eval/cross_rig.cc
 )
 target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_import)
 

@@ -33,6 +33,7 @@ def check_bad_input(binary):
         (["--methods", "ours,bogus"], 2, "unknown method 'bogus'"),
         (["--excerpts-per-take", "-1"], 2, "--excerpts-per-take"),
         (["--seed", "x"], 2, "--seed"),
+        (["--features", "quaternions"], 2, "--features takes joint_angles or bone_directions"),
         (["--data", "/nonexistent/cmu-data"], 1, "is not a folder"),
     ]
     for args, code, message in cases:

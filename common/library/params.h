@@ -24,7 +24,9 @@ struct IndexParams {
   // JSON "features": "joint_angles" or "bone_directions". A library whose
   // stored parameters lack the key was built before the choice existed: it
   // means joint_angles, whatever the default for new libraries is.
-  FeatureKind features = FeatureKind::kJointAngles;
+  // New libraries use bone directions: in the evaluation they find the same
+  // categories as joint angles and find motion across rigs (docs/features.md).
+  FeatureKind features = FeatureKind::kBoneDirections;
 
   // Every take is resampled to this rate first, so 120, 60 and 30 fps compare.
   double canonical_fps = 30;
