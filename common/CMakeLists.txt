@@ -11,7 +11,8 @@
 #                         query, so segment/ and cluster/pca.cc are here),
 #                         scoring, searching, refining.
 #   motionsearch_build    offline: K-means, the library and index builders.
-#   motionsearch_eval     the experiment and its baselines.
+#   motionsearch_eval     the experiment and its baselines, and the re-rigging
+#                         (body/rerig.cc) its cross-rig figures and the tools use.
 # The servers link motionsearch_search (the coordinator motionsearch_import
 # too), never the builder or the experiment.
 find_package(PkgConfig REQUIRED)
@@ -88,6 +89,7 @@ add_library(motionsearch_eval STATIC
   eval/methods.cc
   eval/experiment.cc
   eval/tuning.cc
+  body/rerig.cc
 )
 target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_import)
 

@@ -30,3 +30,10 @@ endif()
 add_library(ms_local_cluster STATIC cluster/local_cluster.cc)
 target_include_directories(ms_local_cluster PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ms_local_cluster PUBLIC motionsearch_common absl::time absl::strings)
+
+# Takes written onto other skeletons (names, rest pose, bone lengths, twist joints), for cross-rig tests.
+# The library is common/body/rerig.* (in motionsearch_eval), since eval's cross-rig figures use it too.
+add_executable(motionsearch-rerig rerig/rerig_main.cc)
+target_link_libraries(motionsearch-rerig PRIVATE motionsearch_common motionsearch_flags)
+
+ms_add_test(rerig_test rerig/rerig_test.cc)
