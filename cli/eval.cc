@@ -29,6 +29,7 @@
 #include "common/eval/experiment.h"
 #include "common/eval/methods.h"
 #include "common/eval/metrics.h"
+#include "common/eval/rerig_eval.h"
 #include "common/index/index_builder.h"
 #include "common/search/searcher.h"
 #include "common/util/scratch_dir.h"
@@ -42,7 +43,8 @@ using Clock = std::chrono::steady_clock;
 const flags::VerbSpec kSpec = WithMatchFlags({
     "eval",
     "[--data DIR] [--index DIR | --params FILE] [--rig-map MAP]... [--top N] [--threads T]\n"
-    "  [--methods ours,ours-paper,dtw,window-nn] [--excerpts-per-take K] [--seed S] [--fast] [--json]",
+    "  [--methods ours,ours-paper,dtw,window-nn] [--excerpts-per-take K] [--seed S] [--rerig LIST|none]\n"
+    "  [--fast] [--json]",
     "The accuracy experiment (docs/evaluation.md). Category queries: every take of\n"
     "subset_5class.tsv on the CMU31 skeleton queries the index of all takes of the data folder\n"
     "(*.bvh there and in iclone_cc/), its own take left out; per category the true-positive ratio\n"
@@ -50,7 +52,9 @@ const flags::VerbSpec kSpec = WithMatchFlags({
     "ratio (the query's own performer's takes removed). Excerpt queries: K excerpts of 2-5 s of every\n"
     "CMU31 take of at least 10 s, asked for by id and range, as a file, and as a file at 0.75x and\n"
     "1.33x tempo: is the source at rank 1 (top 3 for the tempo changes), and does the reported range\n"
-    "overlap the excerpt (IoU >= 0.5). Methods: ours (the default search; the match flags apply to\n"
+    "overlap the excerpt (IoU >= 0.5). Cross-rig: every CMU31 take re-rigged (docs/rerig.md: other names,\n"
+    "bone lengths, twist joints, rest poses) queries the index of the originals as a file: is the\n"
+    "original at rank 1. Methods: ours (the default search; the match flags apply to\n"
     "it), ours-paper (Algorithm 2 over whole takes with the paper's constants), and two baselines\n"
     "over joint angles (DTW; nearest neighbours over 1 s windows), each with its latency. Without\n"
     "--index an index is built in a temporary folder. Takes whose rig cannot be mapped are left\n"
@@ -64,7 +68,8 @@ const flags::VerbSpec kSpec = WithMatchFlags({
      {"methods", "LIST", "comma-separated subset of ours, ours-paper, dtw, window-nn (default all)"},
      {"excerpts-per-take", "K", "excerpts drawn from each long take (default 2; 1 with --fast; 0: none)"},
      {"seed", "S", "the seed the excerpts are drawn with (default 1)"},
-     {"fast", "", "every 4th category query of each category and 1 excerpt per take (the CI run)"},
+     {"rerig", "LIST", "cross-rig variants: names, bone_lengths, twist, a_pose, bones_along_y, all (default all), or none"},
+     {"fast", "", "every 4th category query of each category, 1 excerpt per take, every 4th CMU31 take re-rigged (the CI run)"},
      {"json", "", "print the results as JSON"}}});
 
 const std::vector<std::string> kMethods = {"ours", "ours-paper", "dtw", "window-nn"};
@@ -146,6 +151,25 @@ std::vector<MotionInfo> IndexedTakes(const EmbeddedIndex& index) {
   return takes;
 }
 
+absl::StatusOr<std::vector<RerigVariant>> ParseRerigVariants(const std::optional<std::string>& text) {
+  const std::vector<RerigVariant> all = RerigEvalVariants();
+  if (!text) return all;
+  if (*text == "none") return std::vector<RerigVariant>();
+  std::vector<RerigVariant> out;
+  for (absl::string_view name : absl::StrSplit(*text, ',', absl::SkipEmpty())) {
+    auto it = std::find_if(all.begin(), all.end(), [&](const RerigVariant& v) { return v.name == name; });
+    if (it == all.end()) {
+      std::vector<std::string> names;
+      for (const RerigVariant& v : all) names.push_back(v.name);
+      return absl::InvalidArgumentError(
+          absl::StrCat("--rerig: unknown variant '", name, "' (", absl::StrJoin(names, ", "), ", or none)"));
+    }
+    if (std::none_of(out.begin(), out.end(), [&](const RerigVariant& v) { return v.name == name; })) out.push_back(*it);
+  }
+  if (out.empty()) return absl::InvalidArgumentError("--rerig names no variant (say none to skip the section)");
+  return out;
+}
+
 absl::StatusOr<std::vector<std::string>> ParseMethods(const std::optional<std::string>& text) {
   if (!text) return kMethods;
   std::vector<std::string> out;
@@ -167,6 +191,7 @@ struct EvalFlags {
   std::vector<std::string> methods;
   int excerpts_per_take = 2;
   uint64_t seed = 1;
+  std::vector<RerigVariant> rerig;  // the cross-rig variants to run
   bool fast = false;
   bool json = false;
   MatchOverrides match_overrides;  // ours', over the index's defaults
@@ -186,6 +211,9 @@ absl::StatusOr<EvalFlags> ParseFlags(const flags::Args& args) {
   absl::StatusOr<std::vector<std::string>> methods = ParseMethods(args.Get("methods"));
   if (!methods.ok()) return methods.status();
   f.methods = *std::move(methods);
+  absl::StatusOr<std::vector<RerigVariant>> rerig = ParseRerigVariants(args.Get("rerig"));
+  if (!rerig.ok()) return rerig.status();
+  f.rerig = *std::move(rerig);
   f.fast = args.Has("fast");
   f.json = args.Has("json");
   if (f.fast) f.excerpts_per_take = 1;
@@ -221,6 +249,9 @@ struct Run {
   std::vector<MethodRun> methods;
   std::vector<CategoryReport> categories;                                  // per method
   std::vector<std::array<ExcerptFigures, kNumExcerptWays>> excerpt_figures;  // per method, by way
+  std::vector<int> rerig_takes;              // the CMU31 takes re-rigged
+  std::vector<RerigVariantRun> rerig;        // per variant
+  double rerig_seconds = 0;
   double total_seconds = 0;
 };
 
@@ -313,6 +344,21 @@ void PrintExcerpts(const Run& run) {
   }
 }
 
+void PrintRerig(const Run& run) {
+  if (run.rerig.empty()) return;
+  absl::PrintF(
+      "\ncross-rig (docs/rerig.md): %d CMU31 takes%s, each re-rigged and sent as a whole-take file query (ours, "
+      "its match settings) to the index of the originals; rank-1: the original ranked first (%.1f s)\n",
+      run.rerig_takes.size(), run.flags.fast ? " (every 4th)" : "", run.rerig_seconds);
+  absl::PrintF("%-14s %7s %7s %7s  %s\n", "variant", "queries", "rank-1", "top-10", "the new rig");
+  for (const RerigVariantRun& v : run.rerig) {
+    int top10 = 0;
+    for (const RerigOutcome& o : v.outcomes) top10 += o.rank > 0;
+    absl::PrintF("%-14s %7d %7s %7s  %s\n", v.name, v.queries(), Figure(v.rank1()),
+                 Figure(v.queries() > 0 ? static_cast<double>(top10) / v.queries() : NAN), v.description);
+  }
+}
+
 void PrintLatency(const Run& run) {
   absl::PrintF(
       "\nlatency per query (ms): wall time of the method's search call, %d queries at a time, after the "
@@ -395,6 +441,21 @@ nlohmann::json MethodJson(const Run& run, size_t i) {
           {"excerpts", excerpts}};
 }
 
+nlohmann::json RerigJson(const Run& run) {
+  nlohmann::json variants = nlohmann::json::object();
+  for (const RerigVariantRun& v : run.rerig) {
+    nlohmann::json misses = nlohmann::json::array();
+    for (const RerigOutcome& o : v.outcomes) {
+      if (o.rank != 1) misses.push_back({{"motion_id", run.set.takes[o.take].id}, {"rank", o.rank}, {"first", o.first}});
+    }
+    variants[v.name] = {{"description", v.description},
+                        {"queries", v.queries()},
+                        {"rank1", Number(v.rank1())},
+                        {"misses", misses}};
+  }
+  return {{"takes", run.rerig_takes.size()}, {"seconds", run.rerig_seconds}, {"variants", variants}};
+}
+
 nlohmann::json ReportJson(const Run& run) {
   nlohmann::json methods = nlohmann::json::object();
   for (size_t i = 0; i < run.methods.size(); ++i) methods[run.methods[i].name] = MethodJson(run, i);
@@ -424,6 +485,7 @@ nlohmann::json ReportJson(const Run& run) {
           {"file_encode_ms",
            {{"median", Number(Percentile(run.file_encode_ms, 50))}, {"p99", Number(Percentile(run.file_encode_ms, 99))}}},
           {"total_seconds", run.total_seconds},
+          {"rerig", RerigJson(run)},
           {"methods", methods}};
 }
 
@@ -556,6 +618,19 @@ int RunEval(const std::vector<std::string>& argv) {
     run.excerpt_figures.push_back(figures);
     run.methods.push_back(*std::move(result));
   }
+  if (!run.flags.rerig.empty()) {
+    const Clock::time_point start = Clock::now();
+    const std::vector<int> cmu31 = Cmu31Takes(run.set);
+    for (size_t i = 0; i < cmu31.size(); i += run.flags.fast ? kFastQueryStride : 1) run.rerig_takes.push_back(cmu31[i]);
+    ProgressBar bar(true);
+    absl::StatusOr<std::vector<RerigVariantRun>> rerig =
+        RunRerigEval(run.set, run.rerig_takes, **index, build.rig_maps, run.flags.rerig, run.flags.match,
+                     run.flags.threads, [&bar](int64_t done, int64_t total) { bar.Update("cross-rig", done, total); });
+    bar.Finish();
+    if (!rerig.ok()) return Fail(rerig.status().message());
+    run.rerig = *std::move(rerig);
+    run.rerig_seconds = Since(start);
+  }
   run.total_seconds = Since(run_start);
   if (run.flags.json) {
     std::cout << ReportJson(run).dump(2) << "\n";
@@ -564,6 +639,7 @@ int RunEval(const std::vector<std::string>& argv) {
     PrintHeadline(run);
     PrintCategories(run);
     PrintExcerpts(run);
+    PrintRerig(run);
     PrintLatency(run);
   }
   return 0;

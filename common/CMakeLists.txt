@@ -89,6 +89,7 @@ add_library(motionsearch_eval STATIC
   eval/methods.cc
   eval/experiment.cc
   eval/tuning.cc
+  eval/rerig_eval.cc
   body/rerig.cc
 )
 target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_import)

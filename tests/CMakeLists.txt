@@ -35,3 +35,7 @@ add_test(NAME check_layers
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/check-layers.py ${PROJECT_SOURCE_DIR})
 add_test(NAME check_layers_self_test
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/check-layers.py --self-test)
+
+# Cross-rig retrieval: re-rigged CMU31 takes find their originals at rank 1 (docs/rerig.md; skips without the data).
+ms_add_test(cross_rig_test cross_rig_test.cc)
+
