@@ -15,6 +15,7 @@ int RunEval(const std::vector<std::string>& argv);
 int RunStatus(const std::vector<std::string>& argv);
 int RunHealth(const std::vector<std::string>& argv);
 int RunTune(const std::vector<std::string>& argv);
+int RunExport(const std::vector<std::string>& argv);
 
 }  // namespace motionsearch::cli
 

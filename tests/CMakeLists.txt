@@ -39,3 +39,9 @@ add_test(NAME check_layers_self_test
 # Cross-rig retrieval: re-rigged CMU31 takes find their originals at rank 1 (docs/rerig.md; skips without the data).
 ms_add_test(cross_rig_test cross_rig_test.cc)
 
+# `motionsearch export` end to end on real takes (docs/export.md; skips without the data).
+ms_add_test(export_test export_test.cc)
+if(TARGET export_test)
+  target_compile_definitions(export_test PRIVATE MS_MOTIONSEARCH_BINARY="$<TARGET_FILE:motionsearch>")
+  add_dependencies(export_test motionsearch)
+endif()
