@@ -29,6 +29,7 @@ add_library(motionsearch_core STATIC
   body/hierarchy.cc
   body/rig_map.cc
   body/features.cc
+  body/mirror.cc
 )
 target_include_directories(motionsearch_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_core PUBLIC
@@ -103,7 +104,8 @@ target_link_libraries(motionsearch_flags PUBLIC absl::status absl::statusor absl
 ms_add_test(motion_test motion/motion_test.cc motion/resample_test.cc motion/rotation_test.cc)
 ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
   import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc import/import_cost_test.cc)
-ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/features_test.cc)
+ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/features_test.cc
+  body/mirror_test.cc)
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(storage_test storage/record_file_test.cc)
