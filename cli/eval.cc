@@ -28,6 +28,7 @@
 #include "common/eval/excerpts.h"
 #include "common/eval/experiment.h"
 #include "common/eval/methods.h"
+#include "common/eval/mirror_eval.h"
 #include "common/eval/metrics.h"
 #include "common/index/index_builder.h"
 #include "common/search/searcher.h"
@@ -65,6 +66,8 @@ const flags::VerbSpec kSpec = WithMatchFlags({
      {"excerpts-per-take", "K", "excerpts drawn from each long take (default 2; 1 with --fast; 0: none)"},
      {"seed", "S", "the seed the excerpts are drawn with (default 1)"},
      {"fast", "", "every 4th category query of each category and 1 excerpt per take (the CI run)"},
+     {"no-mirror-section", "", "skip the mirror section (mirrored category queries, mirror search off and on;\n"
+                               "docs/mirror.md), which runs with the ours method"},
      {"json", "", "print the results as JSON"}}});
 
 const std::vector<std::string> kMethods = {"ours", "ours-paper", "dtw", "window-nn"};
@@ -221,6 +224,7 @@ struct Run {
   std::vector<MethodRun> methods;
   std::vector<CategoryReport> categories;                                  // per method
   std::vector<std::array<ExcerptFigures, kNumExcerptWays>> excerpt_figures;  // per method, by way
+  std::optional<MirrorEvalResult> mirror;  // the mirror section, when it ran
   double total_seconds = 0;
 };
 
@@ -337,6 +341,29 @@ void PrintLatency(const Run& run) {
                run.excerpt_prepare_seconds);
 }
 
+void PrintMirror(const Run& run) {
+  if (!run.mirror) return;
+  const MirrorEvalResult& m = *run.mirror;
+  absl::PrintF(
+      "\nmirror (docs/mirror.md): %d category queries read from their files, as recorded and mirrored "
+      "(MirrorMotion); TP@N of ours, mirror search off and on (%.1f s)\n",
+      m.queries, m.seconds);
+  absl::PrintF("%-12s %12s %12s %14s %14s\n", "category", "plain, off", "plain, on", "mirrored, off", "mirrored, on");
+  auto row = [](const std::string& name, const MirrorFigures& f) {
+    absl::PrintF("%-12s %12s %12s %14s %14s\n", name, Figure(f.plain_off), Figure(f.plain_on), Figure(f.mirrored_off),
+                 Figure(f.mirrored_on));
+  };
+  row("mean", m.mean);
+  for (const auto& [category, f] : m.per_category) row(category, f);
+  absl::PrintF(
+      "mirrored %s (%s): top-10 precision of %s %s with mirror search on (%d of 10 by the mirror), %s off; "
+      "the take as recorded %s\n",
+      m.probe, m.probe_category.empty() ? "not in the index" : m.probe_category, m.probe_category, Figure(m.probe_on),
+      m.probe_mirrored_hits, Figure(m.probe_off), Figure(m.probe_plain));
+  absl::PrintF("search time of a recorded query (the whole ranking), median: %s ms off, %s ms on\n",
+               Ms(m.median_ms_off), Ms(m.median_ms_on));
+}
+
 // JSON numbers cannot be NaN: an undefined figure is null.
 nlohmann::json Number(double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); }
 
@@ -395,9 +422,13 @@ nlohmann::json MethodJson(const Run& run, size_t i) {
           {"excerpts", excerpts}};
 }
 
+nlohmann::json MirrorJson(const Run& run);
+
 nlohmann::json ReportJson(const Run& run) {
   nlohmann::json methods = nlohmann::json::object();
   for (size_t i = 0; i < run.methods.size(); ++i) methods[run.methods[i].name] = MethodJson(run, i);
+  // The mirror section is ours' (docs/mirror.md).
+  if (run.mirror && methods.contains("ours")) methods["ours"]["mirror"] = MirrorJson(run);
   nlohmann::json excerpts = nlohmann::json::array();
   for (const Excerpt& e : run.excerpts) {
     excerpts.push_back({{"motion_id", run.set.takes[e.take].id}, {"frames", {e.frames.begin, e.frames.end}}});
@@ -425,6 +456,27 @@ nlohmann::json ReportJson(const Run& run) {
            {{"median", Number(Percentile(run.file_encode_ms, 50))}, {"p99", Number(Percentile(run.file_encode_ms, 99))}}},
           {"total_seconds", run.total_seconds},
           {"methods", methods}};
+}
+
+nlohmann::json MirrorJson(const Run& run) {
+  if (!run.mirror) return nullptr;
+  const MirrorEvalResult& m = *run.mirror;
+  auto figures = [](const MirrorFigures& f) {
+    return nlohmann::json{{"plain_off", Number(f.plain_off)},
+                          {"plain_on", Number(f.plain_on)},
+                          {"mirrored_off", Number(f.mirrored_off)},
+                          {"mirrored_on", Number(f.mirrored_on)}};
+  };
+  nlohmann::json per = nlohmann::json::object();
+  for (const auto& [category, f] : m.per_category) per[category] = figures(f);
+  return {{"queries", m.queries},
+          {"mean", figures(m.mean)},
+          {"per_category", per},
+          {"probe", {{"id", m.probe}, {"category", m.probe_category}, {"top10_on", Number(m.probe_on)},
+                     {"top10_off", Number(m.probe_off)}, {"top10_recorded", Number(m.probe_plain)},
+                     {"mirrored_hits", m.probe_mirrored_hits}}},
+          {"median_ms", {{"off", Number(m.median_ms_off)}, {"on", Number(m.median_ms_on)}}},
+          {"seconds", m.seconds}};
 }
 
 // Loads the index given, or builds one in `scratch`.
@@ -556,6 +608,13 @@ int RunEval(const std::vector<std::string>& argv) {
     run.excerpt_figures.push_back(figures);
     run.methods.push_back(*std::move(result));
   }
+  if (Wants(run.flags, "ours") && !args->Has("no-mirror-section")) {
+    absl::FPrintF(stderr, "motionsearch eval: mirror section, %d queries\n", run.queries.size());
+    absl::StatusOr<MirrorEvalResult> mirror = RunMirrorEval(**index, run.set, run.queries, build.rig_maps,
+                                                            run.flags.match, run.flags.top, run.flags.threads);
+    if (!mirror.ok()) return Fail(mirror.status().message());
+    run.mirror = *std::move(mirror);
+  }
   run.total_seconds = Since(run_start);
   if (run.flags.json) {
     std::cout << ReportJson(run).dump(2) << "\n";
@@ -565,6 +624,7 @@ int RunEval(const std::vector<std::string>& argv) {
     PrintCategories(run);
     PrintExcerpts(run);
     PrintLatency(run);
+    PrintMirror(run);
   }
   return 0;
 }

@@ -50,6 +50,9 @@ const flags::VerbSpec kSpec = WithMatchFlags({
                           "overlapping them are left out; the take's other parts can be found)"},
      {"no-refine", "", "rank by the pattern stage alone, without frame-level refinement (docs/refinement.md)"},
      {"rig-map", "MAP", "a rig map file for a query on another rig; repeatable"},
+     {"mirror", "", "also match the query's left/right mirror image (docs/mirror.md); each hit says\n"
+                    "whether the mirror matched. A --motion query is mirrored from its source file"},
+     {"no-mirror", "", "match the query as given only (the default is the index's, docs/mirror.md)"},
      {"json", "", "print the results as JSON"}}});
 
 constexpr flags::Failure Fail{"motionsearch query"};
@@ -109,6 +112,11 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const flags::Args& args) {
   plan.include_self = args.Has("include-self");
   plan.options.refine = !args.Has("no-refine");
   plan.rig_map_paths = args.GetAll("rig-map");
+  if (args.Has("mirror") && args.Has("no-mirror")) {
+    return absl::InvalidArgumentError("give at most one of --mirror and --no-mirror");
+  }
+  if (args.Has("mirror")) plan.mirror = true;
+  if (args.Has("no-mirror")) plan.mirror = false;
   return plan;
 }
 
@@ -124,7 +132,8 @@ nlohmann::json HitJson(int rank, const SearchHit& h) {
                       {"frames", {h.frames.begin, h.frames.end}},
                       {"query_frames", {h.query_frames.begin, h.query_frames.end}},
                       {"shard", h.shard},
-          {"node_scores", nodes}};
+                      {"mirrored", h.mirrored},
+                      {"node_scores", nodes}};
   if (h.frame_similarity) j["frame_similarity"] = *h.frame_similarity;
   return j;
 }
@@ -134,7 +143,8 @@ nlohmann::json MatchJson(const MatchParams& m) {
           {"max_tolerance", m.max_tolerance},
           {"min_con_num", m.min_con_num},
           {"alpha", m.alpha},
-          {"salience", m.salience}};
+          {"salience", m.salience},
+          {"mirror", m.mirror}};
 }
 
 nlohmann::json ResultsJson(const std::vector<SearchHit>& hits, int searched, const MatchParams& match) {
@@ -146,16 +156,17 @@ nlohmann::json ResultsJson(const std::vector<SearchHit>& hits, int searched, con
 std::string RangeText(const FrameRange& r) { return absl::StrFormat("%d:%d", r.begin, r.end); }
 
 void PrintHits(const std::vector<SearchHit>& hits, int searched, const MatchParams& match) {
-  absl::PrintF("%d results of %d takes (match %s, max-tolerance %g, min-con-num %d, alpha %g, salience %s)\n",
-               hits.size(), searched, MatchModeName(match.mode), match.max_tolerance, match.min_con_num, match.alpha,
-               match.salience ? "on" : "off");
-  absl::PrintF("%4s  %-22s %7s %13s %13s %6s %6s %5s  %s\n", "rank", "motion", "score", "frames", "query frames",
-               "upper", "lower", "shard", "source");
+  absl::PrintF(
+      "%d results of %d takes (match %s, max-tolerance %g, min-con-num %d, alpha %g, salience %s, mirror %s)\n",
+      hits.size(), searched, MatchModeName(match.mode), match.max_tolerance, match.min_con_num, match.alpha,
+      match.salience ? "on" : "off", match.mirror ? "on" : "off");
+  absl::PrintF("%4s  %-22s %7s %13s %13s %6s %6s %5s %6s  %s\n", "rank", "motion", "score", "frames", "query frames",
+               "upper", "lower", "shard", "mirror", "source");
   for (size_t i = 0; i < hits.size(); ++i) {
     const SearchHit& h = hits[i];
-    absl::PrintF("%4d  %-22s %7.4f %13s %13s %6.3f %6.3f %5d  %s\n", i + 1, h.motion_id, h.score, RangeText(h.frames),
-                 RangeText(h.query_frames), h.node_scores[NodeIndex(BodyNode::kUpperBody)],
-                 h.node_scores[NodeIndex(BodyNode::kLowerBody)], h.shard, h.source_path);
+    absl::PrintF("%4d  %-22s %7.4f %13s %13s %6.3f %6.3f %5d %6s  %s\n", i + 1, h.motion_id, h.score,
+                 RangeText(h.frames), RangeText(h.query_frames), h.node_scores[NodeIndex(BodyNode::kUpperBody)],
+                 h.node_scores[NodeIndex(BodyNode::kLowerBody)], h.shard, h.mirrored ? "yes" : "no", h.source_path);
   }
 }
 
@@ -166,17 +177,42 @@ struct QueryContext {
   std::vector<RigMap> rig_maps;
 };
 
-absl::StatusOr<EncodedQuery> FromSource(const QueryContext& ctx, const QuerySource& source) {
+// The query of `source`, or with `mirror` its mirror image. The index keeps
+// no motion, only its encoding, so a stored take is mirrored from the file
+// it was indexed from (its source path).
+absl::StatusOr<EncodedQuery> FromSource(const QueryContext& ctx, const QuerySource& source, bool mirror = false) {
+  std::string path = source.name;
   if (source.stored) {
     const EncodedMotion* m = ctx.index->FindMotion(source.name);
     if (m == nullptr) return absl::NotFoundError(absl::StrCat("no motion '", source.name, "' in the index"));
-    return QueryFromEncoded(*m, source.range);
+    if (!mirror) return QueryFromEncoded(*m, source.range);
+    path = m->info.source_path;
   }
-  absl::StatusOr<Motion> motion = LoadMotion(source.name);
-  if (!motion.ok()) return motion.status();
+  absl::StatusOr<Motion> motion = LoadMotion(path);
+  if (!motion.ok()) {
+    if (!source.stored) return motion.status();
+    return absl::FailedPreconditionError(absl::StrCat("mirroring stored take '", source.name,
+                                                      "' needs the file it was indexed from: ",
+                                                      motion.status().message()));
+  }
   absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, ctx.rig_maps);
-  if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(source.name, ": ", rig.status().message()));
-  return QueryFromMotion(*motion, *rig, ctx.index->library(), source.range);
+  if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(path, ": ", rig.status().message()));
+  return mirror ? MirroredQueryFromMotion(*motion, *rig, ctx.index->library(), source.range)
+                : QueryFromMotion(*motion, *rig, ctx.index->library(), source.range);
+}
+
+// The mirror image of the plan's query (single or hybrid).
+absl::StatusOr<EncodedQuery> MirroredQuery(const QueryContext& ctx, const QueryPlan& plan) {
+  if (plan.single) return FromSource(ctx, *plan.single, /*mirror=*/true);
+  std::vector<QueryPart> parts;
+  std::vector<EncodedQuery> mirrored;
+  for (const auto& [node, source] : plan.parts) {
+    absl::StatusOr<EncodedQuery> q = FromSource(ctx, source, /*mirror=*/true);
+    if (!q.ok()) return q.status();
+    parts.push_back({node, {}});
+    mirrored.push_back(*std::move(q));
+  }
+  return HybridQuery(MirrorParts(parts, std::move(mirrored)), FeatureLayoutOf(ctx.index->library()));
 }
 
 int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
@@ -186,6 +222,7 @@ int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());
   QueryContext ctx{index->get(), *std::move(rig_maps)};
   plan.options.match = plan.match.Over((*index)->match_defaults());
+  if (plan.mirror) plan.options.match.mirror = *plan.mirror;
   absl::StatusOr<EncodedQuery> query;
   if (plan.single) {
     query = FromSource(ctx, *plan.single);
@@ -202,6 +239,18 @@ int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
     query = HybridQuery(parts, FeatureLayoutOf((*index)->library()));
   }
   if (!query.ok()) return Fail(query.status().message());
+  if (plan.options.match.mirror) {
+    absl::StatusOr<EncodedQuery> mirrored = MirroredQuery(ctx, plan);
+    if (mirrored.ok()) {
+      plan.options.mirrored_query = std::make_shared<const EncodedQuery>(*std::move(mirrored));
+    } else if (plan.mirror) {
+      return Fail(mirrored.status().message());
+    } else {
+      // Only the index's default asked for it: answer unmirrored, and say so (as the coordinator does).
+      absl::FPrintF(stderr, "motionsearch query: mirror search off for this query: %s\n", mirrored.status().message());
+      plan.options.match.mirror = false;
+    }
+  }
 
   const std::vector<SearchHit> hits = (*index)->Search(*query, plan.options);
   if (json) {

@@ -34,6 +34,7 @@ struct QueryPlan {
   MatchOverrides match;                                   // over the index's defaults
   bool include_self = false;
   std::vector<std::string> rig_map_paths;
+  std::optional<bool> mirror;  // --mirror / --no-mirror; unset: the index's default
 };
 
 }  // namespace motionsearch::cli

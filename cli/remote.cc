@@ -99,6 +99,7 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   if (plan.match.salience) match->set_salience(*plan.match.salience);
   request.set_include_self(plan.include_self);
   request.set_no_refine(!plan.options.refine);
+  if (plan.mirror) request.set_mirror(*plan.mirror);
   request.set_strict(strict);
   return request;
 }

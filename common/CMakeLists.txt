@@ -89,6 +89,7 @@ add_library(motionsearch_eval STATIC
   eval/methods.cc
   eval/experiment.cc
   eval/tuning.cc
+  eval/mirror_eval.cc
 )
 target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_import)
 
@@ -112,7 +113,7 @@ ms_add_test(storage_test storage/record_file_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc
-  search/refine_test.cc)
+  search/refine_test.cc search/mirror_search_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
 ms_add_test(query_check_test search/query_check_test.cc)
 ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test.cc eval/experiment_test.cc

@@ -12,6 +12,7 @@
 #include "absl/strings/str_join.h"
 #include "common/import/asf_amc_reader.h"
 #include "common/import/bvh_reader.h"
+#include "common/import/import.h"
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
 #include "common/search/searcher.h"
@@ -390,7 +391,8 @@ absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::Sear
   // Cost before work: refused from what the request declares, then reserved
   // against the server's in-flight budget until the answer is built.
   absl::StatusOr<RequestCost> cost = EstimateRequestCost(request, library_->params().canonical_fps,
-                                                         scope.pool->num_shards(), options_.request_limits);
+                                                         scope.pool->num_shards(), options_.request_limits,
+                                                         options->match.mirror);
   if (!cost.ok()) {
     if (cost.status().code() == absl::StatusCode::kResourceExhausted) observer_->OnRefused("cost");
     return cost.status();
@@ -406,6 +408,9 @@ absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::Sear
   absl::StatusOr<EncodedQuery> query = EncodeQuery(scope, request, *rig_maps, &*options);
   if (!query.ok()) return query.status();
   if (absl::Status st = CheckEncodedQuery(*query, *library_); !st.ok()) return st;
+  if (options->mirrored_query != nullptr) {
+    if (absl::Status st = CheckEncodedQuery(*options->mirrored_query, *library_); !st.ok()) return st;
+  }
 
   // Encoded once, sent to every shard.
   auto shard_request = std::make_shared<v1::ShardSearchRequest>();
@@ -443,15 +448,29 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeQuery(const CallScope& sc
   if (request.has_query() == (request.parts_size() > 0)) {
     return absl::InvalidArgumentError("give exactly one of query (one source) and parts (a hybrid query)");
   }
+  const bool mirror = options->match.mirror;
+  // The mirror, once every source has one; else why not (docs/mirror.md).
+  auto use_mirror = [&](absl::StatusOr<EncodedQuery> mirrored) -> absl::Status {
+    if (!mirror) return absl::OkStatus();
+    if (mirrored.ok()) {
+      options->mirrored_query = std::make_shared<const EncodedQuery>(*std::move(mirrored));
+      return absl::OkStatus();
+    }
+    if (request.has_mirror()) return mirrored.status();
+    options->match.mirror = false;  // the index's default, which this query cannot follow
+    return absl::OkStatus();
+  };
   if (request.has_query()) {
     const v1::MotionSource& source = request.query();
-    absl::StatusOr<EncodedQuery> query = EncodeSource(scope, source, "query", rig_maps);
+    absl::StatusOr<SourceQueries> queries = EncodeSource(scope, source, "query", rig_maps, mirror);
+    if (!queries.ok()) return queries.status();
     // As `motionsearch query --motion ID` does: the query's own frames would rank first.
-    if (query.ok() && source.has_motion_id() && !request.include_self()) {
+    if (source.has_motion_id() && !request.include_self()) {
       absl::StatusOr<std::optional<FrameRange>> frames = wire::FramesFromWire(source);  // checked by EncodeSource
       options->exclude_regions.push_back(OwnRegion(source.motion_id(), *frames));
     }
-    return query;
+    if (absl::Status st = use_mirror(std::move(queries->mirrored)); !st.ok()) return st;
+    return std::move(queries->query);
   }
   // Every node first (cheap), so that overlapping parts are refused before any is encoded.
   std::vector<BodyNode> nodes;
@@ -465,18 +484,32 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeQuery(const CallScope& sc
   }
   if (absl::Status st = CheckHybridNodes(nodes); !st.ok()) return st;
   std::vector<QueryPart> parts;
+  std::vector<EncodedQuery> mirrored;
+  absl::Status no_mirror;
   for (int i = 0; i < request.parts_size(); ++i) {
-    absl::StatusOr<EncodedQuery> q =
-        EncodeSource(scope, request.parts(i).source(), absl::StrCat("parts[", i, "].source"), rig_maps);
+    absl::StatusOr<SourceQueries> q =
+        EncodeSource(scope, request.parts(i).source(), absl::StrCat("parts[", i, "].source"), rig_maps, mirror);
     if (!q.ok()) return q.status();
-    parts.push_back({nodes[i], *std::move(q)});
+    parts.push_back({nodes[i], std::move(q->query)});
+    if (q->mirrored.ok()) {
+      mirrored.push_back(*std::move(q->mirrored));
+    } else if (no_mirror.ok()) {
+      no_mirror = q->mirrored.status();
+    }
   }
-  return HybridQuery(parts, FeatureLayoutOf(*library_));
+  const FeatureLayout layout = FeatureLayoutOf(*library_);
+  if (mirror) {
+    absl::StatusOr<EncodedQuery> hybrid_mirror =
+        no_mirror.ok() ? absl::StatusOr<EncodedQuery>(HybridQuery(MirrorParts(parts, std::move(mirrored)), layout))
+                       : absl::StatusOr<EncodedQuery>(no_mirror);
+    if (absl::Status st = use_mirror(std::move(hybrid_mirror)); !st.ok()) return st;
+  }
+  return HybridQuery(parts, layout);
 }
 
-absl::StatusOr<EncodedQuery> CoordinatorService::EncodeSource(const CallScope& scope, const v1::MotionSource& source,
-                                                              const std::string& field,
-                                                              const std::vector<RigMap>& rig_maps) {
+absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeSource(
+    const CallScope& scope, const v1::MotionSource& source, const std::string& field,
+    const std::vector<RigMap>& rig_maps, bool mirror) {
   absl::StatusOr<std::optional<FrameRange>> frames = wire::FramesFromWire(source);
   if (!frames.ok()) return WithField(field + ".frames", frames.status());
   switch (source.source_case()) {
@@ -488,20 +521,44 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeSource(const CallScope& s
       if (!motion.ok()) return absl::InternalError(absl::StrCat("a shard sent a malformed motion: ", motion.status().message()));
       absl::StatusOr<EncodedQuery> q = QueryFromEncoded(*motion, *frames);
       if (!q.ok()) return AsBadRequest(q.status());
-      return q;
+      SourceQueries out{*std::move(q)};
+      if (mirror) out.mirrored = MirrorStored(motion->info, *frames, rig_maps, scope.stop);
+      return out;
     }
     case v1::MotionSource::kFile:
-      return EncodeFile(source.file(), *frames, rig_maps, scope.stop);
+      return EncodeFile(source.file(), *frames, rig_maps, scope.stop, mirror);
     case v1::MotionSource::SOURCE_NOT_SET:
       break;
   }
   return absl::InvalidArgumentError(field + ": give a motion_id or a file");
 }
 
-absl::StatusOr<EncodedQuery> CoordinatorService::EncodeFile(const v1::MotionFile& file,
-                                                            const std::optional<FrameRange>& frames,
-                                                            const std::vector<RigMap>& rig_maps,
-                                                            const StopToken& stop) {
+absl::StatusOr<EncodedQuery> CoordinatorService::MirrorStored(const MotionInfo& info,
+                                                              const std::optional<FrameRange>& frames,
+                                                              const std::vector<RigMap>& rig_maps,
+                                                              const StopToken& stop) {
+  // The index keeps no motion, only its encoding: the mirror is made from
+  // the file the take was indexed from, when this server can read it.
+  const std::string id = QuoteForError(info.id);
+  ImportLimits limits;
+  limits.stop = &stop;
+  absl::StatusOr<Motion> motion = LoadMotion(info.source_path, limits);
+  if (!motion.ok()) {
+    return absl::FailedPreconditionError(absl::StrCat("mirroring stored take '", id,
+                                                      "' needs the file it was indexed from, which this server "
+                                                      "cannot read: ", motion.status().message()));
+  }
+  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
+  if (!rig.ok()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("mirroring stored take '", id, "': its file's rig: ", rig.status().message()));
+  }
+  return MirroredQueryFromMotion(*motion, *rig, *library_, frames, &stop);
+}
+
+absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeFile(
+    const v1::MotionFile& file, const std::optional<FrameRange>& frames, const std::vector<RigMap>& rig_maps,
+    const StopToken& stop, bool mirror) {
   if (file.name().empty()) return absl::InvalidArgumentError("file.name is required: its extension (.bvh, .amc) gives the format");
   // The name as errors quote it: client input, so cut short and escaped.
   const std::string name = QuoteForError(file.name());
@@ -525,7 +582,13 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeFile(const v1::MotionFile
   if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(name, ": ", rig.status().message()));
   absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, *library_, frames, &stop);
   if (!q.ok()) return AsBadRequest(q.status());
-  return q;
+  SourceQueries out{*std::move(q)};
+  if (mirror) {
+    absl::StatusOr<EncodedQuery> m = MirroredQueryFromMotion(*motion, *rig, *library_, frames, &stop);
+    if (!m.ok()) return AsBadRequest(m.status());
+    out.mirrored = *std::move(m);
+  }
+  return out;
 }
 
 namespace {

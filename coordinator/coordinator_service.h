@@ -159,13 +159,26 @@ class CoordinatorService final : public MotionSearchRawBase {
 
   // The query's lists: a source, or the hybrid of the parts. Adds the
   // query's own frames in its own take to `options`' excluded regions unless
-  // the request includes them.
+  // the request includes them. With options->match.mirror, also the query's
+  // mirror image, into options->mirrored_query (docs/mirror.md); a stored
+  // take whose file this server cannot read is then FAILED_PRECONDITION if
+  // the request asked for the mirror, else searched unmirrored (match.mirror
+  // turned off, as the response reports).
   absl::StatusOr<EncodedQuery> EncodeQuery(const CallScope& scope, const v1::SearchRequest& request,
                                            const std::vector<RigMap>& rig_maps, SearchOptions* options);
-  absl::StatusOr<EncodedQuery> EncodeSource(const CallScope& scope, const v1::MotionSource& source,
-                                            const std::string& field, const std::vector<RigMap>& rig_maps);
-  absl::StatusOr<EncodedQuery> EncodeFile(const v1::MotionFile& file, const std::optional<FrameRange>& frames,
-                                          const std::vector<RigMap>& rig_maps, const StopToken& stop);
+  // A source's query and, when asked, its mirror (or why there is none).
+  struct SourceQueries {
+    EncodedQuery query;
+    absl::StatusOr<EncodedQuery> mirrored = absl::UnimplementedError("no mirror asked");
+  };
+  absl::StatusOr<SourceQueries> EncodeSource(const CallScope& scope, const v1::MotionSource& source,
+                                             const std::string& field, const std::vector<RigMap>& rig_maps,
+                                             bool mirror);
+  absl::StatusOr<SourceQueries> EncodeFile(const v1::MotionFile& file, const std::optional<FrameRange>& frames,
+                                           const std::vector<RigMap>& rig_maps, const StopToken& stop, bool mirror);
+  // A stored take's mirror, from the file it was indexed from.
+  absl::StatusOr<EncodedQuery> MirrorStored(const MotionInfo& info, const std::optional<FrameRange>& frames,
+                                            const std::vector<RigMap>& rig_maps, const StopToken& stop);
   // A stored take: prefetched (scope.prefetched), else from the shard that
   // owns it (its replicas in turn), waiting.
   absl::StatusOr<v1::Motion> FetchMotion(const CallScope& scope, const std::string& id);

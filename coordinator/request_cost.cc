@@ -113,12 +113,15 @@ std::string HumanBytes(int64_t bytes) {
 }
 
 absl::StatusOr<RequestCost> EstimateRequestCost(const v1::SearchRequest& request, double canonical_fps,
-                                                int num_shards, const RequestLimits& limits) {
+                                                int num_shards, const RequestLimits& limits, bool mirror) {
   RequestCost cost;
   auto add = [&](const v1::MotionSource& source, const std::string& field) -> absl::Status {
     absl::StatusOr<SourceCost> c = SourceCostOf(source, field, canonical_fps, limits);
     if (!c.ok()) return c.status();
     cost.bytes += c->bytes;
+    // The mirror is a second encoding of the same frames; a stored take's
+    // comes from its file, read on top of the fetched lists.
+    if (mirror) cost.bytes += source.has_file() ? c->canonical_frames * kEncodeBytesPerCanonicalFrame : kStoredSourceBytes;
     cost.longest_query_frames = std::max(cost.longest_query_frames, c->canonical_frames);
     return absl::OkStatus();
   };

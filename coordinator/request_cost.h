@@ -46,9 +46,11 @@ struct RequestCost {
 // 1,600,000 frames x 31 joints would need ~5.1 GB; this server allows 256 MB
 // per request (--max-request-mb)"); INVALID_ARGUMENT for a file whose
 // declarations are wrong (the reader's own errors), a file with no name or
-// no .bvh / .amc extension.
+// no .bvh / .amc extension. With `mirror` (mirror search, docs/mirror.md)
+// each source is encoded twice: a file's canonical frames count their
+// encoding again, a stored take another kStoredSourceBytes for its file.
 absl::StatusOr<RequestCost> EstimateRequestCost(const v1::SearchRequest& request, double canonical_fps,
-                                                int num_shards, const RequestLimits& limits);
+                                                int num_shards, const RequestLimits& limits, bool mirror = false);
 
 // "1.6 GB", "256 MB", "12 KB": for refusals.
 std::string HumanBytes(int64_t bytes);

@@ -115,6 +115,7 @@ void ToWire(const SearchHit& hit, v1::SearchHit* out) {
   out->mutable_query_frames()->set_begin(hit.query_frames.begin);
   out->mutable_query_frames()->set_end(hit.query_frames.end);
   if (hit.frame_similarity) out->set_frame_similarity(*hit.frame_similarity);
+  out->set_mirrored(hit.mirrored);
 }
 
 absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
@@ -137,6 +138,7 @@ absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
     }
     out.frame_similarity = hit.frame_similarity();
   }
+  out.mirrored = hit.mirrored();
   return out;
 }
 
@@ -252,6 +254,7 @@ void ToWire(const MatchParams& match, v1::MatchParams* out) {
   out->set_alpha(match.alpha);
   out->set_mode(ModeToWire(match.mode));
   out->set_salience(match.salience);
+  out->set_mirror(match.mirror);
 }
 
 absl::StatusOr<MatchParams> MatchFromWire(const v1::MatchParams& match, const MatchParams& defaults) {
@@ -290,6 +293,11 @@ void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out) {
     w->mutable_frames()->set_end(r.frames.end);
   }
   out->set_refine(options.refine);
+  if (options.mirrored_query != nullptr) {
+    ToWire(*options.mirrored_query, out->mutable_mirrored());
+  } else {
+    out->clear_mirrored();
+  }
 }
 
 absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request) {
@@ -322,6 +330,12 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
     out.exclude_regions.push_back({r.motion_id(), {f.begin(), f.end()}});
   }
   out.refine = request.refine();
+  if (request.has_mirrored()) {
+    absl::StatusOr<EncodedQuery> mirrored = QueryFromWire(request.mirrored());
+    if (!mirrored.ok()) return absl::InvalidArgumentError(absl::StrCat("mirrored: ", mirrored.status().message()));
+    out.mirrored_query = std::make_shared<const EncodedQuery>(*std::move(mirrored));
+    out.match.mirror = true;
+  }
   return out;
 }
 
@@ -348,6 +362,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& 
   out.match = *match;
   out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
   out.refine = !request.no_refine();
+  if (request.has_mirror()) out.match.mirror = request.mirror();
   return out;
 }
 

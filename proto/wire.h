@@ -69,7 +69,7 @@ void WeightsToWire(const NodeWeights& weights, google::protobuf::Map<std::string
 
 // What a shard needs besides the library id and the query: top_n, the 18
 // weights, the match parameters (mode included), the excluded ids and
-// regions, and whether to refine.
+// regions, whether to refine, and the mirrored query when there is one.
 void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out);
 // Checks top_n in [1, 100000], weights 18 long (or empty: all 1) and each in
 // [0, kMaxNodeWeight] and not all 0 (CheckSomeWeight), and the match parameters' ranges.
@@ -77,7 +77,7 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
 
 // The options of a public SearchRequest: top_n (0 = 10), the preset, then
 // the weights map, the match parameters over `defaults`, exclude_ids and
-// no_refine, as `motionsearch query` reads its flags. The query's own region
+// no_refine and mirror (over the defaults' mirror), as `motionsearch query` reads its flags. The query's own region
 // (include_self) is the caller's to add, since only it knows the query.
 absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request,
                                                        const MatchParams& defaults);

@@ -201,6 +201,38 @@ TEST(WireOptionsTest, RefineTravelsToTheShardAndNoRefineSwitchesItOff) {
   EXPECT_FALSE(SearchOptionsFromRequest(request, MatchParams{})->refine);
 }
 
+TEST(WireOptionsTest, MirrorTravelsAsTheMirroredQueryAndTheHitsFlag) {
+  SearchOptions o;
+  v1::ShardSearchRequest w;
+  ToWire(o, &w);
+  EXPECT_FALSE(w.has_mirrored());
+  EXPECT_EQ(SearchOptionsFromWire(w)->mirrored_query, nullptr);
+  EncodedQuery mirrored;
+  mirrored.lists[NodeIndex(BodyNode::kRightArm)] = {4, 2};
+  mirrored.frames[NodeIndex(BodyNode::kRightArm)] = {{0, 10}, {10, 30}};
+  o.mirrored_query = std::make_shared<const EncodedQuery>(mirrored);
+  ToWire(o, &w);
+  absl::StatusOr<SearchOptions> back = SearchOptionsFromWire(w);
+  ASSERT_TRUE(back.ok()) << back.status();
+  ASSERT_NE(back->mirrored_query, nullptr);
+  EXPECT_EQ(back->mirrored_query->lists, mirrored.lists);
+  EXPECT_EQ(back->mirrored_query->frames, mirrored.frames);
+  EXPECT_TRUE(back->match.mirror);
+  // The public request: absent keeps the default, present overrides it.
+  v1::SearchRequest request;
+  MatchParams defaults;
+  defaults.mirror = true;
+  EXPECT_TRUE(SearchOptionsFromRequest(request, defaults)->match.mirror);
+  request.set_mirror(false);
+  EXPECT_FALSE(SearchOptionsFromRequest(request, defaults)->match.mirror);
+  SearchHit hit;
+  hit.motion_id = "walk_01";
+  hit.mirrored = true;
+  v1::SearchHit wire_hit;
+  ToWire(hit, &wire_hit);
+  EXPECT_TRUE(HitFromWire(wire_hit)->mirrored);
+}
+
 TEST(WireFramesTest, OpenEndIsZeroOnTheWire) {
   v1::MotionSource s;
   FramesToWire(FrameRange{5, -1}, &s);

@@ -91,16 +91,18 @@ grpc::ServerUnaryReactor* ShardServiceImpl::GetInfo(grpc::CallbackServerContext*
 }
 int64_t EstimateShardSearchBytes(const v1::ShardSearchRequest& request, const PatternLibrary& library,
                                  int num_motions) {
-  const v1::EncodedQuery& query = request.query();
   int64_t bytes = 0;
-  for (int n = 0; n < std::min(query.lists_size(), kNumBodyNodes); ++n) {
-    const int64_t length = query.lists(n).entries_size();
-    // The table is length x patterns floats; the failure links, rewards and frames a few words per entry.
-    bytes += length * library.num_patterns(NodeAt(n)) * 4 + length * 48;
+  // The query, and its mirror when there is one: each prepared and searched.
+  for (const v1::EncodedQuery* query : {&request.query(), &request.mirrored()}) {
+    for (int n = 0; n < std::min(query->lists_size(), kNumBodyNodes); ++n) {
+      const int64_t length = query->lists(n).entries_size();
+      // The table is length x patterns floats; the failure links, rewards and frames a few words per entry.
+      bytes += length * library.num_patterns(NodeAt(n)) * 4 + length * 48;
+    }
+    // Refinement: the codes dequantized to floats, twice over (values and rows at half frames).
+    bytes += static_cast<int64_t>(query->features().codes().size()) * 8;
   }
-  // Refinement: the codes dequantized to floats, twice over (values and rows at half frames).
-  bytes += static_cast<int64_t>(query.features().codes().size()) * 8;
-  const int64_t hits = std::max<int64_t>(request.top_n(), kRefineCandidates);
+  const int64_t hits = std::max<int64_t>(request.top_n(), kRefineCandidates) * (request.has_mirrored() ? 2 : 1);
   bytes += static_cast<int64_t>(num_motions) * 16 + hits * 512;
   return bytes;
 }
@@ -128,6 +130,11 @@ grpc::Status ShardServiceImpl::DoSearch(grpc::ServerContextBase* context, const 
   if (absl::Status st = CheckEncodedQuery(*query, shard_.library()); !st.ok()) return wire::ToGrpcStatus(st);
   absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromWire(*request);
   if (!options.ok()) return wire::ToGrpcStatus(options.status());
+  if (options->mirrored_query != nullptr) {
+    if (absl::Status st = CheckEncodedQuery(*options->mirrored_query, shard_.library()); !st.ok()) {
+      return wire::ToGrpcStatus(absl::Status(st.code(), absl::StrCat("mirrored: ", st.message())));
+    }
+  }
   absl::StatusOr<rpc::AdmissionBudget::Ticket> ticket =
       admission_.Reserve(EstimateShardSearchBytes(*request, shard_.library(), shard_.searcher().num_motions()));
   if (!ticket.ok()) return wire::ToGrpcStatus(ticket.status());

@@ -30,3 +30,7 @@ endif()
 add_library(ms_local_cluster STATIC cluster/local_cluster.cc)
 target_include_directories(ms_local_cluster PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ms_local_cluster PUBLIC motionsearch_common absl::time absl::strings)
+
+# A take's left/right mirror image as BVH (docs/mirror.md), for mirrored query files.
+add_executable(motionsearch-mirror mirror/mirror_main.cc)
+target_link_libraries(motionsearch-mirror PRIVATE motionsearch_import motionsearch_flags)

@@ -146,6 +146,7 @@ class Hit:
     shard: int
     node_scores: dict  # body node name -> score, all 18
     query_frames: tuple = (0, 0)  # the part of the query that matched there, in the query's frames
+    mirrored: bool = False  # the query's mirror image matched here (search(mirror=True), docs/mirror.md)
 
 
 @dataclasses.dataclass
@@ -320,7 +321,7 @@ class Client:
 
     def search(self, motion_id=None, file=None, frames=None, parts=None, top=10, weights=None, preset="",
                exclude_ids=(), include_self=False, strict=False, rig_maps=(), max_tolerance=None,
-               min_con_num=None, alpha=None, mode=None, salience=None, asf_file=None, timeout=None):
+               min_con_num=None, alpha=None, mode=None, salience=None, asf_file=None, timeout=None, mirror=None):
         """Ranks the indexed takes against a query. The query is a take in the index (motion_id),
         a motion file (file), either with frames=(begin, end); or a hybrid: parts=[(node,
         source), ...] where source is a dict of motion_source's arguments, e.g.
@@ -328,8 +329,9 @@ class Client:
         ("upper-body", "lower-body", "arms", "legs"). rig_maps: rig map files for a query file on
         another rig. strict: fail rather than answer without every shard. mode: "subsequence" or
         "whole"; salience: True or False, weigh matches by how rare their patterns are (subsequence
-        mode only); they and the match constants default to the index's (the answer's `match` says
-        which were used)."""
+        mode only); mirror: True or False, also match the query's left/right mirror image (each hit's
+        `mirrored` says whether it did); they and the match constants default to the index's (the
+        answer's `match` says which were used)."""
         pb = self.pb
         req = pb.SearchRequest(top_n=top, preset=preset, exclude_ids=list(exclude_ids), include_self=include_self,
                                strict=strict)
@@ -360,17 +362,21 @@ class Client:
             if not isinstance(salience, bool):
                 raise ValueError(f"salience must be True or False, not {salience!r}")
             req.match.salience = salience
+        if mirror is not None:
+            if not isinstance(mirror, bool):
+                raise ValueError(f"mirror must be True or False, not {mirror!r}")
+            req.mirror = mirror
         resp = self._call("Search", req, timeout)
         nodes = self.node_names(timeout) if resp.hits else []
         hits = [Hit(rank=i + 1, motion_id=h.motion_id, source_path=h.source_path, score=h.score,
                     frames=(h.frames.begin, h.frames.end), shard=h.shard,
                     node_scores=dict(zip(nodes, h.node_scores)),
-                    query_frames=(h.query_frames.begin, h.query_frames.end))
+                    query_frames=(h.query_frames.begin, h.query_frames.end), mirrored=h.mirrored)
                 for i, h in enumerate(resp.hits)]
         m = resp.match
         match = {"mode": "whole" if m.mode == pb.MATCH_MODE_WHOLE else "subsequence",
                  "max_tolerance": m.max_tolerance, "min_con_num": m.min_con_num, "alpha": m.alpha,
-                 "salience": m.salience}
+                 "salience": m.salience, "mirror": m.mirror}
         return SearchResult(hits=hits, shards_total=resp.shards_total, shards_answered=resp.shards_answered,
                             partial=resp.partial, shard_errors=list(resp.shard_errors),
                             motions_searched=resp.motions_searched, library_id=resp.library_id, match=match)

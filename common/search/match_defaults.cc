@@ -10,11 +10,19 @@
 #include "common/util/files.h"
 
 namespace motionsearch {
+namespace {
+
+// Mirror search by default: see docs/mirror.md, "The default", for the
+// figures that decided it.
+constexpr bool kBuiltInMirror = false;
+
+}  // namespace
 
 MatchParams BuiltInMatchDefaults() {
   MatchParams p;
   p.mode = MatchMode::kSubsequence;
   p.salience = true;  // measured on the CMU data: docs/scoring.md, "Salience"
+  p.mirror = kBuiltInMirror;
   return p;
 }
 
@@ -25,6 +33,7 @@ MatchParams PaperMatchParams() {
   p.alpha = 0.5f;
   p.mode = MatchMode::kWhole;
   p.salience = false;
+  p.mirror = false;
   return p;
 }
 
@@ -83,9 +92,12 @@ absl::StatusOr<MatchParams> ParseMatchDefaults(absl::string_view text, absl::str
       if (!value.is_boolean()) return bad("\"salience\" must be true or false");
       p.salience = value.get<bool>();
       salience_named = true;
+    } else if (key == "mirror") {
+      if (!value.is_boolean()) return bad("\"mirror\" must be true or false");
+      p.mirror = value.get<bool>();
     } else if (key != "note") {
       return bad(absl::StrCat("unknown key \"", key,
-                              "\" (expected mode, max_tolerance, min_con_num, alpha, salience, note)"));
+                              "\" (expected mode, max_tolerance, min_con_num, alpha, salience, mirror, note)"));
     }
   }
   DropSalienceOutsideSubsequence(salience_named, &p);
@@ -122,7 +134,8 @@ absl::Status WriteMatchDefaults(const std::string& index_dir, const MatchParams&
                       {"max_tolerance", ShortestDecimal(params.max_tolerance)},
                       {"min_con_num", params.min_con_num},
                       {"alpha", ShortestDecimal(params.alpha)},
-                      {"salience", params.salience}};
+                      {"salience", params.salience},
+                      {"mirror", params.mirror}};
   if (!note.empty()) j["note"] = std::string(note);
   return WriteFileAtomically(MatchDefaultsPath(index_dir), j.dump(2) + "\n");
 }

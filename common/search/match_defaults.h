@@ -17,7 +17,8 @@
 namespace motionsearch {
 
 // Subsequence mode with the paper's constants and salience on (measured on
-// the CMU data: docs/scoring.md, "Salience").
+// the CMU data: docs/scoring.md, "Salience"); mirror search as measured in
+// docs/mirror.md, "The default".
 MatchParams BuiltInMatchDefaults();
 // The paper's constants (0.02, 5, 0.5) in whole-take mode: its reproduction.
 MatchParams PaperMatchParams();
@@ -40,7 +41,8 @@ std::string MatchDefaultsPath(const std::string& index_dir);
 // The index's defaults: BuiltInMatchDefaults() when the folder has no
 // query-defaults.json; an error naming the file when it is unreadable or
 // malformed (a missing key keeps the built-in value; "mode": "whole"
-// without "salience" turns salience off).
+// without "salience" turns salience off; "mirror": true|false sets mirror
+// search).
 absl::StatusOr<MatchParams> ReadMatchDefaults(const std::string& index_dir);
 // Parses the file's text; `file` names it in errors.
 absl::StatusOr<MatchParams> ParseMatchDefaults(absl::string_view text, absl::string_view file);

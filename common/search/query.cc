@@ -4,6 +4,8 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "common/body/mirror.h"
+#include "common/library/segment_vectors.h"
 
 namespace motionsearch {
 namespace {
@@ -87,14 +89,27 @@ absl::StatusOr<FrameRange> ResolveFrameRange(const std::optional<FrameRange>& ra
   return r;
 }
 
-absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const ResolvedRig& rig,
-                                             const PatternLibrary& library, const std::optional<FrameRange>& range,
-                                             const StopToken* stop) {
+namespace {
+
+// QueryFromMotion and its mirror: the same steps, the features mirrored or not.
+absl::StatusOr<EncodedQuery> EncodeQuery(const Motion& motion, const ResolvedRig& rig, const PatternLibrary& library,
+                                         const std::optional<FrameRange>& range, const StopToken* stop,
+                                         bool mirror) {
   absl::StatusOr<FrameRange> r = ResolveFrameRange(range, motion.num_frames, motion.source_path);
   if (!r.ok()) return r.status();
   const bool whole = r->begin == 0 && r->end == motion.num_frames;
-  absl::StatusOr<EncodedMotion> encoded =
-      EncodeMotion(whole ? motion : SliceFrames(motion, r->begin, r->end), rig, library, stop);
+  const Motion sliced = whole ? Motion() : SliceFrames(motion, r->begin, r->end);
+  const Motion& m = whole ? motion : sliced;
+  absl::StatusOr<EncodedMotion> encoded;
+  if (!mirror) {
+    encoded = EncodeMotion(m, rig, library, stop);
+  } else {
+    if (stop != nullptr && stop->CheckNow()) return stop->StopStatus("encoding the query");
+    // The library's features are joint angles (FeatureKind::kJointAngles).
+    const FeatureMatrix features =
+        MirrorFeatures(CanonicalFeatures(m, rig, library.params()), FeatureKind::kJointAngles);
+    encoded = EncodeFeatures(features, MotionInfo::Of(m), library, nullptr, stop);
+  }
   if (!encoded.ok()) return encoded.status();
   absl::StatusOr<EncodedQuery> query = QueryFromEncoded(*encoded, std::nullopt);
   if (!query.ok()) return query.status();
@@ -104,6 +119,21 @@ absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const Resolve
   }
   query->feature_frames = *r;  // the slice's rows, in the file's frames
   return query;
+}
+
+}  // namespace
+
+absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const ResolvedRig& rig,
+                                             const PatternLibrary& library, const std::optional<FrameRange>& range,
+                                             const StopToken* stop) {
+  return EncodeQuery(motion, rig, library, range, stop, /*mirror=*/false);
+}
+
+absl::StatusOr<EncodedQuery> MirroredQueryFromMotion(const Motion& motion, const ResolvedRig& rig,
+                                                     const PatternLibrary& library,
+                                                     const std::optional<FrameRange>& range,
+                                                     const StopToken* stop) {
+  return EncodeQuery(motion, rig, library, range, stop, /*mirror=*/true);
 }
 
 absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const std::optional<FrameRange>& range) {
@@ -144,6 +174,15 @@ EncodedQuery HybridQuery(const std::vector<QueryPart>& parts, const FeatureLayou
   EncodedQuery q = HybridQuery(parts);
   q.features = HybridFeatures(parts, layout, &q.feature_frames);
   return q;
+}
+
+std::vector<QueryPart> MirrorParts(const std::vector<QueryPart>& parts, std::vector<EncodedQuery> mirrored) {
+  std::vector<QueryPart> out;
+  out.reserve(parts.size());
+  for (size_t i = 0; i < parts.size() && i < mirrored.size(); ++i) {
+    out.push_back({MirrorNode(parts[i].node), std::move(mirrored[i])});
+  }
+  return out;
 }
 
 absl::Status CheckHybridNodes(const std::vector<BodyNode>& nodes, const std::string& field) {

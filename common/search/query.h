@@ -55,6 +55,16 @@ absl::StatusOr<EncodedQuery> QueryFromMotion(const Motion& motion, const Resolve
                                              const PatternLibrary& library, const std::optional<FrameRange>& range,
                                              const StopToken* stop = nullptr);
 
+// The query's mirror image (docs/mirror.md): as QueryFromMotion, but with
+// the motion's features mirrored left for right (MirrorFeatures, in the
+// library's feature kind) before segmentation, so the mirror is cut and
+// encoded as a left-handed take of the same motion would be. Frames and
+// feature_frames are the same as QueryFromMotion's.
+absl::StatusOr<EncodedQuery> MirroredQueryFromMotion(const Motion& motion, const ResolvedRig& rig,
+                                                     const PatternLibrary& library,
+                                                     const std::optional<FrameRange>& range,
+                                                     const StopToken* stop = nullptr);
+
 // The lists of a take in the index, keeping the segments that overlap `range`.
 absl::StatusOr<EncodedQuery> QueryFromEncoded(const EncodedMotion& motion, const std::optional<FrameRange>& range);
 
@@ -78,6 +88,11 @@ EncodedQuery HybridQuery(const std::vector<QueryPart>& parts);
 // (or one has no features), the hybrid has none and is not refined.
 // feature_frames are the first such part's.
 EncodedQuery HybridQuery(const std::vector<QueryPart>& parts, const FeatureLayout& layout);
+
+// A hybrid's mirror image: each part moves to its mirror node (MirrorNode:
+// a part on left_arm_hand becomes one on right_arm_hand) with its source's
+// mirrored query, `mirrored[i]` for parts[i]. Build it with HybridQuery.
+std::vector<QueryPart> MirrorParts(const std::vector<QueryPart>& parts, std::vector<EncodedQuery> mirrored);
 
 // The rule for a hybrid query's parts, the same for the CLI and the cluster
 // (docs/scoring.md): at least one part, and no two parts that overlap, that

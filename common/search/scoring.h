@@ -50,6 +50,12 @@ struct MatchParams {
   // is plain Algorithm 2; BuiltInMatchDefaults() (match_defaults.h), what a
   // query that names nothing gets, turns it on.
   bool salience = false;
+  // Mirror search (docs/mirror.md): also score every take against the
+  // query's left/right mirror image. Scoring never reads it: the caller that
+  // encodes the query builds the mirror when it is set
+  // (SearchOptions::mirrored_query). Off in MatchParams{}; the built-in
+  // default is BuiltInMatchDefaults()'s.
+  bool mirror = false;
 };
 
 // Row-major K x K dissimilarities in [0, 1], symmetric (d(a, b) = d(b, a)

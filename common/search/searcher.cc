@@ -114,6 +114,21 @@ std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int 
   return all;
 }
 
+std::vector<SearchHit> MergeMirrorHits(std::vector<SearchHit> plain, std::vector<SearchHit> mirrored, int n) {
+  absl::flat_hash_map<std::string, size_t> at;  // motion id -> its hit in `plain`
+  for (size_t i = 0; i < plain.size(); ++i) at[plain[i].motion_id] = i;
+  for (SearchHit& h : mirrored) {
+    h.mirrored = true;
+    const auto it = at.find(h.motion_id);
+    if (it == at.end()) {
+      plain.push_back(std::move(h));
+    } else if (h.score > plain[it->second].score) {
+      plain[it->second] = std::move(h);
+    }
+  }
+  return MergeHits({std::move(plain)}, n);
+}
+
 ShardSearcher::ShardSearcher(const PatternLibrary* library, ShardIndex shard)
     : library_(library), shard_(std::move(shard)) {
   for (int n = 0; n < kNumBodyNodes; ++n) {
@@ -201,6 +216,11 @@ PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& qu
   }
   out.refine = PrepareRefineQuery(library, query, options.weights);
   out.whole_query_frames = WholeQueryFrames(out);
+  if (options.mirrored_query != nullptr) {
+    SearchOptions alone = options;
+    alone.mirrored_query = nullptr;
+    out.mirrored = std::make_shared<const PreparedQuery>(PrepareQuery(library, *options.mirrored_query, alone));
+  }
   return out;
 }
 
@@ -289,13 +309,21 @@ std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const Se
 }
 
 std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const SearchOptions& options) const {
+  if (query.mirrored == nullptr) return SearchOne(query, options);
+  // Each of the two lists is that query's own top N, refined with its own
+  // frames; a take in the top N of the better-of-two is in the top N of the
+  // query that gave its better hit, so merging the two loses nothing.
+  return MergeMirrorHits(SearchOne(query, options), SearchOne(*query.mirrored, options), options.top_n);
+}
+
+std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, const SearchOptions& options) const {
   if (ShouldRefine(query.refine, options)) {
     // The pattern stage's best candidates (this function without
     // refinement), then aligned frame by frame and re-ranked.
     SearchOptions candidates = options;
     candidates.top_n = RefineCandidateCount(options.top_n);
     candidates.refine = false;
-    return RefineAndRank(query.refine, Search(query, candidates), options,
+    return RefineAndRank(query.refine, SearchOne(query, candidates), options,
                          [this](const std::string& id) { return FindMotion(id); });
   }
   if (options.top_n <= 0) return {};

@@ -44,6 +44,12 @@ struct SearchOptions {
   // Frame-level refinement of the best candidates (refine.h,
   // docs/refinement.md); only in MatchMode::kSubsequence.
   bool refine = true;
+  // Mirror search (docs/mirror.md): the query's mirror image
+  // (MirroredQueryFromMotion, MirrorParts). When set, every take is scored
+  // against the query and against its mirror and keeps the better of its two
+  // hits (the unmirrored one on a tie); a hit from the mirror says so in
+  // SearchHit::mirrored. Null: the query alone.
+  std::shared_ptr<const EncodedQuery> mirrored_query;
   // Polled while motions are scored and candidates refined; never on the
   // wire (each server builds its own from its call's deadline and
   // cancellation). Once it fires, Search stops early and returns what it has,
@@ -65,6 +71,9 @@ struct SearchHit {
   // Set when the hit was refined: how closely the query's frames align with
   // the take's there, in [0, 1] (`score` then blends it with the pattern stage's).
   std::optional<float> frame_similarity;
+  // The query's mirror image matched here (SearchOptions::mirrored_query):
+  // `frames`, `query_frames` and the scores are the mirror's.
+  bool mirrored = false;
 };
 
 // Ranks `a` before `b`.
@@ -80,6 +89,9 @@ void PushTopN(SearchHit hit, size_t n, std::vector<SearchHit>* heap);
 void SortTopN(std::vector<SearchHit>* heap);
 // The top n of several ranked lists.
 std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int n);
+// The top n of one shard's hits for a query and for its mirror (`mirrored`,
+// whose hits it marks mirrored), each take once, with its better hit.
+std::vector<SearchHit> MergeMirrorHits(std::vector<SearchHit> plain, std::vector<SearchHit> mirrored, int n);
 
 // A query made ready to score against one library: per node its KMP failure
 // links, its dissimilarity table, the gain of a rewarded match at each of
@@ -100,6 +112,8 @@ struct PreparedQuery {
   // hit reports when no region names a part of the query.
   FrameRange whole_query_frames;
   RefineQuery refine;  // inactive when the query has no features to align
+  // The mirror image prepared alike, when the options carry one.
+  std::shared_ptr<const PreparedQuery> mirrored;
 };
 PreparedQuery PrepareQuery(const PatternLibrary& library, const EncodedQuery& query, const SearchOptions& options);
 
@@ -137,6 +151,8 @@ class ShardSearcher : public MotionSearcher {
     std::vector<int32_t> counts;
     std::vector<uint32_t> count_offsets;
   };
+  // Search for one query, without its mirror.
+  std::vector<SearchHit> SearchOne(const PreparedQuery& query, const SearchOptions& options) const;
   // Upper bounds of every motion's whole_body score for one query.
   std::vector<float> ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const;
   // Motion m's exact hit; with `excluded` (kSubsequence), its best region

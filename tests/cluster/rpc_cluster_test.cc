@@ -81,6 +81,7 @@ void ExpectSameHits(const google::protobuf::RepeatedPtrField<v1::SearchHit>& got
     EXPECT_EQ(g.query_frames().begin(), w.query_frames.begin);
     EXPECT_EQ(g.query_frames().end(), w.query_frames.end);
     EXPECT_EQ(g.shard(), w.shard);
+    EXPECT_EQ(g.mirrored(), w.mirrored);
     ASSERT_EQ(g.node_scores_size(), kNumBodyNodes);
     for (int n = 0; n < kNumBodyNodes; ++n) EXPECT_TRUE(SameBits(g.node_scores(n), w.node_scores[n])) << NodeName(NodeAt(n));
     ASSERT_EQ(g.has_frame_similarity(), w.frame_similarity.has_value());
@@ -182,6 +183,21 @@ class ClusterTest : public ::testing::Test {
     absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, index_->library(), range);
     EXPECT_TRUE(q.ok()) << q.status();
     return q.ok() ? *q : EncodedQuery{};
+  }
+  // The mirror images, as the CLI makes them (--mirror).
+  static std::shared_ptr<const EncodedQuery> MirroredFileQuery(const std::string& path,
+                                                               std::optional<FrameRange> range = std::nullopt) {
+    absl::StatusOr<Motion> motion = LoadMotion(path);
+    EXPECT_TRUE(motion.ok()) << motion.status();
+    absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, {});
+    EXPECT_TRUE(rig.ok()) << rig.status();
+    absl::StatusOr<EncodedQuery> q = MirroredQueryFromMotion(*motion, *rig, index_->library(), range);
+    EXPECT_TRUE(q.ok()) << q.status();
+    return std::make_shared<const EncodedQuery>(q.ok() ? *q : EncodedQuery{});
+  }
+  static std::shared_ptr<const EncodedQuery> MirroredStoredQuery(const std::string& id,
+                                                                 std::optional<FrameRange> range = std::nullopt) {
+    return MirroredFileQuery(index_->FindMotion(id)->info.source_path, range);
   }
   // The embedded ranking over some shards only, as a partial cluster answers.
   static std::vector<SearchHit> SearchShards(const EncodedQuery& q, const SearchOptions& o, std::vector<int> shards) {
@@ -354,6 +370,56 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     c.options.exclude_ids = {"wave_01"};
     cases.push_back(c);
   }
+  {
+    Case c;
+    c.name = "mirror: BVH upload";
+    *c.request.mutable_query() = FileSource(Take("kick_02"));
+    c.request.set_mirror(true);
+    c.request.set_top_n(30);
+    c.query = FileQuery(Take("kick_02"));
+    c.options.top_n = 30;
+    c.options.match.mirror = true;
+    c.options.mirrored_query = MirroredFileQuery(Take("kick_02"));
+    cases.push_back(c);
+  }
+  {
+    Case c;
+    c.name = "mirror: frame range by id, mirrored from its file, not refined";
+    *c.request.mutable_query() = StoredSource("walk_01", FrameRange{10, 150});
+    c.request.set_mirror(true);
+    c.request.set_no_refine(true);
+    c.request.set_top_n(100);
+    c.query = StoredQuery("walk_01", FrameRange{10, 150});
+    c.options.top_n = 100;
+    c.options.refine = false;
+    c.options.match.mirror = true;
+    c.options.mirrored_query = MirroredStoredQuery("walk_01", FrameRange{10, 150});
+    c.options.exclude_regions = {OwnRegion("walk_01", FrameRange{10, 150})};
+    cases.push_back(c);
+  }
+  {
+    Case c;
+    c.name = "mirror: hybrid of a stored take and a file range, each part on its mirror node";
+    v1::QueryPart* arm = c.request.add_parts();
+    arm->set_node("left_arm_hand");
+    *arm->mutable_source() = StoredSource("punch_01", FrameRange{0, 120});
+    v1::QueryPart* lower = c.request.add_parts();
+    lower->set_node("lower_body");
+    *lower->mutable_source() = FileSource(Take("walk_02"), FrameRange{40, 160});
+    c.request.set_mirror(true);
+    c.request.set_top_n(20);
+    const FeatureLayout layout = FeatureLayoutOf(index_->library());
+    c.query = HybridQuery({{BodyNode::kLeftArmHand, StoredQuery("punch_01", FrameRange{0, 120})},
+                           {BodyNode::kLowerBody, FileQuery(Take("walk_02"), FrameRange{40, 160})}},
+                          layout);
+    c.options.top_n = 20;
+    c.options.match.mirror = true;
+    c.options.mirrored_query = std::make_shared<const EncodedQuery>(
+        HybridQuery({{BodyNode::kRightArmHand, *MirroredStoredQuery("punch_01", FrameRange{0, 120})},
+                     {BodyNode::kLowerBody, *MirroredFileQuery(Take("walk_02"), FrameRange{40, 160})}},
+                    layout));
+    cases.push_back(c);
+  }
   for (const bool salience : {false, true}) {
     Case c;
     c.name = absl::StrCat("salience ", salience ? "on" : "off", ", named");
@@ -388,6 +454,16 @@ TEST_F(ClusterTest, MergedRankingEqualsTheEmbeddedEngineBitForBit) {
     EXPECT_EQ(response.match().mode(), wire::ModeToWire(c.options.match.mode));
     EXPECT_EQ(response.match().min_con_num(), c.options.match.min_con_num);
     EXPECT_EQ(response.match().salience(), c.options.match.salience);
+    EXPECT_EQ(response.match().mirror(), c.options.match.mirror);
+    if (c.options.mirrored_query != nullptr) {
+      // The mirror takes part: some hit of the answer is the mirror's, and
+      // the same query without it ranks otherwise.
+      SearchOptions plain = c.options;
+      plain.mirrored_query = nullptr;
+      const std::vector<SearchHit> unmirrored = index_->Search(c.query, plain);
+      EXPECT_TRUE(std::any_of(want.begin(), want.end(), [](const SearchHit& h) { return h.mirrored; }));
+      EXPECT_TRUE(std::none_of(unmirrored.begin(), unmirrored.end(), [](const SearchHit& h) { return h.mirrored; }));
+    }
   }
 }
 
