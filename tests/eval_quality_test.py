@@ -74,6 +74,16 @@ def check_floors(report, floors):
                          f"  floor {floor}")
             if not ok:
                 problems.append(f"{method} {name} = {value}, below its floor {floor}")
+    # The issue's mirror check: mirrored queries keep TP@N within 0.02 of the
+    # same queries as recorded, both with mirror search on (docs/mirror.md).
+    mirror = report["methods"].get("ours", {}).get("mirror")
+    if mirror:
+        gap = abs(mirror["mean"]["mirrored_on"] - mirror["mean"]["plain_on"])
+        ok = gap <= 0.02
+        lines.append(f"{'ok  ' if ok else 'FAIL'} ours       mirrored vs recorded TP@N, mirror on  {round(gap, 4)!s:>8s}"
+                     f"  at most 0.02")
+        if not ok:
+            problems.append(f"ours mirror: mirrored queries' TP@N differs from the recorded by {gap}, over 0.02")
     return problems, lines
 
 
