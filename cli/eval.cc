@@ -29,6 +29,7 @@
 #include "common/eval/excerpts.h"
 #include "common/eval/experiment.h"
 #include "common/eval/methods.h"
+#include "common/eval/mirror_eval.h"
 #include "common/eval/metrics.h"
 #include "common/eval/rerig_eval.h"
 #include "common/index/index_builder.h"
@@ -72,6 +73,8 @@ const flags::VerbSpec kSpec = WithMatchFlags({
      {"seed", "S", "the seed the excerpts are drawn with (default 1)"},
      {"rerig", "LIST", "cross-rig variants: names, bone_lengths, twist, a_pose, bones_along_y, all (default all), or none"},
      {"fast", "", "every 4th category query of each category, 1 excerpt per take, every 4th CMU31 take re-rigged (the CI run)"},
+     {"no-mirror-section", "", "skip the mirror section (mirrored category queries, mirror search off and on;\n"
+                               "docs/mirror.md), which runs with the ours method"},
      {"json", "", "print the results as JSON"}}});
 
 const std::vector<std::string> kMethods = {"ours", "ours-paper", "dtw", "window-nn"};
@@ -255,6 +258,7 @@ struct Run {
   std::vector<int> rerig_takes;              // the CMU31 takes re-rigged
   std::vector<RerigVariantRun> rerig;        // per variant
   double rerig_seconds = 0;
+  std::optional<MirrorEvalResult> mirror;  // the mirror section, when it ran
   double total_seconds = 0;
 };
 
@@ -386,6 +390,29 @@ void PrintLatency(const Run& run) {
                run.excerpt_prepare_seconds);
 }
 
+void PrintMirror(const Run& run) {
+  if (!run.mirror) return;
+  const MirrorEvalResult& m = *run.mirror;
+  absl::PrintF(
+      "\nmirror (docs/mirror.md): %d category queries read from their files, as recorded and mirrored "
+      "(MirrorMotion); TP@N of ours, mirror search off and on (%.1f s)\n",
+      m.queries, m.seconds);
+  absl::PrintF("%-12s %12s %12s %14s %14s\n", "category", "plain, off", "plain, on", "mirrored, off", "mirrored, on");
+  auto row = [](const std::string& name, const MirrorFigures& f) {
+    absl::PrintF("%-12s %12s %12s %14s %14s\n", name, Figure(f.plain_off), Figure(f.plain_on), Figure(f.mirrored_off),
+                 Figure(f.mirrored_on));
+  };
+  row("mean", m.mean);
+  for (const auto& [category, f] : m.per_category) row(category, f);
+  absl::PrintF(
+      "mirrored %s (%s): top-10 precision of %s %s with mirror search on (%d of 10 by the mirror), %s off; "
+      "the take as recorded %s\n",
+      m.probe, m.probe_category.empty() ? "not in the index" : m.probe_category, m.probe_category, Figure(m.probe_on),
+      m.probe_mirrored_hits, Figure(m.probe_off), Figure(m.probe_plain));
+  absl::PrintF("search time of a recorded query (the whole ranking), median: %s ms off, %s ms on\n",
+               Ms(m.median_ms_off), Ms(m.median_ms_on));
+}
+
 // JSON numbers cannot be NaN: an undefined figure is null.
 nlohmann::json Number(double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); }
 
@@ -488,10 +515,13 @@ nlohmann::json RerigJson(const Run& run) {
   }
   return {{"takes", run.rerig_takes.size()}, {"seconds", run.rerig_seconds}, {"variants", variants}};
 }
+nlohmann::json MirrorJson(const Run& run);
 
 nlohmann::json ReportJson(const Run& run) {
   nlohmann::json methods = nlohmann::json::object();
   for (size_t i = 0; i < run.methods.size(); ++i) methods[run.methods[i].name] = MethodJson(run, i);
+  // The mirror section is ours' (docs/mirror.md).
+  if (run.mirror && methods.contains("ours")) methods["ours"]["mirror"] = MirrorJson(run);
   nlohmann::json excerpts = nlohmann::json::array();
   for (const Excerpt& e : run.excerpts) {
     excerpts.push_back({{"motion_id", run.set.takes[e.take].id}, {"frames", {e.frames.begin, e.frames.end}}});
@@ -522,6 +552,27 @@ nlohmann::json ReportJson(const Run& run) {
           {"total_seconds", run.total_seconds},
           {"rerig", RerigJson(run)},
           {"methods", methods}};
+}
+
+nlohmann::json MirrorJson(const Run& run) {
+  if (!run.mirror) return nullptr;
+  const MirrorEvalResult& m = *run.mirror;
+  auto figures = [](const MirrorFigures& f) {
+    return nlohmann::json{{"plain_off", Number(f.plain_off)},
+                          {"plain_on", Number(f.plain_on)},
+                          {"mirrored_off", Number(f.mirrored_off)},
+                          {"mirrored_on", Number(f.mirrored_on)}};
+  };
+  nlohmann::json per = nlohmann::json::object();
+  for (const auto& [category, f] : m.per_category) per[category] = figures(f);
+  return {{"queries", m.queries},
+          {"mean", figures(m.mean)},
+          {"per_category", per},
+          {"probe", {{"id", m.probe}, {"category", m.probe_category}, {"top10_on", Number(m.probe_on)},
+                     {"top10_off", Number(m.probe_off)}, {"top10_recorded", Number(m.probe_plain)},
+                     {"mirrored_hits", m.probe_mirrored_hits}}},
+          {"median_ms", {{"off", Number(m.median_ms_off)}, {"on", Number(m.median_ms_on)}}},
+          {"seconds", m.seconds}};
 }
 
 // Loads the index given, or builds one in `scratch`.
@@ -680,6 +731,13 @@ int RunEval(const std::vector<std::string>& argv) {
     run.rerig = *std::move(rerig);
     run.rerig_seconds = Since(start);
   }
+  if (Wants(run.flags, "ours") && !args->Has("no-mirror-section")) {
+    absl::FPrintF(stderr, "motionsearch eval: mirror section, %d queries\n", run.queries.size());
+    absl::StatusOr<MirrorEvalResult> mirror = RunMirrorEval(**index, run.set, run.queries, build.rig_maps,
+                                                            run.flags.match, run.flags.top, run.flags.threads);
+    if (!mirror.ok()) return Fail(mirror.status().message());
+    run.mirror = *std::move(mirror);
+  }
   run.total_seconds = Since(run_start);
   if (run.flags.json) {
     std::cout << ReportJson(run).dump(2) << "\n";
@@ -691,6 +749,7 @@ int RunEval(const std::vector<std::string>& argv) {
     PrintCrossRig(run);
     PrintRerig(run);
     PrintLatency(run);
+    PrintMirror(run);
   }
   return 0;
 }

@@ -31,6 +31,7 @@ add_library(motionsearch_core STATIC
   body/rig_map.cc
   body/rig_infer.cc
   body/features.cc
+  body/mirror.cc
 )
 target_include_directories(motionsearch_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_core PUBLIC
@@ -99,6 +100,7 @@ add_library(motionsearch_eval STATIC
   eval/cross_rig.cc
   eval/rerig_eval.cc
   body/rerig.cc
+  eval/mirror_eval.cc
 )
 target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_import)
 
@@ -115,14 +117,15 @@ ms_add_test(motion_test motion/motion_test.cc motion/resample_test.cc motion/rot
 ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
   import/bvh_writer_test.cc import/asf_amc_reader_test.cc import/import_test.cc import/import_cost_test.cc
   import/assimp_reader_test.cc)
-ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/rig_infer_test.cc body/features_test.cc)
+ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/rig_infer_test.cc body/features_test.cc
+  body/mirror_test.cc)
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
 ms_add_test(storage_test storage/record_file_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc
-  search/refine_test.cc)
+  search/refine_test.cc search/mirror_search_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
 ms_add_test(query_check_test search/query_check_test.cc)
 ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test.cc eval/experiment_test.cc

@@ -37,3 +37,7 @@ add_executable(motionsearch-rerig rerig/rerig_main.cc)
 target_link_libraries(motionsearch-rerig PRIVATE motionsearch_common motionsearch_flags)
 
 ms_add_test(rerig_test rerig/rerig_test.cc)
+
+# A take's left/right mirror image as BVH (docs/mirror.md), for mirrored query files.
+add_executable(motionsearch-mirror mirror/mirror_main.cc)
+target_link_libraries(motionsearch-mirror PRIVATE motionsearch_import motionsearch_flags)
