@@ -13,6 +13,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "cli/verbs.h"
+#include "common/body/mirror.h"
+#include "common/body/rig_map.h"
 #include "common/import/bvh_writer.h"
 #include "common/import/import.h"
 #include "common/search/query.h"
@@ -27,16 +29,21 @@ constexpr flags::Failure Fail{"motionsearch export"};
 
 const flags::VerbSpec kSpec = {
     "export",
-    "--index DIR --motion ID [--frames A:B] --out FILE.bvh [--json]",
+    "--index DIR --motion ID [--frames A:B] [--mirror [--rig-map MAP]...] --out FILE.bvh [--json]",
     "Writes take ID of the index, or its frames A:B, as a BVH file on the take's own rig: a BVH\n"
     "source with its own skeleton and channels, an ASF/AMC source with the ASF skeleton (every\n"
     "joint with three rotation channels). Frames are the take's own, as query results give them:\n"
     "A:B is A up to but not including B; either side may be left out (A: to the end, :B from the\n"
     "start). The frames are read from the take's source file, at the path the index recorded; the\n"
-    "file must still be there and hold as many frames at the same rate as when it was indexed.",
+    "file must still be there and hold as many frames at the same rate as when it was indexed.\n"
+    "With --mirror the range is written mirrored left for right on the same rig, as mirror search\n"
+    "matches it (docs/mirror.md).",
     {{"index", "DIR", "the index folder (motionsearch index --out DIR)"},
      {"motion", "ID", "the take's id, as query results name it"},
      {"frames", "A:B", "the range of the take's frames to write, end exclusive (default: all)"},
+     {"mirror", "", "write the range mirrored left for right (docs/mirror.md)"},
+     {"rig-map", "MAP", "with --mirror: a rig map file, complete or partial, for a rig inference cannot place "
+                        "(docs/rig-map.md); repeatable"},
      {"out", "FILE", "the BVH file to write (replaced if it exists)"},
      {"json", "", "print what was written as JSON"}}};
 
@@ -113,20 +120,32 @@ int RunExport(const std::vector<std::string>& argv) {
   absl::StatusOr<Motion> take = LoadIndexedTake(info);
   if (!take.ok()) return Fail(take.status().message());
 
-  // What is written: the range, on the take's own rig. (A mirror, when
-  // asked for, would be applied here, to the sliced take.)
+  // What is written: the range, on the take's own rig, mirrored if asked.
   Motion cut = SliceFrames(*take, frames->begin, frames->end);
+  if (args->Has("mirror")) {
+    absl::StatusOr<std::vector<RigMap>> maps = ReadRigMapFiles(args->GetAll("rig-map"));
+    if (!maps.ok()) return Fail(maps.status().message(), 2);
+    absl::StatusOr<ResolvedRig> rig = ResolveRigFor(cut.skeleton, *maps);
+    if (!rig.ok()) return Fail(absl::StrCat(info.source_path, ": ", rig.status().message()));
+    absl::StatusOr<Motion> mirrored = MirrorMotion(cut, *rig);
+    if (!mirrored.ok()) return Fail(absl::StrCat(info.source_path, ": ", mirrored.status().message()));
+    cut = *std::move(mirrored);
+  } else if (args->Has("rig-map")) {
+    return Fail("--rig-map is for --mirror", 2);
+  }
   CompleteRotationChannels(&cut.skeleton);
   if (absl::Status s = WriteBvhFile(cut, *out); !s.ok()) return Fail(s.message());
 
   if (args->Has("json")) {
     const nlohmann::json report = {{"motion_id", info.id},     {"source", info.source_path},
                                    {"frames", {frames->begin, frames->end}}, {"fps", cut.fps},
+                                   {"mirrored", args->Has("mirror")},
                                    {"joints", cut.skeleton.num_joints()},    {"out", *out}};
     std::printf("%s\n", report.dump(2).c_str());
   } else {
-    std::printf("motionsearch export: wrote %s: motion %s frames %d:%d (%d frames at %g fps, %d joints) from %s\n",
-                out->c_str(), info.id.c_str(), frames->begin, frames->end, cut.num_frames, cut.fps,
+    std::printf("motionsearch export: wrote %s: motion %s frames %d:%d%s (%d frames at %g fps, %d joints) from %s\n",
+                out->c_str(), info.id.c_str(), frames->begin, frames->end, args->Has("mirror") ? " mirrored" : "",
+                cut.num_frames, cut.fps,
                 cut.skeleton.num_joints(), info.source_path.c_str());
   }
   return 0;

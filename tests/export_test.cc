@@ -11,6 +11,8 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "common/body/mirror.h"
+#include "common/body/rig_map.h"
 #include "common/import/bvh_reader.h"
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
@@ -108,6 +110,28 @@ TEST_F(ExportTest, RangesReadBackAsTheOriginalsFrames) {
   absl::StatusOr<Motion> got = ReadBvhFile(dir_.File("all.bvh"));
   ASSERT_TRUE(original.ok() && got.ok());
   EXPECT_EQ(got->num_frames, original->num_frames);
+}
+
+TEST_F(ExportTest, MirrorWritesTheRangeMirroredOnItsOwnRig) {
+  const std::string out = dir_.File("16_15-mirrored.bvh");
+  const CommandResult r =
+      RunExport({"--index", Index(), "--motion", "16_15", "--frames", "100:220", "--mirror", "--out", out});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("frames 100:220 mirrored"));
+  absl::StatusOr<Motion> original = LoadMotion(Take("16_15.bvh"));
+  ASSERT_TRUE(original.ok()) << original.status();
+  const Motion cut = SliceFrames(*original, 100, 220);
+  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(cut.skeleton, {});
+  ASSERT_TRUE(rig.ok()) << rig.status();
+  absl::StatusOr<Motion> want = MirrorMotion(cut, *rig);
+  ASSERT_TRUE(want.ok()) << want.status();
+  absl::StatusOr<Motion> got = ReadBvhFile(out);
+  ASSERT_TRUE(got.ok()) << got.status();
+  ASSERT_EQ(got->num_frames, 120);
+  EXPECT_LT(WorstPositionError(*got, *want), 1e-3);
+  // And it is a mirror, not the range itself: the left foot now moves as the right one did.
+  EXPECT_GT(WorstPositionError(*got, cut), 1.0);
+  EXPECT_EQ(RunExport({"--index", Index(), "--motion", "16_15", "--rig-map", "x.rigmap", "--out", out}).exit_code, 2);
 }
 
 TEST_F(ExportTest, BadInputsGiveClearErrors) {

@@ -117,15 +117,36 @@ BoneTip ChooseTip(const Skeleton& skeleton, const ResolvedRig& rig, const std::v
   return tip;
 }
 
+// The joint at the hip of one side: the thigh chain's last joint, moved up
+// the chain past joints that lie on the thigh bone itself (a twist joint
+// midway along it), so that the hips line joins the hips whatever twist
+// joints a rig inserts (it would swing with the legs from mid-thigh). -1 when
+// the rig has no thigh on that side.
+int HipJoint(const Skeleton& skeleton, const ResolvedRig& rig, const std::vector<Eigen::Vector3d>& rest,
+             const std::string& side, double tiny) {
+  const std::vector<int>& chain = rig.chains[Slot(side + "thigh")];
+  if (chain.empty()) return -1;
+  const std::vector<int>& shin = rig.chains[Slot(side + "shin")];
+  if (shin.empty() || !Descends(skeleton, shin.front(), chain.back())) return chain.back();
+  const Eigen::Vector3d knee = rest[shin.front()];
+  size_t i = chain.size() - 1;
+  for (; i > 0; --i) {
+    const Eigen::Vector3d down = knee - rest[chain[i]];
+    const Eigen::Vector3d up = rest[chain[i - 1]] - rest[chain[i]];
+    // Straight behind within about 2.5 degrees: chain[i] is a joint along the bone.
+    if (down.norm() <= tiny || up.norm() <= tiny || down.normalized().dot(up.normalized()) > -0.999) break;
+  }
+  return chain[i];
+}
+
 BonePlan PlanBones(const Skeleton& skeleton, const ResolvedRig& rig) {
   BonePlan plan;
   const std::vector<Eigen::Vector3d> rest = RestPositions(skeleton);
   double size = 0;
   for (const Eigen::Vector3d& p : rest) size = std::max(size, p.norm());
   plan.tiny = 1e-3 * (size > 0 ? size : 1.0);
-  const int left = Slot("left_thigh"), right = Slot("right_thigh");
-  plan.left_hip = rig.chains[left].empty() ? -1 : rig.chains[left].back();
-  plan.right_hip = rig.chains[right].empty() ? -1 : rig.chains[right].back();
+  plan.left_hip = HipJoint(skeleton, rig, rest, "left_", plan.tiny);
+  plan.right_hip = HipJoint(skeleton, rig, rest, "right_", plan.tiny);
   if (plan.left_hip >= 0 && plan.right_hip >= 0) {
     const Eigen::Vector3d line = rest[plan.left_hip] - rest[plan.right_hip];
     if (line.norm() > plan.tiny) plan.rest_hips_line = line;
