@@ -21,13 +21,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The variants held to the 97% floor. With the paper's joint-angle features
-// (rotations relative to each rig's rest pose) a changed rest pose shifts the
-// features of every joint it turns: a_pose and all come out near the floor
-// (0.966 on this index when measured), bones_along_y far below it (0.103).
-// They are measured and printed, not held: add them here once the default
-// features are rig-independent.
-const std::vector<std::string> kHeldVariants = {"names", "bone_lengths", "twist"};
+// Every variant is held to the 97% floor with the default, rig-independent
+// bone-direction features (docs/features.md). With the paper's joint angles
+// (rotations relative to each rig's rest pose) a changed rest pose shifts
+// every joint it turns: a_pose and all measured 0.966 on this index,
+// bones_along_y 0.103.
+const std::vector<std::string> kHeldVariants = {"names", "bone_lengths", "twist", "a_pose", "bones_along_y", "all"};
 constexpr double kFloor = 0.97;
 
 std::vector<std::string> TopLevelBvhFiles(const std::string& dir) {
