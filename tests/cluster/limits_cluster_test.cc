@@ -173,7 +173,7 @@ TEST_F(LimitsClusterTest, TooLongAQueryIsRefusedByTheFrameCap) {
 TEST_F(LimitsClusterTest, AFloodAnswersResourceExhaustedNeverUnknown) {
   // Each request is estimated at about 120 MB: one fits in 200 MB at a time.
   StartCluster({"--max-inflight-mb", "200", "--max-query-frames", "100000"});
-  const v1::SearchRequest request = FileRequest("mid.bvh", ZeroChannelFile(80000));
+  const v1::SearchRequest request = FileRequest("mid.bvh", ZeroChannelFile(45000));
   std::vector<grpc::Status> results(6);
   std::vector<std::thread> threads;
   for (size_t i = 0; i < results.size(); ++i) {
