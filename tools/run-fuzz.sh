@@ -45,7 +45,7 @@ for target in "${targets[@]}"; do
   echo "== $target: $target_runs runs over $(find "$corpus" -type f | wc -l) seeds" >&2
   # assimp's own leaks on malformed input are assimp's (tests/fuzz/lsan-assimp.supp).
   if ! LSAN_OPTIONS="suppressions=$root/tests/fuzz/lsan-assimp.supp:print_suppressions=0" \
-      "$build/tests/fuzz/$target" -runs="$target_runs" -max_len="$max_len" -timeout=25 -rss_limit_mb=2048 \
+      "$build/tests/fuzz/$target" -runs="$target_runs" -max_len="$max_len" -seed=1 -timeout=25 -rss_limit_mb=2048 \
       -artifact_prefix="$artifacts/" "$corpus" >"$work/$name/log" 2>&1; then
     tail -n 40 "$work/$name/log" >&2
     echo "FAIL: $target (log and crash inputs in $work/$name)" >&2

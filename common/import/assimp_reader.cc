@@ -627,6 +627,25 @@ absl::Status CheckSignature(absl::string_view bytes, absl::string_view ext, absl
     uint32_t version = 0;
     std::memcpy(&version, bytes.data() + 4, 4);
     if (version != 2) return Invalid(file, absl::StrCat("expected glTF version 2, found version ", version));
+    // assimp allocates what the header and each chunk declare before reading
+    // them (a fuzzed chunk length of 2 GB made it ask for 2 GB): every
+    // declared length must fit the bytes there are.
+    uint32_t length = 0;
+    std::memcpy(&length, bytes.data() + 8, 4);
+    if (length != bytes.size()) {
+      return Invalid(file, absl::StrCat("expected the binary glTF's declared length to be the file's size, ",
+                                        bytes.size(), " bytes, found ", length));
+    }
+    for (size_t at = 12; at < bytes.size();) {
+      if (bytes.size() - at < 8) return Invalid(file, absl::StrCat("expected a chunk header at byte ", at, ", found the end"));
+      uint32_t chunk = 0;
+      std::memcpy(&chunk, bytes.data() + at, 4);
+      if (chunk > bytes.size() - at - 8) {
+        return Invalid(file, absl::StrCat("expected the chunk at byte ", at, " to fit the file, found it declares ", chunk,
+                                          " bytes where ", bytes.size() - at - 8, " remain"));
+      }
+      at += 8 + static_cast<size_t>(chunk);
+    }
   } else if (ext == ".gltf") {
     absl::string_view rest = bytes;
     if (absl::StartsWith(rest, "\xEF\xBB\xBF")) rest.remove_prefix(3);

@@ -488,7 +488,7 @@ TEST(AssimpReaderTest, CorruptFilesAreClearErrors) {
       {"a.fbx", std::string("\0\1\2garbage", 10), "a.fbx: expected an FBX file (binary 'Kaydara FBX Binary' or ASCII), found"},
       {"a.glb", "BVH HIERARCHY", "a.glb: expected a binary glTF (starting 'glTF'), found 'BVH HIERARCHY'"},
       {"a.gltf", "HIERARCHY", "a.gltf: expected glTF JSON (a '{'), found 'HIERARCHY'"},
-      {"half.glb", glb.substr(0, glb.size() / 2), "half.glb: expected a readable glTF 2.0 file, assimp says '"},
+      {"half.glb", glb.substr(0, glb.size() / 2), "half.glb: expected the binary glTF's declared length to be the file's size"},
       {"half.fbx", fbx.substr(0, fbx.size() / 3), "half.fbx: expected a readable FBX file, assimp says '"},
       {"empty.fbx", "", "empty.fbx: expected an FBX file"},
       {"a.obj", "o x", "a.obj: expected a .fbx, .glb or .gltf file"},
