@@ -54,15 +54,6 @@ struct BonePlan {
   double tiny = 0;                        // a length below which a bone has none
 };
 
-std::vector<Eigen::Vector3d> RestPositions(const Skeleton& skeleton) {
-  std::vector<Eigen::Vector3d> pos(skeleton.num_joints());
-  for (int j = 0; j < skeleton.num_joints(); ++j) {
-    const int p = skeleton.joint(j).parent;
-    pos[j] = p < 0 ? Eigen::Vector3d::Zero().eval() : Eigen::Vector3d(pos[p] + skeleton.joint(j).offset);
-  }
-  return pos;
-}
-
 bool Descends(const Skeleton& skeleton, int joint, int ancestor) {
   for (int j = skeleton.joint(joint).parent; j >= 0; j = skeleton.joint(j).parent) {
     if (j == ancestor) return true;

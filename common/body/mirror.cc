@@ -58,16 +58,6 @@ std::vector<std::string> MirrorNameCandidates(const std::string& name) {
   return out;
 }
 
-// The rest-pose world position of every joint (offsets summed from the root).
-std::vector<Eigen::Vector3d> RestPositions(const Skeleton& skeleton) {
-  std::vector<Eigen::Vector3d> out(skeleton.num_joints());
-  for (int j = 0; j < skeleton.num_joints(); ++j) {
-    const Joint& joint = skeleton.joint(j);
-    out[j] = joint.parent < 0 ? joint.offset : out[joint.parent] + joint.offset;
-  }
-  return out;
-}
-
 std::optional<Eigen::Vector3d> LeftRightAxis(const Skeleton& skeleton, const ResolvedRig& rig) {
   const std::vector<Eigen::Vector3d> rest = RestPositions(skeleton);
   for (absl::string_view part : {"thigh", "upper_arm"}) {

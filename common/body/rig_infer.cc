@@ -195,12 +195,11 @@ class Body {
     NumberFingers();
     children_.assign(n_, {});
     depth_.assign(n_, 0);
-    rest_.assign(n_, Eigen::Vector3d::Zero());
+    rest_ = RestPositions(sk_);
     for (int j = 1; j < n_; ++j) {
       const int p = sk_.joint(j).parent;
       children_[p].push_back(j);
       depth_[j] = depth_[p] + 1;
-      rest_[j] = rest_[p] + sk_.joint(j).offset;
     }
     // Core joints: the root, joints not named as helpers, and helpers that
     // lead to such joints (iClone's NeckTwist01 carries the neck).

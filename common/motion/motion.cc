@@ -68,6 +68,12 @@ Motion MakeRestMotion(Skeleton skeleton, int num_frames, double fps) {
   return m;
 }
 
+std::vector<Eigen::Vector3d> RestPositions(const Skeleton& skeleton) {
+  std::vector<Eigen::Vector3d> pos(skeleton.num_joints(), Eigen::Vector3d::Zero());
+  for (int j = 1; j < skeleton.num_joints(); ++j) pos[j] = pos[skeleton.joint(j).parent] + skeleton.joint(j).offset;
+  return pos;
+}
+
 void ForwardKinematics(const Motion& motion, int frame, std::vector<Eigen::Vector3d>* positions,
                        std::vector<Eigen::Quaterniond>* orientations) {
   const int nj = motion.skeleton.num_joints();

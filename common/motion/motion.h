@@ -88,6 +88,10 @@ Motion MakeRestMotion(Skeleton skeleton, int num_frames, double fps);
 // frames out of the file's text would give. 0 <= begin < end <= num_frames.
 Motion SliceFrames(const Motion& motion, int begin, int end);
 
+// Every joint's position in the rest (all-zero) pose, relative to the root:
+// the offsets summed from the root down.
+std::vector<Eigen::Vector3d> RestPositions(const Skeleton& skeleton);
+
 // Forward kinematics for one frame: world position and orientation of every
 // joint, root translation included. Outputs are resized to num_joints.
 void ForwardKinematics(const Motion& motion, int frame, std::vector<Eigen::Vector3d>* positions,
