@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <iostream>
 #include <regex>
 #include <sstream>
 #include <thread>
@@ -312,6 +313,7 @@ TEST_F(LimitsClusterTest, UnfinishedStreamsAreClosedAndTheirMemoryBounded) {
        "--closed-within-s", "15", "--max-rss-mb", "350"},
       work_->path(), absl::Seconds(90));
   ASSERT_TRUE(run.ok()) << run.status();
+  std::cout << run->out;  // the RSS figures and when the server closed, for the log
   EXPECT_EQ(run->exit_code, 0) << run->out;
   EXPECT_THAT(run->out, HasSubstr("closed by the server"));
   // The server still answers.

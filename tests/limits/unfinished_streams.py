@@ -56,6 +56,17 @@ class Connection:
         self.sock.sendall(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + frame(SETTINGS, 0, 0))
         threading.Thread(target=self.read_loop, daemon=True).start()
 
+    def send(self, data):
+        """Sends or, when the server has closed the connection (a reset or a broken
+        pipe, which is what the test waits for), records when it closed."""
+        try:
+            self.sock.sendall(data)
+        except OSError:
+            with self.lock:
+                if self.closed_at is None:
+                    self.closed_at = time.monotonic()
+                self.lock.notify_all()
+
     def read_exact(self, n):
         buf = b""
         while len(buf) < n:
@@ -97,7 +108,8 @@ class Connection:
         except (EOFError, OSError):
             pass
         with self.lock:
-            self.closed_at = time.monotonic()
+            if self.closed_at is None:
+                self.closed_at = time.monotonic()
             self.lock.notify_all()
 
     def open_stream(self, stream, path):
@@ -106,7 +118,7 @@ class Connection:
             ("content-type", "application/grpc"), ("te", "trailers")])
         with self.lock:
             self.stream_windows[stream] = self.initial_window
-        self.sock.sendall(frame(HEADERS, 0x4, stream, block))
+        self.send(frame(HEADERS, 0x4, stream, block))
 
     def send_data(self, stream, data, deadline):
         """Sends `data` within the windows; False if the server stopped granting them."""
@@ -122,7 +134,7 @@ class Connection:
                 n = min(16384, len(data) - at, self.conn_window, self.stream_windows[stream])
                 self.conn_window -= n
                 self.stream_windows[stream] -= n
-            self.sock.sendall(frame(DATA, 0, stream, data[at:at + n]))
+            self.send(frame(DATA, 0, stream, data[at:at + n]))
             at += n
         return True
 
