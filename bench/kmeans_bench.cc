@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "benchmark/benchmark.h"
-#include "common/cluster/kmeans.h"
+#include "common/stats/kmeans.h"
 
 namespace motionsearch {
 namespace {

@@ -8,7 +8,7 @@
 #                         and shards.
 #   motionsearch_search   serving: loading a library and its shards, encoding a
 #                         query (segmentation and PCA projection run on every
-#                         query, so segment/ and cluster/pca.cc are here),
+#                         query, so segment/ and stats/pca.cc are here),
 #                         scoring, searching, refining.
 #   motionsearch_build    offline: K-means, the library and index builders.
 #   motionsearch_eval     the experiment and its baselines, and the re-rigging
@@ -59,7 +59,7 @@ target_link_libraries(motionsearch_storage PUBLIC motionsearch_core PRIVATE PkgC
 add_library(motionsearch_search STATIC
   segment/ppca_segmenter.cc
   segment/spline.cc
-  cluster/pca.cc
+  stats/pca.cc
   library/params.cc
   library/segment_vectors.cc
   library/salience.cc
@@ -82,7 +82,7 @@ target_link_libraries(motionsearch_search PUBLIC motionsearch_core motionsearch_
 target_include_directories(motionsearch_search PRIVATE $<TARGET_PROPERTY:flann::flann_cpp,INTERFACE_INCLUDE_DIRECTORIES>)
 
 add_library(motionsearch_build STATIC
-  cluster/kmeans.cc
+  stats/kmeans.cc
   library/library_builder.cc
   index/index_builder.cc
 )
@@ -120,7 +120,7 @@ ms_add_test(import_test import/text_scanner_test.cc import/bvh_reader_test.cc
 ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/rig_infer_test.cc body/features_test.cc
   body/mirror_test.cc)
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
-ms_add_test(cluster_test cluster/pca_test.cc cluster/kmeans_test.cc)
+ms_add_test(stats_test stats/pca_test.cc stats/kmeans_test.cc)
 ms_add_test(storage_test storage/record_file_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc util/quote_test.cc)

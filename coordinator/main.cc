@@ -23,7 +23,7 @@
 #include "rpc/server_main.h"
 #include "rpc/tls.h"
 
-namespace motionsearch {
+namespace motionsearch::coordinator {
 namespace {
 
 flags::VerbSpec Spec() {
@@ -88,7 +88,7 @@ absl::Status ParseMillis(const flags::Args& args, const std::string& flag, std::
 // The shard channels' credentials (mutual TLS, or plaintext to loopback
 // shards) and who may see server paths (docs/security.md).
 absl::Status SetSecurity(const flags::Args& args, const rpc::ServeOptions& serve, const Topology& topology,
-                         coordinator::CoordinatorOptions* options) {
+                         CoordinatorOptions* options) {
   absl::StatusOr<rpc::ClientSecurity> shard_security =
       rpc::ClientSecurityFromArgs(args, "shard", /*require_choice=*/true);
   if (!shard_security.ok()) return shard_security.status();
@@ -124,7 +124,7 @@ int Run(const flags::Args* args) {
   if (args->Has("topology") == args->Has("shard")) return Fail("give exactly one of --topology FILE and --shard ADDR...", 2);
   absl::StatusOr<rpc::ServeOptions> serve = rpc::ServeOptionsFromArgs(*args);
   if (!serve.ok()) return Fail(serve.status().message(), 2);
-  coordinator::CoordinatorOptions options;
+  CoordinatorOptions options;
   options.max_message_mb = serve->max_message_mb;
   rpc::Readiness readiness;
   std::chrono::milliseconds topology_poll{1000};
@@ -178,14 +178,14 @@ int Run(const flags::Args* args) {
   absl::StatusOr<std::unique_ptr<rpc::ServerMetrics>> metrics = rpc::StartMetrics(*serve);
   if (!metrics.ok()) return Fail(metrics.status().message());
   serve->metrics = metrics->get();
-  coordinator::MetricsObserver metrics_observer(metrics->get());
+  MetricsObserver metrics_observer(metrics->get());
   options.observer = &metrics_observer;
-  coordinator::CoordinatorService service(&*library, *topology, std::move(options));
+  CoordinatorService service(&*library, *topology, std::move(options));
   (*metrics)->SetInFlightBytesSource([&service] { return service.in_flight_bytes(); });
   // Membership: a changed topology file is used without a restart.
-  std::unique_ptr<coordinator::TopologyWatcher> watcher;
+  std::unique_ptr<TopologyWatcher> watcher;
   if (args->Has("topology")) {
-    watcher = std::make_unique<coordinator::TopologyWatcher>(
+    watcher = std::make_unique<TopologyWatcher>(
         *args->Get("topology"), topology_text, topology_poll,
         [&service](const Topology& t) { return service.UpdateTopology(t); });
     watcher->Start();
@@ -199,6 +199,8 @@ int Run(const flags::Args* args) {
 }
 
 }  // namespace
-}  // namespace motionsearch
+}  // namespace motionsearch::coordinator
 
-int main(int argc, char** argv) { return motionsearch::rpc::ServerMain(argc, argv, motionsearch::Spec, motionsearch::Run); }
+int main(int argc, char** argv) {
+  return motionsearch::rpc::ServerMain(argc, argv, motionsearch::coordinator::Spec, motionsearch::coordinator::Run);
+}

@@ -9,7 +9,7 @@
 #include "absl/strings/str_split.h"
 #include "common/util/files.h"
 
-namespace motionsearch {
+namespace motionsearch::coordinator {
 namespace {
 
 // A topology file is a few lines per shard; anything bigger is a mistake.
@@ -130,4 +130,4 @@ std::string DescribeTopology(const Topology& topology) {
   return absl::StrJoin(parts, "; ");
 }
 
-}  // namespace motionsearch
+}  // namespace motionsearch::coordinator

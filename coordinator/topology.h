@@ -11,7 +11,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 
-namespace motionsearch {
+namespace motionsearch::coordinator {
 
 struct Topology {
   // shards[s]: the replica addresses of shard s, in the order given; never empty.
@@ -36,6 +36,6 @@ absl::StatusOr<Topology> TopologyFromFlags(const std::vector<std::string>& shard
 // "0: a:1, b:2; 1: c:3", for logs.
 std::string DescribeTopology(const Topology& topology);
 
-}  // namespace motionsearch
+}  // namespace motionsearch::coordinator
 
 #endif  // MOTIONSEARCH_COORDINATOR_TOPOLOGY_H_

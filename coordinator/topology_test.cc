@@ -4,7 +4,7 @@
 #include "gtest/gtest.h"
 #include "tests/support/test_support.h"
 
-namespace motionsearch {
+namespace motionsearch::coordinator {
 namespace {
 
 using ::testing::ElementsAre;
@@ -80,4 +80,4 @@ TEST(TopologyFromFlagsTest, BadFlagsSayWhichShard) {
 }
 
 }  // namespace
-}  // namespace motionsearch
+}  // namespace motionsearch::coordinator

@@ -18,7 +18,7 @@
 #include "rpc/server_main.h"
 #include "shard/shard_service.h"
 
-namespace motionsearch {
+namespace motionsearch::shard {
 namespace {
 
 flags::VerbSpec Spec() {
@@ -89,7 +89,7 @@ int Run(const flags::Args* args) {
     }
     service_options.max_inflight_bytes = mb << 20;
   }
-  ShardServiceImpl service(*std::move(loaded), service_options);
+  ShardService service(*std::move(loaded), service_options);
   (*metrics)->SetInFlightBytesSource([&service] { return service.in_flight_bytes(); });
   absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::ShardService::service_full_name()}});
   (*metrics)->SetInFlightBytesSource(nullptr);  // the service goes first
@@ -98,6 +98,8 @@ int Run(const flags::Args* args) {
 }
 
 }  // namespace
-}  // namespace motionsearch
+}  // namespace motionsearch::shard
 
-int main(int argc, char** argv) { return motionsearch::rpc::ServerMain(argc, argv, motionsearch::Spec, motionsearch::Run); }
+int main(int argc, char** argv) {
+  return motionsearch::rpc::ServerMain(argc, argv, motionsearch::shard::Spec, motionsearch::shard::Run);
+}

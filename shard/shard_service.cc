@@ -11,7 +11,7 @@
 #include "common/util/quote.h"
 #include "proto/wire.h"
 
-namespace motionsearch {
+namespace motionsearch::shard {
 namespace {
 
 // The most motions one ListMotions call returns.
@@ -41,9 +41,9 @@ absl::StatusOr<int> ShardFromHostname(const std::string& hostname, int num_shard
 
 
 template <typename Request, typename Response>
-grpc::ServerUnaryReactor* ShardServiceImpl::Serve(grpc::CallbackServerContext* context,
+grpc::ServerUnaryReactor* ShardService::Serve(grpc::CallbackServerContext* context,
                                                   const grpc::ByteBuffer* raw_request, grpc::ByteBuffer* raw_response,
-                                                  grpc::Status (ShardServiceImpl::*body)(grpc::ServerContextBase*,
+                                                  grpc::Status (ShardService::*body)(grpc::ServerContextBase*,
                                                                                          const Request*, Response*),
                                                   bool inline_body) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
@@ -69,25 +69,25 @@ grpc::ServerUnaryReactor* ShardServiceImpl::Serve(grpc::CallbackServerContext* c
   return reactor;
 }
 
-grpc::ServerUnaryReactor* ShardServiceImpl::Search(grpc::CallbackServerContext* context,
+grpc::ServerUnaryReactor* ShardService::Search(grpc::CallbackServerContext* context,
                                                    const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
-  return Serve(context, request, response, &ShardServiceImpl::DoSearch);
+  return Serve(context, request, response, &ShardService::DoSearch);
 }
 
-grpc::ServerUnaryReactor* ShardServiceImpl::GetMotion(grpc::CallbackServerContext* context,
+grpc::ServerUnaryReactor* ShardService::GetMotion(grpc::CallbackServerContext* context,
                                                       const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
-  return Serve(context, request, response, &ShardServiceImpl::DoGetMotion);
+  return Serve(context, request, response, &ShardService::DoGetMotion);
 }
 
-grpc::ServerUnaryReactor* ShardServiceImpl::ListMotions(grpc::CallbackServerContext* context,
+grpc::ServerUnaryReactor* ShardService::ListMotions(grpc::CallbackServerContext* context,
                                                         const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
-  return Serve(context, request, response, &ShardServiceImpl::DoListMotions);
+  return Serve(context, request, response, &ShardService::DoListMotions);
 }
 
 // Cheap, and what readiness and status ask: answered at once, never queued.
-grpc::ServerUnaryReactor* ShardServiceImpl::GetInfo(grpc::CallbackServerContext* context,
+grpc::ServerUnaryReactor* ShardService::GetInfo(grpc::CallbackServerContext* context,
                                                     const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
-  return Serve(context, request, response, &ShardServiceImpl::DoGetInfo, /*inline_body=*/true);
+  return Serve(context, request, response, &ShardService::DoGetInfo, /*inline_body=*/true);
 }
 int64_t EstimateShardSearchBytes(const v1::ShardSearchRequest& request, const PatternLibrary& library,
                                  int num_motions) {
@@ -107,20 +107,20 @@ int64_t EstimateShardSearchBytes(const v1::ShardSearchRequest& request, const Pa
   return bytes;
 }
 
-ShardServiceImpl::ShardServiceImpl(LoadedShard shard, ShardServiceOptions options)
+ShardService::ShardService(LoadedShard shard, ShardServiceOptions options)
     : shard_(std::move(shard)),
       admission_(options.max_inflight_bytes),
       workers_(rpc::DefaultWorkerCount(), kMaxQueuedCalls) {
   rpc::InstallProtobufLogFilter();
 }
 
-absl::Status ShardServiceImpl::CheckLibrary(const std::string& requested) const {
+absl::Status ShardService::CheckLibrary(const std::string& requested) const {
   if (requested == library_id()) return absl::OkStatus();
   return absl::FailedPreconditionError(absl::StrCat("shard ", shard_number(), " serves library ", library_id(),
                                                     ", but the request is for library '", requested, "'"));
 }
 
-grpc::Status ShardServiceImpl::DoSearch(grpc::ServerContextBase* context, const v1::ShardSearchRequest* request,
+grpc::Status ShardService::DoSearch(grpc::ServerContextBase* context, const v1::ShardSearchRequest* request,
                                       v1::ShardSearchResponse* response) {
   // A call that waited in the queue past its deadline is not worth scoring.
   if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "the caller gave up before scoring");
@@ -151,7 +151,7 @@ grpc::Status ShardServiceImpl::DoSearch(grpc::ServerContextBase* context, const 
   return grpc::Status::OK;
 }
 
-grpc::Status ShardServiceImpl::DoGetMotion(grpc::ServerContextBase*, const v1::ShardGetMotionRequest* request,
+grpc::Status ShardService::DoGetMotion(grpc::ServerContextBase*, const v1::ShardGetMotionRequest* request,
                                          v1::Motion* response) {
   if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
   const EncodedMotion* m = shard_.searcher().FindMotion(request->id());
@@ -163,7 +163,7 @@ grpc::Status ShardServiceImpl::DoGetMotion(grpc::ServerContextBase*, const v1::S
   return grpc::Status::OK;
 }
 
-grpc::Status ShardServiceImpl::DoListMotions(grpc::ServerContextBase*, const v1::ShardListMotionsRequest* request,
+grpc::Status ShardService::DoListMotions(grpc::ServerContextBase*, const v1::ShardListMotionsRequest* request,
                                            v1::ShardListMotionsResponse* response) {
   if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
   if (request->limit() < 1 || request->limit() > kMaxListLimit) {
@@ -180,7 +180,7 @@ grpc::Status ShardServiceImpl::DoListMotions(grpc::ServerContextBase*, const v1:
   return grpc::Status::OK;
 }
 
-grpc::Status ShardServiceImpl::DoGetInfo(grpc::ServerContextBase*, const v1::ShardInfoRequest*, v1::ShardInfo* response) {
+grpc::Status ShardService::DoGetInfo(grpc::ServerContextBase*, const v1::ShardInfoRequest*, v1::ShardInfo* response) {
   response->set_library_id(library_id());
   response->set_shard(shard_number());
   response->set_num_shards(num_shards());
@@ -188,4 +188,4 @@ grpc::Status ShardServiceImpl::DoGetInfo(grpc::ServerContextBase*, const v1::Sha
   return grpc::Status::OK;
 }
 
-}  // namespace motionsearch
+}  // namespace motionsearch::shard

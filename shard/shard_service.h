@@ -25,7 +25,7 @@
 #include "rpc/admission.h"
 #include "rpc/raw_calls.h"
 
-namespace motionsearch {
+namespace motionsearch::shard {
 
 // One shard of an index folder with its library, loaded and checked.
 struct LoadedShard {
@@ -59,9 +59,9 @@ struct ShardServiceOptions {
   int64_t max_inflight_bytes = int64_t{512} << 20;
 };
 
-class ShardServiceImpl final : public ShardServiceRawBase {
+class ShardService final : public ShardServiceRawBase {
  public:
-  explicit ShardServiceImpl(LoadedShard shard, ShardServiceOptions options = {});
+  explicit ShardService(LoadedShard shard, ShardServiceOptions options = {});
 
   grpc::ServerUnaryReactor* Search(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
                                    grpc::ByteBuffer* response) override;
@@ -98,7 +98,7 @@ class ShardServiceImpl final : public ShardServiceRawBase {
   template <typename Request, typename Response>
   grpc::ServerUnaryReactor* Serve(grpc::CallbackServerContext* context, const grpc::ByteBuffer* raw_request,
                                   grpc::ByteBuffer* raw_response,
-                                  grpc::Status (ShardServiceImpl::*body)(grpc::ServerContextBase*, const Request*,
+                                  grpc::Status (ShardService::*body)(grpc::ServerContextBase*, const Request*,
                                                                          Response*),
                                   bool inline_body = false);
 
@@ -108,6 +108,6 @@ class ShardServiceImpl final : public ShardServiceRawBase {
   rpc::WorkerPool workers_;
 };
 
-}  // namespace motionsearch
+}  // namespace motionsearch::shard
 
 #endif  // MOTIONSEARCH_SHARD_SHARD_SERVICE_H_

@@ -4,7 +4,7 @@
 #include "gtest/gtest.h"
 #include "tests/support/test_support.h"
 
-namespace motionsearch {
+namespace motionsearch::shard {
 namespace {
 
 using ::testing::HasSubstr;
@@ -37,4 +37,4 @@ TEST(LoadShardFromIndexTest, ANonIndexOrAShardOutOfRangeFailsClearly) {
 }
 
 }  // namespace
-}  // namespace motionsearch
+}  // namespace motionsearch::shard

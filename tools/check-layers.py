@@ -22,7 +22,7 @@ import sys
 LAYERS = [
     ["common/util"],
     ["common/motion"],
-    ["common/body", "common/cluster", "common/segment", "common/import"],
+    ["common/body", "common/stats", "common/segment", "common/import"],
     ["common/storage"],
     ["common/library"],
     ["common/index"],

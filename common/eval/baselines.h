@@ -18,7 +18,7 @@
 #include <Eigen/Core>
 
 #include "common/body/features.h"
-#include "common/cluster/pca.h"
+#include "common/stats/pca.h"
 
 namespace motionsearch {
 

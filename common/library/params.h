@@ -14,7 +14,7 @@
 #include "absl/strings/string_view.h"
 #include "common/body/features.h"
 #include "common/body/hierarchy.h"
-#include "common/cluster/kmeans.h"
+#include "common/stats/kmeans.h"
 #include "common/segment/ppca_segmenter.h"
 
 namespace motionsearch {

@@ -23,8 +23,8 @@
 
 #include "absl/status/statusor.h"
 #include "common/body/hierarchy.h"
-#include "common/cluster/kmeans.h"
-#include "common/cluster/pca.h"
+#include "common/stats/kmeans.h"
+#include "common/stats/pca.h"
 #include "common/library/params.h"
 
 namespace motionsearch {

@@ -12,7 +12,7 @@
 
 #include "common/body/features.h"
 #include "common/body/rig_map.h"
-#include "common/cluster/pca.h"
+#include "common/stats/pca.h"
 #include "common/library/params.h"
 #include "common/motion/motion.h"
 

@@ -1,4 +1,4 @@
-#include "common/cluster/kmeans.h"
+#include "common/stats/kmeans.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "common/cluster/kmeans_internal.h"
+#include "common/stats/kmeans_internal.h"
 #include "common/util/check.h"
 #include "common/util/parallel.h"
 #include "common/util/random.h"

@@ -2,8 +2,8 @@
 // to make feature and segment vectors compact before segmentation, clustering
 // and the kd-tree. Deterministic (sign of each component fixed so that its
 // largest-magnitude coefficient is positive). Thread-safe.
-#ifndef MOTIONSEARCH_COMMON_CLUSTER_PCA_H_
-#define MOTIONSEARCH_COMMON_CLUSTER_PCA_H_
+#ifndef MOTIONSEARCH_COMMON_STATS_PCA_H_
+#define MOTIONSEARCH_COMMON_STATS_PCA_H_
 
 #include <Eigen/Core>
 
@@ -28,4 +28,4 @@ Pca FitPca(const Eigen::Ref<const Eigen::MatrixXf>& rows, double variance_kept, 
 
 }  // namespace motionsearch
 
-#endif  // MOTIONSEARCH_COMMON_CLUSTER_PCA_H_
+#endif  // MOTIONSEARCH_COMMON_STATS_PCA_H_

@@ -1,4 +1,4 @@
-#include "common/cluster/pca.h"
+#include "common/stats/pca.h"
 
 #include <cmath>
 

@@ -1,4 +1,4 @@
-#include "common/cluster/kmeans.h"
+#include "common/stats/kmeans.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +9,7 @@
 #include <set>
 #include <vector>
 
-#include "common/cluster/kmeans_internal.h"
+#include "common/stats/kmeans_internal.h"
 #include "gtest/gtest.h"
 
 namespace motionsearch {

@@ -1,10 +1,10 @@
 // Entry points into AdaptiveKMeans's machinery for its tests: starting Lloyd
 // from chosen centers is the only way to reach paths such as re-seeding an
 // empty cluster deterministically (k-means++ seeds never leave one empty).
-#ifndef MOTIONSEARCH_COMMON_CLUSTER_KMEANS_INTERNAL_H_
-#define MOTIONSEARCH_COMMON_CLUSTER_KMEANS_INTERNAL_H_
+#ifndef MOTIONSEARCH_COMMON_STATS_KMEANS_INTERNAL_H_
+#define MOTIONSEARCH_COMMON_STATS_KMEANS_INTERNAL_H_
 
-#include "common/cluster/kmeans.h"
+#include "common/stats/kmeans.h"
 
 namespace motionsearch::kmeans_internal {
 
@@ -17,4 +17,4 @@ Clustering LloydFrom(const Eigen::Ref<const RowMatrixXf>& points, const RowMatri
 
 }  // namespace motionsearch::kmeans_internal
 
-#endif  // MOTIONSEARCH_COMMON_CLUSTER_KMEANS_INTERNAL_H_
+#endif  // MOTIONSEARCH_COMMON_STATS_KMEANS_INTERNAL_H_

@@ -13,8 +13,8 @@
 // Deterministic: the result depends only on the points, the parameters and
 // the seed — never on `threads` (work is split into fixed chunks, reductions
 // are done in a fixed order). Thread-safe (no shared state).
-#ifndef MOTIONSEARCH_COMMON_CLUSTER_KMEANS_H_
-#define MOTIONSEARCH_COMMON_CLUSTER_KMEANS_H_
+#ifndef MOTIONSEARCH_COMMON_STATS_KMEANS_H_
+#define MOTIONSEARCH_COMMON_STATS_KMEANS_H_
 
 #include <cstdint>
 #include <vector>
@@ -49,4 +49,4 @@ Clustering AdaptiveKMeans(const Eigen::Ref<const RowMatrixXf>& points, const Ada
 
 }  // namespace motionsearch
 
-#endif  // MOTIONSEARCH_COMMON_CLUSTER_KMEANS_H_
+#endif  // MOTIONSEARCH_COMMON_STATS_KMEANS_H_
