@@ -994,12 +994,13 @@ TEST_F(ClusterTest, HealthSaysServingAndSigtermExitsCleanly) {
   EXPECT_EQ(check(cluster_->replica(2).address(), ""), kServing);
   EXPECT_EQ(check(cluster_->replica(2).address(), "motionsearch.v1.ShardService"), kServing);
 
+  // Terminate fails when the process is still running 5 s after SIGTERM (its
+  // grace is shorter); how much sooner it goes is not asserted, as the machine
+  // may be loaded.
   for (cluster::ServerProcess* p : {&cluster_->coordinator(), &cluster_->replica(2)}) {
-    const Clock::time_point start = Clock::now();
     absl::StatusOr<int> code = p->Terminate(absl::Seconds(5));
     ASSERT_TRUE(code.ok()) << code.status();
     EXPECT_EQ(*code, 0) << p->LogTail();
-    EXPECT_LT(Clock::now() - start, milliseconds(2000));
     EXPECT_THAT(p->LogTail(), HasSubstr("shutting down"));
   }
 }
