@@ -10,6 +10,8 @@
 #                         query (segmentation and PCA projection run on every
 #                         query, so segment/ and stats/pca.cc are here),
 #                         scoring, searching, refining.
+#   motionsearch_export   a stored take's range read back from its source and
+#                         written as BVH (export, the coordinator's ExportMotion).
 #   motionsearch_build    offline: K-means, the library and index builders.
 #   motionsearch_eval     the experiment and its baselines, and the re-rigging
 #                         (body/rerig.cc) its cross-rig figures and the tools use.
@@ -81,6 +83,11 @@ target_link_libraries(motionsearch_search PUBLIC motionsearch_core motionsearch_
 # FLANN's kd-tree is header-only; its headers need liblz4 at link time.
 target_include_directories(motionsearch_search PRIVATE $<TARGET_PROPERTY:flann::flann_cpp,INTERFACE_INCLUDE_DIRECTORIES>)
 
+# A stored take read back from its source file and written as BVH: the
+# command's export and the coordinator's ExportMotion (never the builder).
+add_library(motionsearch_export STATIC search/take_export.cc)
+target_link_libraries(motionsearch_export PUBLIC motionsearch_search motionsearch_import)
+
 add_library(motionsearch_build STATIC
   stats/kmeans.cc
   library/library_builder.cc
@@ -106,7 +113,7 @@ target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_
 
 # Everything, for the tests, tools and benchmarks (never the servers).
 add_library(motionsearch_common INTERFACE)
-target_link_libraries(motionsearch_common INTERFACE motionsearch_eval motionsearch_build)
+target_link_libraries(motionsearch_common INTERFACE motionsearch_eval motionsearch_build motionsearch_export)
 
 # The flag parser of the command, the servers and the tools.
 add_library(motionsearch_flags STATIC util/flags.cc)
@@ -127,6 +134,10 @@ ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc
   search/refine_test.cc search/mirror_search_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
+ms_add_test(take_export_test search/take_export_test.cc)
+if(TARGET take_export_test)
+  target_link_libraries(take_export_test PRIVATE ms_synth)
+endif()
 ms_add_test(query_check_test search/query_check_test.cc)
 ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test.cc eval/experiment_test.cc
   eval/tuning_test.cc)

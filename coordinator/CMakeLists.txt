@@ -2,8 +2,10 @@
 add_library(motionsearch_coordinator_service STATIC topology.cc topology_watcher.cc replica_stats.cc timer_thread.cc
   shard_calls.cc server_paths.cc request_cost.cc metrics_observer.cc coordinator_service.cc)
 target_include_directories(motionsearch_coordinator_service PUBLIC ${PROJECT_SOURCE_DIR})
-# Serving only: the search runtime (through the wire protocol) and the readers for uploaded query takes.
+# Serving only: the search runtime (through the wire protocol), the readers for uploaded query takes and
+# the take export (ExportMotion).
 target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto motionsearch_rpc motionsearch_import
+  motionsearch_export
   absl::synchronization absl::time)
 
 add_executable(motionsearch-coordinator main.cc)

@@ -14,10 +14,11 @@
 #include "common/import/assimp_reader.h"
 #include "common/import/import.h"
 #include "common/import/bvh_reader.h"
-#include "common/import/import.h"
+#include "common/import/bvh_writer.h"
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
 #include "common/search/searcher.h"
+#include "common/search/take_export.h"
 #include "common/util/quote.h"
 #include "coordinator/server_paths.h"
 #include "proto/wire.h"
@@ -210,6 +211,13 @@ class CoordinatorService::StatusCall : public CallBase {
   using CallBase::CallBase;
   v1::ClusterStatusRequest request;
   v1::ClusterStatus response;
+};
+
+class CoordinatorService::ExportCall : public CallBase {
+ public:
+  using CallBase::CallBase;
+  v1::ExportMotionRequest request;
+  v1::ExportMotionResponse response;
 };
 
 CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topology& topology,
@@ -737,6 +745,79 @@ grpc::ServerUnaryReactor* CoordinatorService::GetMotion(grpc::CallbackServerCont
   }));
   call->Release();
   return call;
+}
+
+// ---- ExportMotion ----
+
+grpc::ServerUnaryReactor* CoordinatorService::ExportMotion(grpc::CallbackServerContext* context,
+                                                           const grpc::ByteBuffer* request,
+                                                           grpc::ByteBuffer* response) {
+  return Begin(new ExportCall(context, response), *request, &CoordinatorService::ExportStart);
+}
+
+// On a worker: the request's own faults first, then the take's info from
+// its shard (GetMotion's fetch), whose answer hands the export to a worker.
+void CoordinatorService::ExportStart(ExportCall* call) {
+  if (call->request.motion_id().empty()) {
+    call->FinishWith(absl::InvalidArgumentError("motion_id is empty"), call->response);
+    return;
+  }
+  if (absl::StatusOr<std::optional<FrameRange>> frames = wire::FramesFromWire(call->request); !frames.ok()) {
+    call->FinishWith(WithField("frames", frames.status()), call->response);
+    return;
+  }
+  call->Hold();
+  call->Track(StartFetchMotion(call->scope, call->request.motion_id(), [this, call](absl::StatusOr<v1::Motion> motion) {
+    workers_->Submit([this, call, motion = std::move(motion)] {
+      absl::Status st = motion.status();
+      if (st.ok()) {
+        st = DoExport(call->scope, ShowsPathsTo(options_.shows_source_paths, *call->context()), call->request, *motion,
+                      &call->response);
+      }
+      StripServerPaths(options_.shows_source_paths, *call->context(), &call->response);
+      call->FinishWith(st, call->response);
+    });
+  }));
+  call->Release();
+}
+
+absl::Status CoordinatorService::DoExport(const CallScope& scope, bool shows_paths,
+                                          const v1::ExportMotionRequest& request, const v1::Motion& stored,
+                                          v1::ExportMotionResponse* response) {
+  const MotionInfo info = wire::InfoFromWire(stored.info());
+  const std::string id = QuoteForError(info.id);
+  absl::StatusOr<std::optional<FrameRange>> asked = wire::FramesFromWire(request);  // checked by ExportStart
+  absl::StatusOr<FrameRange> frames = ResolveFrameRange(*asked, info.num_frames, absl::StrCat("motion '", id, "'"));
+  if (!frames.ok()) return AsBadRequest(frames.status());
+  ImportLimits limits;
+  limits.stop = &scope.stop;
+  absl::StatusOr<Motion> take =
+      LoadIndexedTake(info, limits, shows_paths ? SourcePathInErrors::kShown : SourcePathInErrors::kHidden);
+  if (!take.ok()) return take.status();
+  absl::StatusOr<TakeExport> exported = ExportTakeRange(*take, *frames, request.mirror(), options_.rig_maps);
+  if (!exported.ok()) {
+    return absl::Status(exported.status().code(), absl::StrCat("motion '", id, "': ", exported.status().message()));
+  }
+  // Writing is not polled: check the time left before the longest step.
+  if (scope.stop.CheckNow()) return scope.stop.StopStatus("exporting the take");
+  *response->mutable_info() = stored.info();
+  response->mutable_frames()->set_begin(frames->begin);
+  response->mutable_frames()->set_end(frames->end);
+  response->set_mirrored(request.mirror());
+  response->set_bvh(WriteBvh(exported->motion));
+  for (std::string& node : exported->joint_nodes) response->add_joint_nodes(std::move(node));
+  // Refused here with a message that says what to do, rather than by gRPC's
+  // send limit after the work.
+  const int64_t limit = int64_t{options_.max_message_mb} << 20;
+  if (static_cast<int64_t>(response->ByteSizeLong()) > limit) {
+    const int64_t bytes = static_cast<int64_t>(response->ByteSizeLong());
+    response->Clear();
+    return absl::ResourceExhaustedError(absl::StrCat(
+        "the BVH of motion '", id, "' frames ", frames->begin, ":", frames->end, " is ", bytes,
+        " bytes, more than the server's largest message of ", options_.max_message_mb,
+        " MB (--max-message-mb): export a shorter range"));
+  }
+  return absl::OkStatus();
 }
 
 // ---- GetClusterStatus ----

@@ -75,10 +75,11 @@ struct CoordinatorOptions {
   int64_t max_inflight_bytes = int64_t{1024} << 20;
 };
 
-// The four methods as raw callback methods: the bytes in, parsed here.
+// The five methods as raw callback methods: the bytes in, parsed here.
 using MotionSearchRawBase = v1::MotionSearch::WithRawCallbackMethod_Search<
     v1::MotionSearch::WithRawCallbackMethod_ListMotions<v1::MotionSearch::WithRawCallbackMethod_GetMotion<
-        v1::MotionSearch::WithRawCallbackMethod_GetClusterStatus<v1::MotionSearch::Service>>>>;
+        v1::MotionSearch::WithRawCallbackMethod_GetClusterStatus<
+            v1::MotionSearch::WithRawCallbackMethod_ExportMotion<v1::MotionSearch::Service>>>>>;
 
 class CoordinatorService final : public MotionSearchRawBase {
  public:
@@ -94,6 +95,11 @@ class CoordinatorService final : public MotionSearchRawBase {
                                       grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* GetClusterStatus(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
                                              grpc::ByteBuffer* response) override;
+  // A stored take's range as BVH (docs/export.md): the take's info from the
+  // shard that holds it (as GetMotion), its frames from the file the index
+  // recorded, read and written on a worker.
+  grpc::ServerUnaryReactor* ExportMotion(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                         grpc::ByteBuffer* response) override;
 
   // Whether some shard has a replica that answers now (each asked with a
   // deadline of at most a second): the coordinator's readiness, since it can
@@ -115,6 +121,7 @@ class CoordinatorService final : public MotionSearchRawBase {
   class ListCall;
   class GetCall;
   class StatusCall;
+  class ExportCall;
 
   struct Deadlines {
     Clock::time_point caller;  // the call's own (at most max_deadline away), or now + default_deadline
@@ -185,6 +192,12 @@ class CoordinatorService final : public MotionSearchRawBase {
   // Starts fetching stored take `id`; `done` gets it (or the error FetchMotion gives).
   std::shared_ptr<FanOut> StartFetchMotion(const CallScope& scope, const std::string& id,
                                            std::function<void(absl::StatusOr<v1::Motion>)> done);
+
+  // ExportMotion: checks the request and fetches the take's info (on a
+  // worker), then DoExport reads and writes its frames (on a worker).
+  void ExportStart(ExportCall* call);
+  absl::Status DoExport(const CallScope& scope, bool shows_paths, const v1::ExportMotionRequest& request,
+                        const v1::Motion& stored, v1::ExportMotionResponse* response);
 
   // The request's rig maps, then the coordinator's.
   absl::StatusOr<std::vector<RigMap>> RigMapsFor(const v1::SearchRequest& request) const;

@@ -9,6 +9,10 @@ bool Shows(const ShowsServerPaths& shows, const grpc::ServerContextBase& context
 
 }  // namespace
 
+bool ShowsPathsTo(const ShowsServerPaths& shows, const grpc::ServerContextBase& context) {
+  return Shows(shows, context);
+}
+
 void StripServerPaths(const ShowsServerPaths& shows, const grpc::ServerContextBase& context,
                       v1::SearchResponse* response) {
   if (Shows(shows, context)) return;
@@ -22,6 +26,12 @@ void StripServerPaths(const ShowsServerPaths& shows, const grpc::ServerContextBa
 }
 
 void StripServerPaths(const ShowsServerPaths& shows, const grpc::ServerContextBase& context, v1::Motion* response) {
+  if (Shows(shows, context)) return;
+  response->mutable_info()->clear_source_path();
+}
+
+void StripServerPaths(const ShowsServerPaths& shows, const grpc::ServerContextBase& context,
+                      v1::ExportMotionResponse* response) {
   if (Shows(shows, context)) return;
   response->mutable_info()->clear_source_path();
 }

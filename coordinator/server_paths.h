@@ -22,6 +22,10 @@ void StripServerPaths(const ShowsServerPaths& shows, const grpc::ServerContextBa
 void StripServerPaths(const ShowsServerPaths& shows, const grpc::ServerContextBase& context,
                       v1::ListMotionsResponse* response);
 void StripServerPaths(const ShowsServerPaths& shows, const grpc::ServerContextBase& context, v1::Motion* response);
+void StripServerPaths(const ShowsServerPaths& shows, const grpc::ServerContextBase& context,
+                      v1::ExportMotionResponse* response);
+// Whether `shows` allows the caller (for errors that would name a path).
+bool ShowsPathsTo(const ShowsServerPaths& shows, const grpc::ServerContextBase& context);
 
 }  // namespace motionsearch::coordinator
 

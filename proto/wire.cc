@@ -93,15 +93,27 @@ void FramesToWire(const std::optional<FrameRange>& range, v1::MotionSource* out)
   out->mutable_frames()->set_end(range->end < 0 ? 0 : range->end);
 }
 
-absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::MotionSource& source) {
-  if (!source.has_frames()) return std::optional<FrameRange>();
-  const v1::FrameRange& f = source.frames();
+namespace {
+
+absl::StatusOr<std::optional<FrameRange>> RangeFromWire(const v1::FrameRange& f) {
   if (f.begin() < 0 || f.end() < 0 || (f.end() != 0 && f.end() <= f.begin())) {
     return absl::InvalidArgumentError(absl::StrCat("frames ", f.begin(), ":", f.end(),
                                                    " is not a range: expected 0 <= begin < end, or end 0 for the "
                                                    "take's end"));
   }
   return std::optional<FrameRange>(FrameRange{f.begin(), f.end() == 0 ? -1 : f.end()});
+}
+
+}  // namespace
+
+absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::MotionSource& source) {
+  if (!source.has_frames()) return std::optional<FrameRange>();
+  return RangeFromWire(source.frames());
+}
+
+absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::ExportMotionRequest& request) {
+  if (!request.has_frames()) return std::optional<FrameRange>();
+  return RangeFromWire(request.frames());
 }
 
 void ToWire(const SearchHit& hit, v1::SearchHit* out) {

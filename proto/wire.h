@@ -39,6 +39,8 @@ void FramesToWire(const std::optional<FrameRange>& range, v1::MotionSource* out)
 // nullopt when the source has no `frames`; InvalidArgument for begin < 0 or
 // 0 < end <= begin. Ranges past the take's end are left to ResolveFrameRange.
 absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::MotionSource& source);
+// The same for an export's frames (absent: the whole take).
+absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::ExportMotionRequest& request);
 
 void ToWire(const SearchHit& hit, v1::SearchHit* out);
 absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit);

@@ -162,6 +162,12 @@ std::string FrameTimeText(double fps) {
 
 }  // namespace
 
+std::vector<int> BvhJointOrder(const Skeleton& skeleton) {
+  std::vector<int> order;
+  if (skeleton.num_joints() > 0) AppendDepthFirst(ChildrenOf(skeleton), 0, &order);
+  return order;
+}
+
 std::string WriteBvh(const Motion& motion, int decimals) {
   // Beyond 17 digits a double has nothing more to say.
   decimals = std::clamp(decimals, 0, 17);
@@ -172,8 +178,7 @@ std::string WriteBvh(const Motion& motion, int decimals) {
   std::vector<JointPlan> plans;
   plans.reserve(skeleton.num_joints());
   for (int j = 0; j < skeleton.num_joints(); ++j) plans.push_back(MakePlan(skeleton.joint(j), j));
-  std::vector<int> order;
-  AppendDepthFirst(ChildrenOf(skeleton), 0, &order);
+  const std::vector<int> order = BvhJointOrder(skeleton);
 
   // Each value takes about decimals + 5 characters.
   size_t values = 0;

@@ -6,11 +6,17 @@
 #define MOTIONSEARCH_COMMON_IMPORT_BVH_WRITER_H_
 
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "common/motion/motion.h"
 
 namespace motionsearch {
+
+// The skeleton's joint indices in the order WriteBvh writes them (depth
+// first, children in index order): the order of the file's joints and of
+// each frame line's values.
+std::vector<int> BvhJointOrder(const Skeleton& skeleton);
 
 // `decimals` digits after the point for every number.
 std::string WriteBvh(const Motion& motion, int decimals = 5);

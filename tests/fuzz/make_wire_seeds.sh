@@ -33,5 +33,6 @@ seed search_amc 1 SearchRequest "query { file { name: \"t_01.amc\" content: \":F
 seed motion 2 Motion "info { id: \"walk_01\" source_path: \"takes/walk_01.bvh\" fps: 120 num_frames: 40 shard: 1 } $(lists18) features { fps: 30 dims: 3 codes: \"\\001\\002\\003\\004\\005\\006\" }"
 seed hit 3 SearchHit "motion_id: \"walk_02\" source_path: \"takes/walk_02.bvh\" score: 0.75 frames { begin: 3 end: 90 } $(for n in $(seq 1 18); do printf 'node_scores: 0.5 '; done) shard: 2 query_frames { begin: 0 end: 80 } frame_similarity: 0.9"
 seed match 4 MatchParams "max_tolerance: 0.25 min_con_num: 3 alpha: 0.4 mode: MATCH_MODE_SUBSEQUENCE salience: true"
+seed export 6 ExportMotionRequest "motion_id: \"16_15\" frames { begin: 10 end: 200 } mirror: true"
 printf '\x05%s' "parts[0].node: unknown body node 'caf$(printf '\xc3\xa9')'$(printf '\x01\xff')" >"$out/error_text"
 ls -la "$out" >&2

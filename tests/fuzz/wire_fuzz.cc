@@ -63,6 +63,14 @@ void FuzzHit(const v1::SearchHit& hit) {
   Check(wire::HitFromWire(again).ok());
 }
 
+// What the coordinator checks of an ExportMotion request before any work.
+void FuzzExportRequest(const v1::ExportMotionRequest& request) {
+  absl::StatusOr<std::optional<FrameRange>> frames = wire::FramesFromWire(request);
+  if (!frames.ok()) return;
+  absl::StatusOr<FrameRange> resolved = ResolveFrameRange(*frames, 471, "motion");
+  if (resolved.ok()) Check(resolved->begin >= 0 && resolved->begin < resolved->end && resolved->end <= 471);
+}
+
 void FuzzMatch(const v1::MatchParams& match) { (void)wire::MatchFromWire(match, MatchParams()); }
 
 // An error message made of client bytes stays within its bounds.
@@ -85,7 +93,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace motionsearch;
   if (size == 0) return 0;
-  const int kind = data[0] % 6;
+  const int kind = data[0] % 7;
   const char* bytes = reinterpret_cast<const char*>(data + 1);
   const int n = static_cast<int>(size - 1);
   switch (kind) {
@@ -117,6 +125,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     case 5:
       FuzzErrorText(absl::string_view(bytes, static_cast<size_t>(n)));
       break;
+    case 6: {
+      v1::ExportMotionRequest m;
+      if (m.ParseFromArray(bytes, n)) FuzzExportRequest(m);
+      break;
+    }
   }
   return 0;
 }
