@@ -153,6 +153,18 @@ absl::StatusOr<v1::ClusterStatus> ClusterStatusRemote(const RemoteOptions& remot
   return response;
 }
 
+absl::StatusOr<v1::ExportMotionResponse> ExportRemote(const RemoteOptions& remote,
+                                                      const v1::ExportMotionRequest& request) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(*channel);
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
+  v1::ExportMotionResponse response;
+  grpc::Status status = stub->ExportMotion(context.get(), request, &response);
+  if (!status.ok()) return WithServer(remote.server, status);
+  return response;
+}
+
 absl::StatusOr<bool> HealthRemote(const RemoteOptions& remote, const std::string& service) {
   if (service.size() > 127) return absl::InvalidArgumentError("the service name is longer than 127 bytes");
   absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);

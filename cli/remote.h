@@ -1,5 +1,5 @@
-// `motionsearch query --server`, `motionsearch status` and `motionsearch
-// health`: the CLI as a client of a cluster's servers (motionsearch.v1.MotionSearch,
+// `motionsearch query --server`, `export --server`, `motionsearch status` and
+// `motionsearch health`: the CLI as a client of a cluster's servers (motionsearch.v1.MotionSearch,
 // grpc.health.v1), over TLS unless --insecure (docs/security.md). Query
 // files are read here and sent as bytes; the coordinator encodes them.
 // Every call has the given deadline. Thread-compatible.
@@ -37,6 +37,8 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
 
 absl::StatusOr<v1::SearchResponse> SearchRemote(const RemoteOptions& remote, const v1::SearchRequest& request);
 absl::StatusOr<v1::ClusterStatus> ClusterStatusRemote(const RemoteOptions& remote);
+absl::StatusOr<v1::ExportMotionResponse> ExportRemote(const RemoteOptions& remote,
+                                                      const v1::ExportMotionRequest& request);
 // grpc.health.v1 Check of `service` ("" for the server as a whole): whether it says SERVING.
 absl::StatusOr<bool> HealthRemote(const RemoteOptions& remote, const std::string& service);
 

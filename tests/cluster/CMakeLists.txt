@@ -77,3 +77,14 @@ if(TARGET limits_cluster_test)
     MS_UNFINISHED_STREAMS_SCRIPT="${PROJECT_SOURCE_DIR}/tests/limits/unfinished_streams.py")
   add_dependencies(limits_cluster_test motionsearch-shard motionsearch-coordinator)
 endif()
+
+# ExportMotion against real processes, compared with `motionsearch export --index` (docs/export.md).
+ms_add_test(export_cluster_test export_cluster_test.cc)
+if(TARGET export_cluster_test)
+  target_link_libraries(export_cluster_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth)
+  target_compile_definitions(export_cluster_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
+  add_dependencies(export_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
+endif()
