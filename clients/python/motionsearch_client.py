@@ -10,6 +10,8 @@ motionsearch-coordinator), on Debian's python3-grpcio.
 
     /usr/bin/python3 motionsearch_client.py --server HOST:PORT --tls-ca ca.crt --token-file my.token \
         search --motion walk_01 --top 5
+    /usr/bin/python3 motionsearch_client.py --server HOST:PORT ... export --motion walk_01 --frames 30:200 \
+        --out walk_01.bvh
 
 Calls go over TLS (docs/security.md): the server's certificate is checked against `ca_file` (else
 the system's roots); `cert_file`/`key_file` present a client certificate to a server that asks for
@@ -193,6 +195,15 @@ class ClusterStatus:
     num_motions: int
     healthy: bool
     nodes: list
+
+
+@dataclasses.dataclass
+class ExportedMotion:
+    info: MotionInfo  # source_path "" unless the server shows paths to this caller
+    frames: tuple  # (begin, end) written, end exclusive, in the take's frames
+    mirrored: bool
+    bvh: bytes  # the BVH file, as `motionsearch export` writes it
+    joint_nodes: list  # per joint of the file, in its order: the leaf body node it moves, or ""
 
 
 # ---- the client ------------------------------------------------------------------------
@@ -410,6 +421,19 @@ class Client:
         """A take's info and its 18 pattern index lists, as the protocol's Motion message."""
         return self._call("GetMotion", self.pb.GetMotionRequest(id=motion_id), timeout)
 
+    def export_motion(self, motion_id, frames=None, mirror=False, timeout=None):
+        """A stored take's frames as a BVH file (docs/export.md): frames=(begin, end), end exclusive
+        (end 0: to the take's end), None for the whole take; mirror=True for its left/right mirror
+        image. The coordinator reads the take's source file: FAILED_PRECONDITION when it cannot."""
+        req = self.pb.ExportMotionRequest(motion_id=motion_id, mirror=bool(mirror))
+        if frames is not None:
+            req.frames.begin, req.frames.end = int(frames[0]), int(frames[1])
+        r = self._call("ExportMotion", req, timeout)
+        i = r.info
+        return ExportedMotion(info=MotionInfo(i.id, i.source_path, i.fps, i.num_frames, i.shard),
+                              frames=(r.frames.begin, r.frames.end), mirrored=r.mirrored, bvh=r.bvh,
+                              joint_nodes=list(r.joint_nodes))
+
 
 # ---- command line ----------------------------------------------------------------------
 
@@ -482,6 +506,11 @@ def main(argv=None):
                    help="subsequence mode: weigh each match by how rare its pattern is (default: the index's)")
     s.add_argument("--strict", action="store_true", help="fail rather than answer without every shard")
     s.add_argument("--rig-map", metavar="MAP", action="append", default=[], help="rig map file for the query file")
+    ex = sub.add_parser("export", help="write a stored take, or a range of its frames, as a BVH file")
+    ex.add_argument("--motion", metavar="ID", required=True, help="the take, as search results name it")
+    ex.add_argument("--frames", metavar="A:B", type=_frames, help="frame range to write (end exclusive; default all)")
+    ex.add_argument("--mirror", action="store_true", help="write it mirrored left for right (docs/mirror.md)")
+    ex.add_argument("--out", metavar="FILE.bvh", required=True, help="the file to write (replaced if it exists)")
     sub.add_parser("status", help="the cluster's shards and replicas")
     ls = sub.add_parser("list", help="the indexed takes, by id")
     ls.add_argument("--page-size", type=int, default=100)
@@ -528,6 +557,21 @@ def main(argv=None):
                               f"{f'{h.query_frames[0]}:{h.query_frames[1]}':>13} "
                               f"{h.node_scores.get('upper_body', 0):>6.3f} {h.node_scores.get('lower_body', 0):>6.3f} "
                               f"{h.shard:>5}  {h.source_path}")
+            elif args.verb == "export":
+                e = c.export_motion(args.motion, frames=args.frames, mirror=args.mirror)
+                tmp = f"{args.out}.tmp{os.getpid()}"
+                with open(tmp, "wb") as fh:  # written whole, then renamed: never a partial file
+                    fh.write(e.bvh)
+                os.replace(tmp, args.out)
+                if args.json:
+                    d = dataclasses.asdict(e)
+                    del d["bvh"]
+                    d["out"], d["bytes"] = args.out, len(e.bvh)
+                    print(json.dumps(d, indent=2))
+                else:
+                    print(f"wrote {args.out}: motion {e.info.id} frames {e.frames[0]}:{e.frames[1]}"
+                          f"{' mirrored' if e.mirrored else ''} ({len(e.bvh)} bytes; {sum(1 for n in e.joint_nodes if n)} of "
+                          f"{len(e.joint_nodes)} joints on body nodes)")
             elif args.verb == "status":
                 st = c.status()
                 if args.json:

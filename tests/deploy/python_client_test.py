@@ -19,6 +19,10 @@ files), waits (bounded) until the cluster is healthy, then checks through the cl
   - list_motions pages (page size 4) through every take once, by id ascending;
   - errors carry their status codes (NOT_FOUND, INVALID_ARGUMENT, DEADLINE_EXCEEDED);
   - the client's command line prints the same ranking;
+  - export_motion returns the bytes `motionsearch export --index` writes (whole, a range, mirrored),
+    one joint_nodes entry per joint naming leaves only, the path for an admin token only (in the
+    answer and in a missing source's FAILED_PRECONDITION), NOT_FOUND and INVALID_ARGUMENT; the
+    client's `export` verb writes the same file;
 then stops every server with SIGTERM (always) and checks that each exited with status 0."""
 import argparse
 import json
@@ -366,6 +370,77 @@ def run(args, work, f):
         f.check(out.returncode == 0 and [l.split()[0] for l in out.stdout.splitlines()] == take_ids,
                 f"client CLI list: exit {out.returncode}: {out.stdout[:500]}{out.stderr}")
         print("ok  client command line: search, search --json, status, list", flush=True)
+
+        # --- export_motion, against `motionsearch export --index`
+        def cli_export(extra):
+            path = os.path.join(work, "cli-export.bvh")
+            out = subprocess.run([args.motionsearch, "export", "--index", index, *extra, "--out", path],
+                                 capture_output=True, text=True, timeout=120)
+            if out.returncode != 0:
+                raise RuntimeError(f"motionsearch export {' '.join(extra)} failed ({out.returncode}): {out.stderr}")
+            with open(path, "rb") as fh:
+                return fh.read()
+
+        def error_of(call):
+            try:
+                call()
+                return "OK", ""
+            except msc.ClientError as e:
+                return e.code.name, e.details
+
+        leaves = set(NODES[8:])
+        with msc.Client(server, timeout=10, ca_file=ca, token=admin_token) as admin, \
+                msc.Client(server, timeout=10, ca_file=ca, token=user_token) as user:
+            for what, kwargs, flags in [("whole", {}, []), ("frames 30:200", dict(frames=(30, 200)), ["--frames", "30:200"]),
+                                        ("frames 10:150 mirrored", dict(frames=(10, 150), mirror=True),
+                                         ["--frames", "10:150", "--mirror"])]:
+                e = admin.export_motion("walk_01", **kwargs)
+                want = cli_export(["--motion", "walk_01", *flags])
+                f.check(e.bvh == want, f"export_motion walk_01 {what}: {len(e.bvh)} bytes differ from export --index's "
+                                       f"{len(want)}")
+                f.check(e.mirrored == kwargs.get("mirror", False), f"export_motion walk_01 {what}: mirrored {e.mirrored}")
+                f.check(e.frames == kwargs.get("frames", (0, e.info.num_frames)),
+                        f"export_motion walk_01 {what}: frames {e.frames}")
+                joints = len(re.findall(rb"^\s*(?:ROOT|JOINT) ", e.bvh, re.M))
+                named = [n for n in e.joint_nodes if n]
+                f.check(len(e.joint_nodes) == joints and named and set(named) <= leaves,
+                        f"export_motion walk_01 {what}: joint_nodes {e.joint_nodes} for {joints} joints")
+                f.check(e.info.id == "walk_01" and e.info.source_path == os.path.join(takes, "walk_01.bvh"),
+                        f"export_motion walk_01 {what}: info {e.info} (an admin sees the path)")
+            u = user.export_motion("walk_01", frames=(30, 200))
+            f.check(u.info.source_path == "" and u.bvh == cli_export(["--motion", "walk_01", "--frames", "30:200"]),
+                    f"export_motion with a user token: source_path {u.info.source_path!r}, or other bytes")
+            for what, call, code, says in [
+                ("unknown take", lambda: admin.export_motion("no_such_take"), "NOT_FOUND", "no_such_take"),
+                ("a range past the take", lambda: admin.export_motion("walk_01", frames=(0, 99999)), "INVALID_ARGUMENT",
+                 "frames"),
+            ]:
+                got, details = error_of(call)
+                f.check(got == code and says in details, f"export_motion {what}: {got} ({details}), expected {code}")
+            # The client's command line writes the same file.
+            path = os.path.join(work, "client-export.bvh")
+            out = subprocess.run([sys.executable, script, "--server", server, *tls, "export", "--motion", "walk_01",
+                                  "--frames", "30:200", "--out", path], capture_output=True, text=True, timeout=60)
+            written = b""
+            if os.path.exists(path):
+                with open(path, "rb") as fh:
+                    written = fh.read()
+            f.check(out.returncode == 0 and written == u.bvh,
+                    f"client CLI export: exit {out.returncode}, {len(written)} bytes: {out.stdout}{out.stderr}")
+            # A source gone: FAILED_PRECONDITION naming the take, and its path only for an admin.
+            wave = os.path.join(takes, "wave_01.bvh")
+            os.rename(wave, wave + ".away")
+            try:
+                got, details = error_of(lambda: user.export_motion("wave_01"))
+                f.check(got == "FAILED_PRECONDITION" and "wave_01" in details and takes not in details,
+                        f"export_motion of a missing source, user token: {got} ({details})")
+                got, details = error_of(lambda: admin.export_motion("wave_01"))
+                f.check(got == "FAILED_PRECONDITION" and wave in details,
+                        f"export_motion of a missing source, admin token: {got} ({details})")
+            finally:
+                os.rename(wave + ".away", wave)
+        print("ok  export_motion: the bytes of export --index (whole, range, mirrored), joint_nodes, errors, "
+              "paths for admins only, client CLI export", flush=True)
     finally:
         for p in cluster.stop():
             f.check(False, p)
