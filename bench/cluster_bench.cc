@@ -4,13 +4,15 @@
 // the coordinator parses, encodes and fans it out on every call).
 //
 //   build/bench/cluster_bench [--index DIR] [--per-class N] [--queries N] [--seconds S]
-//                             [--query-file FILE.bvh] [--motion ID]
+//                             [--query-file FILE.bvh] [--motion ID] [--export ID]
 //
 // Without --index it builds a 4-shard index of synthetic takes (--per-class
 // per class, default 20) in a temporary folder. Without --query-file the query
 // is a 10-second synthetic walk; --motion ID queries by a stored take's id
 // instead (its first 10 s). Prints the median and 99th-percentile latency of
 // one client, then queries per second with 1, 2, 4 and 8 concurrent clients.
+// --export ID measures ExportMotion of that whole take instead (docs/export.md):
+// the median and 99th-percentile latency of one client and the BVH's size.
 #include <unistd.h>
 
 #include <algorithm>
@@ -47,14 +49,15 @@ using Clock = std::chrono::steady_clock;
 
 const flags::VerbSpec kSpec = {
     "motionsearch-cluster-bench",
-    "[--index DIR] [--per-class N] [--queries N] [--seconds S] [--query-file FILE.bvh] [--motion ID]",
+    "[--index DIR] [--per-class N] [--queries N] [--seconds S] [--query-file FILE.bvh] [--motion ID] [--export ID]",
     "Starts the index's shards and a coordinator on loopback and measures Search calls.",
     {{"index", "DIR", "an index folder (default: build a synthetic 4-shard one)"},
      {"per-class", "N", "synthetic takes per class when building (default 20)"},
      {"queries", "N", "latency samples with one client (default 300)"},
      {"seconds", "S", "length of each throughput run (default 4)"},
      {"query-file", "FILE", "the .bvh to upload (default: a 10-second synthetic walk)"},
-     {"motion", "ID", "query by this stored take's first 10 s instead of uploading a file"}}};
+     {"motion", "ID", "query by this stored take's first 10 s instead of uploading a file"},
+     {"export", "ID", "measure ExportMotion of this whole stored take instead of Search"}}};
 
 constexpr flags::Failure Fail{"cluster_bench"};
 
@@ -120,6 +123,30 @@ absl::StatusOr<int> TenSecondsOf(const std::string& id, const std::string& addre
 
 double Millis(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
+// ExportMotion of a whole stored take, `calls` times after a warm-up: one
+// client's latency, and what one answer holds.
+int BenchExport(const std::string& id, const std::string& address, int calls) {
+  Client client(address);
+  v1::ExportMotionRequest request;
+  request.set_motion_id(id);
+  std::vector<double> ms;
+  v1::ExportMotionResponse response;
+  for (int i = 0; i < calls + 5; ++i) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    const Clock::time_point t = Clock::now();
+    const grpc::Status st = client.stub->ExportMotion(&context, request, &response);
+    if (!st.ok()) return Fail(absl::StrCat("ExportMotion ", id, ": ", st.error_message()));
+    if (i >= 5) ms.push_back(Millis(Clock::now() - t));
+  }
+  std::sort(ms.begin(), ms.end());
+  absl::PrintF("export: motion %s, frames 0:%d at %g fps, %d joints, %d bytes of BVH\n", id,
+               response.frames().end(), response.info().fps(), response.joint_nodes_size(), response.bvh().size());
+  absl::PrintF("latency, 1 client, %d exports: median %.2f ms, p99 %.2f ms\n", calls, ms[ms.size() / 2],
+               ms[std::min(ms.size() - 1, ms.size() * 99 / 100)]);
+  return 0;
+}
+
 int Run(const std::vector<std::string>& argv) {
   int exit_code = 0;
   std::optional<flags::Args> args = flags::ParseOrExit(kSpec, argv, &exit_code);
@@ -153,6 +180,10 @@ int Run(const std::vector<std::string>& argv) {
   if (!cluster.ok()) return Fail(cluster.status().message());
   absl::PrintF("cluster: %d shards and a coordinator on loopback, %d cores on this machine\n",
                (*cluster)->num_shards(), std::thread::hardware_concurrency());
+
+  if (std::optional<std::string> id = args->Get("export")) {
+    return BenchExport(*id, (*cluster)->coordinator_address(), queries);
+  }
 
   v1::SearchRequest request;
   request.set_top_n(10);
