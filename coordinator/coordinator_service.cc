@@ -809,8 +809,7 @@ absl::Status CoordinatorService::DoExport(const CallScope& scope, bool shows_pat
   // Refused here with a message that says what to do, rather than by gRPC's
   // send limit after the work.
   const int64_t limit = int64_t{options_.max_message_mb} << 20;
-  if (static_cast<int64_t>(response->ByteSizeLong()) > limit) {
-    const int64_t bytes = static_cast<int64_t>(response->ByteSizeLong());
+  if (const int64_t bytes = static_cast<int64_t>(response->ByteSizeLong()); bytes > limit) {
     response->Clear();
     return absl::ResourceExhaustedError(absl::StrCat(
         "the BVH of motion '", id, "' frames ", frames->begin, ":", frames->end, " is ", bytes,
