@@ -263,8 +263,8 @@ int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
 
 // ---- Remote: a cluster's coordinator ----
 
-int RunRemote(const RemoteOptions& remote, const QueryPlan& plan, bool json) {
-  absl::StatusOr<v1::SearchRequest> request = SearchRequestFor(plan, remote.strict);
+int RunRemote(const RemoteOptions& remote, bool strict, const QueryPlan& plan, bool json) {
+  absl::StatusOr<v1::SearchRequest> request = SearchRequestFor(plan, strict);
   if (!request.ok()) return Fail(request.status().message());
   absl::StatusOr<v1::SearchResponse> response = SearchRemote(remote, *request);
   if (!response.ok()) return Fail(response.status().message());
@@ -328,13 +328,12 @@ int RunQuery(const std::vector<std::string>& argv) {
 
   RemoteOptions remote;
   remote.server = *args->Get("server");
-  remote.strict = args->Has("strict");
   if (absl::Status st = RemoteSecurityFromArgs(*args, &remote); !st.ok()) return Fail(st.message(), 2);
   if (std::optional<std::string> v = args->Get("deadline-ms");
       v && (!absl::SimpleAtoi(*v, &remote.deadline_ms) || remote.deadline_ms < 1)) {
     return Fail("--deadline-ms takes a whole number of milliseconds, at least 1", 2);
   }
-  return RunRemote(remote, *plan, args->Has("json"));
+  return RunRemote(remote, args->Has("strict"), *plan, args->Has("json"));
 }
 
 }  // namespace motionsearch::cli

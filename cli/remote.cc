@@ -24,6 +24,10 @@
 namespace motionsearch::cli {
 namespace {
 
+using rpc::ChannelFor;
+using rpc::ContextFor;
+using rpc::WithServer;
+
 absl::StatusOr<std::string> ReadMotionFile(const std::string& path) {
   return ReadFileToString(path, ImportLimits().max_file_bytes, "max_file_bytes");
 }
@@ -47,25 +51,6 @@ absl::Status SourceToWire(const QuerySource& source, v1::MotionSource* out) {
   }
   wire::FramesToWire(source.range, out);
   return absl::OkStatus();
-}
-
-std::unique_ptr<grpc::ClientContext> ContextFor(const RemoteOptions& remote) {
-  auto context = std::make_unique<grpc::ClientContext>();
-  context->set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(remote.deadline_ms));
-  if (!remote.token.empty()) context->AddMetadata("authorization", absl::StrCat("Bearer ", remote.token));
-  return context;
-}
-
-absl::StatusOr<std::shared_ptr<grpc::Channel>> ChannelFor(const RemoteOptions& remote) {
-  absl::StatusOr<std::shared_ptr<grpc::ChannelCredentials>> credentials =
-      rpc::MakeChannelCredentials(remote.security, {remote.server});
-  if (!credentials.ok()) return credentials.status();
-  return rpc::MakeChannel(remote.server, *credentials);
-}
-
-absl::Status WithServer(const std::string& server, const grpc::Status& status) {
-  const absl::Status st = wire::FromGrpcStatus(status);
-  return absl::Status(st.code(), absl::StrCat(server, ": ", absl::StatusCodeToString(st.code()), ": ", st.message()));
 }
 
 }  // namespace
@@ -102,33 +87,6 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   if (plan.mirror) request.set_mirror(*plan.mirror);
   request.set_strict(strict);
   return request;
-}
-
-std::vector<flags::FlagSpec> RemoteSecurityFlags() {
-  std::vector<flags::FlagSpec> flags = rpc::ClientSecurityFlags("", "the server");
-  flags.push_back({"token-file", "FILE", "send the bearer token in FILE's first line (a server's --auth-token-file)"});
-  return flags;
-}
-
-absl::Status RemoteSecurityFromArgs(const flags::Args& args, RemoteOptions* remote) {
-  absl::StatusOr<rpc::ClientSecurity> security = rpc::ClientSecurityFromArgs(args, "", /*require_choice=*/false);
-  if (!security.ok()) return security.status();
-  remote->security = *std::move(security);
-  if (std::optional<std::string> path = args.Get("token-file")) {
-    if (remote->security.insecure) {
-      return absl::InvalidArgumentError("--token-file needs TLS: a token sent in plaintext can be read on the way");
-    }
-    absl::StatusOr<std::string> text = ReadFileToString(*path, int64_t{1} << 16);
-    if (!text.ok()) return absl::InvalidArgumentError(absl::StrCat("--token-file: ", text.status().message()));
-    std::vector<absl::string_view> lines = absl::StrSplit(*text, '\n');
-    absl::string_view first = absl::StripAsciiWhitespace(lines[0]);
-    // A line of a server's token file ("TOKEN admin") works too: the token is its first word.
-    remote->token = std::string(first.substr(0, first.find_first_of(" \t")));
-    if (remote->token.empty()) {
-      return absl::InvalidArgumentError(absl::StrCat("--token-file: ", *path, " has no token on its first line"));
-    }
-  }
-  return absl::OkStatus();
 }
 
 absl::StatusOr<v1::SearchResponse> SearchRemote(const RemoteOptions& remote, const v1::SearchRequest& request) {

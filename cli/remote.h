@@ -12,23 +12,14 @@
 #include "common/util/flags.h"
 #include "cli/query_plan.h"
 #include "motionsearch/v1/motionsearch.pb.h"
-#include "rpc/tls.h"
+#include "rpc/client.h"
 
 namespace motionsearch::cli {
 
-struct RemoteOptions {
-  std::string server;  // HOST:PORT
-  int deadline_ms = 10000;
-  bool strict = false;
-  // TLS by default (the system's roots unless --tls-ca); --insecure for plaintext to loopback.
-  rpc::ClientSecurity security;
-  std::string token;  // sent as "authorization: Bearer TOKEN" when not empty
-};
-
-// --tls-ca, --tls-cert, --tls-key, --insecure and --token-file (docs/security.md).
-std::vector<flags::FlagSpec> RemoteSecurityFlags();
-// Their values into `remote`; the token is read from its file (first line).
-absl::Status RemoteSecurityFromArgs(const flags::Args& args, RemoteOptions* remote);
+// The shared client plumbing (rpc/client.h), under the names the verbs use.
+using rpc::RemoteOptions;
+using rpc::RemoteSecurityFlags;
+using rpc::RemoteSecurityFromArgs;
 
 // The request `plan` stands for: files read (an .amc with the .asf that
 // FindAsfForAmc finds), rig maps checked and sent as text, the 18 weights

@@ -5,13 +5,13 @@
 # behind it) and JSON log lines (log.h).
 find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # to check certificate and key files at start (tls.cc)
-add_library(motionsearch_rpc STATIC serve.cc server_main.cc raw_calls.cc admission.cc tls.cc auth.cc metrics.cc log.cc)
+add_library(motionsearch_rpc STATIC serve.cc server_main.cc client.cc raw_calls.cc admission.cc tls.cc auth.cc metrics.cc log.cc)
 target_include_directories(motionsearch_rpc PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_rpc PUBLIC motionsearch_core motionsearch_flags gRPC::grpc++ gRPC::grpc++_reflection
   absl::synchronization absl::time)
 # PRIVATE: no header of ours includes prometheus-cpp's (protobuf: the services' method names, from
 # their descriptors).
-target_link_libraries(motionsearch_rpc PRIVATE prometheus-cpp::core prometheus-cpp::pull protobuf::libprotobuf
+target_link_libraries(motionsearch_rpc PRIVATE motionsearch_proto prometheus-cpp::core prometheus-cpp::pull protobuf::libprotobuf
   OpenSSL::Crypto)
 
 ms_add_test(serve_test serve_test.cc)
