@@ -564,24 +564,9 @@ absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeFile
   if (file.name().empty()) return absl::InvalidArgumentError("file.name is required: its extension (.bvh, .amc, .fbx, .glb, .gltf) gives the format");
   // The name as errors quote it: client input, so cut short and escaped.
   const std::string name = QuoteForError(file.name());
-  const std::string ext = absl::AsciiStrToLower(std::filesystem::path(file.name()).extension().string());
   ImportLimits limits;
   limits.stop = &stop;
-  absl::StatusOr<Motion> motion;
-  if (ext == ".bvh") {
-    motion = ParseBvh(file.content(), name, limits);
-  } else if (ext == ".amc") {
-    if (file.asf_content().empty()) {
-      return absl::InvalidArgumentError(absl::StrCat(name, ": an .amc file needs its .asf skeleton in asf_content"));
-    }
-    motion = ParseAsfAmc(file.asf_content(), absl::StrCat(name, " (asf_content)"), file.content(), name, kCmuAmcFps,
-                         limits);
-  } else if (IsAssimpExtension(ext)) {
-    // Uploads are self-contained: a .gltf must embed its buffers (docs/import.md).
-    motion = OnlyTake(ParseAssimp(file.content(), file.name(), limits), name);
-  } else {
-    return absl::InvalidArgumentError(absl::StrCat(name, ": expected a ", kMotionFileExtensions, " file"));
-  }
+  absl::StatusOr<Motion> motion = ParseMotionFile(file.name(), file.content(), file.asf_content(), limits);
   if (!motion.ok()) return AsBadRequest(motion.status());
   absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
   if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(name, ": ", rig.status().message()));

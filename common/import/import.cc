@@ -116,4 +116,19 @@ absl::StatusOr<std::vector<std::string>> FindMotionFiles(const std::vector<std::
   return files;
 }
 
+absl::StatusOr<Motion> ParseMotionFile(absl::string_view name, absl::string_view content, absl::string_view asf_content,
+                                       const ImportLimits& limits) {
+  const std::string quoted = QuoteForError(name);
+  const std::string ext = LowerExtension(fs::path(std::string(name)));
+  if (ext == ".bvh") return ParseBvh(content, quoted, limits);
+  if (ext == ".amc") {
+    if (asf_content.empty()) {
+      return absl::InvalidArgumentError(absl::StrCat(quoted, ": an .amc file needs its .asf skeleton in asf_content"));
+    }
+    return ParseAsfAmc(asf_content, absl::StrCat(quoted, " (asf_content)"), content, quoted, kCmuAmcFps, limits);
+  }
+  if (IsAssimpExtension(ext)) return OnlyTake(ParseAssimp(content, name, limits), quoted);
+  return absl::InvalidArgumentError(absl::StrCat(quoted, ": expected a ", kMotionFileExtensions, " file"));
+}
+
 }  // namespace motionsearch

@@ -26,6 +26,14 @@ inline constexpr absl::string_view kMotionFileExtensions = ".bvh, .amc, .fbx, .g
 // (index, query, eval) keep one take per file.
 absl::StatusOr<Motion> LoadMotion(const std::string& path, const ImportLimits& limits = {});
 
+// A motion file's bytes, read by the extension of `name` (case-insensitive),
+// as the coordinator reads a query file sent to it and the web server an
+// upload: a .bvh; an .amc with its skeleton's text in `asf_content`; an
+// FBX/glTF file that holds one take (a .gltf must embed its buffers).
+// `name` is client input: errors quote it (QuoteForError) and start with it.
+absl::StatusOr<Motion> ParseMotionFile(absl::string_view name, absl::string_view content, absl::string_view asf_content,
+                                       const ImportLimits& limits = {});
+
 // Every take of a file: an FBX/glTF file's animations (ids "stem#name" when
 // there are several), or the one take of the other formats.
 absl::StatusOr<std::vector<Motion>> LoadMotions(const std::string& path, const ImportLimits& limits = {});
