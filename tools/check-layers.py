@@ -31,7 +31,7 @@ LAYERS = [
     ["proto"],
     ["rpc"],
     ["shard", "coordinator"],
-    ["cli", "tools"],
+    ["cli", "tools", "web"],
     ["bench", "tests"],
 ]
 

@@ -1,0 +1,2 @@
+# The web viewer (docs/web.md): the server, and the page it serves.
+add_subdirectory(server)
