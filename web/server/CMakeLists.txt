@@ -26,3 +26,15 @@ if(TARGET web_api_test)
     MS_WEB_BINARY="$<TARGET_FILE:motionsearch-web>")
   add_dependencies(web_api_test motionsearch-shard motionsearch-coordinator motionsearch-web)
 endif()
+
+# Its start, HTTPS and the TLS cluster behind it (certificates from deploy/gen-certs.sh).
+ms_add_test(web_security_test web_security_test.cc)
+if(TARGET web_security_test)
+  target_link_libraries(web_security_test PRIVATE motionsearch_web ms_local_cluster ms_synth)
+  target_compile_definitions(web_security_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_WEB_BINARY="$<TARGET_FILE:motionsearch-web>"
+    MS_GEN_CERTS_SCRIPT="${PROJECT_SOURCE_DIR}/deploy/gen-certs.sh")
+  add_dependencies(web_security_test motionsearch-shard motionsearch-coordinator motionsearch-web)
+endif()

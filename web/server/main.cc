@@ -32,7 +32,7 @@ namespace fs = std::filesystem;
 flags::VerbSpec Spec() {
   flags::VerbSpec spec{
       "motionsearch-web",
-      "(--server HOST:PORT [--tls-ca FILE] [--tls-cert FILE --tls-key FILE] [--token-file FILE] | --insecure]\n"
+      "(--server HOST:PORT [--tls-ca FILE] [--tls-cert FILE --tls-key FILE] [--token-file FILE] [--insecure]\n"
       "     | --index DIR)\n"
       "    [--listen ADDR] [--port-file FILE] [--https-cert FILE --https-key FILE] [--static-dir DIR]\n"
       "    [--deadline-ms N] [--max-upload-mb N]",
