@@ -19,9 +19,18 @@ absl::StatusOr<ReadUpload> ReadUploadedFile(const Upload& upload) {
   ReadUpload out;
   const bool is_bvh = absl::AsciiStrToLower(std::filesystem::path(upload.name).extension().string()) == ".bvh";
   out.bvh = is_bvh ? upload.content : WriteBvh(*motion);
-  // WriteBvh writes the skeleton's joints in their order, and ParseBvh reads
-  // a file's joints in file order: either way joint j of the BVH is joint j here.
-  for (int slot : rig->joint_slot) out.joint_nodes.emplace_back(slot < 0 ? "" : NodeName(SlotLeaf(slot)));
+  // Joint j of a BVH upload is skeleton joint j (ParseBvh keeps file order);
+  // a converted file lists the joints in BvhJointOrder, as WriteBvh writes them.
+  std::vector<int> order;
+  if (is_bvh) {
+    for (int j = 0; j < motion->skeleton.num_joints(); ++j) order.push_back(j);
+  } else {
+    order = BvhJointOrder(motion->skeleton);
+  }
+  for (int joint : order) {
+    const int slot = rig->joint_slot[joint];
+    out.joint_nodes.emplace_back(slot < 0 ? "" : NodeName(SlotLeaf(slot)));
+  }
   out.motion = *std::move(motion);
   return out;
 }

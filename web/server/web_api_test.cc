@@ -19,7 +19,10 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/import/assimp_writer.h"
+#include "common/import/bvh_reader.h"
 #include "common/import/import.h"
+#include "common/body/rig_map.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
@@ -99,6 +102,16 @@ class WebApiTest : public ::testing::Test {
   // Both web servers: the embedded one and the one in front of the cluster.
   static std::vector<std::pair<std::string, cluster::ServerProcess*>> Webs() {
     return {{"--index", embedded_web_}, {"--server", remote_web_}};
+  }
+
+  static v1::ExportMotionResponse GrpcExport(const v1::ExportMotionRequest& request) {
+    auto stub = v1::MotionSearch::NewStub(rpc::MakeChannel(cluster_->coordinator_address()));
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+    v1::ExportMotionResponse response;
+    grpc::Status st = stub->ExportMotion(&context, request, &response);
+    EXPECT_TRUE(st.ok()) << st.error_message();
+    return response;
   }
 
   // The coordinator's own answer, for comparison.
@@ -490,6 +503,119 @@ TEST_F(WebApiTest, AnimationAndExportRefuseBadParameters) {
       ExpectError(Get(*web, base + "?mirror=maybe"), 400, "INVALID_ARGUMENT", "mirror: expected 1, true, 0 or false");
       ExpectError(Get(*web, base + "?speed=2"), 400, "INVALID_ARGUMENT", "unknown query parameter 'speed'");
     }
+  }
+}
+
+TEST_F(WebApiTest, AnimationIsTheExportMotionAnswer) {
+  const std::string id = TakeIds()[0];
+  absl::StatusOr<Motion> take = LoadMotion(TakeFile(id));
+  ASSERT_TRUE(take.ok()) << take.status();
+  v1::ExportMotionRequest request;
+  request.set_motion_id(id);
+  request.mutable_frames()->set_begin(10);
+  request.mutable_frames()->set_end(40);
+  const v1::ExportMotionResponse want = GrpcExport(request);
+  request.set_mirror(true);
+  const v1::ExportMotionResponse want_mirrored = GrpcExport(request);
+  for (const auto& [mode, web] : Webs()) {
+    SCOPED_TRACE(mode);
+    const Answer a = Get(*web, absl::StrCat("/api/motions/", id, "/animation?frames=10:40"));
+    ASSERT_EQ(a.status, 200) << a.raw;
+    EXPECT_EQ(a.body["id"], id);
+    EXPECT_EQ(a.body["fps"], 60);
+    EXPECT_EQ(a.body["num_frames"], take->num_frames);
+    EXPECT_EQ(a.body["frames"], json::array({10, 40}));
+    EXPECT_EQ(a.body["mirrored"], false);
+    EXPECT_EQ(a.body["bvh"], want.bvh());
+    EXPECT_EQ(a.body["joint_nodes"], json(std::vector<std::string>(want.joint_nodes().begin(), want.joint_nodes().end())));
+    absl::StatusOr<Motion> played = ParseBvh(a.body["bvh"].get<std::string>(), "animation.bvh");
+    ASSERT_TRUE(played.ok()) << played.status();
+    EXPECT_EQ(played->num_frames, 30);
+    EXPECT_EQ(a.body["joint_nodes"].size(), static_cast<size_t>(played->skeleton.num_joints()));
+
+    const Answer mirrored = Get(*web, absl::StrCat("/api/motions/", id, "/animation?frames=10:40&mirror=1"));
+    ASSERT_EQ(mirrored.status, 200) << mirrored.raw;
+    EXPECT_EQ(mirrored.body["mirrored"], true);
+    EXPECT_EQ(mirrored.body["bvh"], want_mirrored.bvh());
+    EXPECT_NE(mirrored.body["bvh"], a.body["bvh"]);
+
+    const Answer whole = Get(*web, absl::StrCat("/api/motions/", id, "/animation"));
+    ASSERT_EQ(whole.status, 200) << whole.raw;
+    EXPECT_EQ(whole.body["frames"], json::array({0, take->num_frames}));
+    const Answer open_end = Get(*web, absl::StrCat("/api/motions/", id, "/animation?frames=20:"));
+    EXPECT_EQ(open_end.body["frames"], json::array({20, take->num_frames}));
+    const Answer open_start = Get(*web, absl::StrCat("/api/motions/", id, "/animation?frames=:15"));
+    EXPECT_EQ(open_start.body["frames"], json::array({0, 15}));
+  }
+}
+
+TEST_F(WebApiTest, ExportDownloadsTheRangeAsBvh) {
+  const std::string id = TakeIds()[1];
+  for (const auto& [mode, web] : Webs()) {
+    SCOPED_TRACE(mode);
+    httplib::Result r = ClientFor(*web).Get(absl::StrCat("/api/motions/", id, "/export.bvh?frames=5:25"));
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 200) << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Disposition"), absl::StrCat("attachment; filename=\"", id, "_5-25.bvh\""));
+    const Answer a = Get(*web, absl::StrCat("/api/motions/", id, "/animation?frames=5:25"));
+    EXPECT_EQ(r->body, a.body["bvh"].get<std::string>()) << "the download is what the page plays";
+    absl::StatusOr<Motion> written = ParseBvh(r->body, "export.bvh");
+    ASSERT_TRUE(written.ok()) << written.status();
+    EXPECT_EQ(written->num_frames, 20);
+  }
+}
+
+TEST_F(WebApiTest, AnimationAndExportErrorsFromTheCoordinator) {
+  const std::string id = TakeIds()[3];
+  absl::StatusOr<Motion> take = LoadMotion(TakeFile(id));
+  ASSERT_TRUE(take.ok()) << take.status();
+  for (const auto& [mode, web] : Webs()) {
+    SCOPED_TRACE(mode);
+    for (const char* path : {"animation", "export.bvh"}) {
+      SCOPED_TRACE(path);
+      ExpectError(Get(*web, absl::StrCat("/api/motions/16_99/", path)), 404, "NOT_FOUND", "16_99");
+      ExpectError(Get(*web, absl::StrCat("/api/motions/", id, "/", path, "?frames=0:", take->num_frames + 50)), 400,
+                  "INVALID_ARGUMENT", absl::StrCat(take->num_frames + 50));
+    }
+  }
+  // The take's source file gone: the coordinator cannot read its frames.
+  const std::string moved = TakeFile(id) + ".away";
+  fs::rename(TakeFile(id), moved);
+  for (const auto& [mode, web] : Webs()) {
+    SCOPED_TRACE(mode);
+    ExpectError(Get(*web, absl::StrCat("/api/motions/", id, "/animation")), 409, "FAILED_PRECONDITION", id);
+  }
+  fs::rename(moved, TakeFile(id));
+}
+
+TEST_F(WebApiTest, ConvertedUploadPlaysAsItsBvh) {
+  absl::StatusOr<Motion> take = LoadMotion(TakeFile(TakeIds()[4]));
+  ASSERT_TRUE(take.ok()) << take.status();
+  const std::string glb = dir_->File("walk.glb");
+  ASSERT_TRUE(WriteAssimpFile(*take, glb, AssimpExportFormat::kGlb).ok());
+  const std::string content = testing::ReadFileForTest(glb);
+  absl::StatusOr<Motion> read = LoadMotion(glb);
+  ASSERT_TRUE(read.ok()) << read.status();
+  for (const auto& [mode, web] : Webs()) {
+    SCOPED_TRACE(mode);
+    const Answer up = ToAnswer(ClientFor(*web).Post(
+        "/api/uploads", httplib::MultipartFormDataItems{{"file", content, "walk.glb", "model/gltf-binary"}}));
+    ASSERT_EQ(up.status, 201) << up.raw;
+    EXPECT_EQ(up.body["num_frames"], read->num_frames);
+    absl::StatusOr<Motion> played = ParseBvh(up.body["bvh"].get<std::string>(), "upload.bvh");
+    ASSERT_TRUE(played.ok()) << played.status();
+    EXPECT_EQ(played->num_frames, read->num_frames);
+    ASSERT_EQ(up.body["joint_nodes"].size(), static_cast<size_t>(played->skeleton.num_joints()));
+    // Each joint's node is the one the played BVH's own rig gives it.
+    absl::StatusOr<ResolvedRig> rig = ResolveRigFor(played->skeleton, {});
+    ASSERT_TRUE(rig.ok()) << rig.status();
+    for (int j = 0; j < played->skeleton.num_joints(); ++j) {
+      const int slot = rig->joint_slot[j];
+      EXPECT_EQ(up.body["joint_nodes"][j], slot < 0 ? "" : std::string(NodeName(SlotLeaf(slot))))
+          << played->skeleton.joint(j).name;
+    }
+    const Answer a = PostJson(*web, "/api/search", json({{"query", {{"upload_id", up.body["upload_id"]}}}}).dump());
+    EXPECT_EQ(a.status, 200) << a.raw;
   }
 }
 
