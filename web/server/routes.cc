@@ -1,8 +1,10 @@
 #include "web/server/routes.h"
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <regex>
 #include <set>
 #include <vector>
