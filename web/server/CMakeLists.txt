@@ -38,3 +38,8 @@ if(TARGET web_security_test)
     MS_GEN_CERTS_SCRIPT="${PROJECT_SOURCE_DIR}/deploy/gen-certs.sh")
   add_dependencies(web_security_test motionsearch-shard motionsearch-coordinator motionsearch-web)
 endif()
+
+ms_add_test(web_unit_test web_unit_test.cc)
+if(TARGET web_unit_test)
+  target_link_libraries(web_unit_test PRIVATE motionsearch_web)
+endif()
