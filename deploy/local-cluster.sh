@@ -4,16 +4,21 @@
 # and a motionsearch-coordinator on 127.0.0.1 (ports chosen by the system), waits until the
 # cluster is healthy, prints its status, runs example queries through the coordinator (a stored
 # take, a frame range of an uploaded file, the upper-body preset, a hybrid of two takes), prints
-# the ranked results, and stops every server with SIGTERM. Installs Debian packages first if
+# the ranked results, starts the web page (motionsearch-web, docs/web.md) in front of the
+# coordinator and prints its URL, and stops every server with SIGTERM. Installs Debian packages first if
 # any is missing. By default everything runs over TLS (docs/security.md): deploy/gen-certs.sh
 # makes a test CA and certificates in the run folder, the coordinator calls the shards with
 # mutual TLS (the shards accept only its identity) and wants a bearer token (generated).
 #
-#   deploy/local-cluster.sh [--shards N] [--keep-running] [--no-build] [--run-dir DIR] [--insecure]
+#   deploy/local-cluster.sh [--web] [--shards N] [--keep-running] [--no-web] [--no-build] [--run-dir DIR]
+#                           [--insecure]
 #
+#   --web            the page: after the queries, stay up until Ctrl-C with the page's URL printed
+#                    (open it in a browser: search, watch query and hit side by side, export)
 #   --shards N       shards to index and serve (default 4)
 #   --insecure       plaintext on 127.0.0.1 instead: no TLS, no token (the servers warn loudly)
-#   --keep-running   after the queries, stay up until Ctrl-C (or SIGTERM), printing the address
+#   --keep-running   after the queries, stay up until Ctrl-C (or SIGTERM), printing the addresses
+#   --no-web         do not start the web page
 #   --no-build       use the binaries already in the build folder (no apt, no cmake)
 #   --run-dir DIR    where the takes, index, port files and server logs go (default: a new
 #                    temporary folder, removed after a successful run, kept after a failure)
@@ -21,12 +26,12 @@
 # Environment: MS_BUILD_DIR (build folder, default build), MS_NO_BUILD=1 (as --no-build),
 # MS_BUILD_JOBS (parallel build jobs), MS_STARTUP_TIMEOUT (seconds to wait for the servers,
 # default 30), MS_STOP_TIMEOUT (seconds a server has to exit after SIGTERM before SIGKILL,
-# default 10).
+# default 10), MS_WEB_PORT (the page's port on 127.0.0.1; default 0, a free one).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
 
-usage() { sed -n '13,25p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '13,29p' "$0" | sed 's/^# \{0,1\}//'; }
 die() {
   echo "local-cluster: $*" >&2
   exit 1
@@ -37,6 +42,7 @@ keep_running=0
 build_step=1
 run_dir=""
 insecure=0
+web=1
 [ "${MS_NO_BUILD:-0}" = 1 ] && build_step=0
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -47,6 +53,8 @@ while [ $# -gt 0 ]; do
       ;;
     --shards=*) shards="${1#*=}"; shift ;;
     --keep-running) keep_running=1; shift ;;
+    --web) web=1; keep_running=1; shift ;;
+    --no-web) web=0; shift ;;
     --no-build) build_step=0; shift ;;
     --insecure) insecure=1; shift ;;
     --run-dir)
@@ -72,6 +80,9 @@ ms="$build/cli/motionsearch"
 synth="$build/tools/motionsearch-synth"
 shard_bin="$build/shard/motionsearch-shard"
 coord_bin="$build/coordinator/motionsearch-coordinator"
+web_bin="$build/web/motionsearch-web"
+web_port="${MS_WEB_PORT:-0}"
+[[ "$web_port" =~ ^[0-9]+$ ]] && [ "$web_port" -le 65535 ] || die "MS_WEB_PORT must be a port number, found '$web_port'"
 
 # ---- the servers, and stopping them whatever happens ------------------------------------
 pids=()   # live server processes, started by this script
@@ -123,7 +134,8 @@ stop() {
 }
 
 stop_all() {
-  stop 'coordinator'  # first, so that it does not see its shards go
+  stop 'web'          # the page's server first: it calls the coordinator
+  stop 'coordinator'  # then the coordinator, so that it does not see its shards go
   stop '*'
 }
 
@@ -195,9 +207,12 @@ if [ "$build_step" = 1 ]; then
   bash tools/ensure-deps.sh
   cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
   cmake --build "$build" ${MS_BUILD_JOBS:+-j "$MS_BUILD_JOBS"} \
-    --target motionsearch motionsearch-synth motionsearch-shard motionsearch-coordinator
+    --target motionsearch motionsearch-synth motionsearch-shard motionsearch-coordinator \
+    $([ "$web" = 1 ] && echo motionsearch-web)
 fi
-for b in "$ms" "$synth" "$shard_bin" "$coord_bin"; do
+programs=("$ms" "$synth" "$shard_bin" "$coord_bin")
+[ "$web" = 1 ] && programs+=("$web_bin")
+for b in "${programs[@]}"; do
   [ -x "$b" ] || die "no program $b$([ "$build_step" = 0 ] && echo "  (build it: run without --no-build, or point MS_BUILD_DIR at a build folder)")"
 done
 
@@ -300,11 +315,31 @@ query --bvh "$run_dir/takes/squat_02.bvh" --frames 0:240
 query --motion wave_01 --preset upper-body
 query --part upper_body=motion:punch_01 --part lower_body=motion:walk_02
 
+# ---- the web page (docs/web.md) -----------------------------------------------------------
+if [ "$web" = 1 ]; then
+  echo
+  echo "== motionsearch-web --server $server (the page)"
+  start web "$web_bin" --server "$server" "${client_security[@]}" \
+    --listen "127.0.0.1:$web_port" --port-file "$run_dir/ports/web.port"
+  port="$(wait_port web "$run_dir/ports/web.port")"
+  url="http://127.0.0.1:$port/"
+  # The page's API answers through the cluster: the takes it lists are the index's.
+  listed="$(/usr/bin/python3 - "$url" <<'PY'
+import json, sys, urllib.request
+with urllib.request.urlopen(sys.argv[1] + "api/motions?limit=1", timeout=10) as r:
+    print(json.load(r)["total"])
+PY
+)" || die "the page's API did not answer at ${url}api/motions (log: $logs/web.log)"
+  echo "  the page: $url  ($listed takes listed)"
+fi
+
 if [ "$keep_running" = 1 ]; then
   stop_requested=0
   trap 'stop_requested=1' INT TERM
   echo
-  echo "== the cluster is up: coordinator $server (motionsearch query --server $server ${client_security[*]} ...); Ctrl-C stops it"
+  echo "== the cluster is up: coordinator $server (motionsearch query --server $server ${client_security[*]} ...)"
+  [ "$web" = 1 ] && echo "== open the page: $url"
+  echo "== Ctrl-C stops every server"
   while [ "$stop_requested" = 0 ]; do
     for i in "${!pids[@]}"; do
       alive "${pids[$i]}" || die "${names[$i]} exited on its own (log: $logs/${names[$i]}.log)"
