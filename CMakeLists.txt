@@ -89,6 +89,7 @@ add_subdirectory(coordinator)
 
 add_subdirectory(cli)
 add_subdirectory(tools)
+add_subdirectory(web)
 
 if(MS_BUILD_TESTS)
   add_subdirectory(tests)

@@ -1,0 +1,4 @@
+add_subdirectory(page)
+if(MS_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
