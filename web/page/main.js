@@ -22,7 +22,7 @@ const state = {
   selectedHit: null,
   lastError: null,
   errors: 0,
-  timing: { firstTakesRenderMs: null, lastSearchRoundTripMs: null, lastSearchServerMs: null, searches: [] },
+  timing: { firstTakesRenderMs: null, firstTakesListedAt: null, lastSearchRoundTripMs: null, lastSearchServerMs: null, searches: [] },
   frameTimes: [],  // ms between animation frames while playing
   renderTimes: [], // ms spent posing and drawing both views per frame while playing
   player: { playing: false, t: 0, speed: 1, loop: true, length: 0 },
@@ -94,7 +94,12 @@ async function loadTakes(offset) {
   Object.assign(state.takes, { offset: answer.offset, total: answer.total, rows: answer.motions, partial: answer.partial });
   renderTakes();
   state.takes.loads += 1;
-  if (state.timing.firstTakesRenderMs === null) state.timing.firstTakesRenderMs = performance.now() - started;
+  if (state.timing.firstTakesRenderMs === null) {
+    // From the navigation's start: the first page of takes is in the DOM.
+    state.timing.firstTakesListedAt = performance.now();
+    state.timing.firstTakesRenderMs = state.timing.firstTakesListedAt - started;
+    performance.mark('takes-listed');
+  }
 }
 
 function renderTakes() {
