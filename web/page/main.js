@@ -146,7 +146,9 @@ function pickTake(m) {
 async function onQueryTakeTyped() {
   const id = $('query-take').value.trim();
   if (!id) return;
-  await guarded(`looking up take '${id}'`, async () => pickTake(await api.motion(id)));
+  const found = await guarded(`looking up take '${id}'`, () => api.motion(id));
+  if (found) pickTake(found);
+  else $('query-take').value = state.query.motion ? state.query.motion.id : '';
 }
 
 function queryLength() {
