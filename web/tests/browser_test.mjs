@@ -41,6 +41,8 @@ function compareHits(pageHits, expectedFile, what) {
   log(`ok: ${what}: the ${expected.length} hits equal the gRPC answer (id, rank, score, frames, query frames, mirrored)`);
 }
 
+const errorCount = (page) => page.evaluate(() => window.motionsearchPage.errors);
+
 async function listedHitIds(page) {
   return page.$$eval('[data-testid=hit-row]', (rows) => rows.map((r) => r.dataset.id));
 }
@@ -90,8 +92,9 @@ async function scrubTo(page, value) {
   await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
 }
 
-async function checkSkeletons(page, what) {
-  await page.waitForFunction(() => window.motionsearchPage.viewerReady, { timeout: 30000 });
+async function checkSkeletons(page, what, errorsBefore) {
+  await page.waitForFunction((n) => window.motionsearchPage.viewerReady || window.motionsearchPage.errors > n, { timeout: 30000 }, errorsBefore);
+  check(await page.evaluate(() => window.motionsearchPage.viewerReady), `${what}: the viewer loads both takes`, await page.evaluate(() => window.motionsearchPage.lastError));
   await scrubTo(page, 0);
   const q0 = await canvasPixels(page, 'query-canvas');
   const h0 = await canvasPixels(page, 'hit-canvas');
@@ -146,8 +149,9 @@ async function mainPhase(browser) {
   check(JSON.stringify(await listedHitIds(page)) === JSON.stringify(takeHits.map((h) => h.motion_id)), 'query by take: the table lists those hits in order');
   await screenshot(page, 'take-query-hits');
 
+  let errorsBefore = await errorCount(page);
   await page.click('[data-testid=hit-row]');
-  await checkSkeletons(page, 'take query, hit 1');
+  await checkSkeletons(page, 'take query, hit 1', errorsBefore);
   await page.click('[data-testid=play]');
   await sleep(700);
   await page.click('[data-testid=play]');
@@ -178,8 +182,9 @@ async function mainPhase(browser) {
   await searchAndWait(page);
   check((await page.evaluate(() => window.motionsearchPage.lastError)) === null, 'the upload query answers', await page.evaluate(() => window.motionsearchPage.lastError));
   compareHits(await page.evaluate(() => window.motionsearchPage.hits), args['expected-upload'], 'query by upload');
+  errorsBefore = await errorCount(page);
   await page.click('[data-testid=hit-row]');
-  await checkSkeletons(page, 'upload query, hit 1');
+  await checkSkeletons(page, 'upload query, hit 1', errorsBefore);
   await screenshot(page, 'upload-query-viewer');
 
   // Bad input: an unknown take and a file that is no motion.
@@ -194,7 +199,7 @@ async function mainPhase(browser) {
   fs.mkdirSync(inputs, { recursive: true });
   const badBvh = path.join(inputs, 'not_a_motion.bvh');
   fs.writeFileSync(badBvh, 'HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n');
-  const errorsBefore = await page.evaluate(() => window.motionsearchPage.errors);
+  errorsBefore = await page.evaluate(() => window.motionsearchPage.errors);
   await (await page.$('[data-testid=upload-file]')).uploadFile(badBvh);
   await page.waitForFunction((n) => window.motionsearchPage.errors > n, { timeout: 20000 }, errorsBefore);
   err = await page.evaluate(() => window.motionsearchPage.lastError);
@@ -214,7 +219,7 @@ async function downPhase(browser) {
   }
   const err = await page.evaluate(() => window.motionsearchPage.lastError);
   check(err !== null && err.httpStatus >= 502 && err.httpStatus <= 504, 'a stopped cluster shows a 5xx error', err);
-  const banner = await page.$eval('[data-testid=error]', (e) => (e.hidden ? '' : e.textContent));
+  const banner = await page.$eval('[data-testid=error]', (e) => (e.hidden ? '' : document.getElementById('error-text').textContent));
   check(banner.includes(String(err.httpStatus)) && banner.includes(err.status), `the page says so: ${banner.trim()}`);
   await screenshot(page, 'cluster-down');
   await page.close();
