@@ -1,10 +1,10 @@
 // The page: takes, query, hits and the side-by-side viewer, wired to the JSON
 // API of docs/web.md. Only one page of takes is ever in the DOM, so the list
-// stays fast with tens of thousands of takes. `window.motionsearchPage` is a
+// stays fast with tens of thousands of takes, and three.js (the viewer) is
+// loaded only after the first page of takes is listed. `window.motionsearchPage` is a
 // read-only view of the state, for the browser tests and the timing script.
 import { api, ApiError } from './api.js';
 import { BodyDiagram } from './body.js';
-import { SkeletonView } from './viewer.js';
 
 const $ = (id) => document.getElementById(id);
 const kTakesPerPage = 50;
@@ -267,6 +267,7 @@ function querySource() {
 }
 
 function searchRequest() {
+  if (!state.status) throw new ApiError(0, 'NO_STATUS', 'the server status could not be read (see the error before); reload the page', 'query');
   const source = querySource();
   const request = {};
   if ($('hybrid-on').checked) {
@@ -418,6 +419,7 @@ function refreshHighlight() {
 }
 
 async function watch(i) {
+  await loadViewer();
   const hit = state.hits[i];
   state.selectedHit = hit;
   state.viewerReady = false;
@@ -479,14 +481,27 @@ function tick(now) {
   requestAnimationFrame(tick);
 }
 
+// The viewer module (and three.js with it), imported once, on first need.
+let viewerLoading = null;
+function loadViewer() {
+  if (!viewerLoading) {
+    viewerLoading = import('./viewer.js').then(({ SkeletonView }) => {
+      queryView = new SkeletonView($('query-canvas'));
+      hitView = new SkeletonView($('hit-canvas'));
+      requestAnimationFrame(tick);
+    });
+    viewerLoading.catch(() => { viewerLoading = null; });
+  }
+  return viewerLoading;
+}
+
 function setupPlayer() {
-  queryView = new SkeletonView($('query-canvas'));
-  hitView = new SkeletonView($('hit-canvas'));
   $('play').addEventListener('click', () => {
-    state.player.playing = !state.player.playing && queryView.loaded;
+    state.player.playing = !state.player.playing && !!queryView && queryView.loaded;
     $('play').textContent = state.player.playing ? '❚❚ pause' : '▶ play';
   });
   $('scrub').addEventListener('input', () => {
+    if (!queryView || !queryView.loaded) return;
     scrubbing = true;
     setTime((Number($('scrub').value) / 1000) * playerLength());
     scrubbing = false;
@@ -494,10 +509,9 @@ function setupPlayer() {
   $('speed').addEventListener('change', () => { state.player.speed = Number($('speed').value); });
   $('loop').addEventListener('change', () => {
     state.player.loop = $('loop').checked;
-    if (queryView.loaded) setTime(Math.min(state.player.t, playerLength()));
+    if (queryView && queryView.loaded) setTime(Math.min(state.player.t, playerLength()));
   });
   $('highlight').addEventListener('change', refreshHighlight);
-  requestAnimationFrame(tick);
 }
 
 // ---- start -------------------------------------------------------------
@@ -543,10 +557,11 @@ async function start() {
     const p = $('preset').value;
     body.setAll(p ? state.status.presets[p] : Object.fromEntries(state.nodes.map((n) => [n.name, 1])));
   });
-  await guarded('reading the server status', loadStatus);
-  if (state.status) await guarded('listing the takes', () => loadTakes(0));
+  // The list does not need the status: both at once, for a fast first render.
+  await Promise.all([guarded('reading the server status', loadStatus), guarded('listing the takes', () => loadTakes(0))]);
   drawTimeline();
   state.ready = true;
+  await guarded('loading the 3D viewer (three.js)', loadViewer);
 }
 
 start();

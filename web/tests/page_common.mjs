@@ -21,7 +21,7 @@ export function loadPuppeteer(nodeModules) {
   if (!nodeModules || !fs.existsSync(path.join(nodeModules, 'puppeteer-core'))) {
     throw new Error(`no puppeteer-core under '${nodeModules}' (the build's npm ci installs it: build/web/page/npm/node_modules)`);
   }
-  return createRequire(path.join(nodeModules, 'noop.js'))('puppeteer-core');
+  return createRequire(path.resolve(nodeModules, 'noop.js'))('puppeteer-core');
 }
 
 export const kChromiumArgs = ['--headless', '--no-sandbox', '--use-gl=angle', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'];

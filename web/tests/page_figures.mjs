@@ -78,8 +78,11 @@ async function playback(browser) {
   const page = await openPage(browser, args.url, log);
   await pickQuery(page);
   await searchOnce(page);
-  const hit = await page.evaluate(() => window.motionsearchPage.hits[0]);
-  await page.click('[data-testid=hit-row]');
+  // The first hit at 120 fps whose id the API can address ('/' in an id is not routed: docs/web.md).
+  const hits = await page.evaluate(() => window.motionsearchPage.hits);
+  const hit = hits.find((h) => h.fps === 120 && !h.motion_id.includes('/'));
+  if (!hit) throw new Error(`no 120 fps hit among ${hits.map((h) => h.motion_id)}`);
+  await page.click(`[data-testid=hit-row][data-rank="${hit.rank}"]`);
   await page.waitForFunction(() => window.motionsearchPage.viewerReady, { timeout: 30000 });
   await page.$eval('#loop', (el) => { el.checked = false; el.dispatchEvent(new Event('change')); });
   await page.click('[data-testid=play]');
