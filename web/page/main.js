@@ -109,7 +109,7 @@ function renderTakes() {
     tr.dataset.testid = 'take-row';
     tr.dataset.id = m.id;
     if (state.query.motion && state.query.motion.id === m.id) tr.className = 'selected';
-    for (const v of [m.id, m.duration_s.toFixed(1), m.fps, m.num_frames, m.shard]) {
+    for (const v of [m.id, m.duration_s.toFixed(1), Number(m.fps.toFixed(2)), m.num_frames, m.shard]) {
       const td = document.createElement('td');
       td.textContent = String(v);
       tr.appendChild(td);

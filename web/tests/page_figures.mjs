@@ -80,7 +80,7 @@ async function playback(browser) {
   await searchOnce(page);
   // The first hit at 120 fps whose id the API can address ('/' in an id is not routed: docs/web.md).
   const hits = await page.evaluate(() => window.motionsearchPage.hits);
-  const hit = hits.find((h) => h.fps === 120 && !h.motion_id.includes('/'));
+  const hit = hits.find((h) => Math.round(h.fps) === 120 && !h.motion_id.includes('/'));
   if (!hit) throw new Error(`no 120 fps hit among ${hits.map((h) => h.motion_id)}`);
   await page.click(`[data-testid=hit-row][data-rank="${hit.rank}"]`);
   await page.waitForFunction(() => window.motionsearchPage.viewerReady, { timeout: 30000 });
@@ -93,7 +93,7 @@ async function playback(browser) {
   const st = stats(frames);
   const budget = st.median;  // the display's frame interval
   const dropped = frames.filter((f) => f > 1.5 * budget).length;
-  log(`playback of query ${args.take} and hit ${hit.motion_id} (${hit.fps} fps), ${frames.length} animation frames:`);
+  log(`playback of query ${args.take} and hit ${hit.motion_id} (${hit.fps.toFixed(2)} fps), ${frames.length} animation frames:`);
   log(`  frame interval ${fmt(st)}; ${dropped} frames over 1.5x the median interval (dropped)`);
   log(`  posing and drawing both skeletons per frame: ${fmt(stats(work))}`);
   log(`  take frames per display frame at 1x: ${(hit.fps * budget / 1000).toFixed(2)}`);
