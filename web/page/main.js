@@ -247,7 +247,7 @@ function addHybridPart() {
   const remove = Object.assign(document.createElement('button'), { type: 'button', textContent: '×' });
   remove.addEventListener('click', () => row.remove());
   row.append(node, take, from, to, remove);
-  row.part = () => {
+  row.hybridPart = () => {
     const source = { motion_id: take.value.trim() };
     if (from.value !== '' || to.value !== '') source.frames = [from.value === '' ? 0 : Number(from.value), to.value === '' ? null : Number(to.value)];
     return { node: node.value, source };
@@ -271,7 +271,7 @@ function searchRequest() {
   const source = querySource();
   const request = {};
   if ($('hybrid-on').checked) {
-    request.parts = [{ node: $('hybrid-base-node').value, source }, ...[...$('hybrid-parts').children].map((r) => r.part())];
+    request.parts = [{ node: $('hybrid-base-node').value, source }, ...[...$('hybrid-parts').children].map((r) => r.hybridPart())];
   } else {
     request.query = source;
   }

@@ -1,7 +1,7 @@
 // The page in a real browser (issue 12): a small synthetic index behind a
 // LocalCluster, motionsearch-web --server in front of it as a real process on
 // 127.0.0.1:0, and browser_test.mjs driving headless Chromium through the
-// page. The hits the page lists are checked against the gRPC answer, got here
+// page. The hits the page lists (by take, hybrid, upload) are checked against the gRPC answer, got here
 // with `motionsearch query --server ... --json`. Screenshots of every state go
 // to build/test-artifacts/web/. Skips, saying why, without chromium, the
 // build's node_modules or the motionsearch-web binary.
@@ -102,12 +102,17 @@ TEST(BrowserTest, SearchWatchExportThenClusterDown) {
   const std::string take = Stem(files->front());
   WriteGrpcAnswer(coordinator, {"--motion", take}, dir.path(), dir.File("expected-take.json"));
   WriteGrpcAnswer(coordinator, {"--bvh", upload}, dir.path(), dir.File("expected-upload.json"));
+  const std::string hybrid_take = Stem((*files)[files->size() / 2]);
+  WriteGrpcAnswer(coordinator,
+                  {"--part", absl::StrCat("lower_body=motion:", take), "--part", absl::StrCat("upper_body=motion:", hybrid_take)},
+                  dir.path(), dir.File("expected-hybrid.json"));
   if (HasFatalFailure()) return;
 
   fs::remove_all(MS_WEB_ARTIFACTS_DIR);
   RunPage("main",
           {"--url", url, "--take", take, "--upload", upload, "--expected-take", dir.File("expected-take.json"),
-           "--expected-upload", dir.File("expected-upload.json"), "--downloads", dir.File("downloads")},
+           "--expected-upload", dir.File("expected-upload.json"), "--hybrid-take", hybrid_take, "--expected-hybrid",
+           dir.File("expected-hybrid.json"), "--downloads", dir.File("downloads")},
           dir.path());
 
   // Stop the whole cluster; the web server stays up and must say so.

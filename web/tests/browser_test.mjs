@@ -172,6 +172,22 @@ async function mainPhase(browser) {
   check(text.startsWith('HIERARCHY'), `the export downloads a BVH (${path.basename(file)})`, text.slice(0, 40));
   check(frames.header === want && frames.lines === want, `the exported BVH has the range's ${want} frames`, frames);
 
+  // A hybrid: the query take's lower body with another take's upper body.
+  if (args['hybrid-take']) {
+    await page.evaluate(() => { document.getElementById('hybrid').open = true; });
+    await page.click('#hybrid-on');
+    await page.click('#hybrid-add');
+    await page.$eval('#hybrid-parts .part-take', (el, v) => { el.value = v; }, args['hybrid-take']);
+    await searchAndWait(page);
+    check((await page.evaluate(() => window.motionsearchPage.lastError)) === null, 'the hybrid query answers', await page.evaluate(() => window.motionsearchPage.lastError));
+    const request = await page.evaluate(() => window.motionsearchPage.searchRequest);
+    const want = [{ node: 'lower_body', source: { motion_id: args.take } }, { node: 'upper_body', source: { motion_id: args['hybrid-take'] } }];
+    check(JSON.stringify(request.parts) === JSON.stringify(want), 'the hybrid request has its two parts', request);
+    compareHits(await page.evaluate(() => window.motionsearchPage.hits), args['expected-hybrid'], 'hybrid query');
+    await screenshot(page, 'hybrid-query-hits');
+    await page.click('#hybrid-on');
+  }
+
   // A query by upload.
   await page.click('#source-upload');
   const input = await page.$('[data-testid=upload-file]');
