@@ -559,6 +559,7 @@ async function start() {
   });
   // The list does not need the status: both at once, for a fast first render.
   await Promise.all([guarded('reading the server status', loadStatus), guarded('listing the takes', () => loadTakes(0))]);
+  if (!state.status) $('status').textContent = 'no server status (see the error above)';
   drawTimeline();
   state.ready = true;
   await guarded('loading the 3D viewer (three.js)', loadViewer);
