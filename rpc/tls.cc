@@ -225,7 +225,7 @@ std::vector<flags::FlagSpec> ClientSecurityFlags(const std::string& prefix, cons
   return {
       {Flag(prefix, "tls-ca"), "FILE", absl::StrCat("the CA that signed ", whom, "'s certificate (default: the system's)")},
       {Flag(prefix, "tls-cert"), "FILE", absl::StrCat("a client certificate to present to ", whom, " (mutual TLS)")},
-      {Flag(prefix, "tls-key"), "FILE", absl::StrCat("the key of ", Flag("--" + prefix, "tls-cert"))},
+      {Flag(prefix, "tls-key"), "FILE", absl::StrCat("the key of ", "--", Flag(prefix, "tls-cert"))},
       {Flag(prefix, "insecure"), "", absl::StrCat("plaintext to ", whom, ": only to loopback addresses")},
   };
 }

@@ -39,8 +39,11 @@ void CompleteRotationChannels(Skeleton* skeleton) {
   if (changed) *skeleton = *Skeleton::Create(std::move(joints));
 }
 
-// Per joint in file order, the leaf node its slot belongs to ("" for none).
-std::vector<std::string> JointNodes(const Skeleton& skeleton, const ResolvedRig& rig) {
+bool Stopped(const ImportLimits& limits) { return limits.stop != nullptr && limits.stop->CheckNow(); }
+
+}  // namespace
+
+std::vector<std::string> JointNodeNames(const Skeleton& skeleton, const ResolvedRig& rig) {
   std::vector<std::string> nodes;
   for (int joint : BvhJointOrder(skeleton)) {
     const int slot = joint < static_cast<int>(rig.joint_slot.size()) ? rig.joint_slot[joint] : -1;
@@ -48,10 +51,6 @@ std::vector<std::string> JointNodes(const Skeleton& skeleton, const ResolvedRig&
   }
   return nodes;
 }
-
-bool Stopped(const ImportLimits& limits) { return limits.stop != nullptr && limits.stop->CheckNow(); }
-
-}  // namespace
 
 absl::StatusOr<Motion> LoadIndexedTake(const MotionInfo& info, const ImportLimits& limits, SourcePathInErrors paths) {
   const bool shown = paths == SourcePathInErrors::kShown;
@@ -98,7 +97,7 @@ absl::StatusOr<TakeExport> ExportTakeRange(const Motion& take, const FrameRange&
   }
   CompleteRotationChannels(&out.motion.skeleton);
   // Channels changed, joints did not: the rig's joint indices still hold.
-  if (rig.ok()) out.joint_nodes = JointNodes(out.motion.skeleton, *rig);
+  if (rig.ok()) out.joint_nodes = JointNodeNames(out.motion.skeleton, *rig);
   return out;
 }
 

@@ -46,6 +46,11 @@ struct TakeExport {
   std::vector<std::string> joint_nodes;
 };
 
+// Per joint of `skeleton` in the order a BVH file lists them (BvhJointOrder;
+// a skeleton read from a BVH file keeps that order): the leaf body node the
+// rig gives the joint's slot, or "" for a joint the rig ignores.
+std::vector<std::string> JointNodeNames(const Skeleton& skeleton, const ResolvedRig& rig);
+
 // Frames `frames` of `take` (a range ResolveFrameRange gave for it; another
 // is InvalidArgument). `rig_maps` (tried before inference, as ResolveRigFor
 // does) place the joints; with `mirror` a rig that cannot be resolved or

@@ -8,7 +8,7 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 add_library(motionsearch_web STATIC api_json.cc backend.cc embedded_index.cc motion_list.cc routes.cc uploads.cc)
 target_include_directories(motionsearch_web PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(motionsearch_web PUBLIC motionsearch_coordinator_service motionsearch_shard_service
-  motionsearch_rpc motionsearch_proto motionsearch_import nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
+  motionsearch_rpc motionsearch_proto motionsearch_import motionsearch_export nlohmann_json::nlohmann_json PkgConfig::HTTPLIB
   absl::synchronization absl::time)
 
 add_executable(motionsearch-web main.cc)

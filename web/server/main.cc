@@ -27,6 +27,8 @@
 namespace motionsearch::web {
 namespace {
 
+constexpr int kDefaultMaxUploadMb = 60;
+
 namespace fs = std::filesystem;
 
 flags::VerbSpec Spec() {
@@ -51,7 +53,8 @@ flags::VerbSpec Spec() {
        {"https-key", "FILE", "the certificate's private key (PEM)"},
        {"static-dir", "DIR", "the page's files (default: static/ beside the executable)"},
        {"deadline-ms", "N", "the deadline of every gRPC call, ms (default 10000)"},
-       {"max-upload-mb", "N", "the largest upload or request body, MB (default 64)"}},
+       {"max-upload-mb", "N", "the largest upload or request body, MB (default and most 60: the request to the "
+                               "coordinator must fit its 64 MB message limit)"}},
   };
   for (flags::FlagSpec& f : rpc::RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
   return spec;
@@ -140,8 +143,11 @@ int Run(const flags::Args* args) {
   if (absl::Status st = ParseBounded(*args, "deadline-ms", 1, 3'600'000, &remote.deadline_ms); !st.ok()) {
     return Fail(st.message(), 2);
   }
-  int max_upload_mb = 64;
-  if (absl::Status st = ParseBounded(*args, "max-upload-mb", 1, 4096, &max_upload_mb); !st.ok()) {
+  // An upload travels to the coordinator inside one gRPC message, which the
+  // servers cap at rpc::kDefaultMaxMessageMb unless told otherwise: a larger
+  // upload could be accepted here only to fail there.
+  int max_upload_mb = kDefaultMaxUploadMb;
+  if (absl::Status st = ParseBounded(*args, "max-upload-mb", 1, kDefaultMaxUploadMb, &max_upload_mb); !st.ok()) {
     return Fail(st.message(), 2);
   }
   absl::StatusOr<std::unique_ptr<httplib::Server>> http = MakeHttpServer(*args, *listen);

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "absl/algorithm/container.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
@@ -32,8 +33,25 @@ constexpr int kDefaultListLimit = 100;
 // A static file larger than this is not one of the page's.
 constexpr int64_t kMaxStaticFileBytes = int64_t{256} << 20;
 
+// Debian's cpp-httplib is built with brotli, and compresses every text
+// answer a browser accepts "br" for at brotli's highest quality: 4 s for
+// three.js's 1.4 MB, seconds for a long take's BVH. An answer given by a
+// content provider of known length is sent as it is, so the successful
+// answers go that way (loopback or a LAN gains nothing from compression).
+// Error answers stay in res.body, where the error handler (HttpLibError)
+// looks for a handler's own answer; they are small.
+void SetUncompressedBody(httplib::Response& res, std::string body, const std::string& content_type) {
+  if (body.empty()) return res.set_content(body, content_type);
+  auto shared = std::make_shared<const std::string>(std::move(body));
+  res.set_content_provider(shared->size(), content_type,
+                           [shared](size_t offset, size_t length, httplib::DataSink& sink) {
+                             return sink.write(shared->data() + offset, length);
+                           });
+}
+
 void SendJson(httplib::Response& res, int status, const json& body) {
   res.status = status;
+  if (status < 400) return SetUncompressedBody(res, body.dump(), "application/json");
   res.set_content(body.dump(), "application/json");
 }
 
@@ -146,7 +164,7 @@ class Api {
     res.set_header("Content-Disposition", absl::StrCat("attachment; filename=\"", SafeFileName(id), "_",
                                                        exported->frames().begin(), "-", exported->frames().end(),
                                                        ".bvh\""));
-    res.set_content(exported->bvh(), "application/octet-stream");
+    SetUncompressedBody(res, exported->bvh(), "application/octet-stream");
   }
 
   void PostUpload(const httplib::Request& req, httplib::Response& res) {
@@ -261,9 +279,12 @@ std::vector<Route> ApiRoutes(std::shared_ptr<Api> api) {
   return {
       {"GET", std::regex("/api/status"), plain(&Api::Status)},
       {"GET", std::regex("/api/motions"), plain(&Api::ListMotions)},
-      {"GET", std::regex("/api/motions/([^/]+)"), with_id(&Api::GetMotion)},
-      {"GET", std::regex("/api/motions/([^/]+)/animation"), with_id(&Api::Animation)},
-      {"GET", std::regex("/api/motions/([^/]+)/export\\.bvh"), with_id(&Api::ExportBvh)},
+      // An id may hold '/' (a take indexed from a subfolder, e.g. "asfamc_samples/16_15"; httplib
+      // decodes %2F before routing), so the id is the rest of the path and the routes with a
+      // suffix come first: the first route that matches with the method wins.
+      {"GET", std::regex("/api/motions/(.+)/animation"), with_id(&Api::Animation)},
+      {"GET", std::regex("/api/motions/(.+)/export\\.bvh"), with_id(&Api::ExportBvh)},
+      {"GET", std::regex("/api/motions/(.+)"), with_id(&Api::GetMotion)},
       {"POST", std::regex("/api/uploads"), plain(&Api::PostUpload)},
       {"POST", std::regex("/api/search"), plain(&Api::PostSearch)},
   };
@@ -278,7 +299,7 @@ void DispatchApi(const std::vector<Route>& routes, const httplib::Request& req, 
     std::smatch match;
     if (!std::regex_match(req.path, match, route.path)) continue;
     if (route.method == method) return route.handle(req, res, match.size() > 1 ? match[1].str() : "");
-    allowed.push_back(route.method);
+    if (absl::c_find(allowed, route.method) == allowed.end()) allowed.push_back(route.method);
   }
   if (!allowed.empty()) {
     res.set_header("Allow", absl::StrJoin(allowed, ", "));
@@ -320,7 +341,7 @@ void ServeStatic(const fs::path& root, const httplib::Request& req, httplib::Res
   // The page and its modules change with each build: the browser asks again rather than guess.
   res.set_header("Cache-Control", "no-cache");
   res.set_header("X-Content-Type-Options", "nosniff");
-  res.set_content(*std::move(content), ContentTypeFor(file->string()));
+  SetUncompressedBody(res, *std::move(content), ContentTypeFor(file->string()));
 }
 
 // A JSON body for the errors httplib answers by itself (an over-size body,

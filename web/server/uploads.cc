@@ -7,6 +7,7 @@
 #include "common/body/rig_map.h"
 #include "common/import/bvh_writer.h"
 #include "common/import/import.h"
+#include "common/search/take_export.h"
 #include "common/util/quote.h"
 
 namespace motionsearch::web {
@@ -19,18 +20,7 @@ absl::StatusOr<ReadUpload> ReadUploadedFile(const Upload& upload) {
   ReadUpload out;
   const bool is_bvh = absl::AsciiStrToLower(std::filesystem::path(upload.name).extension().string()) == ".bvh";
   out.bvh = is_bvh ? upload.content : WriteBvh(*motion);
-  // Joint j of a BVH upload is skeleton joint j (ParseBvh keeps file order);
-  // a converted file lists the joints in BvhJointOrder, as WriteBvh writes them.
-  std::vector<int> order;
-  if (is_bvh) {
-    for (int j = 0; j < motion->skeleton.num_joints(); ++j) order.push_back(j);
-  } else {
-    order = BvhJointOrder(motion->skeleton);
-  }
-  for (int joint : order) {
-    const int slot = rig->joint_slot[joint];
-    out.joint_nodes.emplace_back(slot < 0 ? "" : NodeName(SlotLeaf(slot)));
-  }
+  out.joint_nodes = JointNodeNames(motion->skeleton, *rig);
   out.motion = *std::move(motion);
   return out;
 }

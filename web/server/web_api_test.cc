@@ -623,7 +623,10 @@ TEST_F(WebApiTest, UnknownPathsAndWrongMethodsAnswerJson) {
   for (const auto& [mode, web] : Webs()) {
     SCOPED_TRACE(mode);
     ExpectError(Get(*web, "/api/nope"), 404, "NOT_FOUND", "no API path '/api/nope'");
-    ExpectError(Get(*web, "/api/motions/a/b/c"), 404, "NOT_FOUND", "no API path");
+    ExpectError(Get(*web, "/api/uploads/u1/extra"), 404, "NOT_FOUND", "no API path");
+    // A take id may hold '/' (one indexed from a subfolder): the rest of the path is the id.
+    ExpectError(Get(*web, "/api/motions/a/b/c"), 404, "NOT_FOUND", "no motion 'a/b/c' in the index");
+    ExpectError(Get(*web, "/api/motions/a/b/animation"), 404, "NOT_FOUND", "'a/b'");
     const Answer get_search = Get(*web, "/api/search");
     ExpectError(get_search, 405, "METHOD_NOT_ALLOWED", "this path takes POST");
     ExpectError(ToAnswer(ClientFor(*web).Delete("/api/status")), 405, "METHOD_NOT_ALLOWED", "this path takes GET");
