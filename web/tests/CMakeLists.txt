@@ -5,7 +5,7 @@ if(NOT MOTIONSEARCH_WEB_PAGE)
 endif()
 ms_add_test(web_browser_test browser_test.cc)
 if(TARGET web_browser_test)
-  target_link_libraries(web_browser_test PRIVATE ms_local_cluster ms_synth)
+  target_link_libraries(web_browser_test PRIVATE ms_local_cluster ms_synth motionsearch_web)
   target_compile_definitions(web_browser_test PRIVATE
     MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
     MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"

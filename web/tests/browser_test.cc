@@ -12,12 +12,15 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
 #include "gtest/gtest.h"
 #include "tests/support/test_support.h"
 #include "tools/cluster/local_cluster.h"
 #include "tools/synth/synthetic_takes.h"
+#include "web/server/http.h"
 
 namespace motionsearch {
 namespace {
@@ -49,6 +52,25 @@ void WriteGrpcAnswer(const std::string& coordinator, std::vector<std::string> qu
   ASSERT_TRUE(run.ok()) << run.status();
   ASSERT_EQ(run->exit_code, 0) << run->out;
   std::ofstream(out_file) << run->out;
+}
+
+// Waits until the web server answers /api/status with 200, that is until it
+// reaches the coordinator: a loaded machine can make the first connection
+// attempts time out, and the page is not the place to test that. A bound
+// of 30 s, then the last answer as the error.
+void WaitUntilTheWebReachesTheCluster(const std::string& web_address) {
+  const size_t colon = web_address.rfind(':');
+  httplib::Client client(web_address.substr(0, colon), std::stoi(web_address.substr(colon + 1)));
+  client.set_read_timeout(12, 0);
+  std::string last = "no answer";
+  const absl::Time deadline = absl::Now() + absl::Seconds(30);
+  while (absl::Now() < deadline) {
+    httplib::Result r = client.Get("/api/status");
+    if (r && r->status == 200) return;
+    last = r ? absl::StrCat("HTTP ", r->status, ": ", r->body) : "no answer";
+    absl::SleepFor(absl::Milliseconds(200));
+  }
+  FAIL() << "motionsearch-web did not reach the cluster within 30 s: " << last;
 }
 
 // Runs browser_test.mjs for one phase; its output goes to the test's log.
@@ -108,6 +130,8 @@ TEST(BrowserTest, SearchWatchExportThenClusterDown) {
                   dir.path(), dir.File("expected-hybrid.json"));
   if (HasFatalFailure()) return;
 
+  WaitUntilTheWebReachesTheCluster((*web)->address());
+  if (HasFatalFailure()) return;
   fs::remove_all(MS_WEB_ARTIFACTS_DIR);
   RunPage("main",
           {"--url", url, "--take", take, "--upload", upload, "--expected-take", dir.File("expected-take.json"),
