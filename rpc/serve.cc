@@ -301,8 +301,14 @@ std::shared_ptr<grpc::Channel> MakeChannel(const std::string& address,
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(MessageBytes(max_message_mb));
   args.SetMaxSendMessageSize(MessageBytes(max_message_mb));
+  // Reconnect soon after a failure (a restarted replica is used again within
+  // a second), but give each attempt time to finish: gRPC takes the "min
+  // reconnect backoff" as the least time a connection attempt may take, and
+  // at 100 ms a loaded machine or a slow TLS link failed attempts that were
+  // only slow ("handshaker shutdown"). A replica that accepts but never
+  // answers is bounded by the calls' own deadlines, not by this.
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
-  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 5000);
   args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
   return grpc::CreateCustomChannel(address, credentials, args);
 }
