@@ -91,7 +91,9 @@ TEST(BrowserTest, SearchWatchExportThenClusterDown) {
   testing::TempDir dir;
   synth::SetOptions set;
   set.out_dir = dir.File("takes");
-  set.per_class = 2;
+  // Four of each class, so that a hit has others of its kind to match and the
+  // screenshots show real scores and part bars (with two, every score is 0).
+  set.per_class = 4;
   set.seed = 12;
   set.fps = 60;
   absl::StatusOr<std::vector<synth::WrittenTake>> written = synth::WriteSyntheticSet(set);
