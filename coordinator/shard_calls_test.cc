@@ -231,7 +231,9 @@ TEST(CallWithFailoverTest, WithoutHedgingAHungFirstReplicaCostsTheAttemptTimeout
       {{first, second}}, std::make_shared<v1::ShardInfoRequest>(), &StartGetInfo, policy, nullptr, nullptr);
   ASSERT_TRUE(results[0].status.ok()) << results[0].status;
   EXPECT_EQ(results[0].replica, fast.address());
-  EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(400));
+  // At least the attempt timeout, less a little: gRPC's timers may fire a
+  // fraction of a millisecond early (399.6 ms was seen in CI).
+  EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(395));
   EXPECT_TRUE(first->failing());
 }
 
