@@ -1,0 +1,128 @@
+// The one writer of a living index folder (docs/repository.md): adds,
+// replaces and deletes takes, each batch one commit (a new generation), and
+// merges small segments. A batch is atomic: it is committed whole or not at
+// all, and Add/Remove return only once the commit is durable (segment and
+// source files and the generation fsynced, and the folder too).
+//
+// One writer per folder: Open takes an exclusive lock on `write.lock`
+// (flock, released by the kernel when the process dies, so a crash never
+// leaves a stale lock) and fails with FailedPrecondition while another
+// process holds it. Readers never take the lock.
+//
+// Thread-safety: every method may be called from many threads; commits are
+// serialized, encoding runs outside the commit lock.
+#ifndef MOTIONSEARCH_COMMON_INDEX_INDEX_WRITER_H_
+#define MOTIONSEARCH_COMMON_INDEX_INDEX_WRITER_H_
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "common/body/rig_map.h"
+#include "common/import/limits.h"
+#include "common/index/generations.h"
+
+namespace motionsearch {
+
+// A take to add: its file's bytes (kept in the index folder's `sources/`,
+// so nothing a user sent is lost and the take can be exported and
+// re-indexed) and its id.
+struct NewTake {
+  std::string id;
+  std::string file_name;    // its extension says the format; errors name it
+  std::string content;
+  std::string asf_content;  // an .amc file's skeleton
+};
+
+struct TakeAdded {
+  std::string id;
+  int shard = 0;
+  bool replaced = false;  // a take with this id was live and is no longer
+  int64_t frames = 0;
+  double seconds = 0;
+  // How well the library fits the take (DriftStats over its segments alone).
+  DriftStats fit;
+};
+
+struct CommitResult {
+  int64_t generation = 0;
+  std::vector<TakeAdded> added;
+  std::vector<std::string> removed;  // ids that were live
+};
+
+struct WriterOptions {
+  std::vector<RigMap> rig_maps;  // tried before the built-in maps
+  ImportLimits limits;
+  int threads = 2;  // for encoding a batch
+  // A shard with more segments than this merges its smallest ones.
+  int max_segments_per_shard = 8;
+  // Generation files (and the files only they name) are kept for at least
+  // this long after a newer one is committed, so that a reader loading one
+  // is not left without its files; the newest `keep_generations` are kept
+  // whatever their age.
+  int64_t keep_seconds = 60;
+  int keep_generations = 3;
+};
+
+// At most 200 bytes of [A-Za-z0-9_.-] in components joined by '/', no
+// component "." or "..": ids may name folders of takes but never point out
+// of one. InvalidArgument otherwise, quoting the id.
+absl::Status ValidateTakeId(const std::string& id);
+
+class IndexWriter {
+ public:
+  // Opens the index in `dir` (its newest generation that loads) for
+  // writing, removing files no kept generation names (temporary files and
+  // segments of commits that never finished).
+  static absl::StatusOr<std::unique_ptr<IndexWriter>> Open(const std::string& dir, WriterOptions options = {});
+  ~IndexWriter();
+
+  // Imports and encodes every take against the library, then commits them
+  // as one generation. Refused whole, with every take's error, when any take
+  // does not import or an id is invalid or given twice. A live id is
+  // replaced.
+  absl::StatusOr<CommitResult> Add(std::vector<NewTake> takes);
+  // Deletes the given ids in one commit. NotFound (naming them) when any id
+  // is not live, and then nothing is deleted.
+  absl::StatusOr<CommitResult> Remove(const std::vector<std::string>& ids);
+  // Merges the smallest segments of every shard over the limit, one commit
+  // per merge; returns the commits made. Concurrent adds and removes go on
+  // while a merge is written.
+  absl::StatusOr<int> MergeIfNeeded();
+
+  Generation current() const;
+  const PatternLibrary& library() const { return *library_; }
+  const std::string& dir() const { return dir_; }
+
+ private:
+  IndexWriter(std::string dir, WriterOptions options, int lock_fd);
+  // Writes `next` (numbered current + 1) after the files it names, makes it
+  // current and deletes what no kept generation needs. Holds commit_mu_.
+  absl::StatusOr<int64_t> Commit(Generation next);
+  void DeleteUnusedFiles();
+  // Where `id` is live now: shard and segment position, or nullopt.
+  struct Location {
+    int shard;
+    size_t segment;
+  };
+  std::optional<Location> Find(const std::string& id) const;
+
+  std::string dir_;
+  WriterOptions options_;
+  int lock_fd_ = -1;
+  std::shared_ptr<const PatternLibrary> library_;
+  SegmentCache cache_;
+  std::mutex commit_mu_;  // one commit at a time
+  mutable absl::Mutex mu_;  // guards the fields below
+  Generation current_;
+  // The generations kept on disk and when each stopped being the newest.
+  std::vector<std::pair<int64_t, int64_t>> superseded_;  // (number, unix seconds)
+};
+
+}  // namespace motionsearch
+
+#endif  // MOTIONSEARCH_COMMON_INDEX_INDEX_WRITER_H_
