@@ -14,6 +14,8 @@ constexpr char kUsage[] =
     "  inspect FILE...   skeleton, channels, frames, fps, duration and the joint -> body part map\n"
     "  index             build a pattern library and shard indexes from motion files\n"
     "  query             the takes of an index (or a cluster) most similar to a query motion\n"
+    "  add               add or replace takes in an index, online, in one durable commit\n"
+    "  remove            delete takes from an index, in one durable commit\n"
     "  export            a take of an index, or a range of its frames, as BVH on its own rig\n"
     "  status            a cluster's shards and replicas, as its coordinator sees them\n"
     "  health            whether a server's health service says SERVING (for probes)\n"
@@ -29,7 +31,8 @@ struct Verb {
 constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex},
                             {"query", motionsearch::cli::RunQuery}, {"eval", motionsearch::cli::RunEval},
                             {"status", motionsearch::cli::RunStatus}, {"tune", motionsearch::cli::RunTune},
-                            {"health", motionsearch::cli::RunHealth}, {"export", motionsearch::cli::RunExport}};
+                            {"health", motionsearch::cli::RunHealth}, {"export", motionsearch::cli::RunExport},
+                            {"add", motionsearch::cli::RunAdd}, {"remove", motionsearch::cli::RunRemove}};
 
 }  // namespace
 

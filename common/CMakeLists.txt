@@ -70,6 +70,7 @@ add_library(motionsearch_search STATIC
   index/encoded_motion.cc
   index/shard_index.cc
   index/manifest.cc
+  index/generations.cc
   search/scoring.cc
   search/query.cc
   search/searcher.cc
@@ -77,6 +78,7 @@ add_library(motionsearch_search STATIC
   search/weights.cc
   search/query_check.cc
   search/match_defaults.cc
+  search/live_index.cc
 )
 target_link_libraries(motionsearch_search PUBLIC motionsearch_core motionsearch_storage
   PRIVATE nlohmann_json::nlohmann_json PkgConfig::xxhash PkgConfig::lz4)
@@ -87,6 +89,11 @@ target_include_directories(motionsearch_search PRIVATE $<TARGET_PROPERTY:flann::
 # command's export and the coordinator's ExportMotion (never the builder).
 add_library(motionsearch_export STATIC search/take_export.cc)
 target_link_libraries(motionsearch_export PUBLIC motionsearch_search motionsearch_import)
+
+# The one writer of a living index: takes added and removed online
+# (docs/repository.md). Readers (shards) never link it.
+add_library(motionsearch_ingest STATIC index/index_writer.cc)
+target_link_libraries(motionsearch_ingest PUBLIC motionsearch_search motionsearch_import)
 
 add_library(motionsearch_build STATIC
   stats/kmeans.cc
@@ -113,7 +120,8 @@ target_link_libraries(motionsearch_eval PUBLIC motionsearch_search motionsearch_
 
 # Everything, for the tests, tools and benchmarks (never the servers).
 add_library(motionsearch_common INTERFACE)
-target_link_libraries(motionsearch_common INTERFACE motionsearch_eval motionsearch_build motionsearch_export)
+target_link_libraries(motionsearch_common INTERFACE motionsearch_eval motionsearch_build motionsearch_export
+  motionsearch_ingest)
 
 # The flag parser of the command, the servers and the tools.
 add_library(motionsearch_flags STATIC util/flags.cc)

@@ -34,7 +34,7 @@ flags::VerbSpec Spec() {
       "a Kubernetes StatefulSet are the replicas of shard k. It serves TLS, mutual with --tls-client-ca\n"
       "(and only to the coordinator's identity with --allowed-client-identity), or plaintext with\n"
       "--insecure on a loopback address only (docs/security.md). SIGTERM or SIGINT stops it gracefully.",
-      {{"index", "DIR", "the index folder (manifest.json, library.msl, shard files)"},
+      {{"index", "DIR", "the index folder (its generation files, library and segments: docs/index-format.md)"},
        {"shard", "S", "the shard to serve, from 0"},
        {"shard-from-hostname", "", "S = trailing number of $HOSTNAME mod the shard count"},
        {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 512; "

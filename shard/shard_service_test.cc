@@ -1,5 +1,7 @@
 #include "shard/shard_service.h"
 
+#include "common/index/generations.h"
+
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/support/test_support.h"
@@ -27,12 +29,16 @@ TEST(ShardFromHostnameTest, ANameWithoutATrailingNumberIsRefused) {
 TEST(LoadShardFromIndexTest, ANonIndexOrAShardOutOfRangeFailsClearly) {
   testing::TempDir dir;
   EXPECT_EQ(LoadShardFromIndex(dir.path(), 0).status().code(), absl::StatusCode::kNotFound);
-  testing::WriteFileOrDie(dir.File("manifest.json"), R"({"library": {"id": "x", "file": "library.msl"},
-      "shards": [{"file": "shard-0000-of-0001.mss"}]})");
+  Generation g;
+  g.number = 1;
+  g.library_file = "library.msl";
+  g.library_id = std::string(32, '0');
+  g.shards.resize(1);
+  ASSERT_TRUE(WriteGeneration(dir.path(), g).ok());
   absl::StatusOr<LoadedShard> s = LoadShardFromIndex(dir.path(), 3);
   EXPECT_EQ(s.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(s.status().message(), HasSubstr("has shards 0 to 0"));
-  testing::WriteFileOrDie(dir.File("manifest.json"), "{not json");
+  testing::WriteFileOrDie(dir.File(GenerationFileName(1)), "not a generation");
   EXPECT_EQ(LoadShardFromIndex(dir.path(), 0).status().code(), absl::StatusCode::kDataLoss);
 }
 

@@ -49,3 +49,21 @@ if(TARGET export_test)
   target_compile_definitions(export_test PRIVATE MS_MOTIONSEARCH_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(export_test motionsearch)
 endif()
+
+# The living index: adds, deletes, merging, the writer's lock, refreshing readers (docs/repository.md).
+ms_add_test(repository_test repository_test.cc)
+if(TARGET repository_test)
+  target_link_libraries(repository_test PRIVATE ms_synth)
+endif()
+
+# Crash safety: a writer killed 200 times mid-stream loses nothing acknowledged (docs/repository.md).
+if(MS_BUILD_TESTS AND NOT MS_FUZZ)
+  add_executable(ms_ingest_driver crash/ingest_driver.cc)
+  target_link_libraries(ms_ingest_driver PRIVATE motionsearch_ingest)
+endif()
+ms_add_test(ingest_crash_test crash/ingest_crash_test.cc)
+if(TARGET ingest_crash_test)
+  target_link_libraries(ingest_crash_test PRIVATE ms_synth)
+  target_compile_definitions(ingest_crash_test PRIVATE MS_INGEST_DRIVER="$<TARGET_FILE:ms_ingest_driver>")
+  add_dependencies(ingest_crash_test ms_ingest_driver)
+endif()

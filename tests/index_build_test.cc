@@ -8,6 +8,7 @@
 #include "common/import/bvh_reader.h"
 #include "common/import/import.h"
 #include "common/index/encoded_motion.h"
+#include "common/index/generations.h"
 #include "common/index/index_builder.h"
 #include "common/storage/record_file.h"
 #include "common/index/shard_index.h"
@@ -61,7 +62,7 @@ TEST_F(IndexBuildTest, ShardsHoldEveryMotionExactlyOnce) {
   ASSERT_EQ(report.motions, static_cast<int>(files_->size()));
   std::multiset<std::string> ids;
   for (int s = 0; s < 4; ++s) {
-    absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + ShardFileName(s, 4), report.library_id);
+    absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + SegmentFileName(1, s), report.library_id);
     ASSERT_TRUE(shard.ok()) << shard.status();
     EXPECT_EQ(shard->shard, s);
     EXPECT_EQ(static_cast<int>(shard->motions.size()), report.shard_motions[s]);
@@ -74,7 +75,7 @@ TEST_F(IndexBuildTest, ShardsHoldEveryMotionExactlyOnce) {
   std::multiset<std::string> expected;
   for (const std::string& f : *files_) expected.insert(fs::path(f).stem().string());
   EXPECT_EQ(ids, expected);
-  EXPECT_TRUE(fs::exists(out + "/" + kManifestFileName));
+  EXPECT_TRUE(fs::exists(out + "/" + GenerationFileName(1)));
 }
 
 TEST_F(IndexBuildTest, SameInputGivesByteIdenticalIndexWhateverTheThreads) {
@@ -82,8 +83,8 @@ TEST_F(IndexBuildTest, SameInputGivesByteIdenticalIndexWhateverTheThreads) {
   const IndexBuildReport ra = Build(a, 2, 1);
   const IndexBuildReport rb = Build(b, 2, 2);
   EXPECT_EQ(ra.library_id, rb.library_id);
-  for (const std::string& name : {std::string(kLibraryFileName), ShardFileName(0, 2), ShardFileName(1, 2),
-                                 std::string(kManifestFileName)}) {
+  for (const std::string& name : {std::string(kLibraryFileName), SegmentFileName(1, 0), SegmentFileName(1, 1),
+                                 GenerationFileName(1)}) {
     EXPECT_EQ(testing::ReadFileForTest(a + "/" + name), testing::ReadFileForTest(b + "/" + name)) << name;
   }
   // The library does not depend on the sharding.
@@ -96,7 +97,7 @@ TEST_F(IndexBuildTest, EncodingANewMotionMatchesItsIndexedLists) {
   absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(out + "/" + kLibraryFileName);
   ASSERT_TRUE(library.ok()) << library.status();
   EXPECT_EQ(library->id(), report.library_id);
-  absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + ShardFileName(0, 1), library->id());
+  absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + SegmentFileName(1, 0), library->id());
   ASSERT_TRUE(shard.ok());
   absl::StatusOr<Motion> motion = ReadBvhFile(files_->front());
   ASSERT_TRUE(motion.ok());
@@ -127,7 +128,7 @@ TEST_F(IndexBuildTest, PatternCountsAreTheIndexedSegmentsOfEachPattern) {
   std::array<std::vector<uint32_t>, kNumBodyNodes> indexed;
   for (int n = 0; n < kNumBodyNodes; ++n) indexed[n].assign(library->num_patterns(NodeAt(n)), 0);
   for (int s = 0; s < 3; ++s) {
-    absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + ShardFileName(s, 3), library->id());
+    absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + SegmentFileName(1, s), library->id());
     ASSERT_TRUE(shard.ok()) << shard.status();
     for (const EncodedMotion& m : shard->motions) {
       for (int n = 0; n < kNumBodyNodes; ++n) {
@@ -145,7 +146,7 @@ TEST_F(IndexBuildTest, StoredFeaturesAreOneRowPerCanonicalFrame) {
   const IndexBuildReport report = Build(out, 1, 2);
   absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(out + "/" + kLibraryFileName);
   ASSERT_TRUE(library.ok());
-  absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + ShardFileName(0, 1), report.library_id);
+  absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + SegmentFileName(1, 0), report.library_id);
   ASSERT_TRUE(shard.ok()) << shard.status();
   const FeatureLayout layout = FeatureLayoutOf(*library);
   EXPECT_EQ(layout.total_dims, kFeatureGroups * kFeatureDimsPerGroup);
@@ -205,7 +206,7 @@ TEST_F(IndexBuildTest, ShardFeaturesAreCheckedOnLoading) {
 TEST_F(IndexBuildTest, DamagedOrForeignFilesFailClearly) {
   const std::string out = dir_->File("damage");
   const IndexBuildReport report = Build(out, 1, 2);
-  const std::string lib_path = out + "/" + kLibraryFileName, shard_path = out + "/" + ShardFileName(0, 1);
+  const std::string lib_path = out + "/" + kLibraryFileName, shard_path = out + "/" + SegmentFileName(1, 0);
   const std::string lib_bytes = testing::ReadFileForTest(lib_path), shard_bytes = testing::ReadFileForTest(shard_path);
 
   // Another library's shard.

@@ -14,7 +14,7 @@ absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedR
 
 absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, const MotionInfo& info,
                                              const PatternLibrary& library, const MotionCuts* given_cuts,
-                                             const StopToken* stop) {
+                                             const StopToken* stop, DriftStats* fit) {
   const IndexParams& params = library.params();
   if (features.cols() != FeatureColumns(params.features)) {
     return absl::InvalidArgumentError(absl::StrCat("motion '", info.id, "': ", features.cols(),
@@ -51,12 +51,39 @@ absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& features, cons
       const Eigen::RowVectorXf vec = model.segment_pca.Project(flat);
       PatternEntry e;
       e.pattern = library.NearestPattern(node, vec.data());
+      if (fit != nullptr) {
+        const double ratio = (vec - model.patterns.row(e.pattern)).norm() / library.ClusterRadius(node);
+        ++fit->segments;
+        fit->sum_fit += ratio;
+        fit->outliers += ratio > 1 ? 1 : 0;
+      }
       e.begin = SourceFrame(cuts[s], params.canonical_fps, info.fps, info.num_frames);
       e.end = SourceFrame(cuts[s + 1], params.canonical_fps, info.fps, info.num_frames);
       list.push_back(e);
     }
   }
   return out;
+}
+
+absl::Status CheckMotionPatterns(const EncodedMotion& motion, const PatternLibrary& library) {
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const int patterns = library.num_patterns(NodeAt(n));
+    for (const PatternEntry& e : motion.lists[n]) {
+      if (e.pattern < 0 || e.pattern >= patterns) {
+        return absl::DataLossError(absl::StrCat("motion ", motion.info.id, " names pattern ", e.pattern, " of ",
+                                                NodeName(NodeAt(n)), ", which has ", patterns));
+      }
+    }
+  }
+  const int rows =
+      CanonicalFrameCount(motion.info.num_frames, motion.info.fps, library.params().canonical_fps);
+  if (absl::Status st = CheckFeatureShape(motion.features, FeatureLayoutOf(library), library.params().canonical_fps, rows,
+                                        /*allow_empty=*/false);
+      !st.ok()) {
+    return absl::DataLossError(absl::StrCat("motion ", motion.info.id, " (", motion.info.num_frames, " frames at ",
+                                            motion.info.fps, " fps): ", st.message()));
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace motionsearch

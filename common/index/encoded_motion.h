@@ -53,6 +53,24 @@ struct EncodedMotion {
   bool operator==(const EncodedMotion&) const = default;
 };
 
+// How well a library fits encoded takes (docs/repository.md, "Library
+// drift"): over their segments, each one's distance to the pattern it was
+// given, as a share of the radius the patterns were clustered to
+// (PatternLibrary::ClusterRadius). A library built from the takes has a mean
+// near or below 1; takes unlike any it was built from push it up.
+struct DriftStats {
+  int64_t takes = 0;
+  int64_t segments = 0;
+  double sum_fit = 0;     // sum over segments of distance / the node's radius
+  int64_t outliers = 0;   // segments farther than the radius
+  double mean_fit() const { return segments ? sum_fit / segments : 0; }
+  double outlier_share() const { return segments ? static_cast<double>(outliers) / segments : 0; }
+  void Add(const DriftStats& o) {
+    takes += o.takes, segments += o.segments, sum_fit += o.sum_fit, outliers += o.outliers;
+  }
+  bool operator==(const DriftStats&) const = default;
+};
+
 // Segments, normalizes and looks up every node of `motion`. `rig` must be
 // resolved for motion.skeleton. Fails only on a motion too short to segment
 // (fewer than 2 frames at the canonical rate).
@@ -64,9 +82,17 @@ absl::StatusOr<EncodedMotion> EncodeMotion(const Motion& motion, const ResolvedR
 // (CanonicalFeatures). `cuts`, when given, are the motion's segment
 // boundaries as SegmentNode finds them with this library (the library
 // builder hands them out), so they are not computed again.
+// `fit`, when given, receives how well the library fits the motion (one take).
 absl::StatusOr<EncodedMotion> EncodeFeatures(const FeatureMatrix& canonical, const MotionInfo& info,
                                              const PatternLibrary& library, const MotionCuts* cuts = nullptr,
-                                             const StopToken* stop = nullptr);
+                                             const StopToken* stop = nullptr, DriftStats* fit = nullptr);
+
+// DataLoss naming the motion and node when a stored motion's lists name a
+// pattern the library lacks (a shard file made by hand, or for another
+// library under the same id), or naming the motion when its per-frame
+// features are not in the library's layout or not one row per canonical
+// frame, before a searcher scores it.
+absl::Status CheckMotionPatterns(const EncodedMotion& motion, const PatternLibrary& library);
 
 }  // namespace motionsearch
 

@@ -18,6 +18,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -37,20 +38,6 @@ struct SegmentRef {
 
   int live() const { return motions - static_cast<int>(deleted.size()); }
   bool operator==(const SegmentRef&) const = default;
-};
-
-// How well the library fits the takes added since it was built
-// (docs/repository.md, "Library drift"): sums over every added take's
-// segments of their distance to the nearest pattern, against the library's
-// own clustering radius.
-struct DriftStats {
-  int64_t takes = 0;
-  int64_t segments = 0;
-  double sum_fit = 0;     // sum over segments of distance / the node's radius
-  int64_t outliers = 0;   // segments farther than the radius
-  double mean_fit() const { return segments ? sum_fit / segments : 0; }
-  double outlier_share() const { return segments ? static_cast<double>(outliers) / segments : 0; }
-  bool operator==(const DriftStats&) const = default;
 };
 
 struct Generation {
@@ -92,8 +79,8 @@ class SegmentCache {
   // and checked against its hash, its library and its shard unless cached.
   absl::StatusOr<std::shared_ptr<const ShardIndex>> Get(const std::string& dir, const SegmentRef& ref, int shard,
                                                         int num_shards, const PatternLibrary& library);
-  // Keeps only the segments `g` names.
-  void Retain(const Generation& g);
+  // Keeps only the segments the generations name.
+  void Retain(const std::vector<Generation>& generations);
   size_t size() const;
 
  private:
@@ -131,6 +118,18 @@ absl::StatusOr<LoadedGeneration> LoadNewestGeneration(const std::string& dir, co
 // order; DataLoss when an id is live in two segments.
 absl::StatusOr<ShardIndex> LiveShard(const std::string& dir, const Generation& g, int shard,
                                      const PatternLibrary& library, SegmentCache* cache);
+
+// Deletes the files of ours in `dir` that none of `kept` names: older
+// generation files, segments, libraries, temporary files of interrupted
+// writes, and the take sources under `sources/` not in `live_sources`
+// (absolute paths). Unknown files are left alone.
+absl::Status RemoveUnreferencedFiles(const std::string& dir, const std::vector<Generation>& kept,
+                                     const std::set<std::string>& live_sources);
+
+// The folder added takes' files are kept in, inside the index folder.
+inline constexpr char kSourcesFolder[] = "sources";
+// The lock file the one writer holds (IndexWriter, and a build).
+inline constexpr char kWriteLockFileName[] = "write.lock";
 
 }  // namespace motionsearch
 

@@ -5,12 +5,12 @@
 #include <map>
 #include <mutex>
 
-#include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "common/import/import.h"
 #include "common/util/files.h"
 #include "common/index/encoded_motion.h"
+#include "common/index/generations.h"
 #include "common/storage/record_file.h"
 #include "common/index/shard_index.h"
 #include "common/library/segment_vectors.h"
@@ -71,19 +71,43 @@ class Progress {
   std::mutex mu_;
 };
 
-std::string ManifestJson(const IndexBuildReport& report, const IndexBuildOptions& options) {
-  nlohmann::json shards = nlohmann::json::array();
-  for (int s = 0; s < options.num_shards; ++s) {
-    shards.push_back({{"file", ShardFileName(s, options.num_shards)}, {"motions", report.shard_motions[s]}});
+// Writes the library, one segment per shard and the generation naming them,
+// as the next generation of `out_dir` (under the writer's lock, so never
+// beside a running writer); then removes every file of the index that was
+// there before: a build replaces the index whole.
+absl::Status WriteBuiltIndex(const PatternLibrary& library, std::vector<ShardIndex> shards, const std::string& out_dir,
+                             const IndexBuildOptions& options, IndexBuildReport* report) {
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) return absl::InternalError(absl::StrCat("cannot create ", out_dir, ": ", ec.message()));
+  absl::StatusOr<ExclusiveFileLock> lock = ExclusiveFileLock::Acquire((fs::path(out_dir) / kWriteLockFileName).string());
+  if (!lock.ok()) return lock.status();
+  Generation g;
+  absl::StatusOr<std::vector<int64_t>> existing = ListGenerations(out_dir);
+  g.number = existing.ok() ? existing->front() + 1 : 1;
+  g.library_file = kLibraryFileName;
+  g.library_id = library.id();
+  g.skipped = report->skipped;
+  if (absl::Status st = library.Save((fs::path(out_dir) / kLibraryFileName).string()); !st.ok()) return st;
+  report->library_bytes = static_cast<int64_t>(library.bytes().size());
+  for (ShardIndex& shard : shards) {
+    std::sort(shard.motions.begin(), shard.motions.end(),
+              [](const EncodedMotion& a, const EncodedMotion& b) { return a.info.id < b.info.id; });
+    const std::string bytes = SerializeShard(shard);
+    SegmentRef ref;
+    ref.file = SegmentFileName(g.number, shard.shard);
+    ref.content_hash = ContentHash(bytes);
+    ref.bytes = static_cast<int64_t>(bytes.size());
+    ref.motions = static_cast<int>(shard.motions.size());
+    if (absl::Status st = WriteFileAtomically((fs::path(out_dir) / ref.file).string(), bytes); !st.ok()) return st;
+    g.shards.push_back({ref});
+    report->shard_bytes += ref.bytes;
+    report->shard_motions.push_back(ref.motions);
+    report->motions += ref.motions;
+    if (options.progress) options.progress("write", shard.shard + 1, options.num_shards);
   }
-  nlohmann::json manifest = {{"format", "motion-search index"},
-                             {"format_version", kIndexFormatVersion},
-                             {"library", {{"file", kLibraryFileName}, {"id", report.library_id}}},
-                             {"shards", shards},
-                             {"motions", report.motions},
-                             {"source_frames", report.source_frames},
-                             {"skipped", report.skipped}};
-  return manifest.dump(2) + "\n";
+  if (absl::Status st = WriteGeneration(out_dir, g); !st.ok()) return st;
+  return RemoveUnreferencedFiles(out_dir, {g}, {});
 }
 
 }  // namespace
@@ -186,29 +210,7 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& file
   report.encode_seconds = Since(start);
 
   start = std::chrono::steady_clock::now();
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) return absl::InternalError(absl::StrCat("cannot create ", out_dir, ": ", ec.message()));
-  // A manifest marks a complete index: remove the old one before replacing files.
-  fs::remove(fs::path(out_dir) / kManifestFileName, ec);
-  if (absl::Status st = library->Save((fs::path(out_dir) / kLibraryFileName).string()); !st.ok()) return st;
-  report.library_bytes = static_cast<int64_t>(library->bytes().size());
-  for (ShardIndex& shard : shards) {
-    std::sort(shard.motions.begin(), shard.motions.end(),
-              [](const EncodedMotion& a, const EncodedMotion& b) { return a.info.id < b.info.id; });
-    const std::string path = (fs::path(out_dir) / ShardFileName(shard.shard, shard.num_shards)).string();
-    absl::StatusOr<int64_t> bytes = SaveShard(shard, path);
-    if (!bytes.ok()) return bytes.status();
-    report.shard_bytes += *bytes;
-    report.shard_motions.push_back(static_cast<int>(shard.motions.size()));
-    report.motions += static_cast<int>(shard.motions.size());
-    progress.Report("write", shard.shard + 1, options.num_shards);
-  }
-  if (absl::Status st = WriteFileAtomically((fs::path(out_dir) / kManifestFileName).string(),
-                                            ManifestJson(report, options));
-      !st.ok()) {
-    return st;
-  }
+  if (absl::Status st = WriteBuiltIndex(*library, std::move(shards), out_dir, options, &report); !st.ok()) return st;
   report.write_seconds = Since(start);
   return report;
 }

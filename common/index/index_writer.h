@@ -15,6 +15,7 @@
 #define MOTIONSEARCH_COMMON_INDEX_INDEX_WRITER_H_
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -25,6 +26,7 @@
 #include "common/body/rig_map.h"
 #include "common/import/limits.h"
 #include "common/index/generations.h"
+#include "common/util/files.h"
 
 namespace motionsearch {
 
@@ -64,7 +66,7 @@ struct WriterOptions {
   // this long after a newer one is committed, so that a reader loading one
   // is not left without its files; the newest `keep_generations` are kept
   // whatever their age.
-  int64_t keep_seconds = 60;
+  int64_t keep_seconds = 30;
   int keep_generations = 3;
 };
 
@@ -95,32 +97,46 @@ class IndexWriter {
   absl::StatusOr<int> MergeIfNeeded();
 
   Generation current() const;
+  // The ids live in the current generation, sorted.
+  std::vector<std::string> LiveIds() const;
   const PatternLibrary& library() const { return *library_; }
   const std::string& dir() const { return dir_; }
 
  private:
-  IndexWriter(std::string dir, WriterOptions options, int lock_fd);
+  IndexWriter(std::string dir, WriterOptions options, ExclusiveFileLock lock)
+      : dir_(std::move(dir)), options_(std::move(options)), lock_(std::move(lock)) {}
+  absl::Status LoadCurrent();
+  // live_ from current_. Needs mu_.
+  absl::Status RebuildLive();
+  // current_, numbered for the next commit.
+  Generation NextGeneration() const;
   // Writes `next` (numbered current + 1) after the files it names, makes it
-  // current and deletes what no kept generation needs. Holds commit_mu_.
+  // current and deletes what no kept generation needs. Needs commit_mu_.
   absl::StatusOr<int64_t> Commit(Generation next);
-  void DeleteUnusedFiles();
-  // Where `id` is live now: shard and segment position, or nullopt.
-  struct Location {
-    int shard;
-    size_t segment;
-  };
-  std::optional<Location> Find(const std::string& id) const;
+  // Writes `motions` as a new segment of `shard` for generation `number`.
+  absl::StatusOr<SegmentRef> WriteSegment(int64_t number, int shard, std::vector<EncodedMotion> motions);
+  // Tombstones `id` (live) in `g`.
+  void Tombstone(const std::string& id, Generation* g) const;
+  // Merges the smallest segments of `shard` in one commit. Needs commit_mu_.
+  absl::Status MergeShard(int shard);
+  absl::Status DeleteUnusedFiles();
 
-  std::string dir_;
-  WriterOptions options_;
-  int lock_fd_ = -1;
+  const std::string dir_;
+  const WriterOptions options_;
+  ExclusiveFileLock lock_;
   std::shared_ptr<const PatternLibrary> library_;
   SegmentCache cache_;
-  std::mutex commit_mu_;  // one commit at a time
+  std::mutex commit_mu_;  // one commit at a time; taken before mu_
   mutable absl::Mutex mu_;  // guards the fields below
   Generation current_;
-  // The generations kept on disk and when each stopped being the newest.
-  std::vector<std::pair<int64_t, int64_t>> superseded_;  // (number, unix seconds)
+  // The highest generation number in the folder, loaded or not: the next
+  // commit is numbered above it.
+  int64_t highest_number_ = 0;
+  // Each live id's segment file.
+  std::map<std::string, std::string> live_;
+  // Generations still on disk, oldest first, with when each stopped being
+  // the newest (steady seconds).
+  std::vector<std::pair<Generation, double>> kept_;
 };
 
 }  // namespace motionsearch

@@ -1,30 +1,32 @@
-// Reading an index folder's manifest.json (docs/index-format.md): the
-// library file and id and the shard files, for a process that loads only a
-// part of an index (a shard server) or only needs its layout.
+// The layout of an index folder at a glance (docs/index-format.md): its
+// newest generation's library, shard count and number, for a process that
+// loads only a part of an index (a shard server, a coordinator) or only
+// needs its layout. Reads the generation file alone, not the segments.
 // Thread-safe: no shared state.
 #ifndef MOTIONSEARCH_COMMON_INDEX_MANIFEST_H_
 #define MOTIONSEARCH_COMMON_INDEX_MANIFEST_H_
 
+#include <cstdint>
 #include <string>
-#include <vector>
 
 #include "absl/status/statusor.h"
 
 namespace motionsearch {
 
-// The names of an index folder's files the builder writes and a reader looks for.
+// The library file a build writes (a reindex names its own).
 inline constexpr char kLibraryFileName[] = "library.msl";
-inline constexpr char kManifestFileName[] = "manifest.json";
 
 struct IndexManifest {
   std::string library_path;  // inside the index folder
   std::string library_id;
-  std::vector<std::string> shard_paths;  // shard s at [s]
-  int num_shards() const { return static_cast<int>(shard_paths.size()); }
+  int shard_count = 0;
+  int64_t generation = 0;
+  int64_t live_motions = 0;
+  int num_shards() const { return shard_count; }
 };
 
-// NotFound when `dir` has no manifest (not a complete index); DataLoss when
-// the manifest is not one motion-search writes.
+// The newest generation file of `dir` that reads and checks. NotFound when
+// `dir` has none (not a complete index); DataLoss when none reads.
 absl::StatusOr<IndexManifest> ReadIndexManifest(const std::string& dir);
 
 }  // namespace motionsearch

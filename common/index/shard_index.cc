@@ -95,10 +95,6 @@ int ShardOf(absl::string_view motion_id, int num_shards) {
   return static_cast<int>(XXH64(motion_id.data(), motion_id.size(), 0) % static_cast<uint64_t>(num_shards));
 }
 
-std::string ShardFileName(int shard, int num_shards) {
-  return absl::StrFormat("shard-%04d-of-%04d.mss", shard, num_shards);
-}
-
 std::string SerializeShard(const ShardIndex& shard) {
   ByteWriter meta;
   meta.String(shard.library_id);

@@ -25,8 +25,6 @@ struct ShardIndex {
 
 // In [0, num_shards): XXH64 of the id, modulo the count.
 int ShardOf(absl::string_view motion_id, int num_shards);
-// "shard-0002-of-0004.mss"
-std::string ShardFileName(int shard, int num_shards);
 
 std::string SerializeShard(const ShardIndex& shard);
 // Writes SerializeShard's bytes to `path` atomically (WriteFileAtomically);

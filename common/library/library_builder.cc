@@ -17,26 +17,6 @@ namespace {
 
 constexpr int64_t kMaxPcaFrames = 100000;
 
-// Slots per node are the same for every kind; each slot's value is one point
-// of the chordal metric (features.h), so degrees mean the same for both.
-int SlotsOf(BodyNode node) {
-  constexpr FeatureKind kAny = FeatureKind::kBoneDirections;
-  return NodeColumns(node, kAny).count / ValuesPerSlot(kAny);
-}
-
-// Feature distance of a cluster error of `degrees` per joint and frame: the
-// chord 2*sqrt(2)*sin(theta/2) per slot-frame, summed in quadrature over the
-// segment's length x slots.
-double DegreesToFeatureDistance(double degrees, int length, int slots) {
-  const double chord = 2 * std::sqrt(2.0) * std::sin(degrees * M_PI / 360);
-  return chord * std::sqrt(static_cast<double>(length) * slots);
-}
-
-double FeatureDistanceToDegrees(double distance, int length, int slots) {
-  const double chord = distance / std::sqrt(static_cast<double>(length) * slots);
-  return 2 * std::asin(std::min(1.0, chord / (2 * std::sqrt(2.0)))) * 360 / (2 * M_PI);
-}
-
 // A reproducible choice of `count` of `n` indices, in increasing order.
 std::vector<int64_t> SampleIndices(int64_t n, int64_t count, uint64_t seed) {
   std::vector<int64_t> all(n);
@@ -129,7 +109,7 @@ absl::StatusOr<NodeModel> BuildNode(const std::vector<const FeatureMatrix*>& mot
   km.seed = params.seed + NodeIndex(node);
   km.threads = 1;  // nodes already run in parallel
   km.max_error =
-      DegreesToFeatureDistance(params.ClusterMaxError(node), model.reference_length, SlotsOf(node));
+      DegreesToFeatureDistance(params.ClusterMaxError(node), model.reference_length, node);
   Clustering clustering = AdaptiveKMeans(points, km);
   model.patterns = std::move(clustering.centers);
   model.pattern_counts = PatternCounts(clustering.assignment, static_cast<int>(model.patterns.rows()));
@@ -142,7 +122,7 @@ absl::StatusOr<NodeModel> BuildNode(const std::vector<const FeatureMatrix*>& mot
   stats->segment_dims = model.segment_pca.output_dims();
   stats->patterns = static_cast<int>(model.patterns.rows());
   stats->kmeans_steps = clustering.steps;
-  stats->max_error_degrees = FeatureDistanceToDegrees(clustering.max_error, model.reference_length, SlotsOf(node));
+  stats->max_error_degrees = FeatureDistanceToDegrees(clustering.max_error, model.reference_length, node);
   return model;
 }
 

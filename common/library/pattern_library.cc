@@ -1,6 +1,7 @@
 #include "common/library/pattern_library.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include <flann/flann.hpp>
 
@@ -10,6 +11,28 @@
 #include "common/library/salience.h"
 
 namespace motionsearch {
+
+namespace {
+
+// Slots per node are the same for every kind; each slot's value is one point
+// of the chordal metric (features.h), so degrees mean the same for both.
+int SlotsOf(BodyNode node) {
+  constexpr FeatureKind kAny = FeatureKind::kBoneDirections;
+  return NodeColumns(node, kAny).count / ValuesPerSlot(kAny);
+}
+
+}  // namespace
+
+double DegreesToFeatureDistance(double degrees, int length, BodyNode node) {
+  const double chord = 2 * std::sqrt(2.0) * std::sin(degrees * M_PI / 360);
+  return chord * std::sqrt(static_cast<double>(length) * SlotsOf(node));
+}
+
+double FeatureDistanceToDegrees(double distance, int length, BodyNode node) {
+  const double chord = distance / std::sqrt(static_cast<double>(length) * SlotsOf(node));
+  return 2 * std::asin(std::min(1.0, chord / (2 * std::sqrt(2.0)))) * 360 / (2 * M_PI);
+}
+
 namespace {
 
 constexpr char kLibraryKind[] = "library";

@@ -45,6 +45,13 @@ struct NodeModel {
   std::vector<uint32_t> pattern_counts;
 };
 
+// The adaptive K-means bound (IndexParams::cluster_max_error, degrees per
+// joint and frame) as a distance between segment vectors of `length` frames
+// of `node`, and back: the chord 2*sqrt(2)*sin(theta/2) of each slot-frame,
+// summed in quadrature over the segment.
+double DegreesToFeatureDistance(double degrees, int length, BodyNode node);
+double FeatureDistanceToDegrees(double distance, int length, BodyNode node);
+
 class PatternLibrary {
  public:
   // Takes the models of all 18 nodes (in BodyNode order) and derives the
@@ -76,6 +83,12 @@ class PatternLibrary {
   const std::vector<double>& Salience(BodyNode n) const { return salience_[NodeIndex(n)]; }
   // The pattern nearest to a vector of segment_pca.output_dims() values (kd-tree).
   int NearestPattern(BodyNode n, const float* segment_vector) const;
+  // The radius node n's patterns were clustered to: no cluster's RMS
+  // member-to-pattern distance exceeded it. How far new segments fall from
+  // their patterns, against it, says how well the library fits them.
+  double ClusterRadius(BodyNode n) const {
+    return DegreesToFeatureDistance(params_.ClusterMaxError(n), node(n).reference_length, n);
+  }
 
  private:
   struct KdTrees;

@@ -33,25 +33,4 @@ absl::Status CheckEncodedQuery(const EncodedQuery& query, const PatternLibrary& 
   return absl::OkStatus();
 }
 
-absl::Status CheckMotionPatterns(const EncodedMotion& motion, const PatternLibrary& library) {
-  for (int n = 0; n < kNumBodyNodes; ++n) {
-    const int patterns = library.num_patterns(NodeAt(n));
-    for (const PatternEntry& e : motion.lists[n]) {
-      if (e.pattern < 0 || e.pattern >= patterns) {
-        return absl::DataLossError(absl::StrCat("motion ", motion.info.id, " names pattern ", e.pattern, " of ",
-                                                NodeName(NodeAt(n)), ", which has ", patterns));
-      }
-    }
-  }
-  const int rows =
-      CanonicalFrameCount(motion.info.num_frames, motion.info.fps, library.params().canonical_fps);
-  if (absl::Status st = CheckFeatureShape(motion.features, FeatureLayoutOf(library), library.params().canonical_fps, rows,
-                                        /*allow_empty=*/false);
-      !st.ok()) {
-    return absl::DataLossError(absl::StrCat("motion ", motion.info.id, " (", motion.info.num_frames, " frames at ",
-                                            motion.info.fps, " fps): ", st.message()));
-  }
-  return absl::OkStatus();
-}
-
 }  // namespace motionsearch

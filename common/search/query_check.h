@@ -9,6 +9,7 @@
 #include <cstdint>
 
 #include "absl/status/status.h"
+#include "common/index/encoded_motion.h"  // CheckMotionPatterns, for the callers that check both
 #include "common/library/pattern_library.h"
 #include "common/search/query.h"
 
@@ -24,13 +25,6 @@ inline constexpr int64_t kMaxQueryTableEntries = int64_t{1} << 26;
 // Also checks the query's per-frame features: none, or the library's
 // layout (InvalidArgument naming the features otherwise).
 absl::Status CheckEncodedQuery(const EncodedQuery& query, const PatternLibrary& library);
-
-// DataLoss naming the motion and node when a stored motion's lists name a
-// pattern the library lacks (a shard file made by hand, or for another
-// library under the same id), or naming the motion when its per-frame
-// features are not in the library's layout or not one row per canonical
-// frame, before a searcher scores it.
-absl::Status CheckMotionPatterns(const EncodedMotion& motion, const PatternLibrary& library);
 
 }  // namespace motionsearch
 

@@ -7,7 +7,6 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
-#include "common/index/manifest.h"
 #include "common/search/match_defaults.h"
 #include "common/search/query_check.h"
 
@@ -379,41 +378,23 @@ const EncodedMotion* ShardSearcher::FindMotion(const std::string& id) const {
 
 absl::StatusOr<std::unique_ptr<EmbeddedIndex>> EmbeddedIndex::Load(const std::string& dir,
                                                                    std::optional<int> only_shard) {
-  absl::StatusOr<IndexManifest> manifest = ReadIndexManifest(dir);
-  if (!manifest.ok()) return manifest.status();
-  if (only_shard && (*only_shard < 0 || *only_shard >= manifest->num_shards())) {
-    return absl::InvalidArgumentError(absl::StrCat("shard ", *only_shard, ": the index in ", dir, " has shards 0 to ",
-                                                   manifest->num_shards() - 1));
-  }
-  absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(manifest->library_path);
-  if (!library.ok()) return library.status();
-  if (library->id() != manifest->library_id) {
-    return absl::FailedPreconditionError(absl::StrCat(dir, ": the manifest names library ", manifest->library_id,
-                                                      " but ", manifest->library_path, " is ", library->id()));
-  }
+  LoadOptions load;
+  load.only_shard = only_shard;
+  absl::StatusOr<LoadedGeneration> loaded = LoadNewestGeneration(dir, load);
+  if (!loaded.ok()) return loaded.status();
+  return FromGeneration(dir, *std::move(loaded));
+}
+
+absl::StatusOr<std::unique_ptr<EmbeddedIndex>> EmbeddedIndex::FromGeneration(const std::string& dir,
+                                                                             LoadedGeneration loaded) {
   absl::StatusOr<MatchParams> defaults = ReadMatchDefaults(dir);
   if (!defaults.ok()) return defaults.status();
   auto index = std::unique_ptr<EmbeddedIndex>(new EmbeddedIndex());
   index->match_defaults_ = *defaults;
-  index->library_ = std::make_unique<PatternLibrary>(*std::move(library));
-  for (int s = 0; s < manifest->num_shards(); ++s) {
-    if (only_shard && s != *only_shard) continue;
-    const std::string& path = manifest->shard_paths[s];
-    absl::StatusOr<ShardIndex> shard = LoadShard(path, index->library_->id());
-    if (!shard.ok()) return shard.status();
-    if (shard->shard != s || shard->num_shards != manifest->num_shards()) {
-      return absl::DataLossError(absl::StrCat(path, ": holds shard ", shard->shard, " of ", shard->num_shards,
-                                              ", but the manifest lists it as shard ", s, " of ",
-                                              manifest->num_shards()));
-    }
-    // The shard names its library by id, so its pattern ids fit unless the
-    // file was made by hand; checked anyway, since the scorer indexes by them.
-    for (const EncodedMotion& m : shard->motions) {
-      if (absl::Status st = CheckMotionPatterns(m, *index->library_); !st.ok()) {
-        return absl::DataLossError(absl::StrCat(path, ": ", st.message()));
-      }
-    }
-    index->shards_.push_back(std::make_unique<ShardSearcher>(index->library_.get(), *std::move(shard)));
+  index->library_ = std::move(loaded.library);
+  index->manifest_ = std::move(loaded.manifest);
+  for (ShardIndex& shard : loaded.shards) {
+    index->shards_.push_back(std::make_unique<ShardSearcher>(index->library_.get(), std::move(shard)));
   }
   return index;
 }

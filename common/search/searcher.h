@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "common/index/generations.h"
 #include "common/index/shard_index.h"
 #include "common/library/pattern_library.h"
 #include "common/search/query.h"
@@ -164,24 +165,33 @@ class ShardSearcher : public MotionSearcher {
 
 class EmbeddedIndex : public MotionSearcher {
  public:
-  // Loads an index folder written by BuildIndex: its library and every
-  // shard, or only `only_shard` (a shard server's part). Checks that the
-  // manifest, library and shard files agree (library id, shard number and
-  // count) and that every stored pattern id exists in the library.
+  // Loads an index folder written by BuildIndex or grown by IndexWriter:
+  // its newest generation that loads whole (generations.h), with its library
+  // and every shard, or only `only_shard` (a shard server's part). Checks
+  // that the generation, library and segment files agree (hashes, library
+  // id, shard number and count) and that every stored pattern id exists in
+  // the library.
   static absl::StatusOr<std::unique_ptr<EmbeddedIndex>> Load(const std::string& dir,
                                                              std::optional<int> only_shard = std::nullopt);
+  // The same from a generation already loaded (LiveIndex's refresh).
+  static absl::StatusOr<std::unique_ptr<EmbeddedIndex>> FromGeneration(const std::string& dir, LoadedGeneration loaded);
   std::vector<SearchHit> Search(const EncodedQuery& query, const SearchOptions& options) const override;
   const EncodedMotion* FindMotion(const std::string& id) const override;
   int num_motions() const override;
   const PatternLibrary& library() const { return *library_; }
+  const std::shared_ptr<const PatternLibrary>& shared_library() const { return library_; }
   // The folder's query defaults (match_defaults.h), for queries that name no constants.
   const MatchParams& match_defaults() const { return match_defaults_; }
   const std::vector<std::unique_ptr<ShardSearcher>>& shards() const { return shards_; }
+  // The generation loaded, and what it says of the whole index.
+  int64_t generation() const { return manifest_.number; }
+  const Generation& manifest() const { return manifest_; }
 
  private:
-  std::unique_ptr<PatternLibrary> library_;
+  std::shared_ptr<const PatternLibrary> library_;
   std::vector<std::unique_ptr<ShardSearcher>> shards_;
   MatchParams match_defaults_;
+  Generation manifest_;
 };
 
 }  // namespace motionsearch

@@ -1,6 +1,7 @@
 #include "common/util/files.h"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -37,6 +38,7 @@ class FileDescriptor {
   int get() const { return fd_; }
   // close(2)'s result: on some file systems a failed write only shows here.
   int Close() { return ::close(std::exchange(fd_, -1)); }
+  int Release() { return std::exchange(fd_, -1); }
 
  private:
   int fd_;
@@ -140,6 +142,48 @@ absl::Status WriteFileAtomically(const std::string& path, absl::string_view byte
     return status;
   }
   return SyncFolderOf(path);
+}
+
+absl::Status CreateFolderDurably(const std::string& path) {
+  if (::mkdir(path.c_str(), 0777) != 0 && errno != EEXIST) return ErrnoError(errno, path, "cannot create the folder");
+  FileDescriptor fd(::open(path.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+  if (fd.get() < 0) return ErrnoError(errno, path, "cannot open the folder");
+  if (::fsync(fd.get()) != 0) return ErrnoError(errno, path, "cannot sync the folder");
+  return SyncFolderOf(path);
+}
+
+absl::StatusOr<ExclusiveFileLock> ExclusiveFileLock::Acquire(const std::string& path) {
+  FileDescriptor fd(::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666));
+  if (fd.get() < 0) return ErrnoError(errno, path, "cannot open the lock file");
+  if (::flock(fd.get(), LOCK_EX | LOCK_NB) != 0) {
+    const int error = errno;
+    if (error != EWOULDBLOCK) return ErrnoError(error, path, "cannot lock");
+    char holder[32] = {};
+    const ssize_t n = ::pread(fd.get(), holder, sizeof(holder) - 1, 0);
+    std::string pid(holder, n > 0 ? static_cast<size_t>(n) : 0);
+    while (!pid.empty() && (pid.back() == '\n' || pid.back() == ' ')) pid.pop_back();
+    return absl::FailedPreconditionError(absl::StrCat(path, ": held by another writer",
+                                                      pid.empty() ? "" : absl::StrCat(" (pid ", pid, ")"),
+                                                      "; an index has one writer at a time"));
+  }
+  const std::string pid = absl::StrCat(::getpid(), "\n");
+  if (::ftruncate(fd.get(), 0) != 0 || ::pwrite(fd.get(), pid.data(), pid.size(), 0) < 0) {
+    return ErrnoError(errno, path, "cannot write the lock file");
+  }
+  return ExclusiveFileLock(fd.Release());
+}
+
+ExclusiveFileLock& ExclusiveFileLock::operator=(ExclusiveFileLock&& other) noexcept {
+  if (this != &other) {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = other.fd_;
+    other.fd_ = -1;
+  }
+  return *this;
+}
+
+ExclusiveFileLock::~ExclusiveFileLock() {
+  if (fd_ >= 0) ::close(fd_);  // closing the last descriptor releases the flock
 }
 
 }  // namespace motionsearch

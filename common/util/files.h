@@ -42,6 +42,28 @@ std::optional<int64_t> OversizedFileBytes(const absl::Status& status);
 // error says so).
 absl::Status WriteFileAtomically(const std::string& path, absl::string_view bytes);
 
+// Creates folder `path` if it is missing (its parent must exist) and makes
+// its entry durable: the folder and its parent are fsynced.
+absl::Status CreateFolderDurably(const std::string& path);
+
+// An exclusive advisory lock (flock) on a file, held until destruction. The
+// kernel drops it when the process dies, so a crash never leaves it held.
+class ExclusiveFileLock {
+ public:
+  // Creates `path` if needed and locks it without waiting; writes the pid
+  // into it. FailedPrecondition, naming the holder's pid, when another open
+  // file holds the lock.
+  static absl::StatusOr<ExclusiveFileLock> Acquire(const std::string& path);
+  ExclusiveFileLock(ExclusiveFileLock&& other) noexcept : fd_(other.fd_) { other.fd_ = -1; }
+  ExclusiveFileLock& operator=(ExclusiveFileLock&& other) noexcept;
+  ExclusiveFileLock(const ExclusiveFileLock&) = delete;
+  ~ExclusiveFileLock();
+
+ private:
+  explicit ExclusiveFileLock(int fd) : fd_(fd) {}
+  int fd_ = -1;
+};
+
 }  // namespace motionsearch
 
 #endif  // MOTIONSEARCH_COMMON_UTIL_FILES_H_

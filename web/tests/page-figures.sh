@@ -15,11 +15,11 @@ script="$root/web/tests/page_figures.mjs"
 mkdir -p "$work"
 
 # ~10,000 short takes (7 classes x 1429 at 10 fps, a few seconds each): cheap to index.
-if [ ! -f "$work/synth10k-index/manifest.json" ]; then
+if ! ls "$work"/synth10k-index/generation-*.msg >/dev/null 2>&1; then
   "$build/tools/motionsearch-synth" --out "$work/synth10k" --per-class 1429 --fps 10 --seed 3 >/dev/null
   "$build/cli/motionsearch" index --out "$work/synth10k-index" --shards 4 --quiet "$work/synth10k"
 fi
-if [ ! -f "$work/cmu-index/manifest.json" ]; then
+if ! ls "$work"/cmu-index/generation-*.msg >/dev/null 2>&1; then
   "$build/cli/motionsearch" index --out "$work/cmu-index" --shards 4 --quiet "$cmu"
 fi
 

@@ -1,0 +1,326 @@
+// The living index end to end on synthetic takes (docs/repository.md): adds,
+// replacements and deletes through IndexWriter, their refusals, merging, the
+// one-writer lock, a reader refreshing, a torn newest commit, and the
+// equality of a grown index with one built in one go.
+#include <sys/mount.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <set>
+
+#include "common/import/import.h"
+#include "common/index/generations.h"
+#include "common/index/index_builder.h"
+#include "common/index/index_writer.h"
+#include "common/search/live_index.h"
+#include "common/search/query.h"
+#include "common/search/searcher.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/support/test_support.h"
+#include "tools/synth/synthetic_takes.h"
+
+namespace motionsearch {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+class RepositoryTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new testing::TempDir();
+    synth::SetOptions set;
+    set.out_dir = dir_->File("takes");
+    set.per_class = 3;
+    set.seed = 5;
+    set.fps = 30;
+    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
+    files_ = new std::vector<std::string>(*FindMotionFiles({set.out_dir}));
+  }
+  static void TearDownTestSuite() {
+    delete files_;
+    delete dir_;
+  }
+
+  // A fresh index of every synthetic take in `shards` shards.
+  std::string Build(const std::string& name, int shards = 2) {
+    const std::string out = tmp_.File(name);
+    IndexBuildOptions options;
+    options.num_shards = shards;
+    absl::StatusOr<IndexBuildReport> report = BuildIndex(*files_, out, options);
+    EXPECT_TRUE(report.ok()) << report.status();
+    return out;
+  }
+
+  static NewTake TakeOf(const std::string& file, const std::string& id) {
+    return {id, fs::path(file).filename().string(), testing::ReadFileForTest(file), ""};
+  }
+  static std::string IdOf(const std::string& file) { return fs::path(file).stem().string(); }
+
+  static std::set<std::string> LiveIds(const std::string& dir) {
+    absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(dir);
+    EXPECT_TRUE(index.ok()) << index.status();
+    std::set<std::string> ids;
+    if (!index.ok()) return ids;
+    for (const auto& shard : (*index)->shards()) {
+      for (const EncodedMotion& m : shard->shard().motions) ids.insert(m.info.id);
+    }
+    return ids;
+  }
+
+  static testing::TempDir* dir_;
+  static std::vector<std::string>* files_;
+  testing::TempDir tmp_;
+};
+testing::TempDir* RepositoryTest::dir_ = nullptr;
+std::vector<std::string>* RepositoryTest::files_ = nullptr;
+
+// Every take of `a` as a query ranks the same takes with the same scores and
+// ranges in `b` (source paths aside: an added take's file lives in the index).
+void ExpectSameAnswers(const EmbeddedIndex& a, const EmbeddedIndex& b) {
+  ASSERT_EQ(a.num_motions(), b.num_motions());
+  ASSERT_EQ(a.library().id(), b.library().id());
+  int compared = 0;
+  for (const auto& shard : a.shards()) {
+    for (const EncodedMotion& m : shard->shard().motions) {
+      const EncodedMotion* other = b.FindMotion(m.info.id);
+      ASSERT_NE(other, nullptr) << m.info.id;
+      EXPECT_EQ(m.lists, other->lists) << m.info.id;
+      EXPECT_EQ(m.features, other->features) << m.info.id;
+      SearchOptions options;
+      options.top_n = 8;
+      const EncodedQuery query = *QueryFromEncoded(m, std::nullopt);
+      const std::vector<SearchHit> ha = a.Search(query, options), hb = b.Search(query, options);
+      ASSERT_EQ(ha.size(), hb.size());
+      for (size_t i = 0; i < ha.size(); ++i) {
+        EXPECT_EQ(ha[i].motion_id, hb[i].motion_id) << m.info.id << " rank " << i;
+        EXPECT_EQ(ha[i].score, hb[i].score) << m.info.id << " rank " << i;
+        EXPECT_EQ(ha[i].frames.begin, hb[i].frames.begin);
+        EXPECT_EQ(ha[i].frames.end, hb[i].frames.end);
+        EXPECT_EQ(ha[i].node_scores, hb[i].node_scores);
+        EXPECT_EQ(ha[i].shard, hb[i].shard);
+      }
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 10);
+}
+
+TEST_F(RepositoryTest, GrownIndexAnswersAsTheOneBuiltInOneGo) {
+  const std::string built = Build("built"), grown = Build("grown");
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(grown);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  // Half the takes out, then back in three batches: four segments per shard at most.
+  std::vector<std::string> half;
+  for (size_t i = 0; i < files_->size(); i += 2) half.push_back(IdOf((*files_)[i]));
+  ASSERT_TRUE((*writer)->Remove(half).ok());
+  EXPECT_EQ(LiveIds(grown).size(), files_->size() - half.size());
+  for (size_t batch = 0; batch < 3; ++batch) {
+    std::vector<NewTake> takes;
+    for (size_t i = batch * 2; i < files_->size(); i += 6) takes.push_back(TakeOf((*files_)[i], IdOf((*files_)[i])));
+    absl::StatusOr<CommitResult> added = (*writer)->Add(takes);
+    ASSERT_TRUE(added.ok()) << added.status();
+    for (const TakeAdded& t : added->added) EXPECT_FALSE(t.replaced) << t.id;
+  }
+  EXPECT_EQ((*writer)->current().number, 5);
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> a = EmbeddedIndex::Load(built), b = EmbeddedIndex::Load(grown);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ((*b)->generation(), 5);
+  ExpectSameAnswers(**a, **b);
+}
+
+TEST_F(RepositoryTest, ReplacingKeepsOneTakeAndRemovingTakesItAway) {
+  const std::string index = Build("replace");
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  const std::string id = IdOf((*files_)[0]);
+  // The take of another file under the first one's id.
+  absl::StatusOr<CommitResult> replaced = (*writer)->Add({TakeOf((*files_)[5], id)});
+  ASSERT_TRUE(replaced.ok()) << replaced.status();
+  ASSERT_EQ(replaced->added.size(), 1u);
+  EXPECT_TRUE(replaced->added[0].replaced);
+  EXPECT_GT(replaced->added[0].fit.segments, 0);
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> loaded = EmbeddedIndex::Load(index);
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  EXPECT_EQ((*loaded)->num_motions(), static_cast<int>(files_->size()));
+  const EncodedMotion* now = (*loaded)->FindMotion(id);
+  ASSERT_NE(now, nullptr);
+  EXPECT_THAT(now->info.source_path, HasSubstr("/sources/"));
+  EXPECT_EQ(testing::ReadFileForTest(now->info.source_path), testing::ReadFileForTest((*files_)[5]));
+
+  absl::StatusOr<CommitResult> removed = (*writer)->Remove({id});
+  ASSERT_TRUE(removed.ok()) << removed.status();
+  EXPECT_EQ(removed->removed, std::vector<std::string>{id});
+  EXPECT_FALSE(LiveIds(index).count(id));
+  EXPECT_EQ(LiveIds(index).size(), files_->size() - 1);
+  // The removed take's copy goes once no kept generation needs it: here the
+  // last three generations are kept, so three more commits let it go.
+  const std::string source = now->info.source_path;
+  for (int i = 1; i <= 3; ++i) ASSERT_TRUE((*writer)->Add({TakeOf((*files_)[i], absl::StrCat("extra", i))}).ok());
+  WriterOptions keep_none;
+  keep_none.keep_seconds = 0;
+  writer->reset();
+  absl::StatusOr<std::unique_ptr<IndexWriter>> reopened = IndexWriter::Open(index, keep_none);
+  ASSERT_TRUE(reopened.ok()) << reopened.status();
+  EXPECT_FALSE(fs::exists(source)) << source;
+}
+
+TEST_F(RepositoryTest, ABatchWithABadTakeIsRefusedWhole) {
+  const std::string index = Build("atomic");
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  const Generation before = (*writer)->current();
+  NewTake broken{"broken", "broken.bvh", "HIERARCHY\nROOT Hips\n{\n", ""};
+  absl::StatusOr<CommitResult> result = (*writer)->Add({TakeOf((*files_)[0], "good_one"), broken});
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(result.status().message(), HasSubstr("nothing of it added"));
+  EXPECT_THAT(result.status().message(), HasSubstr("broken.bvh"));
+  EXPECT_EQ((*writer)->current(), before);
+  EXPECT_FALSE(LiveIds(index).count("good_one"));
+}
+
+TEST_F(RepositoryTest, IdsThatCouldNameAPathAreRefused) {
+  for (const std::string id : std::vector<std::string>{"", "../escape", "/absolute", "a//b", "a/./b", "back\\slash", "new\nline",
+                               "sp ace", std::string(201, 'x')}) {
+    EXPECT_EQ(ValidateTakeId(id).code(), absl::StatusCode::kInvalidArgument) << id;
+  }
+  for (const std::string id : std::vector<std::string>{"01_01", "asfamc_samples/16_15", "walk-3.take_2", std::string(200, 'x')}) {
+    EXPECT_TRUE(ValidateTakeId(id).ok()) << id;
+  }
+  const std::string index = Build("ids", 1);
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  absl::StatusOr<CommitResult> twice = (*writer)->Add({TakeOf((*files_)[0], "same"), TakeOf((*files_)[1], "same")});
+  EXPECT_EQ(twice.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(twice.status().message(), HasSubstr("given twice"));
+  absl::StatusOr<CommitResult> unknown = (*writer)->Remove({IdOf((*files_)[0]), "no_such_take"});
+  EXPECT_EQ(unknown.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(unknown.status().message(), HasSubstr("no_such_take"));
+  EXPECT_TRUE(LiveIds(index).count(IdOf((*files_)[0])));  // nothing was removed
+}
+
+TEST_F(RepositoryTest, OneWriterAtATime) {
+  const std::string index = Build("lock", 1);
+  absl::StatusOr<std::unique_ptr<IndexWriter>> first = IndexWriter::Open(index);
+  ASSERT_TRUE(first.ok()) << first.status();
+  absl::StatusOr<std::unique_ptr<IndexWriter>> second = IndexWriter::Open(index);
+  EXPECT_EQ(second.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(second.status().message(), HasSubstr("held by another writer"));
+  // A build into the folder is a writer too.
+  IndexBuildOptions options;
+  EXPECT_EQ(BuildIndex(*files_, index, options).status().code(), absl::StatusCode::kFailedPrecondition);
+  first->reset();
+  EXPECT_TRUE(IndexWriter::Open(index).ok());
+}
+
+TEST_F(RepositoryTest, SmallSegmentsAreMergedWithoutChangingAnswers) {
+  const std::string index = Build("merge", 1), reference = Build("merge-ref", 1);
+  WriterOptions options;
+  options.max_segments_per_shard = 4;
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index, options);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  // Each take out and back in on its own: one segment per add.
+  for (size_t i = 0; i < 6; ++i) {
+    ASSERT_TRUE((*writer)->Remove({IdOf((*files_)[i])}).ok());
+    ASSERT_TRUE((*writer)->Add({TakeOf((*files_)[i], IdOf((*files_)[i]))}).ok());
+  }
+  EXPECT_EQ((*writer)->current().shards[0].size(), 7u);
+  absl::StatusOr<int> merges = (*writer)->MergeIfNeeded();
+  ASSERT_TRUE(merges.ok()) << merges.status();
+  EXPECT_EQ(*merges, 1);
+  EXPECT_LE((*writer)->current().shards[0].size(), 4u);
+  const Generation merged = (*writer)->current();
+  for (const SegmentRef& s : merged.shards[0]) {
+    if (s.file != SegmentFileName(1, 0)) EXPECT_TRUE(s.deleted.empty()) << s.file;  // a merge drops tombstones
+  }
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> a = EmbeddedIndex::Load(reference), b = EmbeddedIndex::Load(index);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ExpectSameAnswers(**a, **b);
+}
+
+TEST_F(RepositoryTest, AReaderRefreshesToNewGenerationsAndKeepsItsSnapshot) {
+  const std::string index = Build("refresh");
+  absl::StatusOr<std::unique_ptr<LiveIndex>> live = LiveIndex::Open(index);
+  ASSERT_TRUE(live.ok()) << live.status();
+  const std::shared_ptr<const EmbeddedIndex> before = (*live)->current();
+  EXPECT_EQ(before->generation(), 1);
+  EXPECT_EQ(*(*live)->Refresh(), false);  // nothing newer
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  ASSERT_TRUE((*writer)->Add({TakeOf((*files_)[0], "fresh")}).ok());
+  absl::StatusOr<bool> refreshed = (*live)->Refresh();
+  ASSERT_TRUE(refreshed.ok()) << refreshed.status();
+  EXPECT_TRUE(*refreshed);
+  EXPECT_EQ((*live)->current()->generation(), 2);
+  EXPECT_NE((*live)->current()->FindMotion("fresh"), nullptr);
+  EXPECT_EQ(before->FindMotion("fresh"), nullptr);  // the old snapshot is unchanged
+  EXPECT_EQ((*live)->ForLibrary(before->library().id()), (*live)->current());
+}
+
+TEST_F(RepositoryTest, ATornNewestCommitFallsBackToTheOneBefore) {
+  const std::string index = Build("torn", 2);
+  {
+    absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+    ASSERT_TRUE(writer.ok()) << writer.status();
+    ASSERT_TRUE((*writer)->Add({TakeOf((*files_)[0], "kept")}).ok());
+    ASSERT_TRUE((*writer)->Add({TakeOf((*files_)[1], "torn_away")}).ok());
+  }
+  const std::string newest = index + "/" + GenerationFileName(3);
+  fs::resize_file(newest, fs::file_size(newest) / 2);
+  std::set<std::string> ids = LiveIds(index);
+  EXPECT_TRUE(ids.count("kept"));
+  EXPECT_FALSE(ids.count("torn_away"));
+  absl::StatusOr<LoadedGeneration> loaded = LoadNewestGeneration(index, {});
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_EQ(loaded->passed_over.size(), 1u);
+  EXPECT_THAT(loaded->passed_over[0], HasSubstr("generation 3"));
+  // The writer goes on past the torn number, so no reader takes it for news.
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  absl::StatusOr<CommitResult> next = (*writer)->Add({TakeOf((*files_)[1], "after")});
+  ASSERT_TRUE(next.ok()) << next.status();
+  EXPECT_EQ(next->generation, 4);
+  EXPECT_TRUE(LiveIds(index).count("after"));
+
+  // A torn segment of the newest generation: the same fallback.
+  const Generation g = (*writer)->current();
+  const std::string segment = index + "/" + g.shards[ShardOf("after", 2)].back().file;
+  fs::resize_file(segment, fs::file_size(segment) - 1);
+  ids = LiveIds(index);
+  EXPECT_FALSE(ids.count("after"));
+  EXPECT_TRUE(ids.count("kept"));
+}
+
+TEST_F(RepositoryTest, AFullDiskIsAClearErrorAndTheIndexStillLoads) {
+  if (::geteuid() != 0) GTEST_SKIP() << "mounting a small tmpfs needs root; skipping";
+  const std::string mount_point = tmp_.File("small");
+  fs::create_directories(mount_point);
+  if (::mount("tmpfs", mount_point.c_str(), "tmpfs", 0, "size=2m") != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here (" << std::strerror(errno) << "); skipping";
+  }
+  struct Unmount {
+    std::string path;
+    ~Unmount() { ::umount2(path.c_str(), MNT_DETACH); }
+  } unmount{mount_point};
+  const std::string index = mount_point + "/index";
+  IndexBuildOptions options;
+  ASSERT_TRUE(BuildIndex(*files_, index, options).ok());
+  const std::set<std::string> before = LiveIds(index);
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  // Adds until the 2 MB are gone: each stores its file and a segment.
+  absl::Status failure;
+  for (int i = 0; i < 400 && failure.ok(); ++i) {
+    failure = (*writer)->Add({TakeOf((*files_)[i % files_->size()], absl::StrCat("fill", i))}).status();
+  }
+  ASSERT_FALSE(failure.ok()) << "2 MB did not fill up";
+  EXPECT_EQ(failure.code(), absl::StatusCode::kResourceExhausted) << failure;
+  EXPECT_THAT(failure.message(), HasSubstr("No space left on device"));
+  const std::set<std::string> after = LiveIds(index);
+  for (const std::string& id : before) EXPECT_TRUE(after.count(id)) << id;
+}
+
+}  // namespace
+}  // namespace motionsearch
