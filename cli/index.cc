@@ -22,15 +22,20 @@ namespace {
 
 const flags::VerbSpec kSpec = {
     "index",
-    "--out DIR [--shards N] [--params FILE] [--features KIND] [--rig-map MAP]... [--threads T] [--skip-bad] [--json] INPUT...",
+    "--out DIR [--shards N] [--params FILE] [--features KIND] [--rig-map MAP]... [--metadata FILE] [--threads T]\n"
+    "  [--skip-bad] [--json] INPUT...",
     "Builds the pattern library and N disjoint shard indexes from motion files and folders\n"
     "(recursively: *.bvh, *.amc with their .asf, *.fbx, *.glb, *.gltf). Files that fail to read or map stop the\n"
-    "build with a list of them, unless --skip-bad leaves them out (and lists them).",
+    "build with a list of them, unless --skip-bad leaves them out (and lists them).\n"
+    "--metadata gives each take its description, category, performer, tags and attributes from a TSV\n"
+    "(header row) or JSON sidecar whose rows name takes by `file` (01_01.bvh) or `id`, as CMU's\n"
+    "manifest.tsv does (docs/metadata.md).",
     {{"out", "DIR", "the index folder to write (created; an index there is replaced)"},
      {"shards", "N", "number of shard indexes (default 1)"},
      {"params", "FILE", "index parameters as JSON (docs/calibration.md); defaults otherwise"},
      {"features", "KIND", "joint_angles or bone_directions (docs/features.md); overrides --params"},
      {"rig-map", "MAP", "a rig map file, complete or partial; most rigs need none (docs/rig-map.md); repeatable"},
+     {"metadata", "FILE", "per-take metadata: a TSV or JSON sidecar (docs/metadata.md)"},
      {"threads", "T", "worker threads (default: all cores)"},
      {"skip-bad", "", "leave out files that cannot be indexed instead of failing"},
      {"quiet", "", "no progress on stderr"},
@@ -71,6 +76,10 @@ void PrintSummary(const IndexBuildReport& r, const IndexBuildOptions& options, c
                r.import_seconds, r.library_seconds, r.encode_seconds, r.write_seconds, total, options.threads);
   for (const std::string& s : r.skipped) absl::PrintF("skipped: %s\n", s);
   for (const std::string& s : r.renamed) absl::PrintF("id: %s (file stems collide)\n", s);
+  if (!options.metadata.path.empty()) {
+    absl::PrintF("metadata: %d of %d takes described by %s\n", r.with_metadata, r.motions, options.metadata.path);
+  }
+  for (const std::string& s : r.metadata_warnings) absl::PrintF("metadata warning: %s\n", s);
 
   absl::PrintF("\nper node (segment lengths in frames at %g fps; paper's Table 1 beside; patterns beside its Table 2\n"
                "for its 68k- and 556k-frame sets; this set has %d frames at %g fps)\n",
@@ -122,6 +131,8 @@ nlohmann::json SummaryJson(const IndexBuildReport& r, const IndexBuildOptions& o
           {"shards", r.shard_motions},
           {"skipped", r.skipped},
           {"renamed", r.renamed},
+          {"with_metadata", r.with_metadata},
+          {"metadata_warnings", r.metadata_warnings},
           {"library_bytes", r.library_bytes},
           {"shard_bytes", r.shard_bytes},
           {"seconds",
@@ -166,6 +177,11 @@ int RunIndex(const std::vector<std::string>& argv) {
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());
   options.rig_maps = *std::move(rig_maps);
   options.skip_bad_files = args->Has("skip-bad");
+  if (std::optional<std::string> v = args->Get("metadata")) {
+    absl::StatusOr<MetadataTable> table = ReadMetadataSidecar(*v);
+    if (!table.ok()) return Fail(table.status().message());
+    options.metadata = *std::move(table);
+  }
   absl::StatusOr<std::vector<std::string>> files = FindMotionFiles(args->positional());
   if (!files.ok()) return Fail(files.status().message());
   if (files->empty()) return Fail(absl::StrCat("no motion files (", kMotionFileExtensions, ") found in the inputs"));

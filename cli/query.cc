@@ -24,7 +24,8 @@ namespace {
 
 const flags::VerbSpec kSpec = WithMatchFlags({
     "query",
-    "(--index DIR | --server HOST:PORT) QUERY [--top N] [--weights NODE=W,...] [--preset NAME] [--json]\n"
+    "(--index DIR | --server HOST:PORT) QUERY [--top N] [--weights NODE=W,...] [--preset NAME]\n"
+    "  [--where EXPR]... [--exclude ID]... [--json]\n"
     "  QUERY: --bvh FILE [--frames A:B] | --motion ID [--frames A:B] | --part NODE=SOURCE ...\n"
     "  with --server: [--tls-ca FILE] [--tls-cert FILE --tls-key FILE] [--token-file FILE] [--insecure]",
     "Ranks the takes of an index by similarity to a query motion (the paper's section 4), in this\n"
@@ -34,7 +35,10 @@ const flags::VerbSpec kSpec = WithMatchFlags({
     "A:B (end exclusive) a part of either. A hybrid query gives each body node its own source:\n"
     "--part upper_body=walk.bvh --part lower_body=motion:16_15@100:400 (SOURCE is FILE or\n"
     "motion:ID, either with an optional @A:B); a part covers its node and every node below it.\n"
-    "Presets: upper-body, lower-body, arms, legs. A weight of 0 switches a node off.",
+    "Presets: upper-body, lower-body, arms, legs. A weight of 0 switches a node off.\n"
+    "--where ranks only the takes whose metadata matches (docs/metadata.md): category=kick,\n"
+    "performer=135, tag=a,b, duration<5, description~jump; every --where must hold, and the top N\n"
+    "is exact among the matching takes.",
     {{"index", "DIR", "the index folder (motionsearch index --out)"},
      {"server", "HOST:PORT", "a cluster's coordinator (motionsearch-coordinator)"},
      {"deadline-ms", "N", "with --server: the call's deadline (default 10000)"},
@@ -50,6 +54,9 @@ const flags::VerbSpec kSpec = WithMatchFlags({
                           "overlapping them are left out; the take's other parts can be found)"},
      {"no-refine", "", "rank by the pattern stage alone, without frame-level refinement (docs/refinement.md)"},
      {"rig-map", "MAP", "a rig map file for a query on another rig; repeatable"},
+     {"where", "EXPR", "only takes matching FIELD OP VALUE (= != < <= > >= ~, docs/metadata.md); repeatable,\n"
+                       "all must hold"},
+     {"exclude", "ID", "leave this take out of the results; repeatable"},
      {"mirror", "", "also match the query's left/right mirror image (docs/mirror.md); each hit says\n"
                     "whether the mirror matched. A --motion query is mirrored from its source file"},
      {"no-mirror", "", "match the query as given only (the default is the index's, docs/mirror.md)"},
@@ -109,6 +116,10 @@ absl::StatusOr<QueryPlan> PlanFromFlags(const flags::Args& args) {
     for (const auto& part : plan.parts) nodes.push_back(part.first);
     if (absl::Status st = CheckHybridNodes(nodes, "--part"); !st.ok()) return st;
   }
+  absl::StatusOr<MotionFilter> filter = ParseFilter(args.GetAll("where"));
+  if (!filter.ok()) return absl::InvalidArgumentError(absl::StrCat("--where: ", filter.status().message()));
+  plan.options.filter = *std::move(filter);
+  plan.options.exclude_ids = args.GetAll("exclude");
   plan.include_self = args.Has("include-self");
   plan.options.refine = !args.Has("no-refine");
   plan.rig_map_paths = args.GetAll("rig-map");
@@ -253,10 +264,13 @@ int RunEmbedded(const std::string& dir, QueryPlan plan, bool json) {
   }
 
   const std::vector<SearchHit> hits = (*index)->Search(*query, plan.options);
+  // The takes ranked: with --where, the matching ones, as the cluster counts them.
+  int searched = 0;
+  for (const auto& shard : (*index)->shards()) searched += shard->num_matching(plan.options.filter);
   if (json) {
-    std::cout << ResultsJson(hits, (*index)->num_motions(), plan.options.match).dump(2) << "\n";
+    std::cout << ResultsJson(hits, searched, plan.options.match).dump(2) << "\n";
   } else {
-    PrintHits(hits, (*index)->num_motions(), plan.options.match);
+    PrintHits(hits, searched, plan.options.match);
   }
   return 0;
 }

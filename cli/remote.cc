@@ -83,6 +83,8 @@ absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool s
   if (plan.match.alpha) match->set_alpha(*plan.match.alpha);
   if (plan.match.salience) match->set_salience(*plan.match.salience);
   request.set_include_self(plan.include_self);
+  request.mutable_exclude_ids()->Assign(plan.options.exclude_ids.begin(), plan.options.exclude_ids.end());
+  request.mutable_where()->Assign(plan.options.filter.expressions().begin(), plan.options.filter.expressions().end());
   request.set_no_refine(!plan.options.refine);
   if (plan.mirror) request.set_mirror(*plan.mirror);
   request.set_strict(strict);
@@ -96,6 +98,30 @@ absl::StatusOr<v1::SearchResponse> SearchRemote(const RemoteOptions& remote, con
   std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
   v1::SearchResponse response;
   grpc::Status status = stub->Search(context.get(), request, &response);
+  if (!status.ok()) return WithServer(remote.server, status);
+  return response;
+}
+
+absl::StatusOr<v1::ListMotionsResponse> ListRemote(const RemoteOptions& remote, const v1::ListMotionsRequest& request) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(*channel);
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
+  v1::ListMotionsResponse response;
+  grpc::Status status = stub->ListMotions(context.get(), request, &response);
+  if (!status.ok()) return WithServer(remote.server, status);
+  return response;
+}
+
+absl::StatusOr<v1::Motion> GetMotionRemote(const RemoteOptions& remote, const std::string& id) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(*channel);
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
+  v1::GetMotionRequest request;
+  request.set_id(id);
+  v1::Motion response;
+  grpc::Status status = stub->GetMotion(context.get(), request, &response);
   if (!status.ok()) return WithServer(remote.server, status);
   return response;
 }

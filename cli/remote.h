@@ -27,6 +27,9 @@ using rpc::RemoteSecurityFromArgs;
 absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool strict);
 
 absl::StatusOr<v1::SearchResponse> SearchRemote(const RemoteOptions& remote, const v1::SearchRequest& request);
+absl::StatusOr<v1::ListMotionsResponse> ListRemote(const RemoteOptions& remote, const v1::ListMotionsRequest& request);
+// NOT_FOUND (the coordinator's) for an unknown id.
+absl::StatusOr<v1::Motion> GetMotionRemote(const RemoteOptions& remote, const std::string& id);
 absl::StatusOr<v1::ClusterStatus> ClusterStatusRemote(const RemoteOptions& remote);
 absl::StatusOr<v1::ExportMotionResponse> ExportRemote(const RemoteOptions& remote,
                                                       const v1::ExportMotionRequest& request);

@@ -68,10 +68,12 @@ add_library(motionsearch_search STATIC
   library/pattern_library.cc
   index/frame_features.cc
   index/encoded_motion.cc
+  index/motion_metadata.cc
   index/shard_index.cc
   index/manifest.cc
   search/scoring.cc
   search/query.cc
+  search/filter.cc
   search/searcher.cc
   search/refine.cc
   search/weights.cc
@@ -139,6 +141,8 @@ if(TARGET take_export_test)
   target_link_libraries(take_export_test PRIVATE ms_synth)
 endif()
 ms_add_test(query_check_test search/query_check_test.cc)
+ms_add_test(filter_test search/filter_test.cc)
+ms_add_test(metadata_test index/motion_metadata_test.cc)
 ms_add_test(eval_test eval/eval_test.cc eval/eval_set_test.cc eval/excerpts_test.cc eval/experiment_test.cc
   eval/tuning_test.cc)
 if(TARGET eval_test)

@@ -395,6 +395,7 @@ absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::Sear
                                           PreparedSearch* prepared) {
   absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromRequest(request, options_.match_defaults);
   if (!options.ok()) return options.status();
+  if (absl::Status st = CheckSourceFilter(scope, options->filter); !st.ok()) return st;
   // Cost before work: refused from what the request declares, then reserved
   // against the server's in-flight budget until the answer is built.
   absl::StatusOr<RequestCost> cost = EstimateRequestCost(request, library_->params().canonical_fps,
@@ -662,16 +663,32 @@ void CoordinatorService::ListStart(ListCall* call) {
   call->Release();
 }
 
+// A `source` filter would tell a caller who may not see source paths what
+// they are, one guess at a time.
+absl::Status CoordinatorService::CheckSourceFilter(const CallScope& scope, const MotionFilter& filter) const {
+  if (!filter.UsesField(MotionFilter::Field::kSource) || scope.context == nullptr ||
+      ShowsPathsTo(options_.shows_source_paths, *scope.context)) {
+    return absl::OkStatus();
+  }
+  return absl::PermissionDeniedError("where: this server does not show source paths to this caller, so it does not "
+                                     "filter on `source` either (docs/metadata.md)");
+}
+
 absl::StatusOr<std::shared_ptr<v1::ShardListMotionsRequest>> CoordinatorService::DoListMotions(
-    const CallScope&, const v1::ListMotionsRequest& request) {
+    const CallScope& scope, const v1::ListMotionsRequest& request) {
   if (request.page_size() < 0 || request.page_size() > kMaxPageSize) {
     return absl::InvalidArgumentError(absl::StrCat("page_size must be from 0 to ", kMaxPageSize, " (0 = ",
                                                    kDefaultPageSize, "), found ", request.page_size()));
   }
+  // A malformed filter is the caller's fault, found before any shard is asked.
+  absl::StatusOr<MotionFilter> filter = wire::FilterFromWire(request.where());
+  if (!filter.ok()) return filter.status();
+  if (absl::Status st = CheckSourceFilter(scope, *filter); !st.ok()) return st;
   const int page_size = request.page_size() == 0 ? kDefaultPageSize : request.page_size();
   auto shard_request = std::make_shared<v1::ShardListMotionsRequest>();
   shard_request->set_library_id(library_->id());
   shard_request->set_after_id(request.page_token());
+  *shard_request->mutable_where() = request.where();
   // One more than a page: whether any shard has more says if another page follows.
   shard_request->set_limit(page_size + 1);
   return shard_request;

@@ -35,6 +35,7 @@
 #include "absl/synchronization/mutex.h"
 #include "common/body/rig_map.h"
 #include "common/library/pattern_library.h"
+#include "common/search/filter.h"
 #include "common/search/query.h"
 #include "common/util/stop.h"
 #include "coordinator/replica_stats.h"
@@ -141,6 +142,8 @@ class CoordinatorService final : public MotionSearchRawBase {
     const PrefetchedMotions* prefetched = nullptr;
   };
   CallScope ScopeOf(const grpc::ServerContextBase* context) const;
+  // PermissionDenied for a `source` filter from a caller not shown source paths.
+  absl::Status CheckSourceFilter(const CallScope& scope, const MotionFilter& filter) const;
 
   // Search in three steps: DoSearch checks and encodes the request into the
   // shard request (on a worker), the fan-out runs, FinishSearch merges the

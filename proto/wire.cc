@@ -160,10 +160,55 @@ void ToWire(const MotionInfo& info, int shard, v1::MotionInfo* out) {
   out->set_fps(info.fps);
   out->set_num_frames(info.num_frames);
   out->set_shard(shard);
+  ToWire(info.metadata, out->mutable_metadata());
+  out->set_duration_seconds(info.duration_seconds());
 }
 
+namespace {
+
+MotionMetadata MetadataOf(const v1::MotionMetadata& m) {
+  MotionMetadata out;
+  out.description = m.description();
+  out.category = m.category();
+  out.performer = m.performer();
+  out.tags.assign(m.tags().begin(), m.tags().end());
+  out.attributes.insert(m.attributes().begin(), m.attributes().end());
+  return out;
+}
+
+}  // namespace
+
 MotionInfo InfoFromWire(const v1::MotionInfo& info) {
-  return {info.id(), info.source_path(), info.fps(), info.num_frames()};
+  MotionInfo out;
+  out.id = info.id();
+  out.source_path = info.source_path();
+  out.fps = info.fps();
+  out.num_frames = info.num_frames();
+  out.metadata = MetadataOf(info.metadata());
+  return out;
+}
+
+void ToWire(const MotionMetadata& metadata, v1::MotionMetadata* out) {
+  out->set_description(metadata.description);
+  out->set_category(metadata.category);
+  out->set_performer(metadata.performer);
+  out->mutable_tags()->Assign(metadata.tags.begin(), metadata.tags.end());
+  out->mutable_attributes()->clear();
+  for (const auto& [key, value] : metadata.attributes) (*out->mutable_attributes())[key] = value;
+}
+
+absl::StatusOr<MotionMetadata> MetadataFromWire(const v1::MotionMetadata& metadata) {
+  MotionMetadata out = MetadataOf(metadata);
+  if (absl::Status st = ValidateMetadata(out); !st.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("metadata: ", st.message()));
+  }
+  return out;
+}
+
+absl::StatusOr<MotionFilter> FilterFromWire(const google::protobuf::RepeatedPtrField<std::string>& where) {
+  absl::StatusOr<MotionFilter> filter = ParseFilter(std::vector<std::string>(where.begin(), where.end()));
+  if (!filter.ok()) return absl::InvalidArgumentError(absl::StrCat("where: ", filter.status().message()));
+  return filter;
 }
 
 void ToWire(const EncodedMotion& motion, int shard, v1::Motion* out) {
@@ -305,6 +350,7 @@ void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out) {
     w->mutable_frames()->set_end(r.frames.end);
   }
   out->set_refine(options.refine);
+  out->mutable_where()->Assign(options.filter.expressions().begin(), options.filter.expressions().end());
   if (options.mirrored_query != nullptr) {
     ToWire(*options.mirrored_query, out->mutable_mirrored());
   } else {
@@ -342,6 +388,9 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
     out.exclude_regions.push_back({r.motion_id(), {f.begin(), f.end()}});
   }
   out.refine = request.refine();
+  absl::StatusOr<MotionFilter> filter = FilterFromWire(request.where());
+  if (!filter.ok()) return filter.status();
+  out.filter = *std::move(filter);
   if (request.has_mirrored()) {
     absl::StatusOr<EncodedQuery> mirrored = QueryFromWire(request.mirrored());
     if (!mirrored.ok()) return absl::InvalidArgumentError(absl::StrCat("mirrored: ", mirrored.status().message()));
@@ -373,6 +422,9 @@ absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& 
   if (!match.ok()) return match.status();
   out.match = *match;
   out.exclude_ids.assign(request.exclude_ids().begin(), request.exclude_ids().end());
+  absl::StatusOr<MotionFilter> filter = FilterFromWire(request.where());
+  if (!filter.ok()) return filter.status();
+  out.filter = *std::move(filter);
   out.refine = !request.no_refine();
   if (request.has_mirror()) out.match.mirror = request.mirror();
   return out;

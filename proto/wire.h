@@ -20,6 +20,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/index/encoded_motion.h"
+#include "common/search/filter.h"
 #include "common/search/query.h"
 #include "common/search/scoring.h"
 #include "common/search/searcher.h"
@@ -45,8 +46,15 @@ absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::ExportMotionR
 void ToWire(const SearchHit& hit, v1::SearchHit* out);
 absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit);
 
+// MotionInfo carries the take's metadata and duration_seconds() along.
 void ToWire(const MotionInfo& info, int shard, v1::MotionInfo* out);
+// As sent, unchecked: for showing what a server answered.
 MotionInfo InfoFromWire(const v1::MotionInfo& info);
+
+void ToWire(const MotionMetadata& metadata, v1::MotionMetadata* out);
+// Checked with ValidateMetadata (InvalidArgument naming the field): for
+// metadata a client sends to be stored.
+absl::StatusOr<MotionMetadata> MetadataFromWire(const v1::MotionMetadata& metadata);
 
 // Per-frame features travel with a motion and a query: InvalidArgument
 // naming the field for dims outside [0, kMaxFeatureDims], codes that are not
@@ -71,18 +79,23 @@ void WeightsToWire(const NodeWeights& weights, google::protobuf::Map<std::string
 
 // What a shard needs besides the library id and the query: top_n, the 18
 // weights, the match parameters (mode included), the excluded ids and
-// regions, whether to refine, and the mirrored query when there is one.
+// regions, whether to refine, the mirrored query when there is one, and the
+// filter's expressions (`where`).
 void ToWire(const SearchOptions& options, v1::ShardSearchRequest* out);
 // Checks top_n in [1, 100000], weights 18 long (or empty: all 1) and each in
-// [0, kMaxNodeWeight] and not all 0 (CheckSomeWeight), and the match parameters' ranges.
+// [0, kMaxNodeWeight] and not all 0 (CheckSomeWeight), the match parameters'
+// ranges, and parses `where` (ParseFilter's InvalidArgument, prefixed "where: ").
 absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest& request);
 
 // The options of a public SearchRequest: top_n (0 = 10), the preset, then
-// the weights map, the match parameters over `defaults`, exclude_ids and
+// the weights map, the match parameters over `defaults`, exclude_ids, where,
 // no_refine and mirror (over the defaults' mirror), as `motionsearch query` reads its flags. The query's own region
 // (include_self) is the caller's to add, since only it knows the query.
 absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request,
                                                        const MatchParams& defaults);
+
+// A request's `where`, parsed: InvalidArgument "where: filter '...': ...".
+absl::StatusOr<MotionFilter> FilterFromWire(const google::protobuf::RepeatedPtrField<std::string>& where);
 
 // The largest top_n on the wire, as for the CLI's --top.
 inline constexpr int kMaxTopN = 100000;

@@ -409,5 +409,57 @@ TEST(WireOptionsTest, WeightsMapNamesAllEighteenNodes) {
   EXPECT_EQ(o->weights, w);
 }
 
+TEST(WireTest, MotionInfoCarriesMetadataAndDuration) {
+  MotionInfo info;
+  info.id = "135_07";
+  info.source_path = "cmu/135_07.bvh";
+  info.fps = 120;
+  info.num_frames = 600;
+  info.metadata.description = "kicks";
+  info.metadata.category = "kick";
+  info.metadata.performer = "135";
+  info.metadata.tags = {"martial_arts", "left"};
+  info.metadata.attributes = {{"trial", "7"}, {"source_repo", "x@1"}};
+  v1::MotionInfo w;
+  ToWire(info, 3, &w);
+  EXPECT_EQ(w.shard(), 3);
+  EXPECT_EQ(w.duration_seconds(), 5.0);
+  EXPECT_EQ(w.metadata().attributes().at("trial"), "7");
+  EXPECT_EQ(InfoFromWire(w), info);
+  absl::StatusOr<MotionMetadata> md = MetadataFromWire(w.metadata());
+  ASSERT_TRUE(md.ok()) << md.status();
+  EXPECT_EQ(*md, info.metadata);
+  (*w.mutable_metadata()->mutable_attributes())["bad key"] = "v";
+  EXPECT_THAT(MetadataFromWire(w.metadata()).status().message(), HasSubstr("metadata: attribute key 'bad key'"));
+  w.mutable_metadata()->mutable_attributes()->erase("bad key");
+  w.mutable_metadata()->set_category(std::string(5000, 'c'));
+  EXPECT_EQ(MetadataFromWire(w.metadata()).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(WireTest, WhereTravelsAndIsParsedOnBothSides) {
+  SearchOptions o;
+  absl::StatusOr<MotionFilter> f = ParseFilter({"category=kick", "duration<5"});
+  ASSERT_TRUE(f.ok());
+  o.filter = *f;
+  v1::ShardSearchRequest r;
+  ToWire(o, &r);
+  ASSERT_EQ(r.where_size(), 2);
+  EXPECT_EQ(r.where(1), "duration<5");
+  absl::StatusOr<SearchOptions> back = SearchOptionsFromWire(r);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(back->filter.expressions(), f->expressions());
+  r.add_where("frames>lots");
+  EXPECT_THAT(SearchOptionsFromWire(r).status().message(),
+              HasSubstr("where: filter 'frames>lots': expected a number after '>'"));
+
+  v1::SearchRequest request;
+  request.add_where("tag=a,b");
+  absl::StatusOr<SearchOptions> public_options = SearchOptionsFromRequest(request, MatchParams{});
+  ASSERT_TRUE(public_options.ok()) << public_options.status();
+  EXPECT_EQ(public_options->filter.expressions(), std::vector<std::string>{"tag=a,b"});
+  request.add_where("tag");
+  EXPECT_EQ(SearchOptionsFromRequest(request, MatchParams{}).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace motionsearch::wire

@@ -147,7 +147,7 @@ grpc::Status ShardService::DoSearch(grpc::ServerContextBase* context, const v1::
   for (const SearchHit& h : hits) wire::ToWire(h, response->add_hits());
   response->set_shard(shard_number());
   response->set_num_shards(num_shards());
-  response->set_motions_searched(shard_.searcher().num_motions());
+  response->set_motions_searched(shard_.searcher().num_matching(options->filter));
   return grpc::Status::OK;
 }
 
@@ -170,12 +170,16 @@ grpc::Status ShardService::DoListMotions(grpc::ServerContextBase*, const v1::Sha
     return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
                         absl::StrCat("limit must be from 1 to ", kMaxListLimit, ", found ", request->limit()));
   }
+  absl::StatusOr<MotionFilter> filter = wire::FilterFromWire(request->where());
+  if (!filter.ok()) return wire::ToGrpcStatus(filter.status());
   // The shard keeps its motions sorted by id.
   const std::vector<EncodedMotion>& motions = shard_.searcher().shard().motions;
   auto it = std::upper_bound(motions.begin(), motions.end(), request->after_id(),
                              [](const std::string& id, const EncodedMotion& m) { return id < m.info.id; });
-  for (int n = 0; it != motions.end() && n < request->limit(); ++it, ++n) {
+  for (int n = 0; it != motions.end() && n < request->limit(); ++it) {
+    if (!filter->Matches(it->info)) continue;
     wire::ToWire(it->info, shard_number(), response->add_motions());
+    ++n;
   }
   return grpc::Status::OK;
 }

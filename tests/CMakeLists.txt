@@ -20,6 +20,10 @@ add_test(NAME eval_quality
 set_tests_properties(eval_quality PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:" TIMEOUT 900)
 
 ms_add_test(index_build_test index_build_test.cc)
+ms_add_test(metadata_filter_test metadata_filter_test.cc)
+if(TARGET metadata_filter_test)
+  target_link_libraries(metadata_filter_test PRIVATE ms_synth)
+endif()
 if(TARGET index_build_test)
   target_link_libraries(index_build_test PRIVATE ms_synth)
 endif()

@@ -170,6 +170,17 @@ class MotionInfo:
     fps: float
     num_frames: int
     shard: int
+    # description, category, performer, tags, attributes (docs/metadata.md)
+    metadata: dict = dataclasses.field(default_factory=dict)
+    duration_seconds: float = 0.0
+
+
+def _info(m):
+    md = m.metadata
+    return MotionInfo(m.id, m.source_path, m.fps, m.num_frames, m.shard,
+                      metadata={"description": md.description, "category": md.category, "performer": md.performer,
+                                "tags": list(md.tags), "attributes": dict(md.attributes)},
+                      duration_seconds=m.duration_seconds)
 
 
 @dataclasses.dataclass
@@ -332,7 +343,8 @@ class Client:
 
     def search(self, motion_id=None, file=None, frames=None, parts=None, top=10, weights=None, preset="",
                exclude_ids=(), include_self=False, strict=False, rig_maps=(), max_tolerance=None,
-               min_con_num=None, alpha=None, mode=None, salience=None, asf_file=None, timeout=None, mirror=None):
+               min_con_num=None, alpha=None, mode=None, salience=None, asf_file=None, timeout=None, mirror=None,
+               where=()):
         """Ranks the indexed takes against a query. The query is a take in the index (motion_id),
         a motion file (file), either with frames=(begin, end); or a hybrid: parts=[(node,
         source), ...] where source is a dict of motion_source's arguments, e.g.
@@ -342,10 +354,11 @@ class Client:
         "whole"; salience: True or False, weigh matches by how rare their patterns are (subsequence
         mode only); mirror: True or False, also match the query's left/right mirror image (each hit's
         `mirrored` says whether it did); they and the match constants default to the index's (the
-        answer's `match` says which were used)."""
+        answer's `match` says which were used). where: filter expressions on the takes' metadata,
+        all of which must hold, e.g. ["category=kick", "duration<5"] (docs/metadata.md)."""
         pb = self.pb
         req = pb.SearchRequest(top_n=top, preset=preset, exclude_ids=list(exclude_ids), include_self=include_self,
-                               strict=strict)
+                               strict=strict, where=list(where))
         if parts:
             if motion_id is not None or file is not None or frames is not None:
                 raise ValueError("give either parts or one query (motion_id or file, with frames)")
@@ -401,17 +414,18 @@ class Client:
                              shards={sh.shard: [ReplicaStatus(r.address, r.serving, r.error, r.num_motions)
                                                 for r in sh.replicas] for sh in s.shards})
 
-    def list_motions(self, page_size=100, page_token="", timeout=None):
-        """One page of the indexed takes, by id; pass next_page_token on for the next."""
-        r = self._call("ListMotions", self.pb.ListMotionsRequest(page_size=page_size, page_token=page_token), timeout)
-        return MotionPage(motions=[MotionInfo(m.id, m.source_path, m.fps, m.num_frames, m.shard) for m in r.motions],
-                          next_page_token=r.next_page_token, partial=r.partial)
+    def list_motions(self, page_size=100, page_token="", timeout=None, where=()):
+        """One page of the indexed takes, by id; pass next_page_token on for the next (with the
+        same where: filter expressions, as search takes them)."""
+        req = self.pb.ListMotionsRequest(page_size=page_size, page_token=page_token, where=list(where))
+        r = self._call("ListMotions", req, timeout)
+        return MotionPage(motions=[_info(m) for m in r.motions], next_page_token=r.next_page_token, partial=r.partial)
 
-    def iter_motions(self, page_size=100, timeout=None):
+    def iter_motions(self, page_size=100, timeout=None, where=()):
         """Every indexed take, page by page (each page its own call with its own deadline)."""
         token = ""
         while True:
-            page = self.list_motions(page_size, token, timeout)
+            page = self.list_motions(page_size, token, timeout, where)
             yield from page.motions
             token = page.next_page_token
             if not token:
@@ -430,7 +444,7 @@ class Client:
             req.frames.begin, req.frames.end = int(frames[0]), int(frames[1])
         r = self._call("ExportMotion", req, timeout)
         i = r.info
-        return ExportedMotion(info=MotionInfo(i.id, i.source_path, i.fps, i.num_frames, i.shard),
+        return ExportedMotion(info=_info(i),
                               frames=(r.frames.begin, r.frames.end), mirrored=r.mirrored, bvh=r.bvh,
                               joint_nodes=list(r.joint_nodes))
 

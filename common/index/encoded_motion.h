@@ -18,6 +18,7 @@
 #include "common/body/features.h"
 #include "common/body/rig_map.h"
 #include "common/index/frame_features.h"
+#include "common/index/motion_metadata.h"
 #include "common/library/pattern_library.h"
 #include "common/library/segment_vectors.h"
 #include "common/motion/motion.h"
@@ -39,8 +40,18 @@ struct MotionInfo {
   std::string source_path;
   double fps = 0;  // the source take's
   int32_t num_frames = 0;
+  MotionMetadata metadata;  // docs/metadata.md
 
-  static MotionInfo Of(const Motion& m) { return {m.id, m.source_path, m.fps, m.num_frames}; }
+  // The take's length in seconds, 0 when its rate is unknown.
+  double duration_seconds() const { return fps > 0 ? num_frames / fps : 0.0; }
+  static MotionInfo Of(const Motion& m) {
+    MotionInfo info;
+    info.id = m.id;
+    info.source_path = m.source_path;
+    info.fps = m.fps;
+    info.num_frames = m.num_frames;
+    return info;
+  }
   bool operator==(const MotionInfo&) const = default;
 };
 

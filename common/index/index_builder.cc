@@ -1,9 +1,11 @@
 #include "common/index/index_builder.h"
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -31,7 +33,42 @@ struct Imported {
   MotionInfo info;
   FeatureMatrix features;
   int64_t bytes = 0;
+  const MetadataTable::Row* metadata_row = nullptr;  // the sidecar's row for the take
 };
+
+// The sidecar row's metadata for the take, and any disagreement of its
+// frames and fps columns with the take (a warning: the take's own values win).
+void ApplyMetadata(const MetadataTable& table, Imported* out) {
+  out->metadata_row = table.Find(out->info.id, out->info.source_path);
+  if (out->metadata_row == nullptr) return;
+  const MetadataTable::Row& row = *out->metadata_row;
+  out->info.metadata = row.metadata;
+}
+
+std::vector<std::string> MetadataWarnings(const MetadataTable& table, const std::vector<Imported>& imported) {
+  std::vector<std::string> warnings;
+  std::set<const MetadataTable::Row*> used;
+  for (const Imported& in : imported) {
+    const MetadataTable::Row* row = in.metadata_row;
+    if (!in.status.ok() || row == nullptr) continue;
+    used.insert(row);
+    const std::string where = absl::StrCat(table.path, ":", row->line, ": ");
+    if (row->frames && *row->frames != in.info.num_frames) {
+      warnings.push_back(absl::StrCat(where, "frames ", *row->frames, ", but take '", in.info.id, "' has ",
+                                      in.info.num_frames, " (the take's count is kept)"));
+    }
+    if (row->fps && std::abs(*row->fps - in.info.fps) > 1e-6 * in.info.fps) {
+      warnings.push_back(absl::StrCat(where, "fps ", *row->fps, ", but take '", in.info.id, "' is at ", in.info.fps,
+                                      " fps (the take's rate is kept)"));
+    }
+  }
+  for (const MetadataTable::Row& row : table.rows) {
+    if (used.count(&row) > 0) continue;
+    warnings.push_back(absl::StrCat(table.path, ":", row.line, ": names no take of this index (",
+                                    row.id.empty() ? "file " + row.file : "id " + row.id, ")"));
+  }
+  return warnings;
+}
 
 Imported ImportOne(const std::string& path, const std::string& id, const IndexBuildOptions& options) {
   Imported out;
@@ -47,6 +84,7 @@ Imported ImportOne(const std::string& path, const std::string& id, const IndexBu
     return out;
   }
   out.info = MotionInfo::Of(*motion);
+  ApplyMetadata(options.metadata, &out);
   out.features = CanonicalFeatures(*motion, *rig, options.params);
   if (out.features.rows() < 2) {
     out.status = absl::InvalidArgumentError(absl::StrCat(path, ": too short to index (", motion->num_frames,
@@ -147,7 +185,9 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& file
     report.source_frames += imported[i].info.num_frames;
     report.canonical_frames += imported[i].features.rows();
     report.source_bytes += imported[i].bytes;
+    if (imported[i].metadata_row != nullptr) ++report.with_metadata;
   }
+  report.metadata_warnings = MetadataWarnings(options.metadata, imported);
   if (!report.skipped.empty() && !options.skip_bad_files) {
     std::string message = absl::StrCat(report.skipped.size(), " of ", files.size(),
                                        " files could not be indexed (pass --skip-bad to leave them out):");

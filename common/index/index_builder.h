@@ -14,6 +14,7 @@
 #include "common/body/rig_map.h"
 #include "common/import/limits.h"
 #include "common/index/manifest.h"  // kLibraryFileName, kManifestFileName
+#include "common/index/motion_metadata.h"
 #include "common/library/library_builder.h"
 #include "common/library/params.h"
 
@@ -29,6 +30,9 @@ struct IndexBuildOptions {
   // build, with `skip_bad_files` they are left out and listed.
   bool skip_bad_files = false;
   ProgressFn progress;
+  // Each take's metadata, by id or file name (ReadMetadataSidecar); a take
+  // no row names has none. Empty: no sidecar.
+  MetadataTable metadata;
 };
 
 struct IndexBuildReport {
@@ -39,6 +43,10 @@ struct IndexBuildReport {
   int64_t source_bytes = 0;
   std::vector<std::string> skipped;  // "file: reason"
   std::vector<std::string> renamed;  // "file: id" where stems collided
+  // The sidecar's: rows naming no take, frames or fps columns that disagree
+  // with the take ("sidecar:line: ..."). Not errors: the index is built.
+  std::vector<std::string> metadata_warnings;
+  int with_metadata = 0;  // takes a sidecar row described
   std::vector<int> shard_motions;
   LibraryBuildStats library;
   int64_t library_bytes = 0;

@@ -13,12 +13,63 @@ constexpr char kShardKind[] = "shard";
 constexpr uint64_t kMaxMotions = 100'000'000;
 constexpr uint64_t kMaxEntries = 1'000'000'000;
 constexpr size_t kMaxString = 4096;
+// The first version whose motions carry per-frame features, and the first
+// whose motions carry metadata.
+constexpr uint32_t kFirstVersionWithFeatures = 2;
+constexpr uint32_t kFirstVersionWithMetadata = 3;
+
+// After the frame count: description, category, performer, the tags as a
+// count and strings, the attributes as a count and key/value pairs, by key.
+void WriteMetadata(const MotionMetadata& m, ByteWriter* w) {
+  w->String(m.description);
+  w->String(m.category);
+  w->String(m.performer);
+  w->Varint(m.tags.size());
+  for (const std::string& tag : m.tags) w->String(tag);
+  w->Varint(m.attributes.size());
+  for (const auto& [key, value] : m.attributes) {  // std::map: sorted by key
+    w->String(key);
+    w->String(value);
+  }
+}
+
+bool ReadMetadata(ByteReader* r, MotionMetadata* m) {
+  uint64_t tags = 0, attributes = 0;
+  if (!r->String(&m->description, "description", kMaxMetadataString) ||
+      !r->String(&m->category, "category", kMaxMetadataString) ||
+      !r->String(&m->performer, "performer", kMaxMetadataString) || !r->Varint(&tags, "tag count")) {
+    return false;
+  }
+  if (tags > kMaxMetadataTags) return r->Fail(absl::StrCat(tags, " tags, above the limit of ", kMaxMetadataTags));
+  m->tags.resize(tags);
+  for (std::string& tag : m->tags) {
+    if (!r->String(&tag, "tag", kMaxMetadataString)) return false;
+  }
+  if (!r->Varint(&attributes, "attribute count")) return false;
+  if (attributes > kMaxMetadataAttributes) {
+    return r->Fail(absl::StrCat(attributes, " attributes, above the limit of ", kMaxMetadataAttributes));
+  }
+  std::string previous;
+  for (uint64_t i = 0; i < attributes; ++i) {
+    std::string key, value;
+    if (!r->String(&key, "attribute key", kMaxMetadataKey) || !r->String(&value, "attribute value", kMaxMetadataString)) {
+      return false;
+    }
+    // Sorted and unique, as WriteMetadata writes them: one encoding per take.
+    if (i > 0 && key <= previous) return r->Fail(absl::StrCat("attribute '", key, "' out of order or repeated"));
+    previous = key;
+    m->attributes.emplace(std::move(key), std::move(value));
+  }
+  if (absl::Status st = ValidateMetadata(*m); !st.ok()) return r->Fail(st.message());
+  return true;
+}
 
 void WriteMotion(const EncodedMotion& m, ByteWriter* w) {
   w->String(m.info.id);
   w->String(m.info.source_path);
   w->F64(m.info.fps);
   w->U32(static_cast<uint32_t>(m.info.num_frames));
+  WriteMetadata(m.info.metadata, w);
   for (const std::vector<PatternEntry>& list : m.lists) {
     w->Varint(list.size());
     int32_t previous_end = 0;
@@ -59,12 +110,14 @@ bool ReadFeatures(ByteReader* r, EncodedMotion* m) {
   return r->Bytes(m->features.codes.data(), m->features.codes.size(), "feature codes");
 }
 
-bool ReadMotion(ByteReader* r, EncodedMotion* m) {
+bool ReadMotion(ByteReader* r, uint32_t version, EncodedMotion* m) {
   uint32_t frames = 0;
   if (!r->String(&m->info.id, "motion id", kMaxString) || !r->String(&m->info.source_path, "source path", kMaxString) ||
       !r->F64(&m->info.fps, "fps") || !r->U32(&frames, "frame count")) {
     return false;
   }
+  // A version-2 motion has no metadata: it reads as empty.
+  if (version >= kFirstVersionWithMetadata && !ReadMetadata(r, &m->info.metadata)) return false;
   m->info.num_frames = static_cast<int32_t>(frames);
   for (std::vector<PatternEntry>& list : m->lists) {
     uint64_t n = 0;
@@ -128,9 +181,9 @@ absl::StatusOr<ShardIndex> ShardFromRecord(const RecordFile& record, const std::
   const RecordSection* motions = record.Find("motions");
   if (meta == nullptr || motions == nullptr) return absl::DataLossError(absl::StrCat(file, ": missing sections"));
   // Version 1 shards have no per-frame features, which searching needs.
-  if (record.version < kIndexFormatVersion) {
+  if (record.version < kFirstVersionWithFeatures) {
     return absl::FailedPreconditionError(absl::StrCat(file, ": format version ", record.version,
-                                                      " has no per-frame features (version ", kIndexFormatVersion,
+                                                      " has no per-frame features (version ", kFirstVersionWithFeatures,
                                                       " added them); rebuild the index with this motion-search"));
   }
   ShardIndex shard;
@@ -153,7 +206,7 @@ absl::StatusOr<ShardIndex> ShardFromRecord(const RecordFile& record, const std::
   shard.motions.reserve(std::min<uint64_t>(num_motions, motions->bytes.size() / 16 + 1));
   for (uint64_t i = 0; i < num_motions; ++i) {
     EncodedMotion m;
-    if (!ReadMotion(&mr, &m)) return mr.status();
+    if (!ReadMotion(&mr, record.version, &m)) return mr.status();
     shard.motions.push_back(std::move(m));
   }
   if (!mr.AtEnd()) {

@@ -341,6 +341,7 @@ std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, cons
   order.reserve(shard_.motions.size());
   for (size_t m = 0; m < shard_.motions.size(); ++m) {
     const std::string& id = shard_.motions[m].info.id;
+    if (!options.filter.empty() && !options.filter.Matches(shard_.motions[m].info)) continue;
     if (const auto r = excluded.find(m); r != excluded.end()) {
       // Left out whole when its region covers the take, or a hit is the take.
       if (whole || (r->second.begin <= 0 && r->second.end >= shard_.motions[m].info.num_frames)) continue;
@@ -369,6 +370,12 @@ std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, cons
   }
   SortTopN(&best);
   return best;
+}
+
+int ShardSearcher::num_matching(const MotionFilter& filter) const {
+  if (filter.empty()) return num_motions();
+  return static_cast<int>(std::count_if(shard_.motions.begin(), shard_.motions.end(),
+                                        [&](const EncodedMotion& m) { return filter.Matches(m.info); }));
 }
 
 const EncodedMotion* ShardSearcher::FindMotion(const std::string& id) const {

@@ -18,6 +18,7 @@
 #include "absl/status/statusor.h"
 #include "common/index/shard_index.h"
 #include "common/library/pattern_library.h"
+#include "common/search/filter.h"
 #include "common/search/query.h"
 #include "common/search/refine.h"
 #include "common/search/scoring.h"
@@ -32,6 +33,10 @@ struct SearchOptions {
   MatchParams match;
   // Motions left out of the ranking.
   std::vector<std::string> exclude_ids;
+  // Only takes it matches are ranked (filter.h, docs/metadata.md): the
+  // others are skipped before bounds and scoring, as excluded ids are, so
+  // the top N is exact among the matching takes.
+  MotionFilter filter;
   // Regions left out: a hit of `motion_id` may not overlap `frames` (the
   // query's own range in its own take), but the take's other parts can be
   // found. In whole-take mode, where a hit is the whole take, the take is
@@ -135,6 +140,9 @@ class ShardSearcher : public MotionSearcher {
   std::vector<SearchHit> Search(const PreparedQuery& query, const SearchOptions& options) const;
   const EncodedMotion* FindMotion(const std::string& id) const override;
   int num_motions() const override { return static_cast<int>(shard_.motions.size()); }
+  // How many of the shard's takes `filter` matches: what a search with it
+  // searches (all of them for an empty filter).
+  int num_matching(const MotionFilter& filter) const;
   const ShardIndex& shard() const { return shard_; }
 
  private:

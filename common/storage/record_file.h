@@ -25,8 +25,9 @@ namespace motionsearch {
 // Bumped whenever any byte layout changes, of the container or of a kind's
 // sections. Readers accept 1 up to this; a newer file is FailedPrecondition.
 // Version 2: the library stores each pattern's count, and shard motions
-// carry per-frame features (docs/index-format.md).
-inline constexpr uint32_t kIndexFormatVersion = 2;
+// carry per-frame features (docs/index-format.md). Version 3: shard motions
+// carry their metadata (common/index/motion_metadata.h).
+inline constexpr uint32_t kIndexFormatVersion = 3;
 
 // Limits a reader enforces before allocating anything, so that a corrupted
 // count fails cleanly; WriteRecordFile refuses a RecordFile beyond them.

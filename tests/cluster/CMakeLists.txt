@@ -88,3 +88,14 @@ if(TARGET export_cluster_test)
     MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(export_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
+
+# Metadata and filters through the cluster: query --where, list and info answer as embedded.
+ms_add_test(metadata_cluster_test metadata_cluster_test.cc)
+if(TARGET metadata_cluster_test)
+  target_link_libraries(metadata_cluster_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth)
+  target_compile_definitions(metadata_cluster_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
+  add_dependencies(metadata_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
+endif()

@@ -33,7 +33,8 @@ void FuzzShardSearchRequest(const v1::ShardSearchRequest& request) {
   if (options.ok()) {
     v1::ShardSearchRequest again;
     wire::ToWire(*options, &again);
-    Check(wire::SearchOptionsFromWire(again).ok());
+    absl::StatusOr<SearchOptions> back = wire::SearchOptionsFromWire(again);
+    Check(back.ok() && back->filter.expressions() == options->filter.expressions());
   }
 }
 
@@ -53,6 +54,14 @@ void FuzzMotion(const v1::Motion& motion) {
   wire::ToWire(*m, 0, &again);
   absl::StatusOr<EncodedMotion> back = wire::MotionFromWire(again);
   Check(back.ok() && back->lists == m->lists && back->features.codes == m->features.codes);
+  // Metadata a client sends to be stored: checked, and it survives the trip.
+  absl::StatusOr<MotionMetadata> metadata = wire::MetadataFromWire(motion.info().metadata());
+  if (metadata.ok()) {
+    Check(back->info.metadata == *metadata);
+    // A filter on any field holds or not; it never crashes.
+    absl::StatusOr<MotionFilter> filter = ParseFilter(metadata->tags);
+    if (filter.ok()) (void)filter->Matches(back->info);
+  }
 }
 
 void FuzzHit(const v1::SearchHit& hit) {
