@@ -123,6 +123,16 @@ TEST_F(MetadataFilterTest, FramesAndFpsColumnsAreCheckedAgainstTheTake) {
               HasSubstr(absl::StrCat("frames.tsv:2: frames ", m->info.num_frames + 1, ", but take '", m->info.id,
                                      "' has ", m->info.num_frames, " (the take's count is kept)")));
   EXPECT_THAT(report->metadata_warnings[1], HasSubstr("(the take's rate is kept)"));
+
+  // A rate the sidecar rounds (as CMU's manifest gives 120 for 120.0005 fps) is no disagreement.
+  testing::WriteFileOrDie(dir_->File("rounded.tsv"), absl::StrCat("file\tframes\tfps\n", file, "\t",
+                                                                  m->info.num_frames, "\t", m->info.fps * 1.00001, "\n"));
+  table = ReadMetadataSidecar(dir_->File("rounded.tsv"));
+  ASSERT_TRUE(table.ok()) << table.status();
+  options.metadata = *std::move(table);
+  report = BuildIndex({m->info.source_path, files_.back()}, dir_->File("i3"), options);
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_TRUE(report->metadata_warnings.empty()) << report->metadata_warnings.front();
 }
 
 // A random filter over the values the sidecar used: one to three expressions.

@@ -57,7 +57,8 @@ std::vector<std::string> MetadataWarnings(const MetadataTable& table, const std:
       warnings.push_back(absl::StrCat(where, "frames ", *row->frames, ", but take '", in.info.id, "' has ",
                                       in.info.num_frames, " (the take's count is kept)"));
     }
-    if (row->fps && std::abs(*row->fps - in.info.fps) > 1e-6 * in.info.fps) {
+    // A sidecar gives the rate rounded (CMU's 120 for a frame time of 0.0083333 s, 120.0005 fps).
+    if (row->fps && std::abs(*row->fps - in.info.fps) > 1e-3 * in.info.fps) {
       warnings.push_back(absl::StrCat(where, "fps ", *row->fps, ", but take '", in.info.id, "' is at ", in.info.fps,
                                       " fps (the take's rate is kept)"));
     }
