@@ -79,7 +79,16 @@ void PrintSummary(const IndexBuildReport& r, const IndexBuildOptions& options, c
   if (!options.metadata.path.empty()) {
     absl::PrintF("metadata: %d of %d takes described by %s\n", r.with_metadata, r.motions, options.metadata.path);
   }
-  for (const std::string& s : r.metadata_warnings) absl::PrintF("metadata warning: %s\n", s);
+  // A sidecar for a whole repository names many takes an index of part of it lacks: the first
+  // lines here, every one in --json.
+  constexpr size_t kShownWarnings = 20;
+  for (size_t i = 0; i < std::min(r.metadata_warnings.size(), kShownWarnings); ++i) {
+    absl::PrintF("metadata warning: %s\n", r.metadata_warnings[i]);
+  }
+  if (r.metadata_warnings.size() > kShownWarnings) {
+    absl::PrintF("metadata warning: ... and %d more (--json lists them all)\n",
+                 r.metadata_warnings.size() - kShownWarnings);
+  }
 
   absl::PrintF("\nper node (segment lengths in frames at %g fps; paper's Table 1 beside; patterns beside its Table 2\n"
                "for its 68k- and 556k-frame sets; this set has %d frames at %g fps)\n",
