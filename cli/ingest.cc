@@ -18,6 +18,7 @@
 #include "common/import/import.h"
 #include "common/index/index_builder.h"
 #include "common/index/index_writer.h"
+#include "common/index/motion_metadata.h"
 #include "common/util/files.h"
 #include "common/util/flags.h"
 
@@ -29,7 +30,7 @@ constexpr flags::Failure FailRemove{"motionsearch remove"};
 
 const flags::VerbSpec kAddSpec = {
     "add",
-    "--index DIR [--id ID] [--rig-map MAP]... [--json] FILE|FOLDER...",
+    "--index DIR [--id ID] [--metadata FILE] [--rig-map MAP]... [--json] FILE|FOLDER...",
     "Adds takes to the index in DIR, or replaces the takes of the same ids, in one commit: encoded\n"
     "against the index's pattern library (no rebuild), each to the shard its id hashes to. Ids are\n"
     "the file stems, as `motionsearch index` gives them, or --id for a single file. The batch is\n"
@@ -39,6 +40,8 @@ const flags::VerbSpec kAddSpec = {
     "refresh interval. Per take it prints how well the library fits it (docs/repository.md).",
     {{"index", "DIR", "the index folder (motionsearch index --out DIR)"},
      {"id", "ID", "the take id, for a single file (default: the file's stem)"},
+     {"metadata", "FILE", "a TSV or JSON sidecar of the takes' metadata, as `index --metadata` reads it "
+                          "(docs/metadata.md); rows are matched by id or file name"},
      {"rig-map", "MAP", "a rig map file for takes on rigs inference cannot place (docs/rig-map.md); repeatable"},
      {"json", "", "print the commit as JSON"}}};
 
@@ -75,13 +78,14 @@ void PrintCommit(const CommitResult& result, bool json) {
 
 // The takes of `files` with their bytes (an .amc with its ASF).
 absl::StatusOr<std::vector<NewTake>> ReadTakes(const std::vector<std::string>& files,
-                                               const std::optional<std::string>& id) {
+                                               const std::optional<std::string>& id, const MetadataTable& metadata) {
   const std::vector<std::string> ids = MotionIds(files);
   std::vector<NewTake> takes;
   for (size_t i = 0; i < files.size(); ++i) {
     NewTake take;
     take.id = id ? *id : ids[i];
     take.file_name = files[i];
+    if (const MetadataTable::Row* row = metadata.Find(take.id, files[i])) take.metadata = row->metadata;
     absl::StatusOr<std::string> content = ReadFileToString(files[i], int64_t{1} << 30, "");
     if (!content.ok()) return content.status();
     take.content = *std::move(content);
@@ -113,7 +117,13 @@ int RunAdd(const std::vector<std::string>& argv) {
   if (id && files->size() != 1) return FailAdd("--id names one take: give one file with it", 2);
   absl::StatusOr<std::vector<RigMap>> maps = ReadRigMapFiles(args->GetAll("rig-map"));
   if (!maps.ok()) return FailAdd(maps.status().message(), 2);
-  absl::StatusOr<std::vector<NewTake>> takes = ReadTakes(*files, id);
+  MetadataTable metadata;
+  if (std::optional<std::string> sidecar = args->Get("metadata")) {
+    absl::StatusOr<MetadataTable> read = ReadMetadataSidecar(*sidecar);
+    if (!read.ok()) return FailAdd(read.status().message(), 2);
+    metadata = *std::move(read);
+  }
+  absl::StatusOr<std::vector<NewTake>> takes = ReadTakes(*files, id, metadata);
   if (!takes.ok()) return FailAdd(takes.status().message());
   WriterOptions options;
   options.rig_maps = *std::move(maps);

@@ -17,6 +17,8 @@ constexpr char kUsage[] =
     "  add               add or replace takes in an index, online, in one durable commit\n"
     "  remove            delete takes from an index, in one durable commit\n"
     "  export            a take of an index, or a range of its frames, as BVH on its own rig\n"
+    "  list              the takes of an index (or a cluster) with their metadata, filtered and paged\n"
+    "  info ID           one take: source, fps, frames, duration, shard and metadata\n"
     "  status            a cluster's shards and replicas, as its coordinator sees them\n"
     "  health            whether a server's health service says SERVING (for probes)\n"
     "  eval              the accuracy experiment: ours and two baselines on the CMU data\n"
@@ -32,7 +34,8 @@ constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index",
                             {"query", motionsearch::cli::RunQuery}, {"eval", motionsearch::cli::RunEval},
                             {"status", motionsearch::cli::RunStatus}, {"tune", motionsearch::cli::RunTune},
                             {"health", motionsearch::cli::RunHealth}, {"export", motionsearch::cli::RunExport},
-                            {"add", motionsearch::cli::RunAdd}, {"remove", motionsearch::cli::RunRemove}};
+                            {"add", motionsearch::cli::RunAdd}, {"remove", motionsearch::cli::RunRemove},
+                            {"list", motionsearch::cli::RunList}, {"info", motionsearch::cli::RunInfo}};
 
 }  // namespace
 

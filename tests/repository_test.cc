@@ -54,7 +54,7 @@ class RepositoryTest : public ::testing::Test {
   }
 
   static NewTake TakeOf(const std::string& file, const std::string& id) {
-    return {id, fs::path(file).filename().string(), testing::ReadFileForTest(file), ""};
+    return {id, fs::path(file).filename().string(), testing::ReadFileForTest(file), "", {}};
   }
   static std::string IdOf(const std::string& file) { return fs::path(file).stem().string(); }
 

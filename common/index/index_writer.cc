@@ -46,6 +46,10 @@ struct EncodedTake {
 
 EncodedTake EncodeTake(const NewTake& take, const PatternLibrary& library, const WriterOptions& options) {
   EncodedTake out;
+  if (absl::Status st = ValidateMetadata(take.metadata); !st.ok()) {
+    out.status = st;
+    return out;
+  }
   absl::StatusOr<Motion> motion = ParseMotionFile(take.file_name, take.content, take.asf_content, options.limits);
   if (!motion.ok()) {
     out.status = motion.status();
@@ -65,6 +69,7 @@ EncodedTake EncodeTake(const NewTake& take, const PatternLibrary& library, const
   }
   out.fit.takes = 1;
   out.motion = *std::move(encoded);
+  out.motion.info.metadata = take.metadata;
   return out;
 }
 
@@ -115,13 +120,16 @@ absl::Status IndexWriter::LoadCurrent() {
     // numbers are passed over, so that no reader takes them for a later commit.
     absl::StatusOr<std::vector<int64_t>> numbers = ListGenerations(dir_);
     highest_number_ = std::max(current_.number, numbers.ok() ? numbers->front() : 0);
-    // Older generations a reader may still be loading are kept as if
-    // superseded now (their times died with the last writer).
-    for (auto n = numbers.ok() ? numbers->rbegin() : std::vector<int64_t>::const_reverse_iterator();
-         numbers.ok() && n != numbers->rend() && *n < current_.number; ++n) {
-      absl::StatusOr<Generation> older = ReadGeneration((fs::path(dir_) / GenerationFileName(*n)).string());
-      if (older.ok() && older->library_id == current_.library_id) kept_.push_back({*std::move(older), SteadySeconds()});
+    // The newest few older generations, which a reader may still be
+    // loading, are kept as if superseded now (when they were died with the
+    // last writer).
+    std::vector<std::pair<Generation, double>> older;
+    for (size_t i = 0; numbers.ok() && i < numbers->size() && older.size() + 1 < static_cast<size_t>(options_.keep_generations); ++i) {
+      if ((*numbers)[i] >= current_.number) continue;
+      absl::StatusOr<Generation> g = ReadGeneration((fs::path(dir_) / GenerationFileName((*numbers)[i])).string());
+      if (g.ok() && g->library_id == current_.library_id) older.push_back({*std::move(g), 0.0});
     }
+    kept_.assign(older.rbegin(), older.rend());
     kept_.push_back({current_, SteadySeconds()});
   }
   return DeleteUnusedFiles();

@@ -26,6 +26,7 @@
 #include "common/body/rig_map.h"
 #include "common/import/limits.h"
 #include "common/index/generations.h"
+#include "common/index/motion_metadata.h"
 #include "common/util/files.h"
 
 namespace motionsearch {
@@ -38,6 +39,7 @@ struct NewTake {
   std::string file_name;    // its extension says the format; errors name it
   std::string content;
   std::string asf_content;  // an .amc file's skeleton
+  MotionMetadata metadata;  // checked with ValidateMetadata
 };
 
 struct TakeAdded {

@@ -201,11 +201,12 @@ TEST(IngestCrashTest, KilledWritersLoseNothingAcknowledged) {
           << " acknowledged\n" << output;
     }
     live = found;
-    // Every live take added by a driver is searchable: its own query finds it first.
+    // Every live take added by a driver is searchable, with its metadata: its own query finds it first.
     for (const std::string& id : found) {
       if (id[0] != 'r' || rng() % 8 != 0) continue;
       const EncodedMotion* m = (*loaded)->FindMotion(id);
       ASSERT_NE(m, nullptr) << id;
+      EXPECT_EQ(m->info.metadata.description, id);  // its metadata came with it
       absl::StatusOr<EncodedQuery> query = QueryFromEncoded(*m, std::nullopt);
       ASSERT_TRUE(query.ok());
       SearchOptions options;

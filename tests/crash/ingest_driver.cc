@@ -64,7 +64,10 @@ int Run(const std::string& index, const std::string& takes_dir, int round) {
       for (int b = 0, count = 1 + static_cast<int>(rng() % 3); b < count; ++b) {
         const size_t f = rng() % files->size();
         ids.push_back(absl::StrCat("r", round, "-", n, "-", b));
-        batch.push_back({ids.back(), std::filesystem::path((*files)[f]).filename().string(), contents[f], ""});
+        NewTake take{ids.back(), std::filesystem::path((*files)[f]).filename().string(), contents[f], "", {}};
+        take.metadata.description = ids.back();  // what the test checks came back with the take
+        take.metadata.attributes["round"] = std::to_string(round);
+        batch.push_back(std::move(take));
       }
       std::printf("BEGIN add %s\n", absl::StrJoin(ids, ",").c_str());
       std::fflush(stdout);
