@@ -32,3 +32,13 @@ target_link_libraries(excerpt_eval PRIVATE motionsearch_common)
 add_executable(assimp_bench assimp_bench.cc)
 target_link_libraries(assimp_bench PRIVATE motionsearch_common)
 target_compile_definitions(assimp_bench PRIVATE MS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Ingestion through a writer coordinator (docs/repository.md): hours of mocap per minute,
+# query latency while ingesting against without, acknowledgement to searchable.
+#   bench/ingest_bench [--per-class N] [--take-seconds S] [--batch N] [--seconds S] [--probes N]
+add_executable(ingest_bench ingest_bench.cc)
+target_link_libraries(ingest_bench PRIVATE motionsearch_proto motionsearch_flags ms_local_cluster ms_synth)
+target_compile_definitions(ingest_bench PRIVATE
+  MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+  MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
+add_dependencies(ingest_bench motionsearch-shard motionsearch-coordinator)

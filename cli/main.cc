@@ -15,6 +15,8 @@ constexpr char kUsage[] =
     "  index             build a pattern library and shard indexes from motion files\n"
     "  query             the takes of an index (or a cluster) most similar to a query motion\n"
     "  export            a take of an index, or a range of its frames, as BVH on its own rig\n"
+    "  add FILE...       add (or replace) takes in a living index, one commit\n"
+    "  remove ID...      delete takes from a living index, one commit\n"
     "  status            a cluster's shards and replicas, as its coordinator sees them\n"
     "  health            whether a server's health service says SERVING (for probes)\n"
     "  eval              the accuracy experiment: ours and two baselines on the CMU data\n"
@@ -29,7 +31,8 @@ struct Verb {
 constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index", motionsearch::cli::RunIndex},
                             {"query", motionsearch::cli::RunQuery}, {"eval", motionsearch::cli::RunEval},
                             {"status", motionsearch::cli::RunStatus}, {"tune", motionsearch::cli::RunTune},
-                            {"health", motionsearch::cli::RunHealth}, {"export", motionsearch::cli::RunExport}};
+                            {"health", motionsearch::cli::RunHealth}, {"export", motionsearch::cli::RunExport},
+                            {"add", motionsearch::cli::RunAdd}, {"remove", motionsearch::cli::RunRemove}};
 
 }  // namespace
 

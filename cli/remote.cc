@@ -35,25 +35,29 @@ absl::StatusOr<std::string> ReadMotionFile(const std::string& path) {
 absl::Status SourceToWire(const QuerySource& source, v1::MotionSource* out) {
   if (source.stored) {
     out->set_motion_id(source.name);
-  } else {
-    v1::MotionFile* file = out->mutable_file();
-    file->set_name(source.name);
-    absl::StatusOr<std::string> content = ReadMotionFile(source.name);
-    if (!content.ok()) return content.status();
-    file->set_content(*std::move(content));
-    if (absl::AsciiStrToLower(std::filesystem::path(source.name).extension().string()) == ".amc") {
-      absl::StatusOr<std::string> asf_path = FindAsfForAmc(source.name);
-      if (!asf_path.ok()) return asf_path.status();
-      absl::StatusOr<std::string> asf = ReadMotionFile(*asf_path);
-      if (!asf.ok()) return asf.status();
-      file->set_asf_content(*std::move(asf));
-    }
+  } else if (absl::Status st = MotionFileToWire(source.name, out->mutable_file()); !st.ok()) {
+    return st;
   }
   wire::FramesToWire(source.range, out);
   return absl::OkStatus();
 }
 
 }  // namespace
+
+absl::Status MotionFileToWire(const std::string& path, v1::MotionFile* file) {
+  file->set_name(path);
+  absl::StatusOr<std::string> content = ReadMotionFile(path);
+  if (!content.ok()) return content.status();
+  file->set_content(*std::move(content));
+  if (absl::AsciiStrToLower(std::filesystem::path(path).extension().string()) == ".amc") {
+    absl::StatusOr<std::string> asf_path = FindAsfForAmc(path);
+    if (!asf_path.ok()) return asf_path.status();
+    absl::StatusOr<std::string> asf = ReadMotionFile(*asf_path);
+    if (!asf.ok()) return asf.status();
+    file->set_asf_content(*std::move(asf));
+  }
+  return absl::OkStatus();
+}
 
 absl::StatusOr<v1::SearchRequest> SearchRequestFor(const QueryPlan& plan, bool strict) {
   v1::SearchRequest request;
@@ -119,6 +123,29 @@ absl::StatusOr<v1::ExportMotionResponse> ExportRemote(const RemoteOptions& remot
   std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
   v1::ExportMotionResponse response;
   grpc::Status status = stub->ExportMotion(context.get(), request, &response);
+  if (!status.ok()) return WithServer(remote.server, status);
+  return response;
+}
+
+absl::StatusOr<v1::AddMotionsResponse> AddRemote(const RemoteOptions& remote, const v1::AddMotionsRequest& request) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(*channel);
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
+  v1::AddMotionsResponse response;
+  grpc::Status status = stub->AddMotions(context.get(), request, &response);
+  if (!status.ok()) return WithServer(remote.server, status);
+  return response;
+}
+
+absl::StatusOr<v1::RemoveMotionsResponse> RemoveRemote(const RemoteOptions& remote,
+                                                       const v1::RemoveMotionsRequest& request) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(*channel);
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
+  v1::RemoveMotionsResponse response;
+  grpc::Status status = stub->RemoveMotions(context.get(), request, &response);
   if (!status.ok()) return WithServer(remote.server, status);
   return response;
 }

@@ -1,4 +1,4 @@
-// `motionsearch query --server`, `export --server`, `motionsearch status` and
+// `motionsearch query --server`, `export --server`, `add|remove --server`, `motionsearch status` and
 // `motionsearch health`: the CLI as a client of a cluster's servers (motionsearch.v1.MotionSearch,
 // grpc.health.v1), over TLS unless --insecure (docs/security.md). Query
 // files are read here and sent as bytes; the coordinator encodes them.
@@ -30,6 +30,13 @@ absl::StatusOr<v1::SearchResponse> SearchRemote(const RemoteOptions& remote, con
 absl::StatusOr<v1::ClusterStatus> ClusterStatusRemote(const RemoteOptions& remote);
 absl::StatusOr<v1::ExportMotionResponse> ExportRemote(const RemoteOptions& remote,
                                                       const v1::ExportMotionRequest& request);
+// A motion file to upload: its bytes, and for an .amc its skeleton's (the
+// .asf FindAsfForAmc finds); errors name the file.
+absl::Status MotionFileToWire(const std::string& path, v1::MotionFile* file);
+// AddMotions and RemoveMotions on the cluster's writer coordinator (docs/repository.md).
+absl::StatusOr<v1::AddMotionsResponse> AddRemote(const RemoteOptions& remote, const v1::AddMotionsRequest& request);
+absl::StatusOr<v1::RemoveMotionsResponse> RemoveRemote(const RemoteOptions& remote,
+                                                       const v1::RemoveMotionsRequest& request);
 // grpc.health.v1 Check of `service` ("" for the server as a whole): whether it says SERVING.
 absl::StatusOr<bool> HealthRemote(const RemoteOptions& remote, const std::string& service);
 

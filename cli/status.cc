@@ -38,7 +38,7 @@ nlohmann::json StatusJson(const v1::ClusterStatus& status) {
     nlohmann::json replicas = nlohmann::json::array();
     for (const v1::ReplicaStatus& r : s.replicas()) {
       replicas.push_back({{"address", r.address()}, {"serving", r.serving()}, {"error", r.error()},
-                          {"num_motions", r.num_motions()}});
+                          {"num_motions", r.num_motions()}, {"generation", r.generation()}});
     }
     shards.push_back({{"shard", s.shard()}, {"replicas", replicas}});
   }
@@ -52,7 +52,8 @@ void PrintStatus(const v1::ClusterStatus& status) {
   for (const v1::ShardStatus& s : status.shards()) {
     for (const v1::ReplicaStatus& r : s.replicas()) {
       if (r.serving()) {
-        absl::PrintF("shard %d  %-24s serving, %d motions\n", s.shard(), r.address(), r.num_motions());
+        absl::PrintF("shard %d  %-24s serving, %d motions, generation %d\n", s.shard(), r.address(),
+                     r.num_motions(), r.generation());
       } else {
         absl::PrintF("shard %d  %-24s NOT SERVING: %s\n", s.shard(), r.address(), r.error());
       }

@@ -16,6 +16,8 @@ int RunStatus(const std::vector<std::string>& argv);
 int RunHealth(const std::vector<std::string>& argv);
 int RunTune(const std::vector<std::string>& argv);
 int RunExport(const std::vector<std::string>& argv);
+int RunAdd(const std::vector<std::string>& argv);
+int RunRemove(const std::vector<std::string>& argv);
 
 }  // namespace motionsearch::cli
 

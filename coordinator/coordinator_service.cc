@@ -91,9 +91,11 @@ void MergeAnswers(const std::vector<CallResult<v1::ShardSearchResponse>>& answer
     if (st.ok()) st = HitsFromWire(answers[s].response, s, &hits);
     if (!st.ok()) {
       response->add_shard_errors(ShardError(s, st));
+      response->add_shard_generations(0);
       continue;
     }
     ++answered;
+    response->add_shard_generations(answers[s].response.generation());
     searched += answers[s].response.motions_searched();
     lists.push_back(std::move(hits));
   }
@@ -217,9 +219,30 @@ class CoordinatorService::ExportCall : public CallBase {
   v1::ExportMotionResponse response;
 };
 
+class CoordinatorService::AddCall : public CallBase {
+ public:
+  using CallBase::CallBase;
+  v1::AddMotionsRequest request;
+  v1::AddMotionsResponse response;
+  // The upload's bytes, counted against --max-inflight-mb like a Search.
+  std::optional<rpc::AdmissionBudget::Ticket> ticket;
+};
+
+class CoordinatorService::RemoveCall : public CallBase {
+ public:
+  using CallBase::CallBase;
+  v1::RemoveMotionsRequest request;
+  v1::RemoveMotionsResponse response;
+};
+
 CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topology& topology,
                                        CoordinatorOptions options)
-    : library_(library),
+    : CoordinatorService(std::shared_ptr<const PatternLibrary>(library, [](const PatternLibrary*) {}), topology,
+                         std::move(options)) {}
+
+CoordinatorService::CoordinatorService(std::shared_ptr<const PatternLibrary> library, const Topology& topology,
+                                       CoordinatorOptions options)
+    : library_(std::move(library)),
       options_(std::move(options)),
       observers_({&log_observer_, options_.observer}),
       observer_(&observers_),
@@ -257,6 +280,16 @@ absl::Status CoordinatorService::UpdateTopology(const Topology& topology) {
 }
 
 Topology CoordinatorService::CurrentTopology() const { return Pool()->topology(); }
+
+void CoordinatorService::SetLibrary(std::shared_ptr<const PatternLibrary> library) {
+  absl::MutexLock lock(&library_mu_);
+  library_ = std::move(library);
+}
+
+std::shared_ptr<const PatternLibrary> CoordinatorService::Library() const {
+  absl::MutexLock lock(&library_mu_);
+  return library_;
+}
 
 CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerContextBase* context) const {
   const Clock::time_point now = Clock::now();
@@ -393,11 +426,13 @@ void CoordinatorService::SearchEncode(SearchCall* call) {
 
 absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::SearchRequest& request,
                                           PreparedSearch* prepared) {
+  // One library for the whole call, whatever SetLibrary does meanwhile.
+  const std::shared_ptr<const PatternLibrary> library = Library();
   absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromRequest(request, options_.match_defaults);
   if (!options.ok()) return options.status();
   // Cost before work: refused from what the request declares, then reserved
   // against the server's in-flight budget until the answer is built.
-  absl::StatusOr<RequestCost> cost = EstimateRequestCost(request, library_->params().canonical_fps,
+  absl::StatusOr<RequestCost> cost = EstimateRequestCost(request, library->params().canonical_fps,
                                                          scope.pool->num_shards(), options_.request_limits,
                                                          options->match.mirror);
   if (!cost.ok()) {
@@ -414,14 +449,14 @@ absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::Sear
   if (!rig_maps.ok()) return rig_maps.status();
   absl::StatusOr<EncodedQuery> query = EncodeQuery(scope, request, *rig_maps, &*options);
   if (!query.ok()) return query.status();
-  if (absl::Status st = CheckEncodedQuery(*query, *library_); !st.ok()) return st;
+  if (absl::Status st = CheckEncodedQuery(*query, *library); !st.ok()) return st;
   if (options->mirrored_query != nullptr) {
-    if (absl::Status st = CheckEncodedQuery(*options->mirrored_query, *library_); !st.ok()) return st;
+    if (absl::Status st = CheckEncodedQuery(*options->mirrored_query, *library); !st.ok()) return st;
   }
 
   // Encoded once, sent to every shard.
   auto shard_request = std::make_shared<v1::ShardSearchRequest>();
-  shard_request->set_library_id(library_->id());
+  shard_request->set_library_id(library->id());
   wire::ToWire(*query, shard_request->mutable_query());
   wire::ToWire(*options, shard_request.get());
   prepared->shard_request = std::move(shard_request);
@@ -444,7 +479,7 @@ absl::Status CoordinatorService::FinishSearch(const CallScope& scope, const v1::
                                                absl::StrJoin(response->shard_errors(), "; ")));
   }
   if (response->partial()) observer_->OnPartialAnswer();
-  response->set_library_id(library_->id());
+  response->set_library_id(Library()->id());
   wire::ToWire(options->match, response->mutable_match());
   return absl::OkStatus();
 }
@@ -504,7 +539,7 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeQuery(const CallScope& sc
       no_mirror = q->mirrored.status();
     }
   }
-  const FeatureLayout layout = FeatureLayoutOf(*library_);
+  const FeatureLayout layout = FeatureLayoutOf(*Library());
   if (mirror) {
     absl::StatusOr<EncodedQuery> hybrid_mirror =
         no_mirror.ok() ? absl::StatusOr<EncodedQuery>(HybridQuery(MirrorParts(parts, std::move(mirrored)), layout))
@@ -560,7 +595,7 @@ absl::StatusOr<EncodedQuery> CoordinatorService::MirrorStored(const MotionInfo& 
     return absl::FailedPreconditionError(
         absl::StrCat("mirroring stored take '", id, "': its file's rig: ", rig.status().message()));
   }
-  return MirroredQueryFromMotion(*motion, *rig, *library_, frames, &stop);
+  return MirroredQueryFromMotion(*motion, *rig, *Library(), frames, &stop);
 }
 
 absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeFile(
@@ -575,11 +610,11 @@ absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeFile
   if (!motion.ok()) return AsBadRequest(motion.status());
   absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
   if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(name, ": ", rig.status().message()));
-  absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, *library_, frames, &stop);
+  absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, *Library(), frames, &stop);
   if (!q.ok()) return AsBadRequest(q.status());
   SourceQueries out{*std::move(q)};
   if (mirror) {
-    absl::StatusOr<EncodedQuery> m = MirroredQueryFromMotion(*motion, *rig, *library_, frames, &stop);
+    absl::StatusOr<EncodedQuery> m = MirroredQueryFromMotion(*motion, *rig, *Library(), frames, &stop);
     if (!m.ok()) return AsBadRequest(m.status());
     out.mirrored = *std::move(m);
   }
@@ -615,7 +650,7 @@ absl::StatusOr<v1::Motion> CoordinatorService::FetchMotion(const CallScope& scop
   }
   const int shard = ShardOf(id, scope.pool->num_shards());
   auto request = std::make_shared<v1::ShardGetMotionRequest>();
-  request->set_library_id(library_->id());
+  request->set_library_id(Library()->id());
   request->set_id(id);
   std::vector<CallResult<v1::Motion>> result = CallWithFailover<v1::ShardGetMotionRequest, v1::Motion>(
       {scope.pool->AttemptOrder(shard)}, request, &StartGetMotion, PolicyUntil(scope.deadlines.shards), SameTake(id),
@@ -627,7 +662,7 @@ std::shared_ptr<FanOut> CoordinatorService::StartFetchMotion(const CallScope& sc
                                                              std::function<void(absl::StatusOr<v1::Motion>)> done) {
   const int shard = ShardOf(id, scope.pool->num_shards());
   auto request = std::make_shared<v1::ShardGetMotionRequest>();
-  request->set_library_id(library_->id());
+  request->set_library_id(Library()->id());
   request->set_id(id);
   return StartCallsWithFailover<v1::ShardGetMotionRequest, v1::Motion>(
       {scope.pool->AttemptOrder(shard)}, request, &StartGetMotion, PolicyUntil(scope.deadlines.shards), SameTake(id),
@@ -670,7 +705,7 @@ absl::StatusOr<std::shared_ptr<v1::ShardListMotionsRequest>> CoordinatorService:
   }
   const int page_size = request.page_size() == 0 ? kDefaultPageSize : request.page_size();
   auto shard_request = std::make_shared<v1::ShardListMotionsRequest>();
-  shard_request->set_library_id(library_->id());
+  shard_request->set_library_id(Library()->id());
   shard_request->set_after_id(request.page_token());
   // One more than a page: whether any shard has more says if another page follows.
   shard_request->set_limit(page_size + 1);
@@ -855,7 +890,7 @@ std::shared_ptr<FanOut> CoordinatorService::StartClusterStatus(const CallScope& 
   for (int s = 0; s < num_shards; ++s) {
     for (const std::shared_ptr<Replica>& r : pool->replicas(s)) orders.push_back({r});
   }
-  const std::string library_id = library_->id();
+  const std::string library_id = Library()->id();
   AcceptFn<v1::ShardInfo> same_cluster = [library_id, num_shards](const Replica& r, const v1::ShardInfo& info) {
     if (info.library_id() != library_id) {
       return absl::FailedPreconditionError(
@@ -895,6 +930,7 @@ std::shared_ptr<FanOut> CoordinatorService::StartClusterStatus(const CallScope& 
             replica->set_serving(result.status.ok());
             if (result.status.ok()) {
               replica->set_num_motions(result.response.num_motions());
+              replica->set_generation(result.response.generation());
               if (!counted) motions += result.response.num_motions();
               counted = true;
             } else {
@@ -908,6 +944,83 @@ std::shared_ptr<FanOut> CoordinatorService::StartClusterStatus(const CallScope& 
         response->set_healthy(healthy);
         done(std::move(status));
       });
+}
+
+// ---- AddMotions, RemoveMotions ----
+
+absl::Status CoordinatorService::CheckWritable(const CallScope& scope) const {
+  if (options_.writer == nullptr) {
+    return absl::FailedPreconditionError(
+        "this coordinator serves reads only; send adds to the writer (started with --writer)");
+  }
+  // The wait for a worker counts against the deadline; the commit, once
+  // started, is not cancelled (a durable commit is kept whatever the caller does).
+  if (scope.stop.CheckNow()) return scope.stop.StopStatus("waiting for a worker");
+  return absl::OkStatus();
+}
+
+grpc::ServerUnaryReactor* CoordinatorService::AddMotions(grpc::CallbackServerContext* context,
+                                                         const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  auto* call = new AddCall(context, response);
+  if (options_.writer != nullptr) {
+    // The parsed takes hold about the upload's bytes again, the decoded motions more: twice the message.
+    absl::StatusOr<rpc::AdmissionBudget::Ticket> ticket = admission_.Reserve(2 * static_cast<int64_t>(request->Length()));
+    if (!ticket.ok()) {
+      observer_->OnRefused("inflight");
+      call->FinishWith(ticket.status(), call->response);
+      return call;
+    }
+    call->ticket = *std::move(ticket);
+  }
+  return Begin(call, *request, &CoordinatorService::AddStart);
+}
+
+void CoordinatorService::AddStart(AddCall* call) {
+  if (absl::Status st = CheckWritable(call->scope); !st.ok()) {
+    call->ticket.reset();
+    call->FinishWith(st, call->response);
+    return;
+  }
+  if (call->request.takes_size() == 0) {
+    call->ticket.reset();
+    call->FinishWith(absl::InvalidArgumentError("takes: empty; give at least one take to add"), call->response);
+    return;
+  }
+  std::vector<NewTake> takes;
+  takes.reserve(call->request.takes_size());
+  for (const v1::AddedTake& take : call->request.takes()) takes.push_back(wire::TakeFromWire(take));
+  call->request.Clear();  // the bytes now live in `takes` only
+  absl::StatusOr<CommitResult> commit = options_.writer->Add(std::move(takes));
+  call->ticket.reset();
+  if (commit.ok()) {
+    wire::ToWire(*commit, &call->response);
+    if (options_.after_commit) options_.after_commit();
+  }
+  call->FinishWith(commit.status(), call->response);
+}
+
+grpc::ServerUnaryReactor* CoordinatorService::RemoveMotions(grpc::CallbackServerContext* context,
+                                                            const grpc::ByteBuffer* request,
+                                                            grpc::ByteBuffer* response) {
+  return Begin(new RemoveCall(context, response), *request, &CoordinatorService::RemoveStart);
+}
+
+void CoordinatorService::RemoveStart(RemoveCall* call) {
+  if (absl::Status st = CheckWritable(call->scope); !st.ok()) {
+    call->FinishWith(st, call->response);
+    return;
+  }
+  if (call->request.ids_size() == 0) {
+    call->FinishWith(absl::InvalidArgumentError("ids: empty; give at least one take id to remove"), call->response);
+    return;
+  }
+  const std::vector<std::string> ids(call->request.ids().begin(), call->request.ids().end());
+  absl::StatusOr<CommitResult> commit = options_.writer->Remove(ids);
+  if (commit.ok()) {
+    wire::ToWire(*commit, &call->response);
+    if (options_.after_commit) options_.after_commit();
+  }
+  call->FinishWith(commit.status(), call->response);
 }
 
 }  // namespace motionsearch::coordinator

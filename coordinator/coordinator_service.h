@@ -19,8 +19,14 @@
 // so that a partial answer still reaches the caller in time, and each shard
 // has at most shard_budget.
 //
+// Ingestion (docs/repository.md): a coordinator given an IndexWriter (the
+// writer, --writer) takes AddMotions and RemoveMotions on its workers and
+// commits each batch; after each commit it wakes a background merge. Any
+// other coordinator refuses them with FAILED_PRECONDITION.
+//
 // Thread-safety: every method may run on many threads at once; the
-// topology may be replaced (UpdateTopology) while calls run.
+// topology (UpdateTopology) and the library (SetLibrary) may be replaced
+// while calls run.
 #ifndef MOTIONSEARCH_COORDINATOR_COORDINATOR_SERVICE_H_
 #define MOTIONSEARCH_COORDINATOR_COORDINATOR_SERVICE_H_
 
@@ -34,6 +40,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "common/body/rig_map.h"
+#include "common/index/index_writer.h"
 #include "common/library/pattern_library.h"
 #include "common/search/query.h"
 #include "common/util/stop.h"
@@ -73,18 +80,28 @@ struct CoordinatorOptions {
   // docs/limits.md.
   RequestLimits request_limits;
   int64_t max_inflight_bytes = int64_t{1024} << 20;
+  // The index's one writer (--writer), or null: this coordinator serves
+  // reads only. Must outlive the service.
+  IndexWriter* writer = nullptr;
+  // Called after each commit of an add or remove (e.g. to wake a
+  // background merge); may be empty.
+  std::function<void()> after_commit;
 };
 
-// The five methods as raw callback methods: the bytes in, parsed here.
+// The seven methods as raw callback methods: the bytes in, parsed here.
 using MotionSearchRawBase = v1::MotionSearch::WithRawCallbackMethod_Search<
     v1::MotionSearch::WithRawCallbackMethod_ListMotions<v1::MotionSearch::WithRawCallbackMethod_GetMotion<
-        v1::MotionSearch::WithRawCallbackMethod_GetClusterStatus<
-            v1::MotionSearch::WithRawCallbackMethod_ExportMotion<v1::MotionSearch::Service>>>>>;
+        v1::MotionSearch::WithRawCallbackMethod_GetClusterStatus<v1::MotionSearch::WithRawCallbackMethod_ExportMotion<
+            v1::MotionSearch::WithRawCallbackMethod_AddMotions<
+                v1::MotionSearch::WithRawCallbackMethod_RemoveMotions<v1::MotionSearch::Service>>>>>>>;
 
 class CoordinatorService final : public MotionSearchRawBase {
  public:
   // `library` must outlive the service and be the one the shards serve.
   CoordinatorService(const PatternLibrary* library, const Topology& topology, CoordinatorOptions options);
+  // The same, sharing the library (one SetLibrary may replace).
+  CoordinatorService(std::shared_ptr<const PatternLibrary> library, const Topology& topology,
+                     CoordinatorOptions options);
   ~CoordinatorService() override;
 
   grpc::ServerUnaryReactor* Search(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
@@ -100,6 +117,11 @@ class CoordinatorService final : public MotionSearchRawBase {
   // recorded, read and written on a worker.
   grpc::ServerUnaryReactor* ExportMotion(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
                                          grpc::ByteBuffer* response) override;
+  // One commit each, on a worker, through options.writer (docs/repository.md).
+  grpc::ServerUnaryReactor* AddMotions(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                       grpc::ByteBuffer* response) override;
+  grpc::ServerUnaryReactor* RemoveMotions(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                          grpc::ByteBuffer* response) override;
 
   // Whether some shard has a replica that answers now (each asked with a
   // deadline of at most a second): the coordinator's readiness, since it can
@@ -112,6 +134,11 @@ class CoordinatorService final : public MotionSearchRawBase {
   absl::Status UpdateTopology(const Topology& topology);
   Topology CurrentTopology() const;
 
+  // Encodes the calls that start from now on against `library` (the index
+  // switched library: docs/repository.md).
+  void SetLibrary(std::shared_ptr<const PatternLibrary> library);
+  std::shared_ptr<const PatternLibrary> Library() const;
+
   // Bytes reserved by the Search calls in flight now (for a metrics gauge).
   int64_t in_flight_bytes() const { return admission_.in_flight_bytes(); }
 
@@ -122,6 +149,8 @@ class CoordinatorService final : public MotionSearchRawBase {
   class GetCall;
   class StatusCall;
   class ExportCall;
+  class AddCall;
+  class RemoveCall;
 
   struct Deadlines {
     Clock::time_point caller;  // the call's own (at most max_deadline away), or now + default_deadline
@@ -214,8 +243,13 @@ class CoordinatorService final : public MotionSearchRawBase {
   void SearchStart(SearchCall* call);
   void SearchEncode(SearchCall* call);
   void ListStart(ListCall* call);
+  void AddStart(AddCall* call);
+  void RemoveStart(RemoveCall* call);
+  // FailedPrecondition without a writer; else the scope's deadline passed or not.
+  absl::Status CheckWritable(const CallScope& scope) const;
 
-  const PatternLibrary* library_;
+  mutable absl::Mutex library_mu_;
+  std::shared_ptr<const PatternLibrary> library_ ABSL_GUARDED_BY(library_mu_);
   const CoordinatorOptions options_;
   LogReplicaObserver log_observer_;
   ReplicaObservers observers_;  // the log, then options_.observer

@@ -13,7 +13,10 @@
 #include "common/util/flags.h"
 #include "common/search/match_defaults.h"
 #include "common/util/files.h"
+#include "common/index/index_writer.h"
+#include "coordinator/background_merge.h"
 #include "coordinator/coordinator_service.h"
+#include "coordinator/index_library.h"
 #include "coordinator/metrics_observer.h"
 #include "coordinator/topology.h"
 #include "coordinator/topology_watcher.h"
@@ -29,7 +32,8 @@ namespace {
 flags::VerbSpec Spec() {
   flags::VerbSpec spec{
       "motionsearch-coordinator",
-      "--library FILE (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR] [--port-file FILE]\n"
+      "(--library FILE | --index DIR [--writer]) (--topology FILE | --shard ADDR[,ADDR...]...) [--listen ADDR]\n"
+      "    [--port-file FILE]\n"
       "    [--rig-map MAP]... [--default-deadline-ms N] [--attempt-timeout-ms N] [--readiness-interval-ms N]\n"
       "    [--max-message-mb N] [--max-deadline-ms N] [--shard-budget-ms N] [--hedge-floor-ms N] [--no-hedge]\n"
       "    [--workers N] [--worker-queue N] [--topology-poll-ms N] [--metrics-listen ADDR [--metrics-port-file FILE]]\n"
@@ -42,9 +46,14 @@ flags::VerbSpec Spec() {
       "strict mode) until they come up. The topology file has one line per shard, 'S ADDR [ADDR ...]'\n"
       "(docs/cluster.md); --shard gives the same in shard order, one flag per shard. It serves TLS, or\n"
       "plaintext with --insecure on a loopback address only; it calls the shards over (mutual) TLS, or\n"
-      "plaintext with --shard-insecure to loopback shards (docs/security.md). SIGTERM or SIGINT stops it\n"
-      "gracefully.",
+      "plaintext with --shard-insecure to loopback shards (docs/security.md). With --index DIR, a living\n"
+      "index (docs/repository.md): the library is the one its newest generation names, followed when a\n"
+      "generation switches library; with --writer too, this coordinator is the folder's one writer and\n"
+      "takes AddMotions and RemoveMotions (it fails to start while another process writes the folder).\n"
+      "SIGTERM or SIGINT stops it gracefully.",
       {{"library", "FILE", "the index's pattern library (library.msl), the one the shards serve"},
+       {"index", "DIR", "a living index folder: its newest generation's library, followed (docs/repository.md)"},
+       {"writer", "", "with --index: be the folder's one writer, taking AddMotions and RemoveMotions"},
        {"topology", "FILE", "shards and their replica addresses, one line per shard"},
        {"shard", "ADDR[,ADDR...]", "one shard's replica addresses; repeat in shard order"},
        {"rig-map", "MAP", "a rig map file for query files on other rigs; repeatable"},
@@ -120,7 +129,11 @@ absl::Status ParsePositive(const flags::Args& args, const std::string& flag, boo
 
 int Run(const flags::Args* args) {
   const std::optional<std::string> library_path = args->Get("library");
-  if (!library_path) return Fail("--library FILE is required (see --help)", 2);
+  const std::optional<std::string> index_dir = args->Get("index");
+  if (library_path.has_value() == index_dir.has_value()) {
+    return Fail("give exactly one of --library FILE and --index DIR (see --help)", 2);
+  }
+  if (args->Has("writer") && !index_dir) return Fail("--writer needs --index DIR, the folder to write", 2);
   if (args->Has("topology") == args->Has("shard")) return Fail("give exactly one of --topology FILE and --shard ADDR...", 2);
   absl::StatusOr<rpc::ServeOptions> serve = rpc::ServeOptionsFromArgs(*args);
   if (!serve.ok()) return Fail(serve.status().message(), 2);
@@ -164,15 +177,42 @@ int Run(const flags::Args* args) {
   absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());
   options.rig_maps = *std::move(rig_maps);
-  absl::StatusOr<PatternLibrary> library = PatternLibrary::Load(*library_path);
-  if (!library.ok()) return Fail(library.status().message());
+  // The writer first: while another process writes the folder, this one must not start.
+  std::unique_ptr<IndexWriter> writer;
+  if (args->Has("writer")) {
+    absl::StatusOr<std::unique_ptr<IndexWriter>> opened = IndexWriter::Open(*index_dir);
+    if (!opened.ok()) return Fail(opened.status().message());
+    writer = *std::move(opened);
+    options.writer = writer.get();
+  }
+  std::shared_ptr<const PatternLibrary> library;
+  if (writer != nullptr) {
+    library = std::shared_ptr<const PatternLibrary>(&writer->library(), [](const PatternLibrary*) {});
+  } else if (index_dir) {
+    absl::StatusOr<IndexLibrary> loaded = LoadIndexLibrary(*index_dir);
+    if (!loaded.ok()) return Fail(loaded.status().message());
+    library = std::move(loaded->library);
+  } else {
+    absl::StatusOr<PatternLibrary> loaded = PatternLibrary::Load(*library_path);
+    if (!loaded.ok()) return Fail(loaded.status().message());
+    library = std::make_shared<const PatternLibrary>(*std::move(loaded));
+  }
   // The index's query defaults sit beside its library (match_defaults.h).
   absl::StatusOr<MatchParams> defaults =
-      ReadMatchDefaults(std::filesystem::path(*library_path).parent_path().string());
+      ReadMatchDefaults(index_dir ? *index_dir : std::filesystem::path(*library_path).parent_path().string());
   if (!defaults.ok()) return Fail(defaults.status().message());
   options.match_defaults = *defaults;
-  absl::FPrintF(stderr, "motionsearch-coordinator: library %s, %d shards (%s)\n", library->id(), topology->num_shards(),
-                DescribeTopology(*topology));
+  // After each commit, small segments are merged off the calls' path.
+  std::unique_ptr<BackgroundMerge> merge;
+  if (writer != nullptr) {
+    merge = std::make_unique<BackgroundMerge>(writer.get());
+    options.after_commit = [m = merge.get()] { m->Wake(); };
+  }
+  absl::FPrintF(stderr, "motionsearch-coordinator: library %s, %d shards (%s)%s\n", library->id(),
+                topology->num_shards(), DescribeTopology(*topology),
+                writer != nullptr ? absl::StrCat(", the writer of ", *index_dir, " at generation ",
+                                                 writer->current().number)
+                                  : "");
 
   // Before the service, which reports into it (docs/observability.md).
   absl::StatusOr<std::unique_ptr<rpc::ServerMetrics>> metrics = rpc::StartMetrics(*serve);
@@ -180,7 +220,14 @@ int Run(const flags::Args* args) {
   serve->metrics = metrics->get();
   MetricsObserver metrics_observer(metrics->get());
   options.observer = &metrics_observer;
-  CoordinatorService service(&*library, *topology, std::move(options));
+  CoordinatorService service(library, *topology, std::move(options));
+  // A reader follows the folder's library; the writer's changes only through itself.
+  std::unique_ptr<LibraryFollower> follower;
+  if (index_dir && writer == nullptr) {
+    follower = std::make_unique<LibraryFollower>(
+        *index_dir, library, topology_poll,
+        [&service](std::shared_ptr<const PatternLibrary> next) { service.SetLibrary(std::move(next)); });
+  }
   (*metrics)->SetInFlightBytesSource([&service] { return service.in_flight_bytes(); });
   // Membership: a changed topology file is used without a restart.
   std::unique_ptr<TopologyWatcher> watcher;
@@ -193,6 +240,7 @@ int Run(const flags::Args* args) {
   // Ready while it can answer at all, if only partially: with one shard.
   readiness.ready = [&service] { return service.AnyShardServing(); };
   absl::Status st = rpc::ServeUntilSignal(*serve, {{&service, v1::MotionSearch::service_full_name()}}, &readiness);
+  follower.reset();
   (*metrics)->SetInFlightBytesSource(nullptr);  // the service goes first
   if (!st.ok()) return Fail(st.message());
   return 0;

@@ -4,7 +4,8 @@
 # and a motionsearch-coordinator on 127.0.0.1 (ports chosen by the system), waits until the
 # cluster is healthy, prints its status, runs example queries through the coordinator (a stored
 # take, a frame range of an uploaded file, the upper-body preset, a hybrid of two takes), prints
-# the ranked results, starts the web page (motionsearch-web, docs/web.md) in front of the
+# the ranked results, adds a take through the coordinator (the index's writer, --index DIR
+# --writer: docs/repository.md), finds it once the shards have refreshed, removes it, starts the web page (motionsearch-web, docs/web.md) in front of the
 # coordinator and prints its URL, and stops every server with SIGTERM. Installs Debian packages first if
 # any is missing. By default everything runs over TLS (docs/security.md): deploy/gen-certs.sh
 # makes a test CA and certificates in the run folder, the coordinator calls the shards with
@@ -31,7 +32,7 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
 
-usage() { sed -n '13,29p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '14,30p' "$0" | sed 's/^# \{0,1\}//'; }
 die() {
   echo "local-cluster: $*" >&2
   exit 1
@@ -272,7 +273,7 @@ else
   echo "== starting $shards shard(s) and the coordinator on 127.0.0.1 (TLS; mutual TLS to the shards; token)"
 fi
 for ((s = 0; s < shards; ++s)); do
-  start "shard-$s" "$shard_bin" --index "$run_dir/index" --shard "$s" \
+  start "shard-$s" "$shard_bin" --index "$run_dir/index" --shard "$s" --refresh-ms 1000 \
     --listen 127.0.0.1:0 --port-file "$run_dir/ports/shard-$s.port" "${shard_security[@]}"
 done
 topology="$run_dir/topology.txt"
@@ -283,7 +284,8 @@ for ((s = 0; s < shards; ++s)); do
 done
 mv "$topology.tmp" "$topology"
 sed 's/^/  /' "$topology"
-start coordinator "$coord_bin" --library "$run_dir/index/library.msl" --topology "$topology" \
+# The coordinator is also the index's one writer: adds and removes go through it.
+start coordinator "$coord_bin" --index "$run_dir/index" --writer --topology "$topology" \
   --listen 127.0.0.1:0 --port-file "$run_dir/ports/coordinator.port" "${coord_security[@]}"
 port="$(wait_port coordinator "$run_dir/ports/coordinator.port")"
 server="127.0.0.1:$port"
@@ -314,6 +316,26 @@ query --motion walk_01
 query --bvh "$run_dir/takes/squat_02.bvh" --frames 0:240
 query --motion wave_01 --preset upper-body
 query --part upper_body=motion:punch_01 --part lower_body=motion:walk_02
+
+# ---- a living index: add a take, find it, remove it (docs/repository.md) --------------------
+echo
+echo "== motionsearch add --server $server ${client_security[*]} $run_dir/takes/walk_01.bvh --id shoot2/walk_01"
+added="$(timeout 60 "$ms" add --server "$server" "${client_security[@]}" --deadline-ms 30000 \
+  "$run_dir/takes/walk_01.bvh" --id shoot2/walk_01)" || die "motionsearch add failed"
+echo "$added"
+generation="$(echo "$added" | sed -n 's/^generation //p')"
+# Searchable once every shard serves that generation (they refresh every second).
+deadline=$((SECONDS + 15))
+until timeout 10 "$ms" query --server "$server" "${client_security[@]}" --deadline-ms 10000 --top 3 \
+  --motion walk_01 --include-self 2>/dev/null | grep -q 'shoot2/walk_01'; do
+  [ $SECONDS -lt $deadline ] || die "shoot2/walk_01 (generation $generation) was not searchable within 15 s"
+  sleep 0.2
+done
+query --motion walk_01
+echo
+echo "== motionsearch remove --server $server ${client_security[*]} shoot2/walk_01"
+timeout 60 "$ms" remove --server "$server" "${client_security[@]}" --deadline-ms 30000 shoot2/walk_01 ||
+  die "motionsearch remove failed"
 
 # ---- the web page (docs/web.md) -----------------------------------------------------------
 if [ "$web" = 1 ]; then

@@ -378,4 +378,34 @@ absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& 
   return out;
 }
 
+NewTake TakeFromWire(const v1::AddedTake& take) {
+  NewTake out;
+  out.id = take.id();
+  out.file_name = take.file().name();
+  out.content = take.file().content();
+  out.asf_content = take.file().asf_content();
+  return out;
+}
+
+void ToWire(const TakeAdded& added, v1::AddedTakeResult* out) {
+  out->set_id(added.id);
+  out->set_shard(added.shard);
+  out->set_replaced(added.replaced);
+  out->set_frames(added.frames);
+  out->set_seconds(added.seconds);
+  out->mutable_fit()->set_mean_fit(added.fit.mean_fit());
+  out->mutable_fit()->set_outlier_share(added.fit.outlier_share());
+  out->mutable_fit()->set_segments(added.fit.segments);
+}
+
+void ToWire(const CommitResult& commit, v1::AddMotionsResponse* out) {
+  out->set_generation(commit.generation);
+  for (const TakeAdded& added : commit.added) ToWire(added, out->add_takes());
+}
+
+void ToWire(const CommitResult& commit, v1::RemoveMotionsResponse* out) {
+  out->set_generation(commit.generation);
+  for (const std::string& id : commit.removed) out->add_removed(id);
+}
+
 }  // namespace motionsearch::wire

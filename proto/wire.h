@@ -20,6 +20,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/index/encoded_motion.h"
+#include "common/index/index_writer.h"
 #include "common/search/query.h"
 #include "common/search/scoring.h"
 #include "common/search/searcher.h"
@@ -83,6 +84,14 @@ absl::StatusOr<SearchOptions> SearchOptionsFromWire(const v1::ShardSearchRequest
 // (include_self) is the caller's to add, since only it knows the query.
 absl::StatusOr<SearchOptions> SearchOptionsFromRequest(const v1::SearchRequest& request,
                                                        const MatchParams& defaults);
+
+// Ingestion (docs/repository.md). A take of an AddMotionsRequest as the
+// writer takes it: id and file bytes as they are (the writer checks them,
+// naming the take).
+NewTake TakeFromWire(const v1::AddedTake& take);
+void ToWire(const TakeAdded& added, v1::AddedTakeResult* out);
+void ToWire(const CommitResult& commit, v1::AddMotionsResponse* out);
+void ToWire(const CommitResult& commit, v1::RemoveMotionsResponse* out);
 
 // The largest top_n on the wire, as for the CLI's --top.
 inline constexpr int kMaxTopN = 100000;

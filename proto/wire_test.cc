@@ -409,5 +409,48 @@ TEST(WireOptionsTest, WeightsMapNamesAllEighteenNodes) {
   EXPECT_EQ(o->weights, w);
 }
 
+TEST(WireIngestTest, AnAddedTakeKeepsItsBytesAndACommitItsFigures) {
+  v1::AddedTake take;
+  take.set_id("shoot/day1/kick_03");
+  take.mutable_file()->set_name("kick_03.amc");
+  take.mutable_file()->set_content(std::string("frames\0\x01", 8));
+  take.mutable_file()->set_asf_content("skeleton");
+  const NewTake added = TakeFromWire(take);
+  EXPECT_EQ(added.id, "shoot/day1/kick_03");
+  EXPECT_EQ(added.file_name, "kick_03.amc");
+  EXPECT_EQ(added.content, std::string("frames\0\x01", 8));
+  EXPECT_EQ(added.asf_content, "skeleton");
+
+  CommitResult commit;
+  commit.generation = 42;
+  TakeAdded t;
+  t.id = "kick_03";
+  t.shard = 1;
+  t.replaced = true;
+  t.frames = 240;
+  t.seconds = 2.0;
+  t.fit.segments = 4;
+  t.fit.sum_fit = 3.0;
+  t.fit.outliers = 1;
+  commit.added.push_back(t);
+  commit.removed = {"a", "b"};
+  v1::AddMotionsResponse add;
+  ToWire(commit, &add);
+  EXPECT_EQ(add.generation(), 42);
+  ASSERT_EQ(add.takes_size(), 1);
+  EXPECT_EQ(add.takes(0).id(), "kick_03");
+  EXPECT_EQ(add.takes(0).shard(), 1);
+  EXPECT_TRUE(add.takes(0).replaced());
+  EXPECT_EQ(add.takes(0).frames(), 240);
+  EXPECT_EQ(add.takes(0).seconds(), 2.0);
+  EXPECT_EQ(add.takes(0).fit().segments(), 4);
+  EXPECT_EQ(add.takes(0).fit().mean_fit(), 0.75);
+  EXPECT_EQ(add.takes(0).fit().outlier_share(), 0.25);
+  v1::RemoveMotionsResponse removed;
+  ToWire(commit, &removed);
+  EXPECT_EQ(removed.generation(), 42);
+  EXPECT_THAT(removed.removed(), ::testing::ElementsAre("a", "b"));
+}
+
 }  // namespace
 }  // namespace motionsearch::wire

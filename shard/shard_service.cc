@@ -5,6 +5,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "common/index/manifest.h"
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
@@ -62,7 +63,7 @@ grpc::ServerUnaryReactor* ShardService::Serve(grpc::CallbackServerContext* conte
     run();
   } else if (!workers_.TrySubmit(run)) {
     reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                                 absl::StrCat("shard ", shard_number(), " is busy: its ", workers_.threads(),
+                                 absl::StrCat("shard ", shard_number_, " is busy: its ", workers_.threads(),
                                               " workers and the ", kMaxQueuedCalls,
                                               " places in their queue are all taken")));
   }
@@ -107,84 +108,151 @@ int64_t EstimateShardSearchBytes(const v1::ShardSearchRequest& request, const Pa
   return bytes;
 }
 
+RefreshThread::RefreshThread(LiveIndex* live, std::chrono::milliseconds interval)
+    : live_(live), interval_(interval), thread_([this] { Run(); }) {}
+
+RefreshThread::~RefreshThread() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  thread_.join();
+}
+
+void RefreshThread::Run() {
+  // The generation whose failure was logged last: a damaged commit is named
+  // once, not every interval.
+  int64_t failed_after = -1;
+  std::string failed_message;
+  std::unique_lock<std::mutex> lock(mu_);
+  while (!wake_.wait_for(lock, interval_, [this] { return stopping_; })) {
+    lock.unlock();
+    absl::StatusOr<bool> changed = live_->Refresh();
+    const std::shared_ptr<const EmbeddedIndex> now = live_->current();
+    if (!changed.ok()) {
+      if (now->generation() != failed_after || changed.status().message() != failed_message) {
+        failed_after = now->generation();
+        failed_message = std::string(changed.status().message());
+        absl::FPrintF(stderr, "motionsearch-shard: refresh failed, generation %d keeps serving: %s\n",
+                      now->generation(), changed.status().message());
+      }
+    } else if (*changed) {
+      absl::FPrintF(stderr, "motionsearch-shard: now serving generation %d, %d motions\n", now->generation(),
+                    now->num_motions());
+    }
+    lock.lock();
+  }
+}
+
 ShardService::ShardService(LoadedShard shard, ShardServiceOptions options)
-    : shard_(std::move(shard)),
+    : fixed_(std::move(shard.index)),
+      shard_number_(fixed_->shards().front()->shard().shard),
       admission_(options.max_inflight_bytes),
       workers_(rpc::DefaultWorkerCount(), kMaxQueuedCalls) {
   rpc::InstallProtobufLogFilter();
 }
 
-absl::Status ShardService::CheckLibrary(const std::string& requested) const {
-  if (requested == library_id()) return absl::OkStatus();
-  return absl::FailedPreconditionError(absl::StrCat("shard ", shard_number(), " serves library ", library_id(),
-                                                    ", but the request is for library '", requested, "'"));
+ShardService::ShardService(const LiveIndex* live, ShardServiceOptions options)
+    : live_(live),
+      shard_number_(live->current()->shards().front()->shard().shard),
+      admission_(options.max_inflight_bytes),
+      workers_(rpc::DefaultWorkerCount(), kMaxQueuedCalls) {
+  rpc::InstallProtobufLogFilter();
+}
+
+std::shared_ptr<const EmbeddedIndex> ShardService::Snapshot() const {
+  return live_ != nullptr ? live_->current() : fixed_;
+}
+
+absl::StatusOr<std::shared_ptr<const EmbeddedIndex>> ShardService::SnapshotFor(const std::string& requested) const {
+  std::shared_ptr<const EmbeddedIndex> snapshot = Snapshot();
+  if (requested == snapshot->library().id()) return snapshot;
+  if (live_ != nullptr) {
+    if (std::shared_ptr<const EmbeddedIndex> before = live_->ForLibrary(requested)) return before;
+  }
+  return absl::FailedPreconditionError(absl::StrCat("shard ", shard_number_, " serves library ",
+                                                    snapshot->library().id(), ", but the request is for library '",
+                                                    QuoteForError(requested), "'"));
 }
 
 grpc::Status ShardService::DoSearch(grpc::ServerContextBase* context, const v1::ShardSearchRequest* request,
                                       v1::ShardSearchResponse* response) {
   // A call that waited in the queue past its deadline is not worth scoring.
   if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "the caller gave up before scoring");
-  if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
+  // One snapshot for the whole call: its takes, its count and its generation.
+  absl::StatusOr<std::shared_ptr<const EmbeddedIndex>> snapshot = SnapshotFor(request->library_id());
+  if (!snapshot.ok()) return wire::ToGrpcStatus(snapshot.status());
+  const EmbeddedIndex& index = **snapshot;
+  const ShardSearcher& searcher = *index.shards().front();
   absl::StatusOr<EncodedQuery> query = wire::QueryFromWire(request->query());
   if (!query.ok()) return wire::ToGrpcStatus(query.status());
-  if (absl::Status st = CheckEncodedQuery(*query, shard_.library()); !st.ok()) return wire::ToGrpcStatus(st);
+  if (absl::Status st = CheckEncodedQuery(*query, index.library()); !st.ok()) return wire::ToGrpcStatus(st);
   absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromWire(*request);
   if (!options.ok()) return wire::ToGrpcStatus(options.status());
   if (options->mirrored_query != nullptr) {
-    if (absl::Status st = CheckEncodedQuery(*options->mirrored_query, shard_.library()); !st.ok()) {
+    if (absl::Status st = CheckEncodedQuery(*options->mirrored_query, index.library()); !st.ok()) {
       return wire::ToGrpcStatus(absl::Status(st.code(), absl::StrCat("mirrored: ", st.message())));
     }
   }
   absl::StatusOr<rpc::AdmissionBudget::Ticket> ticket =
-      admission_.Reserve(EstimateShardSearchBytes(*request, shard_.library(), shard_.searcher().num_motions()));
+      admission_.Reserve(EstimateShardSearchBytes(*request, index.library(), searcher.num_motions()));
   if (!ticket.ok()) return wire::ToGrpcStatus(ticket.status());
 
   // Scoring stops at the call's deadline or when the coordinator gives up.
   options->stop = StopToken::ForSystemDeadline(context->deadline(), [context] { return context->IsCancelled(); });
-  const std::vector<SearchHit> hits = shard_.searcher().Search(*query, *options);
+  const std::vector<SearchHit> hits = searcher.Search(*query, *options);
   if (options->stop.CheckNow()) return wire::ToGrpcStatus(options->stop.StopStatus("scoring"));
   response->mutable_hits()->Reserve(static_cast<int>(hits.size()));
   for (const SearchHit& h : hits) wire::ToWire(h, response->add_hits());
-  response->set_shard(shard_number());
-  response->set_num_shards(num_shards());
-  response->set_motions_searched(shard_.searcher().num_motions());
+  response->set_shard(shard_number_);
+  response->set_num_shards(searcher.shard().num_shards);
+  response->set_motions_searched(searcher.num_motions());
+  response->set_generation(index.generation());
   return grpc::Status::OK;
 }
 
 grpc::Status ShardService::DoGetMotion(grpc::ServerContextBase*, const v1::ShardGetMotionRequest* request,
                                          v1::Motion* response) {
-  if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
-  const EncodedMotion* m = shard_.searcher().FindMotion(request->id());
+  absl::StatusOr<std::shared_ptr<const EmbeddedIndex>> snapshot = SnapshotFor(request->library_id());
+  if (!snapshot.ok()) return wire::ToGrpcStatus(snapshot.status());
+  const ShardSearcher& searcher = *(*snapshot)->shards().front();
+  const EncodedMotion* m = searcher.FindMotion(request->id());
   if (m == nullptr) {
-    return grpc::Status(grpc::StatusCode::NOT_FOUND, absl::StrCat("no motion '", QuoteForError(request->id()), "' in shard ",
-                                                                  shard_number(), " of ", num_shards()));
+    return grpc::Status(grpc::StatusCode::NOT_FOUND,
+                        absl::StrCat("no motion '", QuoteForError(request->id()), "' in shard ", shard_number_, " of ",
+                                     searcher.shard().num_shards, " (generation ", (*snapshot)->generation(), ")"));
   }
-  wire::ToWire(*m, shard_number(), response);
+  wire::ToWire(*m, shard_number_, response);
   return grpc::Status::OK;
 }
 
 grpc::Status ShardService::DoListMotions(grpc::ServerContextBase*, const v1::ShardListMotionsRequest* request,
                                            v1::ShardListMotionsResponse* response) {
-  if (absl::Status st = CheckLibrary(request->library_id()); !st.ok()) return wire::ToGrpcStatus(st);
+  absl::StatusOr<std::shared_ptr<const EmbeddedIndex>> snapshot = SnapshotFor(request->library_id());
+  if (!snapshot.ok()) return wire::ToGrpcStatus(snapshot.status());
   if (request->limit() < 1 || request->limit() > kMaxListLimit) {
     return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
                         absl::StrCat("limit must be from 1 to ", kMaxListLimit, ", found ", request->limit()));
   }
   // The shard keeps its motions sorted by id.
-  const std::vector<EncodedMotion>& motions = shard_.searcher().shard().motions;
+  const std::vector<EncodedMotion>& motions = (*snapshot)->shards().front()->shard().motions;
   auto it = std::upper_bound(motions.begin(), motions.end(), request->after_id(),
                              [](const std::string& id, const EncodedMotion& m) { return id < m.info.id; });
   for (int n = 0; it != motions.end() && n < request->limit(); ++it, ++n) {
-    wire::ToWire(it->info, shard_number(), response->add_motions());
+    wire::ToWire(it->info, shard_number_, response->add_motions());
   }
   return grpc::Status::OK;
 }
 
 grpc::Status ShardService::DoGetInfo(grpc::ServerContextBase*, const v1::ShardInfoRequest*, v1::ShardInfo* response) {
-  response->set_library_id(library_id());
-  response->set_shard(shard_number());
-  response->set_num_shards(num_shards());
-  response->set_num_motions(shard_.searcher().num_motions());
+  const std::shared_ptr<const EmbeddedIndex> snapshot = Snapshot();
+  const ShardSearcher& searcher = *snapshot->shards().front();
+  response->set_library_id(snapshot->library().id());
+  response->set_shard(shard_number_);
+  response->set_num_shards(searcher.shard().num_shards);
+  response->set_num_motions(searcher.num_motions());
+  response->set_generation(snapshot->generation());
   return grpc::Status::OK;
 }
 

@@ -5,21 +5,32 @@
 // checked before use (INVALID_ARGUMENT), so no request can index out of
 // bounds or exhaust memory.
 //
+// A shard server over a living index (docs/repository.md) serves from a
+// LiveIndex that a refresh thread moves to each new generation: every call
+// takes one snapshot and answers wholly from it, naming its generation, so
+// no answer mixes two generations.
+//
 // The methods are raw callback methods: a request that does not decode
 // answers INVALID_ARGUMENT with a message (rpc/raw_calls.h), and the Do*
 // bodies run on a pool of one worker per core (a full queue answers
 // RESOURCE_EXHAUSTED), GetInfo at once.
 //
-// Thread-safety: the service and the shard it serves are immutable after
-// construction; gRPC may call every method from many threads at once.
+// Thread-safety: gRPC may call every method from many threads at once; a
+// snapshot is immutable, and the LiveIndex swaps snapshots under its lock.
 #ifndef MOTIONSEARCH_SHARD_SHARD_SERVICE_H_
 #define MOTIONSEARCH_SHARD_SHARD_SERVICE_H_
 
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 
 #include "absl/status/statusor.h"
 #include "common/library/pattern_library.h"
+#include "common/search/live_index.h"
 #include "common/search/searcher.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
 #include "rpc/admission.h"
@@ -59,9 +70,35 @@ struct ShardServiceOptions {
   int64_t max_inflight_bytes = int64_t{512} << 20;
 };
 
+// Calls `live`->Refresh() every `interval` on its own thread until
+// destroyed. A refresh that fails is logged once per generation it fails
+// on (the old snapshot keeps serving); a new snapshot is logged with its
+// generation and motion count.
+class RefreshThread {
+ public:
+  RefreshThread(LiveIndex* live, std::chrono::milliseconds interval);
+  ~RefreshThread();
+  RefreshThread(const RefreshThread&) = delete;
+  RefreshThread& operator=(const RefreshThread&) = delete;
+
+ private:
+  void Run();
+
+  LiveIndex* const live_;
+  const std::chrono::milliseconds interval_;
+  std::mutex mu_;
+  std::condition_variable wake_;
+  bool stopping_ = false;  // guarded by mu_
+  std::thread thread_;
+};
+
 class ShardService final : public ShardServiceRawBase {
  public:
+  // A fixed shard (one generation, never refreshed).
   explicit ShardService(LoadedShard shard, ShardServiceOptions options = {});
+  // The one shard `live` was opened with (LiveIndex::Open's only_shard),
+  // in whatever generation it holds at each call. `live` must outlive the service.
+  explicit ShardService(const LiveIndex* live, ShardServiceOptions options = {});
 
   grpc::ServerUnaryReactor* Search(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
                                    grpc::ByteBuffer* response) override;
@@ -82,16 +119,17 @@ class ShardService final : public ShardServiceRawBase {
   grpc::Status DoGetInfo(grpc::ServerContextBase* context, const v1::ShardInfoRequest* request,
                          v1::ShardInfo* response);
 
-  const ShardSearcher& searcher() const { return shard_.searcher(); }
-  const std::string& library_id() const { return shard_.library().id(); }
+  // The snapshot a call answers from now.
+  std::shared_ptr<const EmbeddedIndex> Snapshot() const;
   // Bytes reserved by the Search calls in flight now (for a metrics gauge).
   int64_t in_flight_bytes() const { return admission_.in_flight_bytes(); }
 
  private:
-  // FailedPrecondition unless `requested` is this shard's library id.
-  absl::Status CheckLibrary(const std::string& requested) const;
-  int shard_number() const { return shard_.searcher().shard().shard; }
-  int num_shards() const { return shard_.searcher().shard().num_shards; }
+  // The snapshot for a request naming library `requested`: the current one
+  // when it uses that library, else (a reindex switching over) the one
+  // before the switch if that does; FailedPrecondition otherwise, naming
+  // both ids.
+  absl::StatusOr<std::shared_ptr<const EmbeddedIndex>> SnapshotFor(const std::string& requested) const;
 
   // Parses the request, runs `body` (on a worker unless `inline_body`),
   // answers.
@@ -102,7 +140,10 @@ class ShardService final : public ShardServiceRawBase {
                                                                          Response*),
                                   bool inline_body = false);
 
-  LoadedShard shard_;
+  // Exactly one of the two is set.
+  std::shared_ptr<const EmbeddedIndex> fixed_;
+  const LiveIndex* live_ = nullptr;
+  const int shard_number_;
   rpc::AdmissionBudget admission_;
   // Last: destroyed first, finishing what is queued.
   rpc::WorkerPool workers_;

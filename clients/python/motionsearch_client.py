@@ -161,6 +161,8 @@ class SearchResult:
     motions_searched: int
     library_id: str
     match: dict = dataclasses.field(default_factory=dict)  # the constants the answer used
+    # Per shard, in shard order: the index generation its answer came from, 0 if it did not answer.
+    shard_generations: list = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -185,6 +187,7 @@ class ReplicaStatus:
     serving: bool
     error: str
     num_motions: int
+    generation: int = 0  # the index generation it serves (docs/repository.md)
 
 
 @dataclasses.dataclass
@@ -204,6 +207,23 @@ class ExportedMotion:
     mirrored: bool
     bvh: bytes  # the BVH file, as `motionsearch export` writes it
     joint_nodes: list  # per joint of the file, in its order: the leaf body node it moves, or ""
+
+
+@dataclasses.dataclass
+class AddedTake:
+    id: str
+    shard: int
+    replaced: bool  # a take with this id was live and is no longer
+    frames: int
+    seconds: float
+    fit: dict  # mean_fit, outlier_share, segments: how well the library fits the take
+
+
+@dataclasses.dataclass
+class Commit:
+    generation: int  # the index generation that holds the commit, durable when this returns
+    added: list = dataclasses.field(default_factory=list)    # [AddedTake], in the request's order
+    removed: list = dataclasses.field(default_factory=list)  # ids
 
 
 # ---- the client ------------------------------------------------------------------------
@@ -390,7 +410,8 @@ class Client:
                  "salience": m.salience, "mirror": m.mirror}
         return SearchResult(hits=hits, shards_total=resp.shards_total, shards_answered=resp.shards_answered,
                             partial=resp.partial, shard_errors=list(resp.shard_errors),
-                            motions_searched=resp.motions_searched, library_id=resp.library_id, match=match)
+                            motions_searched=resp.motions_searched, library_id=resp.library_id, match=match,
+                            shard_generations=list(resp.shard_generations))
 
     def status(self, timeout=None):
         """The cluster's status: every shard's replicas, whether each serves, the totals."""
@@ -398,7 +419,8 @@ class Client:
         self._nodes = list(s.nodes)
         return ClusterStatus(library_id=s.library_id, num_shards=s.num_shards, num_motions=s.num_motions,
                              healthy=s.healthy, nodes=list(s.nodes),
-                             shards={sh.shard: [ReplicaStatus(r.address, r.serving, r.error, r.num_motions)
+                             shards={sh.shard: [ReplicaStatus(r.address, r.serving, r.error, r.num_motions,
+                                                              r.generation)
                                                 for r in sh.replicas] for sh in s.shards})
 
     def list_motions(self, page_size=100, page_token="", timeout=None):
@@ -420,6 +442,28 @@ class Client:
     def get_motion(self, motion_id, timeout=None):
         """A take's info and its 18 pattern index lists, as the protocol's Motion message."""
         return self._call("GetMotion", self.pb.GetMotionRequest(id=motion_id), timeout)
+
+    def add_motions(self, takes, timeout=None):
+        """Adds (or replaces) takes in one commit of a living index (docs/repository.md), through
+        the cluster's writer coordinator. takes: [(id, file)] or [(id, file, asf_file)], file a
+        .bvh or an .amc (its .asf beside it unless given). All or none: a file that does not import
+        or a bad id refuses the whole batch (INVALID_ARGUMENT naming each)."""
+        req = self.pb.AddMotionsRequest()
+        for take in takes:
+            take_id, file = take[0], take[1]
+            asf_file = take[2] if len(take) > 2 else None
+            src = motion_source(self.pb, file=file, asf_file=asf_file)
+            req.takes.add(id=take_id, file=src.file)
+        r = self._call("AddMotions", req, timeout)
+        added = [AddedTake(t.id, t.shard, t.replaced, t.frames, t.seconds,
+                           {"mean_fit": t.fit.mean_fit, "outlier_share": t.fit.outlier_share,
+                            "segments": t.fit.segments}) for t in r.takes]
+        return Commit(generation=r.generation, added=added)
+
+    def remove_motions(self, ids, timeout=None):
+        """Deletes live takes in one commit; NOT_FOUND (and nothing removed) if any id is not live."""
+        r = self._call("RemoveMotions", self.pb.RemoveMotionsRequest(ids=list(ids)), timeout)
+        return Commit(generation=r.generation, removed=list(r.removed))
 
     def export_motion(self, motion_id, frames=None, mirror=False, timeout=None):
         """A stored take's frames as a BVH file (docs/export.md): frames=(begin, end), end exclusive

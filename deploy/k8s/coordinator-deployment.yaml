@@ -1,6 +1,8 @@
 # The coordinators: encode each query once, fan it out to one replica of every shard listed in
 # the topology ConfigMap (topology.txt), and merge the shards' top-N lists. They hold no
-# motions, only the pattern library, so any number of them can run.
+# motions, only the pattern library, which they read from the shared index volume (read-only,
+# following the newest generation's library), so any number of them can run. They serve reads
+# only: AddMotions and RemoveMotions go to motionsearch-writer (writer-deployment.yaml).
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -49,15 +51,14 @@ spec:
                     app.kubernetes.io/name: motionsearch
                     app.kubernetes.io/component: coordinator
       initContainers:
-        # The coordinator needs the index's pattern library (library.msl): the same copy step as
-        # the shards', from the same source, onto a scratch volume.
+        # Waits until the writer has seeded the shared index volume (index-sync.sh, reader).
         - name: index-sync
           image: motionsearch:latest
           imagePullPolicy: IfNotPresent
           command: ["/bin/sh", "/etc/motionsearch/index-sync/index-sync.sh"]
           env:
-            - name: MS_INDEX_SOURCE
-              value: /opt/motionsearch/demo-index
+            - name: MS_INDEX_ROLE
+              value: reader
             - name: MS_INDEX_ROOT
               value: /index
             - name: MS_TOPOLOGY
@@ -77,6 +78,7 @@ spec:
           volumeMounts:
             - name: index
               mountPath: /index
+              readOnly: true
             - name: index-sync
               mountPath: /etc/motionsearch/index-sync
               readOnly: true
@@ -89,8 +91,8 @@ spec:
           imagePullPolicy: IfNotPresent
           command: ["motionsearch-coordinator"]
           args:
-            - --library
-            - /index/current/library.msl
+            - --index
+            - /index
             - --topology
             - /etc/motionsearch/topology/topology.txt
             - --listen
@@ -184,8 +186,9 @@ spec:
               readOnly: true
       volumes:
         - name: index
-          emptyDir:
-            sizeLimit: 1Gi
+          persistentVolumeClaim:
+            claimName: motionsearch-index
+            readOnly: true
         # Mounted whole (no subPath), so that an updated Secret reaches the running pod.
         - name: tls
           secret:

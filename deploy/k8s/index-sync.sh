@@ -1,29 +1,28 @@
 #!/bin/sh
-# Places a motion-search index onto a pod's volume; the initContainers of the shard
-# StatefulSet and of the coordinator Deployment run it before their server starts.
+# Readies the shared index volume (a living index, docs/repository.md) before a server starts; the
+# initContainers of the writer, the coordinators and the shards run it.
 #
-#   MS_INDEX_SOURCE  a folder holding an index made by `motionsearch index --out DIR --shards N`
-#                    (manifest.json, library.msl, shard-*-of-NNNN.mss, and query-defaults.json when
-#                    `motionsearch tune` wrote one): the demo index baked into
-#                    the image, or a read-only volume your pipeline fills (docs/deploy.md)
-#   MS_INDEX_ROOT    the pod's volume; the server reads MS_INDEX_ROOT/current
-#   MS_TOPOLOGY      the coordinators' topology file (topology.txt): its shard count S must be
-#                    the index's, else pod k would serve another shard than the one it is listed
-#                    under; an index with another count is refused
+#   MS_INDEX_ROOT    the index folder on the shared volume (the claim motionsearch-index)
+#   MS_INDEX_ROLE    "writer": seed MS_INDEX_ROOT from MS_INDEX_SOURCE when it holds no generation
+#                    yet (the first start); "reader": wait until it holds one (at most
+#                    MS_INDEX_WAIT_S seconds, default 600), since the writer seeds it
+#   MS_INDEX_SOURCE  (writer) a folder made by `motionsearch index --out DIR --shards N`: the demo
+#                    index baked into the image, or a volume your pipeline fills (docs/deploy.md)
+#   MS_TOPOLOGY      the coordinators' topology file (topology.txt)
 #   MS_POD_NAME      (shard pods) the pod's name: checks that topology.txt lists this pod under
 #                    the shard it will serve, ordinal mod S
 #
-# Layout on the volume: versions/<checksum>/ and the link current -> versions/<checksum>. A new
-# index is copied beside the old one and `current` switched by an atomic rename, so a pod
-# restarted in the middle of a copy never starts on half an index; an unchanged index is not
-# copied again.
+# After the first start the volume is the index: adds and removes reach it through the writer's
+# AddMotions/RemoveMotions, each a new generation, which the shards pick up without a restart.
+# The seed copies every other file before the generation files, so a seed cut short is never taken
+# for an index (a generation is the commit point) and is copied again at the next start.
 set -eu
 fail() {
   echo "index-sync: $*" >&2
   exit 1
 }
-src="${MS_INDEX_SOURCE:?MS_INDEX_SOURCE is not set}"
 root="${MS_INDEX_ROOT:?MS_INDEX_ROOT is not set}"
+role="${MS_INDEX_ROLE:?MS_INDEX_ROLE is not set (writer or reader)}"
 topology="${MS_TOPOLOGY:?MS_TOPOLOGY is not set}"
 [ -f "$topology" ] || fail "no topology file $topology (MS_TOPOLOGY): is the topology ConfigMap mounted?"
 shards="$(grep -Evc '^[[:space:]]*(#|$)' "$topology" || true)"
@@ -37,40 +36,43 @@ if [ -n "${MS_POD_NAME:-}" ]; then
   grep -Eq "^[[:space:]]*${shard}[[:space:]](.*[[:space:]])?${MS_POD_NAME}[.:]" "$topology" ||
     fail "pod $MS_POD_NAME will serve shard $shard (ordinal $ordinal mod $shards shards), but $topology does not list it under shard $shard; the StatefulSet's replicas must be the shards x replicas laid out in topology.txt (docs/deploy.md, Scaling)"
 fi
-[ -d "$src" ] || fail "the index source $src (MS_INDEX_SOURCE) is not a folder: is its volume mounted?"
-[ -f "$src/manifest.json" ] || fail "no manifest.json in $src: expected a folder made by 'motionsearch index --out DIR'"
-[ -f "$src/library.msl" ] || fail "no library.msl in $src"
-suffix="of-$(printf '%04d' "$shards").mss"
-found=0
-for f in "$src"/shard-*.mss; do
-  [ -e "$f" ] || continue
-  case "$f" in
-    *"-$suffix") found=$((found + 1)) ;;
-    *) fail "$src has $(basename "$f"), but topology.txt lays out $shards shards; rebuild the index with --shards $shards or change the layout (docs/deploy.md, Scaling)" ;;
-  esac
-done
-[ "$found" -eq "$shards" ] || fail "$src holds $found of the $shards shard files shard-*-$suffix"
-
-# query-defaults.json (written by `motionsearch tune`) travels with the index when it exists.
-defaults=""
-[ -f "$src/query-defaults.json" ] && defaults="$src/query-defaults.json"
-version="$(cat "$src/manifest.json" "$src/library.msl" "$src"/shard-*-"$suffix" $defaults | cksum | cut -d ' ' -f 1)"
-dest="$root/versions/$version"
-mkdir -p "$root/versions"
-if [ -d "$dest" ] && [ "$(readlink "$root/current" 2>/dev/null || true)" = "versions/$version" ]; then
-  echo "index-sync: $root/current is up to date (version $version)"
-  exit 0
-fi
-if [ ! -d "$dest" ]; then
-  incoming="$root/versions/.incoming"
-  rm -rf "$incoming"
-  mkdir -p "$incoming"
-  cp "$src/manifest.json" "$src/library.msl" "$src"/shard-*-"$suffix" $defaults "$incoming/"
-  mv "$incoming" "$dest"
-fi
-ln -sfn "versions/$version" "$root/current.new"
-mv -T "$root/current.new" "$root/current"
-for old in "$root"/versions/*; do
-  [ "$old" = "$dest" ] || rm -rf "$old"
-done
-echo "index-sync: $root/current -> versions/$version ($shards shards, from $src)${MS_POD_NAME:+; $MS_POD_NAME serves shard $shard}"
+has_generation() {
+  for g in "$1"/generation-*.msg; do
+    [ -e "$g" ] && return 0
+  done
+  return 1
+}
+case "$role" in
+  writer)
+    if has_generation "$root"; then
+      echo "index-sync: $root holds an index; the writer opens it as it is"
+      exit 0
+    fi
+    src="${MS_INDEX_SOURCE:?MS_INDEX_SOURCE is not set}"
+    [ -d "$src" ] || fail "the index source $src (MS_INDEX_SOURCE) is not a folder: is its volume mounted?"
+    has_generation "$src" || fail "no generation file in $src: expected a folder made by 'motionsearch index --out DIR'"
+    mkdir -p "$root"
+    for f in "$src"/* "$src"/.[!.]*; do
+      [ -e "$f" ] || continue
+      case "$(basename "$f")" in
+        generation-*.msg | write.lock) ;;
+        *) cp -R "$f" "$root/" ;;
+      esac
+    done
+    sync
+    cp "$src"/generation-*.msg "$root/"
+    sync
+    echo "index-sync: seeded $root from $src (topology: $shards shards)"
+    ;;
+  reader)
+    wait_s="${MS_INDEX_WAIT_S:-600}"
+    waited=0
+    until has_generation "$root"; do
+      [ "$waited" -lt "$wait_s" ] || fail "$root holds no index after ${wait_s} s: is the writer (motionsearch-writer) running?"
+      sleep 2
+      waited=$((waited + 2))
+    done
+    echo "index-sync: $root holds an index${MS_POD_NAME:+; $MS_POD_NAME serves shard $shard}"
+    ;;
+  *) fail "MS_INDEX_ROLE must be writer or reader, found '$role'" ;;
+esac

@@ -1,7 +1,9 @@
 # motion-search on Kubernetes: `kubectl apply -k deploy/k8s` (or `kubectl kustomize deploy/k8s`).
 #
 # 4 shards x 2 replicas = 8 shard pods in one StatefulSet (pod k serves shard k mod 4), behind a
-# headless Service; 2 coordinators behind a ClusterIP Service. docs/deploy.md explains the layout.
+# headless Service; 2 read-only coordinators behind a ClusterIP Service; one writer coordinator
+# (--writer, AddMotions and RemoveMotions) behind its own Service; all on one ReadWriteMany volume
+# holding the living index, read-write for the writer only. docs/deploy.md explains the layout.
 #
 # To change the layout, keep three things in step (docs/deploy.md, "Scaling"):
 #   - the index:      motionsearch index --shards S   (the image's demo index has S = 4)
@@ -16,12 +18,15 @@ apiVersion: kustomize.config.k8s.io/v1beta1
 kind: Kustomization
 
 resources:
+  - index-pvc.yaml
   - shard-service.yaml
   - shard-statefulset.yaml
   - shard-pdb.yaml
   - coordinator-deployment.yaml
   - coordinator-service.yaml
   - coordinator-pdb.yaml
+  - writer-deployment.yaml
+  - writer-service.yaml
   - network-policy.yaml
 
 # The shard pods: shards x replicas per shard.
@@ -41,8 +46,8 @@ configMapGenerator:
   - name: motionsearch-topology
     files:
       - topology.txt
-  # Places the index onto a pod's volume (the initContainers run it) after checking it, and the
-  # pod, against topology.txt.
+  # Seeds the shared index volume (the writer's initContainer) or waits for it (the others'),
+  # after checking the pod against topology.txt.
   - name: motionsearch-index-sync
     files:
       - index-sync.sh

@@ -1,5 +1,8 @@
 # The shards. Pod motionsearch-shard-K serves shard K mod S (--shard-from-hostname, S read from
-# the index's manifest), so with S = 4 and 8 pods, shard s has the replicas s and s + 4.
+# the index's newest generation), so with S = 4 and 8 pods, shard s has the replicas s and s + 4.
+# Every replica reads the same living index folder on the shared volume (index-pvc.yaml),
+# read-only, and refreshes to each new generation the writer commits (--refresh-ms), so the
+# replicas of a shard converge without a restart (docs/repository.md).
 # The replica count is set in kustomization.yaml (replicas:), and must be S x replicas-per-shard,
 # as laid out in topology.txt.
 apiVersion: apps/v1
@@ -52,15 +55,15 @@ spec:
                     app.kubernetes.io/name: motionsearch
                     app.kubernetes.io/component: shard
       initContainers:
-        # Copies the index onto this pod's volume (deploy/k8s/index-sync.sh). The source is the
-        # demo index baked into the image; docs/deploy.md shows how to mount your own instead.
+        # Waits until the writer has seeded the shared index volume, and checks this pod against
+        # the layout (deploy/k8s/index-sync.sh, reader).
         - name: index-sync
           image: motionsearch:latest
           imagePullPolicy: IfNotPresent
           command: ["/bin/sh", "/etc/motionsearch/index-sync/index-sync.sh"]
           env:
-            - name: MS_INDEX_SOURCE
-              value: /opt/motionsearch/demo-index
+            - name: MS_INDEX_ROLE
+              value: reader
             - name: MS_INDEX_ROOT
               value: /index
             - name: MS_TOPOLOGY
@@ -84,6 +87,7 @@ spec:
           volumeMounts:
             - name: index
               mountPath: /index
+              readOnly: true
             - name: index-sync
               mountPath: /etc/motionsearch/index-sync
               readOnly: true
@@ -97,8 +101,11 @@ spec:
           command: ["motionsearch-shard"]
           args:
             - --index
-            - /index/current
+            - /index
             - --shard-from-hostname
+            # A new generation is served within a second of its commit.
+            - --refresh-ms
+            - "1000"
             - --listen
             - 0.0.0.0:50051
             - --metrics-listen
@@ -173,6 +180,10 @@ spec:
               mountPath: /etc/motionsearch/tls
               readOnly: true
       volumes:
+        - name: index
+          persistentVolumeClaim:
+            claimName: motionsearch-index
+            readOnly: true
         # Mounted whole (no subPath), so that an updated Secret reaches the running pod.
         - name: tls
           secret:
@@ -185,16 +196,3 @@ spec:
         - name: topology
           configMap:
             name: motionsearch-topology
-  # One volume per pod for its copy of the index; it outlives the pod, so a restarted pod finds
-  # its index in place (index-sync.sh copies again only when the source changed).
-  volumeClaimTemplates:
-    - metadata:
-        name: index
-        labels:
-          app.kubernetes.io/name: motionsearch
-          app.kubernetes.io/component: shard
-      spec:
-        accessModes: ["ReadWriteOnce"]
-        resources:
-          requests:
-            storage: 1Gi

@@ -88,3 +88,15 @@ if(TARGET export_cluster_test)
     MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(export_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
+
+# AddMotions and RemoveMotions through a writer coordinator, shards refreshing
+# to new generations, 2 replicas per shard under a stream of adds (docs/repository.md).
+ms_add_test(ingest_cluster_test ingest_cluster_test.cc)
+if(TARGET ingest_cluster_test)
+  target_link_libraries(ingest_cluster_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth)
+  target_compile_definitions(ingest_cluster_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
+    MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
+  add_dependencies(ingest_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
+endif()

@@ -5,9 +5,12 @@ usage: k8s_manifests_test.py SOURCE_DIR [--static | --render]
 
 --static  parses every YAML file in deploy/k8s (rejecting duplicate keys), applies what
           kustomization.yaml changes (replicas, images, generated ConfigMaps) and checks the
-          objects: a shard StatefulSet with --shard-from-hostname, a volumeClaimTemplate for the
-          index and an initContainer that fills it; its headless Service; the coordinator
-          Deployment and its Service; a PodDisruptionBudget for each; readiness, liveness (and
+          objects: a shard StatefulSet with --shard-from-hostname and --refresh-ms; its headless
+          Service; the read-only coordinator Deployment and its Service; the writer Deployment
+          (one replica, Recreate, --index DIR --writer) and its Service; the living index on one
+          ReadWriteMany claim that the writer mounts read-write and every shard and coordinator
+          mounts read-only, the writer's initContainer seeding it; a PodDisruptionBudget for the
+          shards and the coordinators; readiness, liveness (and
           startup) probes that run `motionsearch health` over TLS on the port the server listens
           on; TLS on both servers from mounted Secrets (mutual TLS to the shards, which allow only
           the coordinator's identity; bearer tokens on the coordinator; no --insecure, no
@@ -31,7 +34,8 @@ import traceback
 
 import yaml
 
-SERVER_CONTAINERS = {"shard": "motionsearch-shard", "coordinator": "motionsearch-coordinator"}
+SERVER_CONTAINERS = {"shard": "motionsearch-shard", "coordinator": "motionsearch-coordinator",
+                     "writer": "motionsearch-coordinator"}
 SOURCE = "."  # the source folder, from the command line
 
 
@@ -229,9 +233,9 @@ def check_security(role, name, args, c, pod, where, f):
                     f"{os.path.basename(path)}")
 
 
-def check_network_policy(objects, shard, coord, where, f):
-    """One NetworkPolicy selects the shard pods and admits only coordinator pods to the shard port
-    (rules for other ports, such as a metrics port, may admit others)."""
+def check_network_policy(objects, shard, coord, writer, where, f):
+    """One NetworkPolicy selects the shard pods and admits only coordinator pods (the readers and
+    the writer) to the shard port (rules for other ports, such as a metrics port, may admit others)."""
     policies = [o for o in objects if o.get("kind") == "NetworkPolicy"
                 and matches(o.get("spec", {}).get("podSelector", {}).get("matchLabels"), shard["labels"])]
     if not f.check(len(policies) == 1, f"{where}: expected one NetworkPolicy selecting the shard pods, found {len(policies)}"):
@@ -248,12 +252,61 @@ def check_network_policy(objects, shard, coord, where, f):
             continue
         grpc_rules += 1
         f.check(bool(sources) and all(set(src) == {"podSelector"}
-                                      and matches(src["podSelector"].get("matchLabels"), coord["labels"])
+                                      and (matches(src["podSelector"].get("matchLabels"), coord["labels"])
+                                           or matches(src["podSelector"].get("matchLabels"), writer["labels"]))
                                       and not matches(src["podSelector"].get("matchLabels"), shard["labels"])
                                       for src in sources),
                 f"{where}: a shard NetworkPolicy rule admits more than the coordinator pods to port "
                 f"{shard['port']}: {sources}")
     f.check(grpc_rules >= 1, f"{where}: the shard NetworkPolicy does not admit the coordinators to port {shard['port']}")
+    admitted = [src["podSelector"].get("matchLabels") for rule in rules for src in rule.get("from") or []
+                if "podSelector" in src]
+    f.check(any(matches(a, writer["labels"]) for a in admitted),
+            f"{where}: the shard NetworkPolicy does not admit the writer, which searches and reads takes too")
+
+
+def check_living_index(objects, found, where, f):
+    """The living index (docs/repository.md): every server's --index is on the one ReadWriteMany
+    claim, mounted read-write by the writer (and its seeding initContainer) only."""
+    claims = {o["metadata"]["name"]: o for o in objects if o.get("kind") == "PersistentVolumeClaim"}
+    claim_names = set()
+    for role, w in found.items():
+        index = flag_value(w["args"], "--index")
+        if not f.check(index is not None, f"{where}: {w['name']}: no --index DIR (the living index)"):
+            continue
+        mount = next((m for m in w["container"].get("volumeMounts") or []
+                      if (index + "/").startswith(m["mountPath"].rstrip("/") + "/")), None)
+        if not f.check(mount is not None, f"{where}: {w['name']}: --index {index} is not on a volume of the server"):
+            continue
+        vol = next((v for v in w["pod"].get("volumes") or [] if v["name"] == mount["name"]), None)
+        pvc = (vol or {}).get("persistentVolumeClaim")
+        if not f.check(pvc is not None, f"{where}: {w['name']}: the index volume {mount['name']!r} is not a claim"):
+            continue
+        claim_names.add(pvc.get("claimName"))
+        writes = role == "writer"
+        read_only = (bool(mount.get("readOnly")), bool(pvc.get("readOnly")))
+        f.check(read_only == (not writes, not writes),
+                f"{where}: {w['name']}: the index is mounted with readOnly {read_only} (volumeMount, claim), expected "
+                f"{'read-write (the one writer)' if writes else 'read-only in both (only the writer writes it)'}")
+        for k in w["pod"].get("initContainers") or []:
+            for m in k.get("volumeMounts") or []:
+                if m["name"] == mount["name"]:
+                    f.check(bool(m.get("readOnly")) != writes,
+                            f"{where}: {w['name']}: initContainer {k.get('name')} mounts the index "
+                            f"{'read-only' if not writes else 'read-write'}")
+    if not f.check(len(claim_names) == 1, f"{where}: the servers' index volumes are claims {sorted(map(str, claim_names))}, "
+                                          f"expected one shared claim"):
+        return
+    name = claim_names.pop()
+    claim = claims.get(name)
+    if f.check(claim is not None, f"{where}: no PersistentVolumeClaim {name!r}"):
+        f.check("ReadWriteMany" in (claim["spec"].get("accessModes") or []),
+                f"{where}: claim {name} is not ReadWriteMany: the writer and every replica share it")
+        f.check(bool(claim["spec"].get("resources", {}).get("requests", {}).get("storage")),
+                f"{where}: claim {name} requests no storage")
+    seeders = [k for k in found["writer"]["pod"].get("initContainers") or []
+               if any(e.get("name") == "MS_INDEX_ROLE" and e.get("value") == "writer" for e in k.get("env") or [])]
+    f.check(len(seeders) == 1, f"{where}: the writer has no initContainer seeding the index (MS_INDEX_ROLE=writer)")
 
 
 def check_objects(objects, config_maps, where, f):
@@ -273,13 +326,19 @@ def _check_objects(objects, config_maps, where, f):
         by_kind.setdefault(o.get("kind"), []).append(o)
     sts_list = by_kind.get("StatefulSet", [])
     dep_list = by_kind.get("Deployment", [])
+    writers = [d for d in dep_list if "--writer" in container_args(
+        (d.get("spec", {}).get("template", {}).get("spec", {}).get("containers") or [{}])[0])]
+    readers = [d for d in dep_list if d not in writers]
     if not (f.check(len(sts_list) == 1, f"{where}: expected one StatefulSet (the shards), found {len(sts_list)}")
-            & f.check(len(dep_list) == 1, f"{where}: expected one Deployment (the coordinator), found {len(dep_list)}")):
+            & f.check(len(readers) == 1, f"{where}: expected one Deployment of read-only coordinators, found "
+                                         f"{len(readers)}")
+            & f.check(len(writers) == 1, f"{where}: expected one Deployment of the writer (--writer), found "
+                                         f"{len(writers)}")):
         return
-    sts, dep = sts_list[0], dep_list[0]
+    sts, dep, wdep = sts_list[0], readers[0], writers[0]
     services = by_kind.get("Service", [])
     pdbs = by_kind.get("PodDisruptionBudget", [])
-    workloads = {"shard": sts, "coordinator": dep}
+    workloads = {"shard": sts, "coordinator": dep, "writer": wdep}
     found = {}
 
     for role, w in workloads.items():
@@ -350,17 +409,23 @@ def _check_objects(objects, config_maps, where, f):
                         f"{where}: Service {s['metadata']['name']}: targetPort {target} is not the server's port {port}")
             found[role]["service"] = s
         budgets = [p for p in pdbs if matches(p.get("spec", {}).get("selector", {}).get("matchLabels"), labels)]
-        if f.check(len(budgets) == 1, f"{where}: {name}: expected one PodDisruptionBudget selecting its pods, "
+        if role == "writer":
+            # One pod: a budget would either allow its eviction anyway or block every drain.
+            f.check(not budgets, f"{where}: {name}: a PodDisruptionBudget on the one writer would block node drains")
+        elif f.check(len(budgets) == 1, f"{where}: {name}: expected one PodDisruptionBudget selecting its pods, "
                                       f"found {len(budgets)}"):
             found[role]["pdb"] = budgets[0]["spec"]
     if set(found) != set(workloads):
         return
-    shard, coord = found["shard"], found["coordinator"]
-    f.check(not matches(shard["service"]["spec"]["selector"], coord["labels"]),
-            f"{where}: the shard Service also selects coordinator pods")
-    f.check(not matches(coord["service"]["spec"]["selector"], shard["labels"]),
-            f"{where}: the coordinator Service also selects shard pods")
-    check_network_policy(objects, shard, coord, where, f)
+    shard, coord, writer = found["shard"], found["coordinator"], found["writer"]
+    for a, b in (("shard", "coordinator"), ("coordinator", "shard"), ("shard", "writer"), ("writer", "shard"),
+                 ("coordinator", "writer"), ("writer", "coordinator")):
+        f.check(not matches(found[a]["service"]["spec"]["selector"], found[b]["labels"]),
+                f"{where}: the {a} Service also selects {b} pods")
+        f.check(not matches(workloads[a]["spec"]["selector"]["matchLabels"], found[b]["labels"]),
+                f"{where}: the {a} selector also selects {b} pods")
+    check_network_policy(objects, shard, coord, writer, where, f)
+    check_living_index(objects, found, where, f)
 
     # Shards: a headless Service named as the StatefulSet's serviceName, --shard-from-hostname,
     # the index on a volumeClaimTemplate that an initContainer fills.
@@ -371,20 +436,14 @@ def _check_objects(objects, config_maps, where, f):
             f"{headless['metadata']['name']!r}")
     f.check("--shard-from-hostname" in shard["args"] and "--shard" not in shard["args"],
             f"{where}: the shard container does not take its shard from its hostname: {shard['args']}")
-    index = flag_value(shard["args"], "--index")
-    claims = {t["metadata"]["name"]: t for t in sts["spec"].get("volumeClaimTemplates") or []}
-    mounts = {m["name"]: m for m in shard["container"].get("volumeMounts") or []}
-    index_mount = next((m for m in mounts.values() if index and (index + "/").startswith(m["mountPath"].rstrip("/") + "/")), None)
-    if f.check(index_mount is not None, f"{where}: --index {index!r} is not on a volume of the shard container"):
-        claim = claims.get(index_mount["name"])
-        if f.check(claim is not None, f"{where}: the shards' index volume {index_mount['name']!r} is not a volumeClaimTemplate"):
-            f.check(bool(claim.get("spec", {}).get("resources", {}).get("requests", {}).get("storage")),
-                    f"{where}: volumeClaimTemplate {index_mount['name']!r} requests no storage")
-        fillers = [k for k in shard["pod"].get("initContainers") or []
-                   if any(m["name"] == index_mount["name"] and not m.get("readOnly") for m in k.get("volumeMounts") or [])]
-        f.check(len(fillers) >= 1, f"{where}: no initContainer writes the index volume {index_mount['name']!r}")
+    f.check(flag_value(shard["args"], "--refresh-ms") is not None,
+            f"{where}: the shards do not refresh to new generations (--refresh-ms)")
     f.check(coord["replicas"] == 2, f"{where}: the coordinator Deployment has {coord['replicas']} replicas, expected 2")
-    f.check(flag_value(coord["args"], "--library") is not None, f"{where}: the coordinator has no --library")
+    f.check(writer["replicas"] == 1, f"{where}: the writer Deployment has {writer['replicas']} replicas, expected 1")
+    f.check(wdep["spec"].get("strategy", {}).get("type") == "Recreate",
+            f"{where}: the writer Deployment's strategy is not Recreate: a rolling update would start a second "
+            f"writer while the first holds the lock")
+    f.check("--writer" not in coord["args"], f"{where}: the read-only coordinators are started with --writer")
 
     # The topology file: the ConfigMap mounted where --topology points.
     topo_path = flag_value(coord["args"], "--topology")
@@ -441,7 +500,7 @@ def _check_objects(objects, config_maps, where, f):
                 f"{where}: the coordinator budget allows {ca} of {coord['replicas']} down at once")
 
     # The initContainers run the index-sync script from a ConfigMap that holds it.
-    for role in ("shard", "coordinator"):
+    for role in ("shard", "coordinator", "writer"):
         pod = found[role]["pod"]
         pvols = {v["name"]: v for v in pod.get("volumes") or []}
         for k in pod.get("initContainers") or []:
@@ -455,7 +514,7 @@ def _check_objects(objects, config_maps, where, f):
                     f"{where}: {found[role]['name']}: initContainer {k.get('name')} runs {script}, which no "
                     f"mounted ConfigMap holds")
     print(f"{where}: {num_shards} shards x {per_shard} replicas = {replicas} shard pods, "
-          f"{coord['replicas']} coordinators, gRPC port {shard['port']}")
+          f"{coord['replicas']} coordinators and a writer on one living index, gRPC port {shard['port']}")
 
 
 def static_check(k8s, f):

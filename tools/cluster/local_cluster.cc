@@ -224,6 +224,7 @@ std::vector<std::string> LocalCluster::ShardArgs(int shard, int port) const {
   std::vector<std::string> args = {"--index", layout_.index_dir, "--shard", absl::StrCat(shard),
                                    "--listen", absl::StrCat("127.0.0.1:", port)};
   for (std::string& f : ShardSecurityFlags(layout_)) args.push_back(std::move(f));
+  args.insert(args.end(), layout_.shard_flags.begin(), layout_.shard_flags.end());
   return args;
 }
 
@@ -243,6 +244,7 @@ absl::StatusOr<std::unique_ptr<LocalCluster>> LocalCluster::Start(const ClusterL
     cluster->replicas_.push_back(std::move(replicas));
   }
   std::vector<std::string> args = {"--library", manifest->library_path};
+  if (layout.coordinator_index) args = {"--index", layout.index_dir};
   for (auto& replicas : cluster->replicas_) {
     std::vector<std::string> addresses;
     for (auto& p : replicas) {
@@ -253,6 +255,7 @@ absl::StatusOr<std::unique_ptr<LocalCluster>> LocalCluster::Start(const ClusterL
   }
   for (std::string& f : CoordinatorSecurityFlags(layout)) args.push_back(std::move(f));
   args.insert(args.end(), layout.coordinator_flags.begin(), layout.coordinator_flags.end());
+  cluster->coordinator_args_ = args;
   absl::StatusOr<std::unique_ptr<ServerProcess>> coordinator =
       ServerProcess::Start(layout.coordinator_binary, args, layout.work_dir, "coordinator");
   if (!coordinator.ok()) return coordinator.status();

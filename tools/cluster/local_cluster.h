@@ -88,7 +88,12 @@ struct ClusterLayout {
   std::string work_dir;   // logs and port files
   // Replicas per shard; absent shards get one.
   std::vector<int> replicas;
-  std::vector<std::string> coordinator_flags;  // besides --library and --shard
+  std::vector<std::string> coordinator_flags;  // besides --library (or --index) and --shard
+  // The coordinator takes --index DIR (a living index, docs/repository.md)
+  // instead of --library FILE; add "--writer" to coordinator_flags for the
+  // writer.
+  bool coordinator_index = false;
+  std::vector<std::string> shard_flags;  // besides --index, --shard and --listen, e.g. --refresh-ms
   // Transport security (docs/security.md). Empty: plaintext on loopback,
   // asked for explicitly (--insecure, --shard-insecure). Otherwise a
   // certificate folder (GenerateTestCertificates): the coordinator serves
@@ -111,6 +116,8 @@ class LocalCluster {
   ServerProcess& replica(int shard, int r = 0) { return *replicas_[shard][r]; }
   ServerProcess& coordinator() { return *coordinator_; }
   std::string coordinator_address() const { return coordinator_->address(); }
+  // The coordinator's arguments but --port-file: for a second one on the same shards.
+  const std::vector<std::string>& coordinator_args() const { return coordinator_args_; }
   // Starts replica `r` of `shard` again, on the port it had (after Kill).
   absl::Status Restart(int shard, int r = 0);
 
@@ -121,6 +128,7 @@ class LocalCluster {
   ClusterLayout layout_;
   std::vector<std::vector<std::unique_ptr<ServerProcess>>> replicas_;
   std::unique_ptr<ServerProcess> coordinator_;
+  std::vector<std::string> coordinator_args_;
 };
 
 }  // namespace motionsearch::cluster
