@@ -286,34 +286,26 @@ TEST_F(IngestClusterTest, ReplicasNeverFailOrMixGenerationsWhileAddsStreamAndARe
   for (int i = 0; i < kCommits + 5; ++i) bytes.push_back(TakeBytes(classes[i % classes.size()], 1000 + i));
   const std::string query = TakeBytes("walk", 77);
 
-  std::atomic<bool> adding{true};
-  std::atomic<int> searches{0}, failures{0}, mixed{0};
-  std::mutex first_error_mu;
-  std::string first_error;
-  auto note = [&](const std::string& what) {
-    std::lock_guard<std::mutex> lock(first_error_mu);
-    if (first_error.empty()) first_error = what;
+  // What each answer named and counted, checked once every commit's counts are known (a shard
+  // may serve a commit before its AddMotions answer reaches this thread).
+  struct Observation {
+    std::vector<int64_t> generations;
+    int motions_searched;
   };
+  std::vector<Observation> observed;
+  std::atomic<bool> adding{true};
+  int failures = 0;
+  std::string first_failure;
   std::thread searcher([&] {
     while (adding.load()) {
       v1::SearchResponse response;
       grpc::Status st = SearchFile(query, &response);
-      ++searches;
       if (!st.ok() || response.partial() || response.shard_generations_size() != kShards) {
-        ++failures;
-        note(absl::StrCat("search failed: ", st.error_message(), " partial ", response.partial()));
+        if (failures++ == 0) first_failure = absl::StrCat(st.error_message(), " partial ", response.partial());
         continue;
       }
-      int expected = 0;
-      for (int s = 0; s < kShards; ++s) expected += live.At(s, response.shard_generations(s));
-      // A shard whose count belonged to no one generation would miss this
-      // sum (each commit adds one take: the counts of neighbouring
-      // generations differ).
-      if (response.motions_searched() != expected) {
-        ++mixed;
-        note(absl::StrCat("searched ", response.motions_searched(), " motions, the generations named (",
-                          response.shard_generations(0), ", ", response.shard_generations(1), ") hold ", expected));
-      }
+      observed.push_back({{response.shard_generations().begin(), response.shard_generations().end()},
+                          response.motions_searched()});
     }
   });
   int64_t last = 0;
@@ -337,9 +329,26 @@ TEST_F(IngestClusterTest, ReplicasNeverFailOrMixGenerationsWhileAddsStreamAndARe
   std::this_thread::sleep_for(milliseconds(3 * kRefreshMs));
   adding = false;
   searcher.join();
-  EXPECT_GT(searches.load(), 10);
-  EXPECT_EQ(failures.load(), 0) << first_error;
-  EXPECT_EQ(mixed.load(), 0) << first_error;
+  EXPECT_EQ(failures, 0) << "searches failed while adds streamed in, the first: " << first_failure;
+  EXPECT_GT(observed.size(), 10u);
+  // Each commit adds one take, so neighbouring generations of a shard hold different counts: a
+  // shard answer assembled from two generations would miss the sum of the ones it names.
+  std::set<int64_t> generations_seen;
+  int mixed = 0;
+  for (const Observation& o : observed) {
+    int expected = 0;
+    for (int s = 0; s < kShards; ++s) {
+      expected += live.At(s, o.generations[s]);
+      generations_seen.insert(o.generations[s]);
+    }
+    if (o.motions_searched != expected && mixed++ == 0) {
+      ADD_FAILURE() << "an answer searched " << o.motions_searched << " motions, the generations it names ("
+                    << o.generations[0] << ", " << o.generations[1] << ") hold " << expected;
+    }
+  }
+  EXPECT_EQ(mixed, 0) << "of " << observed.size() << " answers";
+  // The searches saw the index grow, not one generation throughout.
+  EXPECT_GT(generations_seen.size(), 5u);
 
   // kill -9 one replica, add more while it is down, start it again.
   cluster_->replica(1, 1).Kill();

@@ -23,6 +23,11 @@ files), waits (bounded) until the cluster is healthy, then checks through the cl
     one joint_nodes entry per joint naming leaves only, the path for an admin token only (in the
     answer and in a missing source's FAILED_PRECONDITION), NOT_FOUND and INVALID_ARGUMENT; the
     client's `export` verb writes the same file;
+  - add_motions and remove_motions through the coordinator, the index's writer (--index DIR
+    --writer, docs/repository.md): an added take is found by a search once the shards (refreshing
+    every 100 ms) serve its generation, shard_generations and status name generations, a
+    removed one is gone, a file that does not import refuses its batch (INVALID_ARGUMENT) and an
+    unknown id NOT_FOUND;
 then stops every server with SIGTERM (always) and checks that each exited with status 0."""
 import argparse
 import json
@@ -194,14 +199,15 @@ def run(args, work, f):
     try:
         shard_addrs = []
         for s in range(2):
-            cluster.start(f"shard-{s}", [args.shard, "--index", index, "--shard", str(s), "--listen", "127.0.0.1:0",
+            cluster.start(f"shard-{s}", [args.shard, "--index", index, "--shard", str(s), "--refresh-ms", "100",
+                                         "--listen", "127.0.0.1:0",
                                          "--port-file", os.path.join(work, f"shard-{s}.port"), *shard_tls])
         for s in range(2):
             shard_addrs.append(f"127.0.0.1:{cluster.wait_port(f'shard-{s}', os.path.join(work, f'shard-{s}.port'))}")
         topology = os.path.join(work, "topology.txt")
         with open(topology, "w") as fh:
             fh.write("# test topology\n" + "".join(f"{s} {a}\n" for s, a in enumerate(shard_addrs)))
-        cluster.start("coordinator", [args.coordinator, "--library", os.path.join(index, "library.msl"),
+        cluster.start("coordinator", [args.coordinator, "--index", index, "--writer",
                                       "--topology", topology, "--listen", "127.0.0.1:0",
                                       "--port-file", os.path.join(work, "coordinator.port"), *coordinator_tls])
         server = f"127.0.0.1:{cluster.wait_port('coordinator', os.path.join(work, 'coordinator.port'))}"
@@ -441,6 +447,44 @@ def run(args, work, f):
                 os.rename(wave + ".away", wave)
         print("ok  export_motion: the bytes of export --index (whole, range, mirrored), joint_nodes, errors, "
               "paths for admins only, client CLI export", flush=True)
+
+        # --- adds and removes (last: they change what the embedded comparisons above saw)
+        with msc.Client(server, timeout=30, ca_file=ca, token=admin_token) as admin:
+            added = admin.add_motions([("shoot2/squat_02", os.path.join(takes, "squat_02.bvh"))])
+            f.check(added.generation > 0 and [t.id for t in added.added] == ["shoot2/squat_02"]
+                    and not added.added[0].replaced and added.added[0].frames > 0
+                    and added.added[0].fit["segments"] > 0,
+                    f"add_motions: {added}")
+
+            def served(generation):
+                r = admin.search(file=os.path.join(takes, "squat_02.bvh"), top=50, strict=True)
+                return r if len(r.shard_generations) == 2 and min(r.shard_generations) >= generation else None
+            deadline = time.monotonic() + STARTUP_TIMEOUT
+            while (r := served(added.generation)) is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            f.check(r is not None and "shoot2/squat_02" in [h.motion_id for h in r.hits],
+                    f"the added take is not found once its generation {added.generation} is served: {r}")
+            st = admin.status()
+            f.check(all(rep.generation >= added.generation for reps in st.shards.values() for rep in reps),
+                    f"status after the add: {st}")
+            removed = admin.remove_motions(["shoot2/squat_02"])
+            f.check(removed.removed == ["shoot2/squat_02"] and removed.generation > added.generation,
+                    f"remove_motions: {removed}")
+            deadline = time.monotonic() + STARTUP_TIMEOUT
+            while (r := served(removed.generation)) is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            f.check(r is not None and "shoot2/squat_02" not in [h.motion_id for h in r.hits],
+                    f"the removed take is still found at generation {removed.generation}: {r}")
+            broken = os.path.join(work, "broken.bvh")
+            with open(broken, "w") as fh:
+                fh.write("HIERARCHY\nROOT hips\n{ not a BVH file")
+            got, details = error_of(lambda: admin.add_motions([("ok_1", os.path.join(takes, "walk_01.bvh")),
+                                                               ("broken_1", broken)]))
+            f.check(got == "INVALID_ARGUMENT" and "broken_1" in details, f"add of a broken file: {got} ({details})")
+            got, details = error_of(lambda: admin.remove_motions(["no_such_take"]))
+            f.check(got == "NOT_FOUND" and "no_such_take" in details, f"remove of an unknown id: {got} ({details})")
+        print("ok  add_motions/remove_motions: found once served, gone once removed, generations named, "
+              "bad batches refused", flush=True)
     finally:
         for p in cluster.stop():
             f.check(False, p)
