@@ -6,7 +6,7 @@ target_include_directories(motionsearch_coordinator_service PUBLIC ${PROJECT_SOU
 # Serving only: the search runtime (through the wire protocol), the readers for uploaded query takes and
 # the take export (ExportMotion); with --writer, the index writer (AddMotions, RemoveMotions).
 target_link_libraries(motionsearch_coordinator_service PUBLIC motionsearch_proto motionsearch_rpc motionsearch_import
-  motionsearch_export motionsearch_build
+  motionsearch_export motionsearch_ingest
   absl::synchronization absl::time)
 
 add_executable(motionsearch-coordinator main.cc)

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <functional>
 #include <map>
 #include <mutex>
@@ -347,6 +348,8 @@ TEST_F(IngestClusterTest, ReplicasNeverFailOrMixGenerationsWhileAddsStreamAndARe
     }
   }
   EXPECT_EQ(mixed, 0) << "of " << observed.size() << " answers";
+  std::printf("%zu answers while %d commits streamed in, naming %zu generations\n", observed.size(), kCommits,
+              generations_seen.size());
   // The searches saw the index grow, not one generation throughout.
   EXPECT_GT(generations_seen.size(), 5u);
 
@@ -433,6 +436,34 @@ TEST_F(IngestClusterTest, BadInputRefusesTheWholeBatch) {
   EXPECT_FALSE(ids.count("broken_1"));
   EXPECT_TRUE(ids.count("walk_01"));
   EXPECT_EQ(static_cast<int>(ids.size()), initial_takes_ + 1);
+}
+
+TEST_F(IngestClusterTest, TheCommandAddsAndRemovesThroughTheWriter) {
+  StartCluster(1);
+  const std::string file = dir_.File("kick_77.bvh");
+  testing::WriteFileOrDie(file, TakeBytes("kick", 77));
+  auto run = [&](std::vector<std::string> args) {
+    args.insert(args.end(), {"--server", cluster_->coordinator_address(), "--insecure"});
+    absl::StatusOr<cluster::CompletedRun> r = cluster::RunToCompletion(MS_CLI_BINARY, args, dir_.path());
+    EXPECT_TRUE(r.ok()) << r.status();
+    return r.ok() ? *r : cluster::CompletedRun{};
+  };
+  // The id is the file's stem by default, or --id's.
+  cluster::CompletedRun added = run({"add", file});
+  EXPECT_EQ(added.exit_code, 0) << added.out;
+  EXPECT_THAT(added.out, HasSubstr(absl::StrCat("kick_77  shard ", ShardOf("kick_77", kShards), "  added")));
+  EXPECT_THAT(added.out, HasSubstr("generation "));
+  cluster::CompletedRun named = run({"add", file, "--id", "shoot/kick_b", "--json"});
+  EXPECT_EQ(named.exit_code, 0) << named.out;
+  EXPECT_THAT(named.out, HasSubstr("\"id\": \"shoot/kick_b\""));
+  EXPECT_THAT(named.out, HasSubstr("\"mean_fit\""));
+  EXPECT_EQ(run({"add", file, file, "--id", "x"}).exit_code, 2);  // --id names one take
+  cluster::CompletedRun removed = run({"remove", "kick_77", "shoot/kick_b"});
+  EXPECT_EQ(removed.exit_code, 0) << removed.out;
+  EXPECT_THAT(removed.out, HasSubstr("kick_77  removed"));
+  EXPECT_THAT(removed.out, HasSubstr("shoot/kick_b  removed"));
+  // Gone now: removing again fails with the server's NOT_FOUND (its message on stderr).
+  EXPECT_EQ(run({"remove", "kick_77"}).exit_code, 1);
 }
 
 }  // namespace

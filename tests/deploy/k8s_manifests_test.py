@@ -578,8 +578,11 @@ def render_check(source, k8s, f):
         f.check(False, f"kubectl kustomize: output is not valid YAML: {e}")
         return
     kinds = sorted(o["kind"] for o in objects)
-    want = sorted(["ConfigMap", "ConfigMap", "Deployment", "NetworkPolicy", "NetworkPolicy", "PodDisruptionBudget",
-                   "PodDisruptionBudget", "Service", "Service", "StatefulSet"])
+    # Two Deployments (the coordinators, the writer), three Services and NetworkPolicies (shards,
+    # coordinators, writer), the index's claim.
+    want = sorted(["ConfigMap", "ConfigMap", "Deployment", "Deployment", "NetworkPolicy", "NetworkPolicy",
+                   "NetworkPolicy", "PersistentVolumeClaim", "PodDisruptionBudget", "PodDisruptionBudget", "Service",
+                   "Service", "Service", "StatefulSet"])
     f.check(kinds == want, f"kubectl kustomize rendered {kinds}, expected {want}")
     config_maps = {o["metadata"]["name"]: o.get("data", {}) for o in objects if o["kind"] == "ConfigMap"}
     for name in config_maps:

@@ -170,10 +170,13 @@ def run(args, work, f):
     takes, index = os.path.join(work, "takes"), os.path.join(work, "index")
     subprocess.run([args.synth, "--out", takes, "--per-class", "3", "--seed", "11"], check=True,
                    stdout=subprocess.DEVNULL, timeout=120)
-    subprocess.run([args.motionsearch, "index", "--out", index, "--shards", "2", "--quiet", takes], check=True,
-                   stdout=subprocess.DEVNULL, timeout=300)
-    with open(os.path.join(index, "manifest.json")) as fh:
-        manifest = json.load(fh)
+    # The build's own summary gives the library id and the motions per shard (whatever files the
+    # index folder holds: docs/index-format.md).
+    built = subprocess.run([args.motionsearch, "index", "--out", index, "--shards", "2", "--quiet", "--json", takes],
+                           check=True, stdout=subprocess.PIPE, text=True, timeout=300)
+    summary = json.loads(built.stdout)
+    manifest = {"library": {"id": summary["library_id"]}, "motions": summary["motions"],
+                "shards": [{"motions": n} for n in summary["shards"]]}
     take_ids = sorted(n[:-4] for n in os.listdir(takes) if n.endswith(".bvh"))
 
     certs, other = os.path.join(work, "certs"), os.path.join(work, "other-ca")
