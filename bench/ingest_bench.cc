@@ -10,10 +10,14 @@
 //    minute of wall time (and takes per second);
 //  - query latency (median, p99) of one client uploading a 10-second walk,
 //    first without ingestion, then while the adds stream at full speed, and
-//    the ratio of the two;
+//    the ratio of the two (shards at the default --refresh-ms 1000);
 //  - the time from an add's acknowledgement to the take being returned by a
 //    search (median, max of --probes adds), with the shards refreshing every
-//    100 ms and then every 1000 ms.
+//    1000 ms and then every 100 ms.
+// The machine's load average is printed first: other processes' CPU use
+// changes every figure.
+#include <stdlib.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -185,8 +189,10 @@ int Run(const std::vector<std::string>& argv) {
   set.seed = 3;
   absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(set, index_dir, 2);
   if (!files.ok()) return Fail(files.status().message());
-  absl::PrintF("index: %d synthetic takes, 2 shards; %d cores on this machine\n", files->size(),
-               std::thread::hardware_concurrency());
+  double load[3] = {0, 0, 0};
+  getloadavg(load, 3);
+  absl::PrintF("index: %d synthetic takes, 2 shards; %d cores on this machine, load average %.2f %.2f %.2f\n",
+               files->size(), std::thread::hardware_concurrency(), load[0], load[1], load[2]);
 
   // The uploads, made before the clock starts: distinct takes of every class.
   const std::vector<std::string>& classes = synth::SyntheticClassNames();
@@ -211,7 +217,7 @@ int Run(const std::vector<std::string>& argv) {
   const v1::SearchRequest query = QueryFor(*walk);
 
   absl::StatusOr<std::unique_ptr<cluster::LocalCluster>> cluster =
-      StartCluster(index_dir, (*scratch)->path() + "/servers-100", 100);
+      StartCluster(index_dir, (*scratch)->path() + "/servers-1000", 1000);
   if (!cluster.ok()) return Fail(cluster.status().message());
   const std::string address = (*cluster)->coordinator_address();
   Client searcher(address), writer(address);
@@ -281,20 +287,20 @@ int Run(const std::vector<std::string>& argv) {
                idle.median, idle.p99, idle.count, busy.median, busy.p99, busy.count, busy.median / idle.median,
                busy.p99 / idle.p99);
 
-  absl::StatusOr<Latency> fast = AckToSearchable(writer, probes, take_seconds, 90000);
+  absl::StatusOr<Latency> slow = AckToSearchable(writer, probes, take_seconds, 90000);
+  if (!slow.ok()) return Fail(slow.status().message());
+  absl::PrintF("acknowledged to searchable, --refresh-ms 1000: median %.0f ms, max %.0f ms (%d adds)\n",
+               slow->median, slow->p99, probes);
+  cluster->reset();
+
+  absl::StatusOr<std::unique_ptr<cluster::LocalCluster>> fast_cluster =
+      StartCluster(index_dir, (*scratch)->path() + "/servers-100", 100);
+  if (!fast_cluster.ok()) return Fail(fast_cluster.status().message());
+  Client fast_writer((*fast_cluster)->coordinator_address());
+  absl::StatusOr<Latency> fast = AckToSearchable(fast_writer, probes, take_seconds, 95000);
   if (!fast.ok()) return Fail(fast.status().message());
   absl::PrintF("acknowledged to searchable, --refresh-ms 100: median %.0f ms, max %.0f ms (%d adds)\n", fast->median,
                fast->p99, probes);
-  cluster->reset();
-
-  absl::StatusOr<std::unique_ptr<cluster::LocalCluster>> slow =
-      StartCluster(index_dir, (*scratch)->path() + "/servers-1000", 1000);
-  if (!slow.ok()) return Fail(slow.status().message());
-  Client slow_writer((*slow)->coordinator_address());
-  absl::StatusOr<Latency> slow_latency = AckToSearchable(slow_writer, probes, take_seconds, 95000);
-  if (!slow_latency.ok()) return Fail(slow_latency.status().message());
-  absl::PrintF("acknowledged to searchable, --refresh-ms 1000: median %.0f ms, max %.0f ms (%d adds)\n",
-               slow_latency->median, slow_latency->p99, probes);
   return 0;
 }
 

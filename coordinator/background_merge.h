@@ -16,6 +16,12 @@
 
 namespace motionsearch::coordinator {
 
+// Lowers the calling thread's scheduling priority (nice 10, Linux's
+// per-thread nice; threads it starts inherit it), so that ingestion's CPU
+// work (encoding, merging) yields to searches on a busy machine instead of
+// doubling their latency. Best effort: a failure is ignored.
+void LowerThreadPriority();
+
 class BackgroundMerge {
  public:
   // `writer` must outlive this.

@@ -17,6 +17,7 @@
 #include "common/search/searcher.h"
 #include "common/search/take_export.h"
 #include "common/util/quote.h"
+#include "coordinator/background_merge.h"
 #include "coordinator/server_paths.h"
 #include "proto/wire.h"
 
@@ -27,6 +28,8 @@ constexpr int kDefaultPageSize = 100;
 constexpr int kMaxPageSize = 10000;
 // The most a call keeps back from its shard calls to answer in time.
 constexpr std::chrono::milliseconds kMaxReplyMargin{100};
+// Batches that may wait for the writer's ingestion thread; more: RESOURCE_EXHAUSTED.
+constexpr int kMaxQueuedCommits = 16;
 
 bool HasNoDeadline(const grpc::ServerContextBase* context) {
   const gpr_timespec raw = context->raw_deadline();
@@ -251,9 +254,16 @@ CoordinatorService::CoordinatorService(std::shared_ptr<const PatternLibrary> lib
       workers_(std::make_unique<rpc::WorkerPool>(options_.workers > 0 ? options_.workers : rpc::DefaultWorkerCount(),
                                                  options_.worker_queue)) {
   rpc::InstallProtobufLogFilter();
+  if (options_.writer != nullptr) {
+    ingest_workers_ = std::make_unique<rpc::WorkerPool>(1, kMaxQueuedCommits);
+    ingest_workers_->Submit(&LowerThreadPriority);  // its one thread runs this first
+  }
 }
 
-CoordinatorService::~CoordinatorService() { workers_.reset(); }
+CoordinatorService::~CoordinatorService() {
+  workers_.reset();
+  ingest_workers_.reset();  // finishes the commits queued
+}
 
 std::shared_ptr<const ShardPool> CoordinatorService::Pool() const {
   absl::MutexLock lock(&pool_mu_);
@@ -975,15 +985,35 @@ grpc::ServerUnaryReactor* CoordinatorService::AddMotions(grpc::CallbackServerCon
   return Begin(call, *request, &CoordinatorService::AddStart);
 }
 
+template <typename Call>
+bool CoordinatorService::QueueCommit(Call* call, void (CoordinatorService::*commit)(Call*)) {
+  if (ingest_workers_->TrySubmit([this, call, commit] { (this->*commit)(call); })) return true;
+  observer_->OnRefused("writer_busy");
+  call->FinishWith(absl::ResourceExhaustedError(absl::StrCat("the writer is busy: ", kMaxQueuedCommits,
+                                                             " batches wait to be committed already; retry later")),
+                   call->response);
+  return false;
+}
+
+// On a worker, parsed: checked, then queued for the ingestion thread.
 void CoordinatorService::AddStart(AddCall* call) {
-  if (absl::Status st = CheckWritable(call->scope); !st.ok()) {
+  absl::Status st = CheckWritable(call->scope);
+  if (st.ok() && call->request.takes_size() == 0) {
+    st = absl::InvalidArgumentError("takes: empty; give at least one take to add");
+  }
+  if (!st.ok()) {
     call->ticket.reset();
     call->FinishWith(st, call->response);
     return;
   }
-  if (call->request.takes_size() == 0) {
+  if (!QueueCommit(call, &CoordinatorService::AddCommit)) call->ticket.reset();
+}
+
+// On the ingestion thread: one commit.
+void CoordinatorService::AddCommit(AddCall* call) {
+  if (absl::Status st = CheckWritable(call->scope); !st.ok()) {  // the deadline, after the queue
     call->ticket.reset();
-    call->FinishWith(absl::InvalidArgumentError("takes: empty; give at least one take to add"), call->response);
+    call->FinishWith(st, call->response);
     return;
   }
   std::vector<NewTake> takes;
@@ -1006,12 +1036,20 @@ grpc::ServerUnaryReactor* CoordinatorService::RemoveMotions(grpc::CallbackServer
 }
 
 void CoordinatorService::RemoveStart(RemoveCall* call) {
-  if (absl::Status st = CheckWritable(call->scope); !st.ok()) {
+  absl::Status st = CheckWritable(call->scope);
+  if (st.ok() && call->request.ids_size() == 0) {
+    st = absl::InvalidArgumentError("ids: empty; give at least one take id to remove");
+  }
+  if (!st.ok()) {
     call->FinishWith(st, call->response);
     return;
   }
-  if (call->request.ids_size() == 0) {
-    call->FinishWith(absl::InvalidArgumentError("ids: empty; give at least one take id to remove"), call->response);
+  QueueCommit(call, &CoordinatorService::RemoveCommit);
+}
+
+void CoordinatorService::RemoveCommit(RemoveCall* call) {
+  if (absl::Status st = CheckWritable(call->scope); !st.ok()) {
+    call->FinishWith(st, call->response);
     return;
   }
   const std::vector<std::string> ids(call->request.ids().begin(), call->request.ids().end());

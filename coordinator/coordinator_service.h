@@ -20,9 +20,12 @@
 // has at most shard_budget.
 //
 // Ingestion (docs/repository.md): a coordinator given an IndexWriter (the
-// writer, --writer) takes AddMotions and RemoveMotions on its workers and
-// commits each batch; after each commit it wakes a background merge. Any
-// other coordinator refuses them with FAILED_PRECONDITION.
+// writer, --writer) takes AddMotions and RemoveMotions: parsed on its
+// workers, then committed one batch at a time on an ingestion thread of
+// their own at a lower priority (so that searches neither queue behind a
+// commit nor lose their CPU to encoding); after each commit it wakes a
+// background merge. Any other coordinator refuses them with
+// FAILED_PRECONDITION.
 //
 // Thread-safety: every method may run on many threads at once; the
 // topology (UpdateTopology) and the library (SetLibrary) may be replaced
@@ -244,7 +247,13 @@ class CoordinatorService final : public MotionSearchRawBase {
   void SearchEncode(SearchCall* call);
   void ListStart(ListCall* call);
   void AddStart(AddCall* call);
+  void AddCommit(AddCall* call);
   void RemoveStart(RemoveCall* call);
+  void RemoveCommit(RemoveCall* call);
+  // Hands `commit` to the ingestion thread; false (the call finished
+  // RESOURCE_EXHAUSTED) when too many batches wait already.
+  template <typename Call>
+  bool QueueCommit(Call* call, void (CoordinatorService::*commit)(Call*));
   // FailedPrecondition without a writer; else the scope's deadline passed or not.
   absl::Status CheckWritable(const CallScope& scope) const;
 
@@ -257,6 +266,8 @@ class CoordinatorService final : public MotionSearchRawBase {
   mutable absl::Mutex pool_mu_;
   std::shared_ptr<const ShardPool> pool_ ABSL_GUARDED_BY(pool_mu_);
   rpc::AdmissionBudget admission_;
+  // With a writer: one thread for commits, at a lower priority (null otherwise).
+  std::unique_ptr<rpc::WorkerPool> ingest_workers_;
   // Last: destroyed first, running what is queued while the rest still exists.
   std::unique_ptr<rpc::WorkerPool> workers_;
 };
