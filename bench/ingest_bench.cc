@@ -21,6 +21,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <thread>
 #include <vector>
@@ -136,10 +137,16 @@ absl::StatusOr<std::unique_ptr<cluster::LocalCluster>> StartCluster(const std::s
 
 // Adds one take at a time and searches for it with its own file until it is
 // returned: the time from each acknowledgement to the first search that
-// returns it.
-absl::StatusOr<Latency> AckToSearchable(const Client& client, int probes, int take_seconds, uint64_t seed_base) {
+// returns it. Each add waits a different share of the refresh interval
+// first, so that the adds do not fall into step with the shards' refreshes
+// (an add right after the search that found the last one would otherwise
+// meet the same point of every refresh cycle).
+absl::StatusOr<Latency> AckToSearchable(const Client& client, int probes, int take_seconds, uint64_t seed_base,
+                                        int refresh_ms) {
   std::vector<double> ms;
   for (int i = 0; i < probes; ++i) {
+    const double share = std::fmod(0.618034 * (i + 1), 1.0);  // spread evenly over [0, 1)
+    std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(share * refresh_ms)));
     const std::string id = absl::StrCat("probe_", seed_base + i);
     absl::StatusOr<std::string> bvh = SyntheticBvh("jump", seed_base + i, take_seconds);
     if (!bvh.ok()) return bvh.status();
@@ -287,7 +294,7 @@ int Run(const std::vector<std::string>& argv) {
                idle.median, idle.p99, idle.count, busy.median, busy.p99, busy.count, busy.median / idle.median,
                busy.p99 / idle.p99);
 
-  absl::StatusOr<Latency> slow = AckToSearchable(writer, probes, take_seconds, 90000);
+  absl::StatusOr<Latency> slow = AckToSearchable(writer, probes, take_seconds, 90000, 1000);
   if (!slow.ok()) return Fail(slow.status().message());
   absl::PrintF("acknowledged to searchable, --refresh-ms 1000: median %.0f ms, max %.0f ms (%d adds)\n",
                slow->median, slow->p99, probes);
@@ -297,7 +304,7 @@ int Run(const std::vector<std::string>& argv) {
       StartCluster(index_dir, (*scratch)->path() + "/servers-100", 100);
   if (!fast_cluster.ok()) return Fail(fast_cluster.status().message());
   Client fast_writer((*fast_cluster)->coordinator_address());
-  absl::StatusOr<Latency> fast = AckToSearchable(fast_writer, probes, take_seconds, 95000);
+  absl::StatusOr<Latency> fast = AckToSearchable(fast_writer, probes, take_seconds, 95000, 100);
   if (!fast.ok()) return Fail(fast.status().message());
   absl::PrintF("acknowledged to searchable, --refresh-ms 100: median %.0f ms, max %.0f ms (%d adds)\n", fast->median,
                fast->p99, probes);
