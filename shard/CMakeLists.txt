@@ -9,5 +9,6 @@ target_link_libraries(motionsearch-shard PRIVATE motionsearch_shard_service moti
 
 ms_add_test(shard_service_test shard_service_test.cc)
 if(TARGET shard_service_test)
-  target_link_libraries(shard_service_test PRIVATE motionsearch_shard_service)
+  # The writer and the synthetic takes make a living index to serve.
+  target_link_libraries(shard_service_test PRIVATE motionsearch_shard_service motionsearch_ingest ms_synth)
 endif()
