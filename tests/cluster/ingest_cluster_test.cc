@@ -7,8 +7,9 @@
 // adds stream in no search fails and no answer mixes two generations of a
 // shard (its motion count is the live count of the generations it names);
 // a replica killed and restarted serves the newest generation; one writer
-// per folder; a read-only coordinator refuses adds; bad input refuses the
-// whole batch.
+// per folder; a read-only coordinator refuses adds; bad input (a bad id, a
+// file that does not import, a batch over --max-message-mb, an unknown id to
+// remove) refuses the whole batch; `motionsearch add|remove --server`.
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -402,8 +403,18 @@ TEST_F(IngestClusterTest, OneWriterPerFolderAndReadOnlyCoordinatorsRefuseAdds) {
 }
 
 TEST_F(IngestClusterTest, BadInputRefusesTheWholeBatch) {
-  StartCluster(1);
+  StartCluster(1, {"--writer", "--max-message-mb", "1"});
   v1::AddMotionsResponse response;
+  // A batch over --max-message-mb: RESOURCE_EXHAUSTED, before any of it is read.
+  {
+    const std::string big = TakeBytes("walk", 21);
+    std::vector<v1::AddedTake> batch;
+    for (size_t bytes = 0; bytes <= (size_t{1} << 20); bytes += big.size()) {
+      batch.push_back(Take(absl::StrCat("big_", batch.size()), big));
+    }
+    grpc::Status st = Add(batch, &response);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  }
   for (const std::string& id : {std::string("../escape"), std::string("a b"), std::string(201, 'x'), std::string()}) {
     grpc::Status st = Add({Take(id, TakeBytes("jump", 3))}, &response);
     EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << "'" << id << "': " << st.error_message();
@@ -434,6 +445,7 @@ TEST_F(IngestClusterTest, BadInputRefusesTheWholeBatch) {
   EXPECT_FALSE(ids.count("good_1"));
   EXPECT_FALSE(ids.count("good_2"));
   EXPECT_FALSE(ids.count("broken_1"));
+  EXPECT_FALSE(ids.count("big_0"));
   EXPECT_TRUE(ids.count("walk_01"));
   EXPECT_EQ(static_cast<int>(ids.size()), initial_takes_ + 1);
 }
