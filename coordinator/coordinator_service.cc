@@ -965,7 +965,7 @@ absl::Status CoordinatorService::CheckWritable(const CallScope& scope) const {
   }
   // The wait for a worker counts against the deadline; the commit, once
   // started, is not cancelled (a durable commit is kept whatever the caller does).
-  if (scope.stop.CheckNow()) return scope.stop.StopStatus("waiting for a worker");
+  if (scope.stop.CheckNow()) return scope.stop.StopStatus("waiting to be committed");
   return absl::OkStatus();
 }
 
@@ -986,13 +986,11 @@ grpc::ServerUnaryReactor* CoordinatorService::AddMotions(grpc::CallbackServerCon
 }
 
 template <typename Call>
-bool CoordinatorService::QueueCommit(Call* call, void (CoordinatorService::*commit)(Call*)) {
-  if (ingest_workers_->TrySubmit([this, call, commit] { (this->*commit)(call); })) return true;
+absl::Status CoordinatorService::QueueCommit(Call* call, void (CoordinatorService::*commit)(Call*)) {
+  if (ingest_workers_->TrySubmit([this, call, commit] { (this->*commit)(call); })) return absl::OkStatus();
   observer_->OnRefused("writer_busy");
-  call->FinishWith(absl::ResourceExhaustedError(absl::StrCat("the writer is busy: ", kMaxQueuedCommits,
-                                                             " batches wait to be committed already; retry later")),
-                   call->response);
-  return false;
+  return absl::ResourceExhaustedError(
+      absl::StrCat("the writer is busy: ", kMaxQueuedCommits, " batches wait to be committed already; retry later"));
 }
 
 // On a worker, parsed: checked, then queued for the ingestion thread.
@@ -1001,12 +999,11 @@ void CoordinatorService::AddStart(AddCall* call) {
   if (st.ok() && call->request.takes_size() == 0) {
     st = absl::InvalidArgumentError("takes: empty; give at least one take to add");
   }
+  if (st.ok()) st = QueueCommit(call, &CoordinatorService::AddCommit);
   if (!st.ok()) {
-    call->ticket.reset();
+    call->ticket.reset();  // before the call finishes: it may be gone once it has
     call->FinishWith(st, call->response);
-    return;
   }
-  if (!QueueCommit(call, &CoordinatorService::AddCommit)) call->ticket.reset();
 }
 
 // On the ingestion thread: one commit.
@@ -1040,11 +1037,8 @@ void CoordinatorService::RemoveStart(RemoveCall* call) {
   if (st.ok() && call->request.ids_size() == 0) {
     st = absl::InvalidArgumentError("ids: empty; give at least one take id to remove");
   }
-  if (!st.ok()) {
-    call->FinishWith(st, call->response);
-    return;
-  }
-  QueueCommit(call, &CoordinatorService::RemoveCommit);
+  if (st.ok()) st = QueueCommit(call, &CoordinatorService::RemoveCommit);
+  if (!st.ok()) call->FinishWith(st, call->response);
 }
 
 void CoordinatorService::RemoveCommit(RemoveCall* call) {

@@ -250,10 +250,10 @@ class CoordinatorService final : public MotionSearchRawBase {
   void AddCommit(AddCall* call);
   void RemoveStart(RemoveCall* call);
   void RemoveCommit(RemoveCall* call);
-  // Hands `commit` to the ingestion thread; false (the call finished
-  // RESOURCE_EXHAUSTED) when too many batches wait already.
+  // Hands `commit` to the ingestion thread; RESOURCE_EXHAUSTED (the call
+  // is the caller's to finish) when too many batches wait already.
   template <typename Call>
-  bool QueueCommit(Call* call, void (CoordinatorService::*commit)(Call*));
+  absl::Status QueueCommit(Call* call, void (CoordinatorService::*commit)(Call*));
   // FailedPrecondition without a writer; else the scope's deadline passed or not.
   absl::Status CheckWritable(const CallScope& scope) const;
 
