@@ -1,138 +1,238 @@
-// motionsearch add | remove: takes into and out of a living index
-// (docs/repository.md) through a cluster's writer coordinator (--server);
-// each call is one commit, acknowledged once durable.
+// motionsearch add | remove: takes added to, replaced in or deleted from a
+// living index (docs/repository.md). Embedded (--index DIR) this process is
+// the index's one writer for the duration of the command (it fails while a
+// server writes the folder); with --server ADDR the cluster's writer
+// coordinator (started with --writer) commits them. Each command is one
+// commit, acknowledged once it is durable.
+#include <cstdio>
 #include <filesystem>
-#include <iostream>
+#include <optional>
+#include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
-#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/numbers.h"
 #include "cli/remote.h"
 #include "cli/verbs.h"
+#include "common/body/rig_map.h"
+#include "common/import/import.h"
+#include "common/index/index_builder.h"
+#include "common/index/index_writer.h"
+#include "common/util/files.h"
 #include "common/util/flags.h"
 
 namespace motionsearch::cli {
 namespace {
 
-constexpr char kServerUsage[] =
-    "--server HOST:PORT [--tls-ca FILE] [--tls-cert FILE --tls-key FILE] [--token-file FILE] [--insecure]\n"
-    "    [--deadline-ms N] [--json]";
+constexpr flags::Failure FailAdd{"motionsearch add"};
+constexpr flags::Failure FailRemove{"motionsearch remove"};
 
-flags::VerbSpec AddSpec() {
-  flags::VerbSpec spec = {
-      "add",
-      absl::StrCat("FILE... [--id ID] ", kServerUsage),
-      "Adds motion files (.bvh, or .amc beside its .asf) to a living index through the cluster's writer\n"
-      "coordinator (started with --writer), in one commit: all of them or, when any file does not import\n"
-      "or an id is invalid, none (the error lists each). A take's id is its file's stem unless --id names\n"
-      "it (one file only); a live id is replaced. Prints per take its id, shard, whether it replaced one,\n"
-      "its frames and seconds and how well the library fits it (docs/repository.md), then the generation\n"
-      "that holds the commit; shards serve it within their refresh interval.",
-      {{"server", "HOST:PORT", "the cluster's writer coordinator"},
-       {"id", "ID", "the take's id (with one file); default: the file's stem"},
-       {"deadline-ms", "N", "the call's deadline (default 10000); a commit once started is not cancelled"},
-       {"json", "", "print the answer as JSON"}}};
+const flags::VerbSpec kAddSpec = {
+    "add",
+    "(--index DIR [--rig-map MAP]... | --server HOST:PORT [client flags] [--deadline-ms N]) [--id ID] [--json]\n"
+    "    FILE|FOLDER...",
+    "Adds takes to the index in DIR, or replaces the takes of the same ids, in one commit: encoded\n"
+    "against the index's pattern library (no rebuild), each to the shard its id hashes to. Ids are\n"
+    "the file stems, as `motionsearch index` gives them, or --id for a single file. The batch is\n"
+    "atomic: when any file fails to import, nothing is added and every failure is listed. A copy of\n"
+    "each file is kept in the index (DIR/sources/), so the take can be exported and re-indexed.\n"
+    "The command returns once the commit is durable; a server serving DIR picks it up within its\n"
+    "refresh interval. Per take it prints how well the library fits it (docs/repository.md).\n"
+    "With --server, the files are sent to the cluster's writer coordinator (started with --writer),\n"
+    "which commits them the same way (its --rig-map flags apply); exit 1 with its message on error.",
+    {{"index", "DIR", "the index folder (motionsearch index --out DIR)"},
+     {"server", "HOST:PORT", "the cluster's writer coordinator, instead of --index"},
+     {"deadline-ms", "N", "with --server: the call's deadline (default 10000); a commit once started is not "
+                          "cancelled"},
+     {"id", "ID", "the take id, for a single file (default: the file's stem)"},
+     {"rig-map", "MAP", "a rig map file for takes on rigs inference cannot place (docs/rig-map.md); repeatable"},
+     {"json", "", "print the commit as JSON"}}};
+
+const flags::VerbSpec kRemoveSpec = {
+    "remove",
+    "(--index DIR | --server HOST:PORT [client flags] [--deadline-ms N]) [--json] ID...",
+    "Deletes takes from the index in DIR (or, with --server, through the cluster's writer coordinator)\n"
+    "in one commit. When any id is not in the index, nothing is deleted and the missing ids are named.\n"
+    "Returns once the commit is durable.",
+    {{"index", "DIR", "the index folder"},
+     {"server", "HOST:PORT", "the cluster's writer coordinator, instead of --index"},
+     {"deadline-ms", "N", "with --server: the call's deadline (default 10000)"},
+     {"json", "", "print the commit as JSON"}}};
+
+// The spec with the client's security flags (rpc/client.h) for --server.
+flags::VerbSpec WithClientFlags(flags::VerbSpec spec) {
   for (flags::FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
   return spec;
 }
 
-flags::VerbSpec RemoveSpec() {
-  flags::VerbSpec spec = {
-      "remove",
-      absl::StrCat("ID... ", kServerUsage),
-      "Deletes takes from a living index through the cluster's writer coordinator, in one commit: when any\n"
-      "id is not live, nothing is removed (NOT_FOUND, naming them). Prints the ids removed and the\n"
-      "generation that holds the commit.",
-      {{"server", "HOST:PORT", "the cluster's writer coordinator"},
-       {"deadline-ms", "N", "the call's deadline (default 10000)"},
-       {"json", "", "print the answer as JSON"}}};
-  for (flags::FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
-  return spec;
-}
-
-// --server, the security flags and --deadline-ms; the exit code 2 on bad usage.
-absl::Status RemoteFromArgs(const flags::Args& args, RemoteOptions* remote) {
-  if (absl::Status st = RemoteSecurityFromArgs(args, remote); !st.ok()) return st;
-  if (std::optional<std::string> v = args.Get("server")) remote->server = *v;
-  if (remote->server.empty()) return absl::InvalidArgumentError("--server HOST:PORT is required (see --help)");
+// Exactly one of --index and --server; for --server, the client options.
+absl::StatusOr<std::optional<RemoteOptions>> RemoteIfServer(const flags::Args& args) {
+  if (args.Has("index") == args.Has("server")) {
+    return absl::InvalidArgumentError("give exactly one of --index DIR and --server HOST:PORT");
+  }
+  if (!args.Has("server")) return std::optional<RemoteOptions>();
+  RemoteOptions remote;
+  if (absl::Status st = RemoteSecurityFromArgs(args, &remote); !st.ok()) return st;
+  remote.server = *args.Get("server");
+  if (remote.server.empty()) return absl::InvalidArgumentError("--server takes HOST:PORT");
   if (std::optional<std::string> v = args.Get("deadline-ms");
-      v && (!absl::SimpleAtoi(*v, &remote->deadline_ms) || remote->deadline_ms < 1)) {
+      v && (!absl::SimpleAtoi(*v, &remote.deadline_ms) || remote.deadline_ms < 1)) {
     return absl::InvalidArgumentError("--deadline-ms takes a whole number of milliseconds, at least 1");
   }
-  return absl::OkStatus();
+  return std::optional<RemoteOptions>(std::move(remote));
 }
 
-nlohmann::json AddJson(const v1::AddMotionsResponse& response) {
-  nlohmann::json takes = nlohmann::json::array();
+// A writer coordinator's answer as the embedded writer's.
+CommitResult CommitFromWire(const v1::AddMotionsResponse& response) {
+  CommitResult result;
+  result.generation = response.generation();
   for (const v1::AddedTakeResult& t : response.takes()) {
-    takes.push_back({{"id", t.id()},
-                     {"shard", t.shard()},
-                     {"replaced", t.replaced()},
-                     {"frames", t.frames()},
-                     {"seconds", t.seconds()},
-                     {"fit",
-                      {{"mean_fit", t.fit().mean_fit()},
-                       {"outlier_share", t.fit().outlier_share()},
-                       {"segments", t.fit().segments()}}}});
+    TakeAdded added;
+    added.id = t.id();
+    added.shard = t.shard();
+    added.replaced = t.replaced();
+    added.frames = t.frames();
+    added.seconds = t.seconds();
+    // The fit's sums, from its mean and share (what the wire carries).
+    added.fit.takes = 1;
+    added.fit.segments = t.fit().segments();
+    added.fit.sum_fit = t.fit().mean_fit() * t.fit().segments();
+    added.fit.outliers = static_cast<int64_t>(t.fit().outlier_share() * t.fit().segments() + 0.5);
+    result.added.push_back(std::move(added));
   }
-  return {{"generation", response.generation()}, {"takes", takes}};
+  return result;
+}
+
+void PrintCommit(const CommitResult& result, bool json) {
+  if (json) {
+    nlohmann::json added = nlohmann::json::array();
+    for (const TakeAdded& t : result.added) {
+      added.push_back({{"id", t.id},
+                       {"shard", t.shard},
+                       {"replaced", t.replaced},
+                       {"frames", t.frames},
+                       {"seconds", t.seconds},
+                       {"fit", {{"mean", t.fit.mean_fit()}, {"outliers", t.fit.outlier_share()}, {"segments", t.fit.segments}}}});
+    }
+    const nlohmann::json out = {{"generation", result.generation}, {"added", added}, {"removed", result.removed}};
+    std::printf("%s\n", out.dump(2).c_str());
+    return;
+  }
+  for (const TakeAdded& t : result.added) {
+    std::printf("%s %s: shard %d, %lld frames (%.1f s), library fit %.2f (%.0f%% of %lld segments beyond the radius)\n",
+                t.replaced ? "replaced" : "added", t.id.c_str(), t.shard, static_cast<long long>(t.frames), t.seconds,
+                t.fit.mean_fit(), 100 * t.fit.outlier_share(), static_cast<long long>(t.fit.segments));
+  }
+  for (const std::string& id : result.removed) std::printf("removed %s\n", id.c_str());
+  std::printf("committed generation %lld\n", static_cast<long long>(result.generation));
+}
+
+// The takes of `files` with their bytes (an .amc with its ASF).
+absl::StatusOr<std::vector<NewTake>> ReadTakes(const std::vector<std::string>& files,
+                                               const std::optional<std::string>& id) {
+  const std::vector<std::string> ids = MotionIds(files);
+  std::vector<NewTake> takes;
+  for (size_t i = 0; i < files.size(); ++i) {
+    NewTake take;
+    take.id = id ? *id : ids[i];
+    take.file_name = files[i];
+    absl::StatusOr<std::string> content = ReadFileToString(files[i], int64_t{1} << 30, "");
+    if (!content.ok()) return content.status();
+    take.content = *std::move(content);
+    if (std::filesystem::path(files[i]).extension() == ".amc") {
+      absl::StatusOr<std::string> asf_path = FindAsfForAmc(files[i]);
+      if (!asf_path.ok()) return asf_path.status();
+      absl::StatusOr<std::string> asf = ReadFileToString(*asf_path, int64_t{1} << 26, "");
+      if (!asf.ok()) return asf.status();
+      take.asf_content = *std::move(asf);
+    }
+    takes.push_back(std::move(take));
+  }
+  return takes;
 }
 
 }  // namespace
 
 int RunAdd(const std::vector<std::string>& argv) {
-  constexpr flags::Failure Fail{"motionsearch add"};
   int exit_code = 0;
-  std::optional<flags::Args> args = flags::ParseOrExit(AddSpec(), argv, &exit_code, /*allow_positional=*/true);
+  std::optional<flags::Args> args =
+      flags::ParseOrExit(WithClientFlags(kAddSpec), argv, &exit_code, /*allow_positional=*/true);
   if (!args) return exit_code;
-  RemoteOptions remote;
-  if (absl::Status st = RemoteFromArgs(*args, &remote); !st.ok()) return Fail(st.message(), 2);
-  const std::vector<std::string>& files = args->positional();
-  if (files.empty()) return Fail("give at least one motion file to add (see --help)", 2);
+  absl::StatusOr<std::optional<RemoteOptions>> remote = RemoteIfServer(*args);
+  if (!remote.ok()) return FailAdd(remote.status().message(), 2);
+  const std::optional<std::string> dir = args->Get("index");
+  if (!*remote && dir->empty()) return FailAdd("--index takes the index folder", 2);
+  if (args->positional().empty()) return FailAdd("give the files or folders of the takes to add", 2);
+  absl::StatusOr<std::vector<std::string>> files = FindMotionFiles(args->positional());
+  if (!files.ok()) return FailAdd(files.status().message(), 2);
+  if (files->empty()) return FailAdd(absl::StrCat("no ", kMotionFileExtensions, " files found"), 2);
   const std::optional<std::string> id = args->Get("id");
-  if (id && files.size() != 1) return Fail("--id names one take: give exactly one file with it", 2);
-  v1::AddMotionsRequest request;
-  for (const std::string& file : files) {
-    v1::AddedTake* take = request.add_takes();
-    take->set_id(id ? *id : std::filesystem::path(file).stem().string());
-    if (absl::Status st = MotionFileToWire(file, take->mutable_file()); !st.ok()) return Fail(st.message());
-  }
-  absl::StatusOr<v1::AddMotionsResponse> response = AddRemote(remote, request);
-  if (!response.ok()) return Fail(response.status().message());
-  if (args->Has("json")) {
-    std::cout << AddJson(*response).dump(2) << "\n";
+  if (id && files->size() != 1) return FailAdd("--id names one take: give one file with it", 2);
+  absl::StatusOr<std::vector<RigMap>> maps = ReadRigMapFiles(args->GetAll("rig-map"));
+  if (!maps.ok()) return FailAdd(maps.status().message(), 2);
+  absl::StatusOr<std::vector<NewTake>> takes = ReadTakes(*files, id);
+  if (!takes.ok()) return FailAdd(takes.status().message());
+  if (*remote) {
+    if (!maps->empty()) return FailAdd("--rig-map is the writer coordinator's flag with --server", 2);
+    v1::AddMotionsRequest request;
+    for (NewTake& t : *takes) {
+      v1::AddedTake* take = request.add_takes();
+      take->set_id(t.id);
+      take->mutable_file()->set_name(t.file_name);
+      take->mutable_file()->set_content(std::move(t.content));
+      take->mutable_file()->set_asf_content(std::move(t.asf_content));
+    }
+    absl::StatusOr<v1::AddMotionsResponse> response = AddRemote(**remote, request);
+    if (!response.ok()) return FailAdd(response.status().message());
+    PrintCommit(CommitFromWire(*response), args->Has("json"));
     return 0;
   }
-  for (const v1::AddedTakeResult& t : response->takes()) {
-    absl::PrintF("%s  shard %d  %s  %d frames, %.2f s  fit %.3f (%.1f%% of %d segments outside the library)\n",
-                 t.id(), t.shard(), t.replaced() ? "replaced" : "added", t.frames(), t.seconds(), t.fit().mean_fit(),
-                 100 * t.fit().outlier_share(), t.fit().segments());
+  WriterOptions options;
+  options.rig_maps = *std::move(maps);
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(*dir, options);
+  if (!writer.ok()) return FailAdd(writer.status().message());
+  absl::StatusOr<CommitResult> result = (*writer)->Add(*std::move(takes));
+  if (!result.ok()) return FailAdd(result.status().message());
+  PrintCommit(*result, args->Has("json"));
+  // Small segments are merged before the writer lets go of the folder.
+  if (absl::StatusOr<int> merged = (*writer)->MergeIfNeeded(); !merged.ok()) {
+    return FailAdd(absl::StrCat("the takes were added, but merging segments failed: ", merged.status().message()));
   }
-  absl::PrintF("generation %d\n", response->generation());
   return 0;
 }
 
 int RunRemove(const std::vector<std::string>& argv) {
-  constexpr flags::Failure Fail{"motionsearch remove"};
   int exit_code = 0;
-  std::optional<flags::Args> args = flags::ParseOrExit(RemoveSpec(), argv, &exit_code, /*allow_positional=*/true);
+  std::optional<flags::Args> args =
+      flags::ParseOrExit(WithClientFlags(kRemoveSpec), argv, &exit_code, /*allow_positional=*/true);
   if (!args) return exit_code;
-  RemoteOptions remote;
-  if (absl::Status st = RemoteFromArgs(*args, &remote); !st.ok()) return Fail(st.message(), 2);
-  if (args->positional().empty()) return Fail("give at least one take id to remove (see --help)", 2);
-  v1::RemoveMotionsRequest request;
-  for (const std::string& id : args->positional()) request.add_ids(id);
-  absl::StatusOr<v1::RemoveMotionsResponse> response = RemoveRemote(remote, request);
-  if (!response.ok()) return Fail(response.status().message());
-  if (args->Has("json")) {
-    nlohmann::json removed = nlohmann::json::array();
-    for (const std::string& id : response->removed()) removed.push_back(id);
-    std::cout << nlohmann::json{{"generation", response->generation()}, {"removed", removed}}.dump(2) << "\n";
+  absl::StatusOr<std::optional<RemoteOptions>> remote = RemoteIfServer(*args);
+  if (!remote.ok()) return FailRemove(remote.status().message(), 2);
+  if (args->positional().empty()) return FailRemove("give the ids of the takes to remove", 2);
+  if (*remote) {
+    v1::RemoveMotionsRequest request;
+    for (const std::string& id : args->positional()) request.add_ids(id);
+    absl::StatusOr<v1::RemoveMotionsResponse> response = RemoveRemote(**remote, request);
+    if (!response.ok()) return FailRemove(response.status().message());
+    CommitResult result;
+    result.generation = response->generation();
+    result.removed.assign(response->removed().begin(), response->removed().end());
+    PrintCommit(result, args->Has("json"));
     return 0;
   }
-  for (const std::string& id : response->removed()) absl::PrintF("%s  removed\n", id);
-  absl::PrintF("generation %d\n", response->generation());
+  const std::optional<std::string> dir = args->Get("index");
+  if (dir->empty()) return FailRemove("--index takes the index folder", 2);
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(*dir);
+  if (!writer.ok()) return FailRemove(writer.status().message());
+  absl::StatusOr<CommitResult> result = (*writer)->Remove(args->positional());
+  if (!result.ok()) return FailRemove(result.status().message());
+  PrintCommit(*result, args->Has("json"));
+  if (absl::StatusOr<int> merged = (*writer)->MergeIfNeeded(); !merged.ok()) {
+    return FailRemove(absl::StrCat("the takes were removed, but merging segments failed: ", merged.status().message()));
+  }
   return 0;
 }
 

@@ -323,7 +323,7 @@ echo "== motionsearch add --server $server ${client_security[*]} $run_dir/takes/
 added="$(timeout 60 "$ms" add --server "$server" "${client_security[@]}" --deadline-ms 30000 \
   "$run_dir/takes/walk_01.bvh" --id shoot2/walk_01)" || die "motionsearch add failed"
 echo "$added"
-generation="$(echo "$added" | sed -n 's/^generation //p')"
+generation="$(echo "$added" | sed -n 's/^committed generation //p')"
 # Searchable once every shard serves that generation (they refresh every second).
 deadline=$((SECONDS + 15))
 until timeout 10 "$ms" query --server "$server" "${client_security[@]}" --deadline-ms 10000 --top 3 \

@@ -463,17 +463,21 @@ TEST_F(IngestClusterTest, TheCommandAddsAndRemovesThroughTheWriter) {
   // The id is the file's stem by default, or --id's.
   cluster::CompletedRun added = run({"add", file});
   EXPECT_EQ(added.exit_code, 0) << added.out;
-  EXPECT_THAT(added.out, HasSubstr(absl::StrCat("kick_77  shard ", ShardOf("kick_77", kShards), "  added")));
-  EXPECT_THAT(added.out, HasSubstr("generation "));
+  EXPECT_THAT(added.out, HasSubstr(absl::StrCat("added kick_77: shard ", ShardOf("kick_77", kShards), ",")));
+  EXPECT_THAT(added.out, HasSubstr("committed generation "));
   cluster::CompletedRun named = run({"add", file, "--id", "shoot/kick_b", "--json"});
   EXPECT_EQ(named.exit_code, 0) << named.out;
   EXPECT_THAT(named.out, HasSubstr("\"id\": \"shoot/kick_b\""));
-  EXPECT_THAT(named.out, HasSubstr("\"mean_fit\""));
-  EXPECT_EQ(run({"add", file, file, "--id", "x"}).exit_code, 2);  // --id names one take
+  EXPECT_THAT(named.out, HasSubstr("\"fit\""));
+  EXPECT_THAT(named.out, HasSubstr("\"generation\""));
+  const std::string other = dir_.File("wave_78.bvh");
+  testing::WriteFileOrDie(other, TakeBytes("wave", 78));
+  EXPECT_EQ(run({"add", file, other, "--id", "x"}).exit_code, 2);  // --id names one take
+  EXPECT_EQ(run({"add", file, "--index", Index()}).exit_code, 2);   // --index or --server, not both
   cluster::CompletedRun removed = run({"remove", "kick_77", "shoot/kick_b"});
   EXPECT_EQ(removed.exit_code, 0) << removed.out;
-  EXPECT_THAT(removed.out, HasSubstr("kick_77  removed"));
-  EXPECT_THAT(removed.out, HasSubstr("shoot/kick_b  removed"));
+  EXPECT_THAT(removed.out, HasSubstr("removed kick_77"));
+  EXPECT_THAT(removed.out, HasSubstr("removed shoot/kick_b"));
   // Gone now: removing again fails with the server's NOT_FOUND (its message on stderr).
   EXPECT_EQ(run({"remove", "kick_77"}).exit_code, 1);
 }
