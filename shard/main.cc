@@ -39,7 +39,7 @@ flags::VerbSpec Spec() {
       "followed: every --refresh-ms the folder's newest generation is loaded if it is new (only the\n"
       "segments it adds are read), and each call is answered wholly from one generation, which the\n"
       "answer names. SIGTERM or SIGINT stops it gracefully.",
-      {{"index", "DIR", "the index folder (manifest.json, library.msl, shard files)"},
+      {{"index", "DIR", "the index folder (its generation files, library and segments: docs/index-format.md)"},
        {"shard", "S", "the shard to serve, from 0"},
        {"shard-from-hostname", "", "S = trailing number of $HOSTNAME mod the shard count"},
        {"max-inflight-mb", "N", "the memory all Search calls in flight may reserve at once, MB (default 512; "
