@@ -1,8 +1,9 @@
 // motionsearch add | remove: takes added to, replaced in or deleted from a
 // living index (docs/repository.md). Embedded (--index DIR) this process is
 // the index's one writer for the duration of the command (it fails while a
-// server writes the folder); each command is one commit, acknowledged once
-// it is durable.
+// server writes the folder); with --server ADDR the cluster's writer
+// coordinator (started with --writer) commits them. Each command is one
+// commit, acknowledged once it is durable.
 #include <cstdio>
 #include <filesystem>
 #include <optional>
@@ -13,6 +14,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/numbers.h"
+#include "cli/remote.h"
 #include "cli/verbs.h"
 #include "common/body/rig_map.h"
 #include "common/import/import.h"
@@ -30,15 +33,21 @@ constexpr flags::Failure FailRemove{"motionsearch remove"};
 
 const flags::VerbSpec kAddSpec = {
     "add",
-    "--index DIR [--id ID] [--metadata FILE] [--rig-map MAP]... [--json] FILE|FOLDER...",
+    "(--index DIR [--rig-map MAP]... | --server HOST:PORT [client flags] [--deadline-ms N]) [--id ID]\n"
+    "    [--metadata FILE] [--json] FILE|FOLDER...",
     "Adds takes to the index in DIR, or replaces the takes of the same ids, in one commit: encoded\n"
     "against the index's pattern library (no rebuild), each to the shard its id hashes to. Ids are\n"
     "the file stems, as `motionsearch index` gives them, or --id for a single file. The batch is\n"
     "atomic: when any file fails to import, nothing is added and every failure is listed. A copy of\n"
     "each file is kept in the index (DIR/sources/), so the take can be exported and re-indexed.\n"
     "The command returns once the commit is durable; a server serving DIR picks it up within its\n"
-    "refresh interval. Per take it prints how well the library fits it (docs/repository.md).",
+    "refresh interval. Per take it prints how well the library fits it (docs/repository.md).\n"
+    "With --server, the files are sent to the cluster's writer coordinator (started with --writer),\n"
+    "which commits them the same way (its --rig-map flags apply); exit 1 with its message on error.",
     {{"index", "DIR", "the index folder (motionsearch index --out DIR)"},
+     {"server", "HOST:PORT", "the cluster's writer coordinator, instead of --index"},
+     {"deadline-ms", "N", "with --server: the call's deadline (default 10000); a commit once started is not "
+                          "cancelled"},
      {"id", "ID", "the take id, for a single file (default: the file's stem)"},
      {"metadata", "FILE", "a TSV or JSON sidecar of the takes' metadata, as `index --metadata` reads it "
                           "(docs/metadata.md); rows are matched by id or file name"},
@@ -47,10 +56,58 @@ const flags::VerbSpec kAddSpec = {
 
 const flags::VerbSpec kRemoveSpec = {
     "remove",
-    "--index DIR [--json] ID...",
-    "Deletes takes from the index in DIR in one commit. When any id is not in the index, nothing is\n"
-    "deleted and the missing ids are named. Returns once the commit is durable.",
-    {{"index", "DIR", "the index folder"}, {"json", "", "print the commit as JSON"}}};
+    "(--index DIR | --server HOST:PORT [client flags] [--deadline-ms N]) [--json] ID...",
+    "Deletes takes from the index in DIR (or, with --server, through the cluster's writer coordinator)\n"
+    "in one commit. When any id is not in the index, nothing is deleted and the missing ids are named.\n"
+    "Returns once the commit is durable.",
+    {{"index", "DIR", "the index folder"},
+     {"server", "HOST:PORT", "the cluster's writer coordinator, instead of --index"},
+     {"deadline-ms", "N", "with --server: the call's deadline (default 10000)"},
+     {"json", "", "print the commit as JSON"}}};
+
+// The spec with the client's security flags (rpc/client.h) for --server.
+flags::VerbSpec WithClientFlags(flags::VerbSpec spec) {
+  for (flags::FlagSpec& f : RemoteSecurityFlags()) spec.flags.push_back(std::move(f));
+  return spec;
+}
+
+// Exactly one of --index and --server; for --server, the client options.
+absl::StatusOr<std::optional<RemoteOptions>> RemoteIfServer(const flags::Args& args) {
+  if (args.Has("index") == args.Has("server")) {
+    return absl::InvalidArgumentError("give exactly one of --index DIR and --server HOST:PORT");
+  }
+  if (!args.Has("server")) return std::optional<RemoteOptions>();
+  RemoteOptions remote;
+  if (absl::Status st = RemoteSecurityFromArgs(args, &remote); !st.ok()) return st;
+  remote.server = *args.Get("server");
+  if (remote.server.empty()) return absl::InvalidArgumentError("--server takes HOST:PORT");
+  if (std::optional<std::string> v = args.Get("deadline-ms");
+      v && (!absl::SimpleAtoi(*v, &remote.deadline_ms) || remote.deadline_ms < 1)) {
+    return absl::InvalidArgumentError("--deadline-ms takes a whole number of milliseconds, at least 1");
+  }
+  return std::optional<RemoteOptions>(std::move(remote));
+}
+
+// A writer coordinator's answer as the embedded writer's.
+CommitResult CommitFromWire(const v1::AddMotionsResponse& response) {
+  CommitResult result;
+  result.generation = response.generation();
+  for (const v1::AddedTakeResult& t : response.takes()) {
+    TakeAdded added;
+    added.id = t.id();
+    added.shard = t.shard();
+    added.replaced = t.replaced();
+    added.frames = t.frames();
+    added.seconds = t.seconds();
+    // The fit's sums, from its mean and share (what the wire carries).
+    added.fit.takes = 1;
+    added.fit.segments = t.fit().segments();
+    added.fit.sum_fit = t.fit().mean_fit() * t.fit().segments();
+    added.fit.outliers = static_cast<int64_t>(t.fit().outlier_share() * t.fit().segments() + 0.5);
+    result.added.push_back(std::move(added));
+  }
+  return result;
+}
 
 void PrintCommit(const CommitResult& result, bool json) {
   if (json) {
@@ -105,10 +162,13 @@ absl::StatusOr<std::vector<NewTake>> ReadTakes(const std::vector<std::string>& f
 
 int RunAdd(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<flags::Args> args = flags::ParseOrExit(kAddSpec, argv, &exit_code, /*allow_positional=*/true);
+  std::optional<flags::Args> args =
+      flags::ParseOrExit(WithClientFlags(kAddSpec), argv, &exit_code, /*allow_positional=*/true);
   if (!args) return exit_code;
+  absl::StatusOr<std::optional<RemoteOptions>> remote = RemoteIfServer(*args);
+  if (!remote.ok()) return FailAdd(remote.status().message(), 2);
   const std::optional<std::string> dir = args->Get("index");
-  if (!dir || dir->empty()) return FailAdd("--index DIR is required", 2);
+  if (!*remote && dir->empty()) return FailAdd("--index takes the index folder", 2);
   if (args->positional().empty()) return FailAdd("give the files or folders of the takes to add", 2);
   absl::StatusOr<std::vector<std::string>> files = FindMotionFiles(args->positional());
   if (!files.ok()) return FailAdd(files.status().message(), 2);
@@ -125,6 +185,22 @@ int RunAdd(const std::vector<std::string>& argv) {
   }
   absl::StatusOr<std::vector<NewTake>> takes = ReadTakes(*files, id, metadata);
   if (!takes.ok()) return FailAdd(takes.status().message());
+  if (*remote) {
+    if (!maps->empty()) return FailAdd("--rig-map is the writer coordinator's flag with --server", 2);
+    v1::AddMotionsRequest request;
+    for (NewTake& t : *takes) {
+      v1::AddedTake* take = request.add_takes();
+      take->set_id(t.id);
+      take->mutable_file()->set_name(t.file_name);
+      take->mutable_file()->set_content(std::move(t.content));
+      take->mutable_file()->set_asf_content(std::move(t.asf_content));
+      wire::ToWire(t.metadata, take->mutable_metadata());
+    }
+    absl::StatusOr<v1::AddMotionsResponse> response = AddRemote(**remote, request);
+    if (!response.ok()) return FailAdd(response.status().message());
+    PrintCommit(CommitFromWire(*response), args->Has("json"));
+    return 0;
+  }
   WriterOptions options;
   options.rig_maps = *std::move(maps);
   absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(*dir, options);
@@ -141,11 +217,25 @@ int RunAdd(const std::vector<std::string>& argv) {
 
 int RunRemove(const std::vector<std::string>& argv) {
   int exit_code = 0;
-  std::optional<flags::Args> args = flags::ParseOrExit(kRemoveSpec, argv, &exit_code, /*allow_positional=*/true);
+  std::optional<flags::Args> args =
+      flags::ParseOrExit(WithClientFlags(kRemoveSpec), argv, &exit_code, /*allow_positional=*/true);
   if (!args) return exit_code;
-  const std::optional<std::string> dir = args->Get("index");
-  if (!dir || dir->empty()) return FailRemove("--index DIR is required", 2);
+  absl::StatusOr<std::optional<RemoteOptions>> remote = RemoteIfServer(*args);
+  if (!remote.ok()) return FailRemove(remote.status().message(), 2);
   if (args->positional().empty()) return FailRemove("give the ids of the takes to remove", 2);
+  if (*remote) {
+    v1::RemoveMotionsRequest request;
+    for (const std::string& id : args->positional()) request.add_ids(id);
+    absl::StatusOr<v1::RemoveMotionsResponse> response = RemoveRemote(**remote, request);
+    if (!response.ok()) return FailRemove(response.status().message());
+    CommitResult result;
+    result.generation = response->generation();
+    result.removed.assign(response->removed().begin(), response->removed().end());
+    PrintCommit(result, args->Has("json"));
+    return 0;
+  }
+  const std::optional<std::string> dir = args->Get("index");
+  if (dir->empty()) return FailRemove("--index takes the index folder", 2);
   absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(*dir);
   if (!writer.ok()) return FailRemove(writer.status().message());
   absl::StatusOr<CommitResult> result = (*writer)->Remove(args->positional());
