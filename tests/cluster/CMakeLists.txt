@@ -98,6 +98,8 @@ if(TARGET metadata_cluster_test)
     MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>"
     MS_CLI_BINARY="$<TARGET_FILE:motionsearch>")
   add_dependencies(metadata_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
+endif()
+
 # AddMotions and RemoveMotions through a writer coordinator, shards refreshing
 # to new generations, 2 replicas per shard under a stream of adds (docs/repository.md).
 ms_add_test(ingest_cluster_test ingest_cluster_test.cc)
