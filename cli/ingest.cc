@@ -24,6 +24,7 @@
 #include "common/index/motion_metadata.h"
 #include "common/util/files.h"
 #include "common/util/flags.h"
+#include "proto/wire.h"
 
 namespace motionsearch::cli {
 namespace {

@@ -459,6 +459,8 @@ TEST(WireTest, WhereTravelsAndIsParsedOnBothSides) {
   EXPECT_EQ(public_options->filter.expressions(), std::vector<std::string>{"tag=a,b"});
   request.add_where("tag");
   EXPECT_EQ(SearchOptionsFromRequest(request, MatchParams{}).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 TEST(WireIngestTest, AnAddedTakeKeepsItsBytesAndACommitItsFigures) {
   v1::AddedTake take;
   take.set_id("shoot/day1/kick_03");
