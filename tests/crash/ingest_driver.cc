@@ -46,17 +46,19 @@ int Run(const std::string& index, const std::string& takes_dir, int round) {
   std::printf("READY\n");
   std::fflush(stdout);
   for (int n = 0;; ++n) {
-    // Removes (one take) and adds (two on average) balance near 30 live takes.
+    // Removes and adds (of 1 to 3 takes each) balance near 30 live takes.
     const bool remove = !live.empty() && rng() % (live.size() > 30 ? 2 : 4) == 0;
-    absl::Status status;
     if (remove) {
-      const size_t k = rng() % live.size();
-      const std::string id = live[k];
-      std::printf("BEGIN remove %s\n", id.c_str());
+      std::vector<std::string> ids;
+      for (int b = 0, count = 1 + static_cast<int>(rng() % 3); b < count && !live.empty(); ++b) {
+        const size_t k = rng() % live.size();
+        ids.push_back(live[k]);
+        live.erase(live.begin() + static_cast<long>(k));
+      }
+      std::printf("BEGIN remove %s\n", absl::StrJoin(ids, ",").c_str());
       std::fflush(stdout);
-      absl::StatusOr<CommitResult> result = (*writer)->Remove({id});
+      absl::StatusOr<CommitResult> result = (*writer)->Remove(ids);
       if (!result.ok()) return std::fprintf(stderr, "%s\n", std::string(result.status().message()).c_str()), 1;
-      live.erase(live.begin() + static_cast<long>(k));
       std::printf("ACK %lld\n", static_cast<long long>(result->generation));
     } else {
       std::vector<NewTake> batch;
