@@ -13,7 +13,10 @@ absl::StatusOr<std::unique_ptr<LiveIndex>> LiveIndex::Open(const std::string& di
   if (!loaded.ok()) return loaded.status();
   absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::FromGeneration(dir, *std::move(loaded));
   if (!index.ok()) return index.status();
-  live->current_ = std::shared_ptr<const EmbeddedIndex>(*std::move(index));
+  {
+    absl::MutexLock lock(&live->mu_);
+    live->current_ = std::shared_ptr<const EmbeddedIndex>(*std::move(index));
+  }
   return live;
 }
 
