@@ -119,6 +119,19 @@ std::optional<int64_t> GenerationNumberOf(const std::string& file_name) {
 
 std::string SegmentFileName(int64_t number, int shard) { return absl::StrFormat("seg-%012d-%04d.mss", number, shard); }
 
+absl::StatusOr<SegmentRef> WriteSegmentFile(const std::string& dir, int64_t number, ShardIndex segment) {
+  std::sort(segment.motions.begin(), segment.motions.end(),
+            [](const EncodedMotion& a, const EncodedMotion& b) { return a.info.id < b.info.id; });
+  const std::string bytes = SerializeShard(segment);
+  SegmentRef ref;
+  ref.file = SegmentFileName(number, segment.shard);
+  ref.content_hash = ContentHash(bytes);
+  ref.bytes = static_cast<int64_t>(bytes.size());
+  ref.motions = static_cast<int>(segment.motions.size());
+  if (absl::Status st = WriteFileAtomically((fs::path(dir) / ref.file).string(), bytes); !st.ok()) return st;
+  return ref;
+}
+
 absl::Status WriteGeneration(const std::string& dir, const Generation& g) {
   ByteWriter w;
   w.Varint(static_cast<uint64_t>(g.number));

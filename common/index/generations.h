@@ -59,6 +59,11 @@ std::optional<int64_t> GenerationNumberOf(const std::string& file_name);
 // "seg-000000000007-0002.mss": the segment of `shard` first written by generation `number`.
 std::string SegmentFileName(int64_t number, int shard);
 
+// Writes `segment` (its motions sorted by id here) as segment file
+// SegmentFileName(number, segment.shard) of `dir`, atomically, and returns
+// how a generation names it.
+absl::StatusOr<SegmentRef> WriteSegmentFile(const std::string& dir, int64_t number, ShardIndex segment);
+
 // Writes generation `g` into `dir` atomically; the files it names must be
 // durable already.
 absl::Status WriteGeneration(const std::string& dir, const Generation& g);

@@ -130,20 +130,15 @@ absl::Status WriteBuiltIndex(const PatternLibrary& library, std::vector<ShardInd
   if (absl::Status st = library.Save((fs::path(out_dir) / kLibraryFileName).string()); !st.ok()) return st;
   report->library_bytes = static_cast<int64_t>(library.bytes().size());
   for (ShardIndex& shard : shards) {
-    std::sort(shard.motions.begin(), shard.motions.end(),
-              [](const EncodedMotion& a, const EncodedMotion& b) { return a.info.id < b.info.id; });
-    const std::string bytes = SerializeShard(shard);
-    SegmentRef ref;
-    ref.file = SegmentFileName(g.number, shard.shard);
-    ref.content_hash = ContentHash(bytes);
-    ref.bytes = static_cast<int64_t>(bytes.size());
-    ref.motions = static_cast<int>(shard.motions.size());
-    if (absl::Status st = WriteFileAtomically((fs::path(out_dir) / ref.file).string(), bytes); !st.ok()) return st;
+    const int shard_number = shard.shard;
+    absl::StatusOr<SegmentRef> written = WriteSegmentFile(out_dir, g.number, std::move(shard));
+    if (!written.ok()) return written.status();
+    const SegmentRef& ref = *written;
     g.shards.push_back({ref});
     report->shard_bytes += ref.bytes;
     report->shard_motions.push_back(ref.motions);
     report->motions += ref.motions;
-    if (options.progress) options.progress("write", shard.shard + 1, options.num_shards);
+    if (options.progress) options.progress("write", shard_number + 1, options.num_shards);
   }
   if (absl::Status st = WriteGeneration(out_dir, g); !st.ok()) return st;
   return RemoveUnreferencedFiles(out_dir, {g}, {});

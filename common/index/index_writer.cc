@@ -176,16 +176,7 @@ absl::StatusOr<SegmentRef> IndexWriter::WriteSegment(int64_t number, int shard, 
   segment.shard = shard;
   segment.num_shards = static_cast<int>(current().shards.size());
   segment.motions = std::move(motions);
-  std::sort(segment.motions.begin(), segment.motions.end(),
-            [](const EncodedMotion& a, const EncodedMotion& b) { return a.info.id < b.info.id; });
-  const std::string bytes = SerializeShard(segment);
-  SegmentRef ref;
-  ref.file = SegmentFileName(number, shard);
-  ref.content_hash = ContentHash(bytes);
-  ref.bytes = static_cast<int64_t>(bytes.size());
-  ref.motions = static_cast<int>(segment.motions.size());
-  if (absl::Status st = WriteFileAtomically((fs::path(dir_) / ref.file).string(), bytes); !st.ok()) return st;
-  return ref;
+  return WriteSegmentFile(dir_, number, std::move(segment));
 }
 
 void IndexWriter::Tombstone(const std::string& id, Generation* g) const {
