@@ -238,6 +238,7 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     grpc::ClientContext context;
     Response response;
     Clock::time_point start;
+    Clock::time_point deadline;
     bool done = false;        // guarded by the call's mu_
     bool lost_hedge = false;  // cancelled because another attempt answered
   };
@@ -254,6 +255,7 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
     Attempt* attempt = attempts_.back().get();
     attempt->context.set_deadline(attempt_deadline);
     attempt->start = now;
+    attempt->deadline = attempt_deadline;
     ++in_flight_;
     return attempt;
   }
@@ -326,7 +328,11 @@ class FailoverCall : public std::enable_shared_from_this<FailoverCall<Request, R
         if (EndsTheCall(st.code())) {
           result = CallResult<Response>{st, {}, attempt->replica->address(), st};
         } else if (in_flight_ == 0) {
-          const Clock::time_point now = Clock::now();
+          // gRPC's timer may fire a little before our clock reaches the
+          // deadline; an attempt that had the rest of the budget spent it.
+          const bool spent_budget =
+              st.code() == absl::StatusCode::kDeadlineExceeded && attempt->deadline >= shard_deadline_;
+          const Clock::time_point now = spent_budget ? std::max(Clock::now(), shard_deadline_) : Clock::now();
           next = LaunchLocked(now);
           if (next == nullptr) result = CallResult<Response>{FailureLocked(now), {}, "", last_attempt_};
         }
