@@ -1,5 +1,5 @@
-// motionsearch add | remove: takes added to, replaced in or deleted from a
-// living index (docs/repository.md). Embedded (--index DIR) this process is
+// motionsearch add | remove | reindex: takes added to, replaced in or deleted
+// from a living index, and its library rebuilt (docs/repository.md). Embedded (--index DIR) this process is
 // the index's one writer for the duration of the command (it fails while a
 // server writes the folder); with --server ADDR the cluster's writer
 // coordinator (started with --writer) commits them. Each command is one
@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <optional>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -65,6 +66,27 @@ const flags::VerbSpec kRemoveSpec = {
      {"server", "HOST:PORT", "the cluster's writer coordinator, instead of --index"},
      {"deadline-ms", "N", "with --server: the call's deadline (default 10000)"},
      {"json", "", "print the commit as JSON"}}};
+
+const flags::VerbSpec kReindexSpec = {
+    "reindex",
+    "(--index DIR [--rig-map MAP]... | --server HOST:PORT [client flags] [--deadline-ms N]) [--threads N] [--json]",
+    "Builds a new pattern library from every live take of the index in DIR, with the parameters of\n"
+    "the current one, and commits one generation in which every shard holds all its takes encoded\n"
+    "against it (docs/repository.md, \"Reindex\"). Run it when `motionsearch status` shows the takes\n"
+    "added since the last build fitting the library much worse than the ones it was built from.\n"
+    "Each take is read again from its source file (added takes from DIR/sources/, indexed ones from\n"
+    "where `motionsearch index` read them); when any no longer reads, nothing changes and each is\n"
+    "named. Servers keep answering from the generation before until they load the new one, and\n"
+    "calls encoded against the old library are still answered after. With --server, the cluster's\n"
+    "writer coordinator reindexes (adds and removes go on meanwhile) and then encodes queries\n"
+    "against the new library.",
+    {{"index", "DIR", "the index folder"},
+     {"server", "HOST:PORT", "the cluster's writer coordinator, instead of --index"},
+     {"deadline-ms", "N", "with --server: the call's deadline (default 3600000); a reindex once started runs "
+                          "to its end"},
+     {"rig-map", "MAP", "rig map files the takes were indexed with (docs/rig-map.md); repeatable"},
+     {"threads", "N", "with --index: threads for the build (default: the machine's cores)"},
+     {"json", "", "print the result as JSON"}}};
 
 // The spec with the client's security flags (rpc/client.h) for --server.
 flags::VerbSpec WithClientFlags(flags::VerbSpec spec) {
@@ -245,6 +267,88 @@ int RunRemove(const std::vector<std::string>& argv) {
   if (absl::StatusOr<int> merged = (*writer)->MergeIfNeeded(); !merged.ok()) {
     return FailRemove(absl::StrCat("the takes were removed, but merging segments failed: ", merged.status().message()));
   }
+  return 0;
+}
+
+namespace {
+
+constexpr flags::Failure FailReindex{"motionsearch reindex"};
+
+ReindexResult ReindexFromWire(const v1::ReindexResponse& r) {
+  const auto fit = [](const v1::LibraryFit& f) {
+    DriftStats d;
+    d.takes = f.takes();
+    d.segments = f.segments();
+    d.sum_fit = f.mean_fit() * f.segments();
+    d.outliers = static_cast<int64_t>(f.outlier_share() * f.segments() + 0.5);
+    return d;
+  };
+  ReindexResult result;
+  result.generation = r.generation();
+  result.old_library_id = r.old_library_id();
+  result.library_id = r.library_id();
+  result.takes = r.takes();
+  result.caught_up = r.caught_up();
+  result.fit_before = fit(r.fit_before());
+  result.fit = fit(r.fit());
+  result.seconds = r.seconds();
+  return result;
+}
+
+void PrintReindex(const ReindexResult& r, bool json) {
+  const auto fit_json = [](const DriftStats& d) {
+    return nlohmann::json{{"mean", d.mean_fit()}, {"outliers", d.outlier_share()}, {"segments", d.segments},
+                          {"takes", d.takes}};
+  };
+  if (json) {
+    const nlohmann::json out = {{"generation", r.generation}, {"old_library_id", r.old_library_id},
+                                {"library_id", r.library_id}, {"takes", r.takes},
+                                {"caught_up", r.caught_up},   {"fit_before", fit_json(r.fit_before)},
+                                {"fit", fit_json(r.fit)},     {"seconds", r.seconds}};
+    std::printf("%s\n", out.dump(2).c_str());
+    return;
+  }
+  std::printf("reindexed %lld takes (%lld added or replaced meanwhile) in %.1f s\n", static_cast<long long>(r.takes),
+              static_cast<long long>(r.caught_up), r.seconds);
+  std::printf("library %s -> %s\n", r.old_library_id.c_str(), r.library_id.c_str());
+  std::printf("library fit %.2f (%.0f%% of segments beyond the radius) -> %.2f (%.0f%%)\n", r.fit_before.mean_fit(),
+              100 * r.fit_before.outlier_share(), r.fit.mean_fit(), 100 * r.fit.outlier_share());
+  std::printf("committed generation %lld\n", static_cast<long long>(r.generation));
+}
+
+}  // namespace
+
+int RunReindex(const std::vector<std::string>& argv) {
+  int exit_code = 0;
+  std::optional<flags::Args> args = flags::ParseOrExit(WithClientFlags(kReindexSpec), argv, &exit_code);
+  if (!args) return exit_code;
+  absl::StatusOr<std::optional<RemoteOptions>> remote = RemoteIfServer(*args);
+  if (!remote.ok()) return FailReindex(remote.status().message(), 2);
+  // A reindex of a large repository takes minutes: an hour unless told.
+  if (*remote && !args->Has("deadline-ms")) (*remote)->deadline_ms = 3'600'000;
+  absl::StatusOr<std::vector<RigMap>> maps = ReadRigMapFiles(args->GetAll("rig-map"));
+  if (!maps.ok()) return FailReindex(maps.status().message(), 2);
+  if (*remote) {
+    if (!maps->empty()) return FailReindex("--rig-map is the writer coordinator's flag with --server", 2);
+    absl::StatusOr<v1::ReindexResponse> response = ReindexRemote(**remote);
+    if (!response.ok()) return FailReindex(response.status().message());
+    PrintReindex(ReindexFromWire(*response), args->Has("json"));
+    return 0;
+  }
+  const std::optional<std::string> dir = args->Get("index");
+  if (dir->empty()) return FailReindex("--index takes the index folder", 2);
+  WriterOptions options;
+  options.rig_maps = *std::move(maps);
+  options.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (std::optional<std::string> v = args->Get("threads");
+      v && (!absl::SimpleAtoi(*v, &options.threads) || options.threads < 1 || options.threads > 256)) {
+    return FailReindex("--threads takes a whole number from 1 to 256", 2);
+  }
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(*dir, options);
+  if (!writer.ok()) return FailReindex(writer.status().message());
+  absl::StatusOr<ReindexResult> result = (*writer)->Reindex();
+  if (!result.ok()) return FailReindex(result.status().message());
+  PrintReindex(*result, args->Has("json"));
   return 0;
 }
 

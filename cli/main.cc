@@ -16,10 +16,11 @@ constexpr char kUsage[] =
     "  query             the takes of an index (or a cluster) most similar to a query motion\n"
     "  add               add or replace takes in an index, online, in one durable commit\n"
     "  remove            delete takes from an index, in one durable commit\n"
+    "  reindex           a new pattern library from every live take, switched to online\n"
     "  export            a take of an index, or a range of its frames, as BVH on its own rig\n"
     "  list              the takes of an index (or a cluster) with their metadata, filtered and paged\n"
     "  info ID           one take: source, fps, frames, duration, shard and metadata\n"
-    "  status            a cluster's shards and replicas, as its coordinator sees them\n"
+    "  status            an index's or a cluster's generation, shards and library drift\n"
     "  health            whether a server's health service says SERVING (for probes)\n"
     "  eval              the accuracy experiment: ours and two baselines on the CMU data\n"
     "  tune              search the query constants on labelled takes; store them as the index's defaults\n"
@@ -35,6 +36,7 @@ constexpr Verb kVerbs[] = {{"inspect", motionsearch::cli::RunInspect}, {"index",
                             {"status", motionsearch::cli::RunStatus}, {"tune", motionsearch::cli::RunTune},
                             {"health", motionsearch::cli::RunHealth}, {"export", motionsearch::cli::RunExport},
                             {"add", motionsearch::cli::RunAdd}, {"remove", motionsearch::cli::RunRemove},
+                            {"reindex", motionsearch::cli::RunReindex},
                             {"list", motionsearch::cli::RunList}, {"info", motionsearch::cli::RunInfo}};
 
 }  // namespace

@@ -176,6 +176,17 @@ absl::StatusOr<v1::RemoveMotionsResponse> RemoveRemote(const RemoteOptions& remo
   return response;
 }
 
+absl::StatusOr<v1::ReindexResponse> ReindexRemote(const RemoteOptions& remote) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);
+  if (!channel.ok()) return channel.status();
+  std::unique_ptr<v1::MotionSearch::Stub> stub = v1::MotionSearch::NewStub(*channel);
+  std::unique_ptr<grpc::ClientContext> context = ContextFor(remote);
+  v1::ReindexResponse response;
+  grpc::Status status = stub->Reindex(context.get(), v1::ReindexRequest(), &response);
+  if (!status.ok()) return WithServer(remote.server, status);
+  return response;
+}
+
 absl::StatusOr<bool> HealthRemote(const RemoteOptions& remote, const std::string& service) {
   if (service.size() > 127) return absl::InvalidArgumentError("the service name is longer than 127 bytes");
   absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ChannelFor(remote);

@@ -40,6 +40,8 @@ absl::Status MotionFileToWire(const std::string& path, v1::MotionFile* file);
 absl::StatusOr<v1::AddMotionsResponse> AddRemote(const RemoteOptions& remote, const v1::AddMotionsRequest& request);
 absl::StatusOr<v1::RemoveMotionsResponse> RemoveRemote(const RemoteOptions& remote,
                                                        const v1::RemoveMotionsRequest& request);
+// Reindex on the writer coordinator; the call's deadline is remote.deadline_ms.
+absl::StatusOr<v1::ReindexResponse> ReindexRemote(const RemoteOptions& remote);
 // grpc.health.v1 Check of `service` ("" for the server as a whole): whether it says SERVING.
 absl::StatusOr<bool> HealthRemote(const RemoteOptions& remote, const std::string& service);
 

@@ -18,6 +18,7 @@ int RunTune(const std::vector<std::string>& argv);
 int RunExport(const std::vector<std::string>& argv);
 int RunAdd(const std::vector<std::string>& argv);
 int RunRemove(const std::vector<std::string>& argv);
+int RunReindex(const std::vector<std::string>& argv);
 int RunList(const std::vector<std::string>& argv);
 int RunInfo(const std::vector<std::string>& argv);
 

@@ -95,7 +95,7 @@ target_link_libraries(motionsearch_export PUBLIC motionsearch_search motionsearc
 # The one writer of a living index: takes added and removed online
 # (docs/repository.md). Readers (shards) never link it.
 add_library(motionsearch_ingest STATIC index/index_writer.cc)
-target_link_libraries(motionsearch_ingest PUBLIC motionsearch_search motionsearch_import)
+target_link_libraries(motionsearch_ingest PUBLIC motionsearch_search motionsearch_import motionsearch_build)
 
 add_library(motionsearch_build STATIC
   stats/kmeans.cc

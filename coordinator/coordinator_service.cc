@@ -9,6 +9,7 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "common/import/import.h"
 #include "common/import/bvh_writer.h"
@@ -238,6 +239,13 @@ class CoordinatorService::RemoveCall : public CallBase {
   v1::RemoveMotionsResponse response;
 };
 
+class CoordinatorService::ReindexCall : public CallBase {
+ public:
+  using CallBase::CallBase;
+  v1::ReindexRequest request;
+  v1::ReindexResponse response;
+};
+
 CoordinatorService::CoordinatorService(const PatternLibrary* library, const Topology& topology,
                                        CoordinatorOptions options)
     : CoordinatorService(std::shared_ptr<const PatternLibrary>(library, [](const PatternLibrary*) {}), topology,
@@ -257,12 +265,15 @@ CoordinatorService::CoordinatorService(std::shared_ptr<const PatternLibrary> lib
   if (options_.writer != nullptr) {
     ingest_workers_ = std::make_unique<rpc::WorkerPool>(1, kMaxQueuedCommits);
     ingest_workers_->Submit(&LowerThreadPriority);  // its one thread runs this first
+    reindex_worker_ = std::make_unique<rpc::WorkerPool>(1, 1);
+    reindex_worker_->Submit(&LowerThreadPriority);
   }
 }
 
 CoordinatorService::~CoordinatorService() {
   workers_.reset();
   ingest_workers_.reset();  // finishes the commits queued
+  reindex_worker_.reset();
 }
 
 std::shared_ptr<const ShardPool> CoordinatorService::Pool() const {
@@ -315,6 +326,7 @@ CoordinatorService::CallScope CoordinatorService::ScopeOf(const grpc::ServerCont
   if (context != nullptr) cancelled = [context] { return context->IsCancelled(); };
   scope.stop = StopToken::ForSystemDeadline(d.caller, std::move(cancelled));
   scope.pool = Pool();
+  scope.library = Library();
   return scope;
 }
 
@@ -436,8 +448,7 @@ void CoordinatorService::SearchEncode(SearchCall* call) {
 
 absl::Status CoordinatorService::DoSearch(const CallScope& scope, const v1::SearchRequest& request,
                                           PreparedSearch* prepared) {
-  // One library for the whole call, whatever SetLibrary does meanwhile.
-  const std::shared_ptr<const PatternLibrary> library = Library();
+  const std::shared_ptr<const PatternLibrary>& library = scope.library;
   absl::StatusOr<SearchOptions> options = wire::SearchOptionsFromRequest(request, options_.match_defaults);
   if (!options.ok()) return options.status();
   if (absl::Status st = CheckSourceFilter(scope, options->filter); !st.ok()) return st;
@@ -490,7 +501,7 @@ absl::Status CoordinatorService::FinishSearch(const CallScope& scope, const v1::
                                                absl::StrJoin(response->shard_errors(), "; ")));
   }
   if (response->partial()) observer_->OnPartialAnswer();
-  response->set_library_id(Library()->id());
+  response->set_library_id(scope.library->id());
   wire::ToWire(options->match, response->mutable_match());
   return absl::OkStatus();
 }
@@ -550,7 +561,7 @@ absl::StatusOr<EncodedQuery> CoordinatorService::EncodeQuery(const CallScope& sc
       no_mirror = q->mirrored.status();
     }
   }
-  const FeatureLayout layout = FeatureLayoutOf(*Library());
+  const FeatureLayout layout = FeatureLayoutOf(*scope.library);
   if (mirror) {
     absl::StatusOr<EncodedQuery> hybrid_mirror =
         no_mirror.ok() ? absl::StatusOr<EncodedQuery>(HybridQuery(MirrorParts(parts, std::move(mirrored)), layout))
@@ -575,11 +586,11 @@ absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeSour
       absl::StatusOr<EncodedQuery> q = QueryFromEncoded(*motion, *frames);
       if (!q.ok()) return AsBadRequest(q.status());
       SourceQueries out{*std::move(q)};
-      if (mirror) out.mirrored = MirrorStored(motion->info, *frames, rig_maps, scope.stop);
+      if (mirror) out.mirrored = MirrorStored(motion->info, *frames, rig_maps, scope);
       return out;
     }
     case v1::MotionSource::kFile:
-      return EncodeFile(source.file(), *frames, rig_maps, scope.stop, mirror);
+      return EncodeFile(source.file(), *frames, rig_maps, scope, mirror);
     case v1::MotionSource::SOURCE_NOT_SET:
       break;
   }
@@ -589,7 +600,8 @@ absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeSour
 absl::StatusOr<EncodedQuery> CoordinatorService::MirrorStored(const MotionInfo& info,
                                                               const std::optional<FrameRange>& frames,
                                                               const std::vector<RigMap>& rig_maps,
-                                                              const StopToken& stop) {
+                                                              const CallScope& scope) {
+  const StopToken& stop = scope.stop;
   // The index keeps no motion, only its encoding: the mirror is made from
   // the file the take was indexed from, when this server can read it.
   const std::string id = QuoteForError(info.id);
@@ -606,12 +618,13 @@ absl::StatusOr<EncodedQuery> CoordinatorService::MirrorStored(const MotionInfo& 
     return absl::FailedPreconditionError(
         absl::StrCat("mirroring stored take '", id, "': its file's rig: ", rig.status().message()));
   }
-  return MirroredQueryFromMotion(*motion, *rig, *Library(), frames, &stop);
+  return MirroredQueryFromMotion(*motion, *rig, *scope.library, frames, &stop);
 }
 
 absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeFile(
     const v1::MotionFile& file, const std::optional<FrameRange>& frames, const std::vector<RigMap>& rig_maps,
-    const StopToken& stop, bool mirror) {
+    const CallScope& scope, bool mirror) {
+  const StopToken& stop = scope.stop;
   if (file.name().empty()) return absl::InvalidArgumentError("file.name is required: its extension (.bvh, .amc, .fbx, .glb, .gltf) gives the format");
   // The name as errors quote it: client input, so cut short and escaped.
   const std::string name = QuoteForError(file.name());
@@ -621,11 +634,11 @@ absl::StatusOr<CoordinatorService::SourceQueries> CoordinatorService::EncodeFile
   if (!motion.ok()) return AsBadRequest(motion.status());
   absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
   if (!rig.ok()) return absl::InvalidArgumentError(absl::StrCat(name, ": ", rig.status().message()));
-  absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, *Library(), frames, &stop);
+  absl::StatusOr<EncodedQuery> q = QueryFromMotion(*motion, *rig, *scope.library, frames, &stop);
   if (!q.ok()) return AsBadRequest(q.status());
   SourceQueries out{*std::move(q)};
   if (mirror) {
-    absl::StatusOr<EncodedQuery> m = MirroredQueryFromMotion(*motion, *rig, *Library(), frames, &stop);
+    absl::StatusOr<EncodedQuery> m = MirroredQueryFromMotion(*motion, *rig, *scope.library, frames, &stop);
     if (!m.ok()) return AsBadRequest(m.status());
     out.mirrored = *std::move(m);
   }
@@ -661,7 +674,7 @@ absl::StatusOr<v1::Motion> CoordinatorService::FetchMotion(const CallScope& scop
   }
   const int shard = ShardOf(id, scope.pool->num_shards());
   auto request = std::make_shared<v1::ShardGetMotionRequest>();
-  request->set_library_id(Library()->id());
+  request->set_library_id(scope.library->id());
   request->set_id(id);
   std::vector<CallResult<v1::Motion>> result = CallWithFailover<v1::ShardGetMotionRequest, v1::Motion>(
       {scope.pool->AttemptOrder(shard)}, request, &StartGetMotion, PolicyUntil(scope.deadlines.shards), SameTake(id),
@@ -673,7 +686,7 @@ std::shared_ptr<FanOut> CoordinatorService::StartFetchMotion(const CallScope& sc
                                                              std::function<void(absl::StatusOr<v1::Motion>)> done) {
   const int shard = ShardOf(id, scope.pool->num_shards());
   auto request = std::make_shared<v1::ShardGetMotionRequest>();
-  request->set_library_id(Library()->id());
+  request->set_library_id(scope.library->id());
   request->set_id(id);
   return StartCallsWithFailover<v1::ShardGetMotionRequest, v1::Motion>(
       {scope.pool->AttemptOrder(shard)}, request, &StartGetMotion, PolicyUntil(scope.deadlines.shards), SameTake(id),
@@ -731,7 +744,7 @@ absl::StatusOr<std::shared_ptr<v1::ShardListMotionsRequest>> CoordinatorService:
   if (absl::Status st = CheckSourceFilter(scope, *filter); !st.ok()) return st;
   const int page_size = request.page_size() == 0 ? kDefaultPageSize : request.page_size();
   auto shard_request = std::make_shared<v1::ShardListMotionsRequest>();
-  shard_request->set_library_id(Library()->id());
+  shard_request->set_library_id(scope.library->id());
   shard_request->set_after_id(request.page_token());
   *shard_request->mutable_where() = request.where();
   // One more than a page: whether any shard has more says if another page follows.
@@ -917,7 +930,7 @@ std::shared_ptr<FanOut> CoordinatorService::StartClusterStatus(const CallScope& 
   for (int s = 0; s < num_shards; ++s) {
     for (const std::shared_ptr<Replica>& r : pool->replicas(s)) orders.push_back({r});
   }
-  const std::string library_id = Library()->id();
+  const std::string library_id = scope.library->id();
   AcceptFn<v1::ShardInfo> same_cluster = [library_id, num_shards](const Replica& r, const v1::ShardInfo& info) {
     if (info.library_id() != library_id) {
       return absl::FailedPreconditionError(
@@ -958,6 +971,10 @@ std::shared_ptr<FanOut> CoordinatorService::StartClusterStatus(const CallScope& 
             if (result.status.ok()) {
               replica->set_num_motions(result.response.num_motions());
               replica->set_generation(result.response.generation());
+              if (result.response.generation() > response->generation()) {
+                response->set_generation(result.response.generation());
+                *response->mutable_drift() = result.response.drift();
+              }
               if (!counted) motions += result.response.num_motions();
               counted = true;
             } else {
@@ -1070,6 +1087,45 @@ void CoordinatorService::RemoveCommit(RemoveCall* call) {
     if (options_.after_commit) options_.after_commit();
   }
   call->FinishWith(commit.status(), call->response);
+}
+
+// ---- Reindex ----
+
+grpc::ServerUnaryReactor* CoordinatorService::Reindex(grpc::CallbackServerContext* context,
+                                                      const grpc::ByteBuffer* request, grpc::ByteBuffer* response) {
+  return Begin(new ReindexCall(context, response), *request, &CoordinatorService::ReindexStart);
+}
+
+void CoordinatorService::ReindexStart(ReindexCall* call) {
+  absl::Status st = CheckWritable(call->scope);
+  if (st.ok() && reindexing_.exchange(true)) {
+    st = absl::FailedPreconditionError("a reindex is already running; its result will be the index's next library");
+  }
+  if (!st.ok()) {
+    call->FinishWith(st, call->response);
+    return;
+  }
+  if (!reindex_worker_->TrySubmit([this, call] { ReindexRun(call); })) {
+    reindexing_ = false;
+    call->FinishWith(absl::FailedPreconditionError("a reindex is already running"), call->response);
+  }
+}
+
+// On the reindex thread; not cancelled once started (the commit is kept
+// whatever the caller does).
+void CoordinatorService::ReindexRun(ReindexCall* call) {
+  absl::StatusOr<ReindexResult> reindex = options_.writer->Reindex();
+  if (reindex.ok()) {
+    // The shards load the generation on their next refresh, or at once
+    // when a call names its library (shard/shard_service.cc).
+    SetLibrary(options_.writer->library());
+    wire::ToWire(*reindex, &call->response);
+    absl::FPrintF(stderr, "motionsearch-coordinator: reindexed %d takes into library %s (generation %d) in %.1f s\n",
+                  reindex->takes, reindex->library_id, reindex->generation, reindex->seconds);
+    if (options_.after_commit) options_.after_commit();
+  }
+  reindexing_ = false;
+  call->FinishWith(reindex.status(), call->response);
 }
 
 }  // namespace motionsearch::coordinator

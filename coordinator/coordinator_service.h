@@ -33,6 +33,7 @@
 #ifndef MOTIONSEARCH_COORDINATOR_COORDINATOR_SERVICE_H_
 #define MOTIONSEARCH_COORDINATOR_COORDINATOR_SERVICE_H_
 
+#include <atomic>
 #include <chrono>
 #include <functional>
 #include <map>
@@ -92,12 +93,12 @@ struct CoordinatorOptions {
   std::function<void()> after_commit;
 };
 
-// The seven methods as raw callback methods: the bytes in, parsed here.
+// The eight methods as raw callback methods: the bytes in, parsed here.
 using MotionSearchRawBase = v1::MotionSearch::WithRawCallbackMethod_Search<
     v1::MotionSearch::WithRawCallbackMethod_ListMotions<v1::MotionSearch::WithRawCallbackMethod_GetMotion<
         v1::MotionSearch::WithRawCallbackMethod_GetClusterStatus<v1::MotionSearch::WithRawCallbackMethod_ExportMotion<
-            v1::MotionSearch::WithRawCallbackMethod_AddMotions<
-                v1::MotionSearch::WithRawCallbackMethod_RemoveMotions<v1::MotionSearch::Service>>>>>>>;
+            v1::MotionSearch::WithRawCallbackMethod_AddMotions<v1::MotionSearch::WithRawCallbackMethod_RemoveMotions<
+                v1::MotionSearch::WithRawCallbackMethod_Reindex<v1::MotionSearch::Service>>>>>>>>;
 
 class CoordinatorService final : public MotionSearchRawBase {
  public:
@@ -126,6 +127,12 @@ class CoordinatorService final : public MotionSearchRawBase {
                                        grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* RemoveMotions(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
                                           grpc::ByteBuffer* response) override;
+  // A new library and a generation of every shard (IndexWriter::Reindex) on
+  // a thread of its own, so that adds go on; then queries are encoded
+  // against the new library. A reindex running when the service is
+  // destroyed is finished first.
+  grpc::ServerUnaryReactor* Reindex(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
+                                    grpc::ByteBuffer* response) override;
 
   // Whether some shard has a replica that answers now (each asked with a
   // deadline of at most a second): the coordinator's readiness, since it can
@@ -155,6 +162,7 @@ class CoordinatorService final : public MotionSearchRawBase {
   class ExportCall;
   class AddCall;
   class RemoveCall;
+  class ReindexCall;
 
   struct Deadlines {
     Clock::time_point caller;  // the call's own (at most max_deadline away), or now + default_deadline
@@ -171,6 +179,9 @@ class CoordinatorService final : public MotionSearchRawBase {
     StopToken stop;
     // The topology this call uses, whatever happens to it meanwhile.
     std::shared_ptr<const ShardPool> pool;
+    // The library this call encodes against and names to the shards,
+    // whatever SetLibrary does meanwhile (a reindex switching over).
+    std::shared_ptr<const PatternLibrary> library;
     const PrefetchedMotions* prefetched = nullptr;
   };
   CallScope ScopeOf(const grpc::ServerContextBase* context) const;
@@ -217,10 +228,10 @@ class CoordinatorService final : public MotionSearchRawBase {
                                              const std::string& field, const std::vector<RigMap>& rig_maps,
                                              bool mirror);
   absl::StatusOr<SourceQueries> EncodeFile(const v1::MotionFile& file, const std::optional<FrameRange>& frames,
-                                           const std::vector<RigMap>& rig_maps, const StopToken& stop, bool mirror);
+                                           const std::vector<RigMap>& rig_maps, const CallScope& scope, bool mirror);
   // A stored take's mirror, from the file it was indexed from.
   absl::StatusOr<EncodedQuery> MirrorStored(const MotionInfo& info, const std::optional<FrameRange>& frames,
-                                            const std::vector<RigMap>& rig_maps, const StopToken& stop);
+                                            const std::vector<RigMap>& rig_maps, const CallScope& scope);
   // A stored take: prefetched (scope.prefetched), else from the shard that
   // owns it (its replicas in turn), waiting.
   absl::StatusOr<v1::Motion> FetchMotion(const CallScope& scope, const std::string& id);
@@ -253,6 +264,8 @@ class CoordinatorService final : public MotionSearchRawBase {
   void AddCommit(AddCall* call);
   void RemoveStart(RemoveCall* call);
   void RemoveCommit(RemoveCall* call);
+  void ReindexStart(ReindexCall* call);
+  void ReindexRun(ReindexCall* call);
   // Hands `commit` to the ingestion thread; RESOURCE_EXHAUSTED (the call
   // is the caller's to finish) when too many batches wait already.
   template <typename Call>
@@ -271,6 +284,9 @@ class CoordinatorService final : public MotionSearchRawBase {
   rpc::AdmissionBudget admission_;
   // With a writer: one thread for commits, at a lower priority (null otherwise).
   std::unique_ptr<rpc::WorkerPool> ingest_workers_;
+  // With a writer: the thread a reindex runs on, and whether one does.
+  std::unique_ptr<rpc::WorkerPool> reindex_worker_;
+  std::atomic<bool> reindexing_{false};
   // Last: destroyed first, running what is queued while the rest still exists.
   std::unique_ptr<rpc::WorkerPool> workers_;
 };

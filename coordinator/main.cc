@@ -49,14 +49,15 @@ flags::VerbSpec Spec() {
       "plaintext with --shard-insecure to loopback shards (docs/security.md). With --index DIR, a living\n"
       "index (docs/repository.md): the library is the one its newest generation names, followed when a\n"
       "generation switches library; with --writer too, this coordinator is the folder's one writer and\n"
-      "takes AddMotions and RemoveMotions (it fails to start while another process writes the folder).\n"
+      "takes AddMotions, RemoveMotions and Reindex (it fails to start while another process writes the\n"
+      "folder).\n"
       "SIGTERM or SIGINT stops it gracefully.",
       {{"library", "FILE", "the index's pattern library (library.msl), the one the shards serve"},
        {"index", "DIR", "a living index folder: its newest generation's library, followed (docs/repository.md)"},
-       {"writer", "", "with --index: be the folder's one writer, taking AddMotions and RemoveMotions"},
+       {"writer", "", "with --index: be the folder's one writer, taking AddMotions, RemoveMotions and Reindex"},
        {"topology", "FILE", "shards and their replica addresses, one line per shard"},
        {"shard", "ADDR[,ADDR...]", "one shard's replica addresses; repeat in shard order"},
-       {"rig-map", "MAP", "a rig map file for query files on other rigs; repeatable"},
+       {"rig-map", "MAP", "a rig map file for query files (and, with --writer, added takes) on other rigs; repeatable"},
        {"default-deadline-ms", "N", "deadline of calls that come without one (default 10000)"},
        {"attempt-timeout-ms", "N", "longest attempt on one replica while another remains (default 2000)"},
        {"max-deadline-ms", "N", "a caller's deadline longer than this is cut to it (default 30000)"},
@@ -180,14 +181,16 @@ int Run(const flags::Args* args) {
   // The writer first: while another process writes the folder, this one must not start.
   std::unique_ptr<IndexWriter> writer;
   if (args->Has("writer")) {
-    absl::StatusOr<std::unique_ptr<IndexWriter>> opened = IndexWriter::Open(*index_dir);
+    WriterOptions writer_options;
+    writer_options.rig_maps = options.rig_maps;  // for added takes and a reindex as for queries
+    absl::StatusOr<std::unique_ptr<IndexWriter>> opened = IndexWriter::Open(*index_dir, std::move(writer_options));
     if (!opened.ok()) return Fail(opened.status().message());
     writer = *std::move(opened);
     options.writer = writer.get();
   }
   std::shared_ptr<const PatternLibrary> library;
   if (writer != nullptr) {
-    library = std::shared_ptr<const PatternLibrary>(&writer->library(), [](const PatternLibrary*) {});
+    library = writer->library();
   } else if (index_dir) {
     absl::StatusOr<IndexLibrary> loaded = LoadIndexLibrary(*index_dir);
     if (!loaded.ok()) return Fail(loaded.status().message());

@@ -446,9 +446,30 @@ void ToWire(const TakeAdded& added, v1::AddedTakeResult* out) {
   out->set_replaced(added.replaced);
   out->set_frames(added.frames);
   out->set_seconds(added.seconds);
-  out->mutable_fit()->set_mean_fit(added.fit.mean_fit());
-  out->mutable_fit()->set_outlier_share(added.fit.outlier_share());
-  out->mutable_fit()->set_segments(added.fit.segments);
+  ToWire(added.fit, out->mutable_fit());
+}
+
+void ToWire(const DriftStats& fit, v1::LibraryFit* out) {
+  out->set_mean_fit(fit.mean_fit());
+  out->set_outlier_share(fit.outlier_share());
+  out->set_segments(fit.segments);
+  out->set_takes(fit.takes);
+}
+
+void DriftToWire(const Generation& g, v1::LibraryDrift* out) {
+  ToWire(g.library_fit, out->mutable_built());
+  ToWire(g.drift, out->mutable_added());
+}
+
+void ToWire(const ReindexResult& reindex, v1::ReindexResponse* out) {
+  out->set_generation(reindex.generation);
+  out->set_old_library_id(reindex.old_library_id);
+  out->set_library_id(reindex.library_id);
+  out->set_takes(reindex.takes);
+  out->set_caught_up(reindex.caught_up);
+  ToWire(reindex.fit_before, out->mutable_fit_before());
+  ToWire(reindex.fit, out->mutable_fit());
+  out->set_seconds(reindex.seconds);
 }
 
 void ToWire(const CommitResult& commit, v1::AddMotionsResponse* out) {

@@ -104,6 +104,10 @@ NewTake TakeFromWire(const v1::AddedTake& take);
 void ToWire(const TakeAdded& added, v1::AddedTakeResult* out);
 void ToWire(const CommitResult& commit, v1::AddMotionsResponse* out);
 void ToWire(const CommitResult& commit, v1::RemoveMotionsResponse* out);
+void ToWire(const DriftStats& fit, v1::LibraryFit* out);
+// The generation's library fit and drift.
+void DriftToWire(const Generation& g, v1::LibraryDrift* out);
+void ToWire(const ReindexResult& reindex, v1::ReindexResponse* out);
 
 // The largest top_n on the wire, as for the CLI's --top.
 inline constexpr int kMaxTopN = 100000;

@@ -153,7 +153,7 @@ ShardService::ShardService(LoadedShard shard, ShardServiceOptions options)
   rpc::InstallProtobufLogFilter();
 }
 
-ShardService::ShardService(const LiveIndex* live, ShardServiceOptions options)
+ShardService::ShardService(LiveIndex* live, ShardServiceOptions options)
     : live_(live),
       shard_number_(live->current()->shards().front()->shard().shard),
       admission_(options.max_inflight_bytes),
@@ -170,6 +170,13 @@ absl::StatusOr<std::shared_ptr<const EmbeddedIndex>> ShardService::SnapshotFor(c
   if (requested == snapshot->library().id()) return snapshot;
   if (live_ != nullptr) {
     if (std::shared_ptr<const EmbeddedIndex> before = live_->ForLibrary(requested)) return before;
+    // A coordinator that saw a reindex's generation before this shard's
+    // refresh did: load it now rather than fail the call.
+    // (A call that waited for another's refresh finds it done.)
+    if (live_->Refresh().ok()) {
+      if (std::shared_ptr<const EmbeddedIndex> after = live_->ForLibrary(requested)) return after;
+    }
+    snapshot = Snapshot();
   }
   return absl::FailedPreconditionError(absl::StrCat("shard ", shard_number_, " serves library ",
                                                     snapshot->library().id(), ", but the request is for library '",
@@ -257,6 +264,7 @@ grpc::Status ShardService::DoGetInfo(grpc::ServerContextBase*, const v1::ShardIn
   response->set_num_shards(searcher.shard().num_shards);
   response->set_num_motions(searcher.num_motions());
   response->set_generation(snapshot->generation());
+  wire::DriftToWire(snapshot->manifest(), response->mutable_drift());
   return grpc::Status::OK;
 }
 

@@ -98,7 +98,7 @@ class ShardService final : public ShardServiceRawBase {
   explicit ShardService(LoadedShard shard, ShardServiceOptions options = {});
   // The one shard `live` was opened with (LiveIndex::Open's only_shard),
   // in whatever generation it holds at each call. `live` must outlive the service.
-  explicit ShardService(const LiveIndex* live, ShardServiceOptions options = {});
+  explicit ShardService(LiveIndex* live, ShardServiceOptions options = {});
 
   grpc::ServerUnaryReactor* Search(grpc::CallbackServerContext* context, const grpc::ByteBuffer* request,
                                    grpc::ByteBuffer* response) override;
@@ -142,7 +142,7 @@ class ShardService final : public ShardServiceRawBase {
 
   // Exactly one of the two is set.
   std::shared_ptr<const EmbeddedIndex> fixed_;
-  const LiveIndex* live_ = nullptr;
+  LiveIndex* live_ = nullptr;  // refreshed on demand for a call naming a newer library
   const int shard_number_;
   rpc::AdmissionBudget admission_;
   // Last: destroyed first, finishing what is queued.

@@ -6,12 +6,14 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <mutex>
 #include <set>
 
 #include "common/import/import.h"
 #include "common/index/generations.h"
 #include "common/index/index_builder.h"
 #include "common/index/index_writer.h"
+#include "common/index/manifest.h"
 #include "common/search/live_index.h"
 #include "common/search/query.h"
 #include "common/search/searcher.h"
@@ -320,6 +322,179 @@ TEST_F(RepositoryTest, AFullDiskIsAClearErrorAndTheIndexStillLoads) {
   EXPECT_THAT(failure.message(), HasSubstr("No space left on device"));
   const std::set<std::string> after = LiveIds(index);
   for (const std::string& id : before) EXPECT_TRUE(after.count(id)) << id;
+}
+
+// The live takes' files, in the order BuildIndex gives ids (the paths
+// sorted): what a reindex of the index must equal when built in one go.
+std::vector<std::string> FilesOf(const std::vector<std::string>& files, const std::set<std::string>& ids) {
+  std::vector<std::string> out;
+  for (const std::string& f : files) {
+    if (ids.count(fs::path(f).stem().string())) out.push_back(f);
+  }
+  return out;
+}
+
+TEST_F(RepositoryTest, AReindexAnswersAsTheIndexBuiltInOneGoFromTheLiveTakes) {
+  // Built from every other take; the rest added later (encoded against a
+  // library that never saw them), two taken away again.
+  std::vector<std::string> first, later;
+  for (size_t i = 0; i < files_->size(); ++i) (i % 2 == 0 ? first : later).push_back((*files_)[i]);
+  const std::string index = tmp_.File("drifted");
+  IndexBuildOptions options;
+  options.num_shards = 2;
+  ASSERT_TRUE(BuildIndex(first, index, options).ok());
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  std::vector<NewTake> takes;
+  for (const std::string& f : later) takes.push_back(TakeOf(f, IdOf(f)));
+  ASSERT_TRUE((*writer)->Add(std::move(takes)).ok());
+  ASSERT_TRUE((*writer)->Remove({IdOf(first[0]), IdOf(later[0])}).ok());
+  const Generation before = (*writer)->current();
+  EXPECT_EQ(before.drift.takes, static_cast<int64_t>(later.size()));
+  EXPECT_EQ(before.library_fit.takes, static_cast<int64_t>(first.size()));
+  const std::set<std::string> live = LiveIds(index);
+
+  absl::StatusOr<ReindexResult> reindex = (*writer)->Reindex();
+  ASSERT_TRUE(reindex.ok()) << reindex.status();
+  EXPECT_EQ(reindex->generation, before.number + 1);
+  EXPECT_EQ(reindex->old_library_id, before.library_id);
+  EXPECT_NE(reindex->library_id, before.library_id);
+  EXPECT_EQ(reindex->takes, static_cast<int64_t>(live.size()));
+  EXPECT_EQ(reindex->caught_up, 0);
+  EXPECT_EQ(reindex->fit.takes, reindex->takes);
+  EXPECT_EQ((*writer)->library()->id(), reindex->library_id);
+  const Generation after = (*writer)->current();
+  EXPECT_EQ(after.library_fit.takes, reindex->takes);
+  EXPECT_EQ(after.drift.takes, 0);
+  for (const std::vector<SegmentRef>& shard : after.shards) EXPECT_LE(shard.size(), 1u);
+  EXPECT_EQ(LiveIds(index), live);
+
+  const std::string built = tmp_.File("built");
+  ASSERT_TRUE(BuildIndex(FilesOf(*files_, live), built, options).ok());
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> a = EmbeddedIndex::Load(built), b = EmbeddedIndex::Load(index);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ExpectSameAnswers(**a, **b);
+
+  // Adds after it are encoded against the new library and count as drift again.
+  absl::StatusOr<CommitResult> added = (*writer)->Add({TakeOf(first[0], IdOf(first[0]))});
+  ASSERT_TRUE(added.ok()) << added.status();
+  EXPECT_EQ((*writer)->current().drift.takes, 1);
+  EXPECT_EQ((*writer)->current().library_id, reindex->library_id);
+}
+
+TEST_F(RepositoryTest, AReindexCatchesUpTheAddsAndRemovesMadeWhileItBuilds) {
+  const std::string index = Build("catch_up");
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  const std::string gone = IdOf((*files_)[1]), replaced = IdOf((*files_)[2]);
+  // The progress callback runs while the library is built, outside the
+  // commit lock (maybe on several threads: the first call does it).
+  std::once_flag once;
+  absl::Status during;
+  absl::StatusOr<ReindexResult> reindex = (*writer)->Reindex([&](absl::string_view, int64_t, int64_t) {
+    std::call_once(once, [&] {
+      during = (*writer)->Add({TakeOf((*files_)[0], "added_meanwhile"), TakeOf((*files_)[3], replaced)}).status();
+      if (during.ok()) during = (*writer)->Remove({gone}).status();
+    });
+  });
+  ASSERT_TRUE(during.ok()) << during;
+  ASSERT_TRUE(reindex.ok()) << reindex.status();
+  EXPECT_EQ(reindex->caught_up, 2);  // the added take and the replaced one
+  EXPECT_EQ(reindex->takes, static_cast<int64_t>(files_->size()));
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index_now = EmbeddedIndex::Load(index);
+  ASSERT_TRUE(index_now.ok()) << index_now.status();
+  EXPECT_EQ((*index_now)->library().id(), reindex->library_id);
+  EXPECT_EQ((*index_now)->FindMotion(gone), nullptr);
+  const EncodedMotion* fresh = (*index_now)->FindMotion("added_meanwhile");
+  ASSERT_NE(fresh, nullptr);
+  // The replacement's frames, not the original's, and searchable: it finds itself first.
+  const EncodedMotion* replacement = (*index_now)->FindMotion(replaced);
+  ASSERT_NE(replacement, nullptr);
+  absl::StatusOr<Motion> source = LoadMotion((*files_)[3]);
+  ASSERT_TRUE(source.ok());
+  EXPECT_EQ(replacement->info.num_frames, source->num_frames);
+  SearchOptions search;
+  search.top_n = 1;
+  const std::vector<SearchHit> hits = (*index_now)->Search(*QueryFromEncoded(*fresh, std::nullopt), search);
+  ASSERT_EQ(hits.size(), 1u);
+  EXPECT_TRUE(hits[0].motion_id == "added_meanwhile" || hits[0].motion_id == IdOf((*files_)[0]));
+  EXPECT_EQ((*writer)->current().drift.takes, 2);
+}
+
+TEST_F(RepositoryTest, AReindexWithoutASourceFileNamesItAndChangesNothing) {
+  // An index of copies, one of which then goes away.
+  const std::string copies = tmp_.File("copies");
+  fs::create_directories(copies);
+  std::vector<std::string> files;
+  for (size_t i = 0; i < 4; ++i) {
+    files.push_back(copies + "/" + fs::path((*files_)[i]).filename().string());
+    fs::copy_file((*files_)[i], files.back());
+  }
+  const std::string index = tmp_.File("missing_source");
+  ASSERT_TRUE(BuildIndex(files, index, {}).ok());
+  fs::remove(files[2]);
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  const Generation before = (*writer)->current();
+  absl::StatusOr<ReindexResult> reindex = (*writer)->Reindex();
+  ASSERT_FALSE(reindex.ok());
+  EXPECT_EQ(reindex.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(reindex.status().message(), HasSubstr("1 could not be read, so nothing changed"));
+  EXPECT_THAT(reindex.status().message(), HasSubstr(files[2]));
+  EXPECT_EQ((*writer)->current(), before);
+  absl::StatusOr<std::vector<int64_t>> numbers = ListGenerations(index);
+  ASSERT_TRUE(numbers.ok());
+  EXPECT_EQ(numbers->front(), before.number);
+}
+
+TEST_F(RepositoryTest, AReaderKeepsTheOldLibrarysSnapshotAfterTheSwitch) {
+  const std::string index = Build("switch");
+  absl::StatusOr<std::unique_ptr<LiveIndex>> live = LiveIndex::Open(index);
+  ASSERT_TRUE(live.ok()) << live.status();
+  const std::string old_library = (*live)->current()->library().id();
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  ASSERT_TRUE((*writer)->Add({TakeOf((*files_)[0], "before_switch")}).ok());
+  ASSERT_TRUE(*(*live)->Refresh());
+  absl::StatusOr<ReindexResult> reindex = (*writer)->Reindex();
+  ASSERT_TRUE(reindex.ok()) << reindex.status();
+  ASSERT_TRUE(*(*live)->Refresh());
+  EXPECT_EQ((*live)->current()->library().id(), reindex->library_id);
+  const std::shared_ptr<const EmbeddedIndex> old = (*live)->ForLibrary(old_library);
+  ASSERT_NE(old, nullptr);
+  EXPECT_EQ(old->library().id(), old_library);
+  EXPECT_NE(old->FindMotion("before_switch"), nullptr);
+  // The old library's file stays while a kept generation names it.
+  EXPECT_TRUE(fs::exists(fs::path(index) / kLibraryFileName));
+  EXPECT_TRUE(fs::exists(fs::path(index) / (*writer)->current().library_file));
+}
+
+TEST_F(RepositoryTest, ARelativeIndexFolderKeepsTheSourcesOfItsTakes) {
+  const std::string index = Build("relative");
+  const fs::path cwd = fs::current_path();
+  fs::current_path(tmp_.path());
+  struct Restore {
+    fs::path to;
+    ~Restore() { fs::current_path(to); }
+  } restore{cwd};
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open("relative");
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  ASSERT_TRUE((*writer)->Add({TakeOf((*files_)[0], "one")}).ok());
+  ASSERT_TRUE((*writer)->Add({TakeOf((*files_)[1], "two")}).ok());
+  // Each commit deletes the sources no live take names: both are named.
+  int sources = 0;
+  for (const fs::directory_entry& e : fs::directory_iterator(fs::path(index) / kSourcesFolder)) {
+    sources += e.is_directory() ? 1 : 0;
+  }
+  EXPECT_EQ(sources, 2);
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> loaded = EmbeddedIndex::Load(index);
+  ASSERT_TRUE(loaded.ok());
+  for (const std::string id : {"one", "two"}) {
+    const EncodedMotion* m = (*loaded)->FindMotion(id);
+    ASSERT_NE(m, nullptr);
+    EXPECT_TRUE(fs::path(m->info.source_path).is_absolute()) << m->info.source_path;
+    EXPECT_TRUE(fs::exists(m->info.source_path)) << m->info.source_path;
+  }
 }
 
 }  // namespace

@@ -209,6 +209,10 @@ class ClusterStatus:
     num_motions: int
     healthy: bool
     nodes: list
+    generation: int = 0  # the newest index generation a replica serves
+    # The library drift (docs/repository.md): {"built": fit, "added": fit}, each fit a dict of
+    # takes, mean_fit, outlier_share and segments.
+    drift: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass
@@ -235,6 +239,10 @@ class Commit:
     generation: int  # the index generation that holds the commit, durable when this returns
     added: list = dataclasses.field(default_factory=list)    # [AddedTake], in the request's order
     removed: list = dataclasses.field(default_factory=list)  # ids
+
+
+def _fit(f):
+    return {"takes": f.takes, "mean_fit": f.mean_fit, "outlier_share": f.outlier_share, "segments": f.segments}
 
 
 # ---- the client ------------------------------------------------------------------------
@@ -434,7 +442,9 @@ class Client:
                              healthy=s.healthy, nodes=list(s.nodes),
                              shards={sh.shard: [ReplicaStatus(r.address, r.serving, r.error, r.num_motions,
                                                               r.generation)
-                                                for r in sh.replicas] for sh in s.shards})
+                                                for r in sh.replicas] for sh in s.shards},
+                             generation=s.generation,
+                             drift={"built": _fit(s.drift.built), "added": _fit(s.drift.added)})
 
     def list_motions(self, page_size=100, page_token="", timeout=None, where=()):
         """One page of the indexed takes, by id; pass next_page_token on for the next (with the
@@ -478,6 +488,15 @@ class Client:
         """Deletes live takes in one commit; NOT_FOUND (and nothing removed) if any id is not live."""
         r = self._call("RemoveMotions", self.pb.RemoveMotionsRequest(ids=list(ids)), timeout)
         return Commit(generation=r.generation, removed=list(r.removed))
+
+    def reindex(self, timeout=3600):
+        """Builds a new pattern library from every live take and switches the cluster to it
+        (docs/repository.md, "Reindex"), through the writer coordinator; returns the response's
+        fields as a dict. A reindex once started runs to its end whatever the timeout."""
+        r = self._call("Reindex", self.pb.ReindexRequest(), timeout)
+        return {"generation": r.generation, "old_library_id": r.old_library_id, "library_id": r.library_id,
+                "takes": r.takes, "caught_up": r.caught_up, "fit_before": _fit(r.fit_before),
+                "fit": _fit(r.fit), "seconds": r.seconds}
 
     def export_motion(self, motion_id, frames=None, mirror=False, timeout=None):
         """A stored take's frames as a BVH file (docs/export.md): frames=(begin, end), end exclusive

@@ -148,6 +148,10 @@ absl::Status WriteGeneration(const std::string& dir, const Generation& g) {
   RecordFile file;
   file.kind = kGenerationKind;
   file.sections.push_back({"generation", w.Take()});
+  // A section of its own, so that generations written before it still read.
+  ByteWriter fit;
+  WriteDrift(g.library_fit, &fit);
+  file.sections.push_back({"library_fit", fit.Take()});
   return WriteRecordFile((fs::path(dir) / GenerationFileName(g.number)).string(), file);
 }
 
@@ -185,6 +189,11 @@ absl::StatusOr<Generation> ReadGeneration(const std::string& path) {
   }
   if (r.status().ok() && !r.AtEnd()) r.Fail("bytes after the last shard");
   if (!r.status().ok()) return r.status();
+  if (const RecordSection* fit = record->Find("library_fit")) {
+    ByteReader f(fit->bytes, absl::StrCat(path, " section 'library_fit'"));
+    if (ReadDrift(&f, &g.library_fit) && !f.AtEnd()) f.Fail("bytes after the library's fit");
+    if (!f.status().ok()) return f.status();
+  }
   g.number = static_cast<int64_t>(number);
   if (const std::optional<int64_t> named = GenerationNumberOf(fs::path(path).filename().string());
       named && *named != g.number) {
@@ -345,6 +354,10 @@ absl::StatusOr<LoadedGeneration> LoadNewestGeneration(const std::string& dir, co
   return absl::DataLossError(absl::StrCat(dir, ": no generation loads:\n  ", absl::StrJoin(failures, "\n  ")));
 }
 
+std::string SourcesFolder(const std::string& dir) {
+  return (fs::absolute(dir) / kSourcesFolder).lexically_normal().string();
+}
+
 absl::Status RemoveUnreferencedFiles(const std::string& dir, const std::vector<Generation>& kept,
                                      const std::set<std::string>& live_sources) {
   std::set<std::string> named;
@@ -368,7 +381,7 @@ absl::Status RemoveUnreferencedFiles(const std::string& dir, const std::vector<G
   }
   if (ec) return absl::InternalError(absl::StrCat(dir, ": cannot list the folder: ", ec.message()));
   // A take's sources are a folder of their own under sources/.
-  const fs::path sources = fs::path(dir) / kSourcesFolder;
+  const fs::path sources = SourcesFolder(dir);
   for (const fs::directory_entry& take : fs::directory_iterator(sources, ec)) {
     bool live = false;
     for (const fs::directory_entry& f : fs::directory_iterator(take.path(), ec)) {

@@ -45,6 +45,10 @@ struct Generation {
   std::string library_file;  // inside the index folder
   std::string library_id;
   std::vector<std::vector<SegmentRef>> shards;  // [shard]: its segments, oldest first
+  // How well the library fits the takes it was built from (by `index` or
+  // `reindex`), and the takes added since (replaced and deleted ones
+  // included): the repository's drift (docs/repository.md).
+  DriftStats library_fit;
   DriftStats drift;
   std::vector<std::string> skipped;  // files the first build left out: "file: reason"
 
@@ -133,6 +137,10 @@ absl::Status RemoveUnreferencedFiles(const std::string& dir, const std::vector<G
 
 // The folder added takes' files are kept in, inside the index folder.
 inline constexpr char kSourcesFolder[] = "sources";
+// Its absolute, normal path: stored takes' source paths are absolute, so
+// they must be compared with this, never with a path relative to the
+// working folder.
+std::string SourcesFolder(const std::string& dir);
 // The lock file the one writer holds (IndexWriter, and a build).
 inline constexpr char kWriteLockFileName[] = "write.lock";
 

@@ -27,39 +27,35 @@ double Since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// What the import stage keeps of a file: its features and its description.
+// What the import stage keeps of a file, with its sidecar row.
 struct Imported {
-  absl::Status status;
-  MotionInfo info;
-  FeatureMatrix features;
-  int64_t bytes = 0;
+  ImportedTake take;
   const MetadataTable::Row* metadata_row = nullptr;  // the sidecar's row for the take
 };
 
-// The sidecar row's metadata for the take, and any disagreement of its
-// frames and fps columns with the take (a warning: the take's own values win).
+// The sidecar row's metadata for the take.
 void ApplyMetadata(const MetadataTable& table, Imported* out) {
-  out->metadata_row = table.Find(out->info.id, out->info.source_path);
-  if (out->metadata_row == nullptr) return;
-  const MetadataTable::Row& row = *out->metadata_row;
-  out->info.metadata = row.metadata;
+  out->metadata_row = table.Find(out->take.info.id, out->take.info.source_path);
+  if (out->metadata_row != nullptr) out->take.info.metadata = out->metadata_row->metadata;
 }
 
+// Disagreements of the sidecar's frames and fps columns with the takes (a
+// warning: the take's own values win), and rows naming no take.
 std::vector<std::string> MetadataWarnings(const MetadataTable& table, const std::vector<Imported>& imported) {
   std::vector<std::string> warnings;
   std::set<const MetadataTable::Row*> used;
   for (const Imported& in : imported) {
     const MetadataTable::Row* row = in.metadata_row;
-    if (!in.status.ok() || row == nullptr) continue;
+    if (!in.take.status.ok() || row == nullptr) continue;
     used.insert(row);
     const std::string where = absl::StrCat(table.path, ":", row->line, ": ");
-    if (row->frames && *row->frames != in.info.num_frames) {
-      warnings.push_back(absl::StrCat(where, "frames ", *row->frames, ", but take '", in.info.id, "' has ",
-                                      in.info.num_frames, " (the take's count is kept)"));
+    if (row->frames && *row->frames != in.take.info.num_frames) {
+      warnings.push_back(absl::StrCat(where, "frames ", *row->frames, ", but take '", in.take.info.id, "' has ",
+                                      in.take.info.num_frames, " (the take's count is kept)"));
     }
     // A sidecar gives the rate rounded (CMU's 120 for a frame time of 0.0083333 s, 120.0005 fps).
-    if (row->fps && std::abs(*row->fps - in.info.fps) > 1e-3 * in.info.fps) {
-      warnings.push_back(absl::StrCat(where, "fps ", *row->fps, ", but take '", in.info.id, "' is at ", in.info.fps,
+    if (row->fps && std::abs(*row->fps - in.take.info.fps) > 1e-3 * in.take.info.fps) {
+      warnings.push_back(absl::StrCat(where, "fps ", *row->fps, ", but take '", in.take.info.id, "' is at ", in.take.info.fps,
                                       " fps (the take's rate is kept)"));
     }
   }
@@ -69,31 +65,6 @@ std::vector<std::string> MetadataWarnings(const MetadataTable& table, const std:
                                     row.id.empty() ? "file " + row.file : "id " + row.id, ")"));
   }
   return warnings;
-}
-
-Imported ImportOne(const std::string& path, const std::string& id, const IndexBuildOptions& options) {
-  Imported out;
-  absl::StatusOr<Motion> motion = LoadMotion(path, options.limits);
-  if (!motion.ok()) {
-    out.status = motion.status();
-    return out;
-  }
-  motion->id = id;
-  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, options.rig_maps);
-  if (!rig.ok()) {
-    out.status = absl::InvalidArgumentError(absl::StrCat(path, ": ", rig.status().message()));
-    return out;
-  }
-  out.info = MotionInfo::Of(*motion);
-  ApplyMetadata(options.metadata, &out);
-  out.features = CanonicalFeatures(*motion, *rig, options.params);
-  if (out.features.rows() < 2) {
-    out.status = absl::InvalidArgumentError(absl::StrCat(path, ": too short to index (", motion->num_frames,
-                                                         " frames at ", motion->fps, " fps)"));
-  }
-  std::error_code ec;
-  out.bytes = static_cast<int64_t>(fs::file_size(path, ec));
-  return out;
 }
 
 class Progress {
@@ -127,6 +98,7 @@ absl::Status WriteBuiltIndex(const PatternLibrary& library, std::vector<ShardInd
   g.library_file = kLibraryFileName;
   g.library_id = library.id();
   g.skipped = report->skipped;
+  g.library_fit = report->library_fit;
   if (absl::Status st = library.Save((fs::path(out_dir) / kLibraryFileName).string()); !st.ok()) return st;
   report->library_bytes = static_cast<int64_t>(library.bytes().size());
   for (ShardIndex& shard : shards) {
@@ -174,6 +146,77 @@ std::vector<std::string> MotionIds(const std::vector<std::string>& files) {
   return ids;
 }
 
+ImportedTake ImportTake(const std::string& path, const std::string& id, const IndexParams& params,
+                        const std::vector<RigMap>& rig_maps, const ImportLimits& limits) {
+  ImportedTake out;
+  absl::StatusOr<Motion> motion = LoadMotion(path, limits);
+  if (!motion.ok()) {
+    out.status = motion.status();
+    return out;
+  }
+  motion->id = id;
+  motion->source_path = fs::absolute(path).lexically_normal().string();
+  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
+  if (!rig.ok()) {
+    out.status = absl::InvalidArgumentError(absl::StrCat(path, ": ", rig.status().message()));
+    return out;
+  }
+  out.info = MotionInfo::Of(*motion);
+  out.features = CanonicalFeatures(*motion, *rig, params);
+  if (out.features.rows() < 2) {
+    out.status = absl::InvalidArgumentError(absl::StrCat(path, ": too short to index (", motion->num_frames,
+                                                         " frames at ", motion->fps, " fps)"));
+  }
+  std::error_code ec;
+  out.bytes = static_cast<int64_t>(fs::file_size(path, ec));
+  return out;
+}
+
+absl::StatusOr<EncodedTakes> BuildAndEncode(const std::vector<const ImportedTake*>& takes, const IndexParams& params,
+                                            int threads, const ProgressFn& progress_fn) {
+  if (takes.empty()) return absl::InvalidArgumentError("no takes to build a library from");
+  Progress progress(progress_fn);
+  auto start = std::chrono::steady_clock::now();
+  std::vector<const FeatureMatrix*> features;
+  features.reserve(takes.size());
+  for (const ImportedTake* t : takes) features.push_back(&t->features);
+  std::vector<MotionCuts> cuts;
+  LibraryBuildStats stats;
+  absl::StatusOr<PatternLibrary> library = BuildLibrary(features, params, threads, progress_fn, &stats, &cuts);
+  if (!library.ok()) return library.status();
+  EncodedTakes out{*std::move(library), {}, stats, {}, Since(start), 0};
+
+  start = std::chrono::steady_clock::now();
+  std::vector<absl::StatusOr<EncodedMotion>> encoded(takes.size());
+  std::vector<DriftStats> fits(takes.size());
+  std::atomic<int64_t> done{0};
+  ParallelFor(static_cast<int64_t>(takes.size()), threads, [&](int64_t k) {
+    encoded[k] = EncodeFeatures(takes[k]->features, takes[k]->info, out.library, &cuts[k], nullptr, &fits[k]);
+    progress.Report("encode", ++done, static_cast<int64_t>(takes.size()));
+  });
+  out.motions.reserve(takes.size());
+  for (size_t k = 0; k < takes.size(); ++k) {
+    if (!encoded[k].ok()) return encoded[k].status();
+    out.motions.push_back(*std::move(encoded[k]));
+    fits[k].takes = 1;
+    out.fit.Add(fits[k]);
+  }
+  out.encode_seconds = Since(start);
+  return out;
+}
+
+std::vector<ShardIndex> SplitIntoShards(std::vector<EncodedMotion> motions, int num_shards,
+                                        const std::string& library_id) {
+  std::vector<ShardIndex> shards(num_shards);
+  for (int s = 0; s < num_shards; ++s) {
+    shards[s].library_id = library_id;
+    shards[s].shard = s;
+    shards[s].num_shards = num_shards;
+  }
+  for (EncodedMotion& m : motions) shards[ShardOf(m.info.id, num_shards)].motions.push_back(std::move(m));
+  return shards;
+}
+
 absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& files, const std::string& out_dir,
                                             const IndexBuildOptions& options) {
   if (absl::Status st = ValidateIndexParams(options.params); !st.ok()) return st;
@@ -189,22 +232,22 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& file
   std::vector<Imported> imported(files.size());
   std::atomic<int64_t> loaded{0};
   ParallelFor(static_cast<int64_t>(files.size()), options.threads, [&](int64_t i) {
-    imported[i] = ImportOne(files[i], ids[i], options);
+    imported[i].take = ImportTake(files[i], ids[i], options.params, options.rig_maps, options.limits);
+    if (imported[i].take.status.ok()) ApplyMetadata(options.metadata, &imported[i]);
     progress.Report("import", ++loaded, static_cast<int64_t>(files.size()));
   });
-  std::vector<const FeatureMatrix*> features;
-  std::vector<size_t> kept;
+  std::vector<const ImportedTake*> kept;
   for (size_t i = 0; i < files.size(); ++i) {
-    if (!imported[i].status.ok()) {
-      report.skipped.push_back(std::string(imported[i].status.message()));
+    const ImportedTake& take = imported[i].take;
+    if (!take.status.ok()) {
+      report.skipped.push_back(std::string(take.status.message()));
       continue;
     }
     if (ids[i] != fs::path(files[i]).stem().string()) report.renamed.push_back(absl::StrCat(files[i], ": ", ids[i]));
-    kept.push_back(i);
-    features.push_back(&imported[i].features);
-    report.source_frames += imported[i].info.num_frames;
-    report.canonical_frames += imported[i].features.rows();
-    report.source_bytes += imported[i].bytes;
+    kept.push_back(&take);
+    report.source_frames += take.info.num_frames;
+    report.canonical_frames += take.features.rows();
+    report.source_bytes += take.bytes;
     if (imported[i].metadata_row != nullptr) ++report.with_metadata;
   }
   report.metadata_warnings = MetadataWarnings(options.metadata, imported);
@@ -217,36 +260,20 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& file
   if (kept.empty()) return absl::InvalidArgumentError("none of the files could be indexed");
   report.import_seconds = Since(start);
 
-  start = std::chrono::steady_clock::now();
-  std::vector<MotionCuts> cuts;
-  absl::StatusOr<PatternLibrary> library =
-      BuildLibrary(features, options.params, options.threads, options.progress, &report.library, &cuts);
-  if (!library.ok()) return library.status();
-  report.library_id = library->id();
-  report.library_seconds = Since(start);
+  absl::StatusOr<EncodedTakes> encoded = BuildAndEncode(kept, options.params, options.threads, options.progress);
+  if (!encoded.ok()) return encoded.status();
+  report.library_id = encoded->library.id();
+  report.library = encoded->stats;
+  report.library_fit = encoded->fit;
+  report.library_seconds = encoded->library_seconds;
+  report.encode_seconds = encoded->encode_seconds;
 
   start = std::chrono::steady_clock::now();
-  std::vector<absl::StatusOr<EncodedMotion>> encoded(kept.size());
-  std::atomic<int64_t> done{0};
-  ParallelFor(static_cast<int64_t>(kept.size()), options.threads, [&](int64_t k) {
-    const Imported& in = imported[kept[k]];
-    encoded[k] = EncodeFeatures(in.features, in.info, *library, &cuts[k]);
-    progress.Report("encode", ++done, static_cast<int64_t>(kept.size()));
-  });
-  std::vector<ShardIndex> shards(options.num_shards);
-  for (int s = 0; s < options.num_shards; ++s) {
-    shards[s].library_id = library->id();
-    shards[s].shard = s;
-    shards[s].num_shards = options.num_shards;
+  std::vector<ShardIndex> shards =
+      SplitIntoShards(std::move(encoded->motions), options.num_shards, encoded->library.id());
+  if (absl::Status st = WriteBuiltIndex(encoded->library, std::move(shards), out_dir, options, &report); !st.ok()) {
+    return st;
   }
-  for (absl::StatusOr<EncodedMotion>& e : encoded) {
-    if (!e.ok()) return e.status();
-    shards[ShardOf(e->info.id, options.num_shards)].motions.push_back(*std::move(e));
-  }
-  report.encode_seconds = Since(start);
-
-  start = std::chrono::steady_clock::now();
-  if (absl::Status st = WriteBuiltIndex(*library, std::move(shards), out_dir, options, &report); !st.ok()) return st;
   report.write_seconds = Since(start);
   return report;
 }

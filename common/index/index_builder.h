@@ -13,7 +13,9 @@
 #include "absl/status/statusor.h"
 #include "common/body/rig_map.h"
 #include "common/import/limits.h"
+#include "common/index/encoded_motion.h"
 #include "common/index/manifest.h"  // kLibraryFileName, kManifestFileName
+#include "common/index/shard_index.h"
 #include "common/index/motion_metadata.h"
 #include "common/library/library_builder.h"
 #include "common/library/params.h"
@@ -49,10 +51,45 @@ struct IndexBuildReport {
   int with_metadata = 0;  // takes a sidecar row described
   std::vector<int> shard_motions;
   LibraryBuildStats library;
+  DriftStats library_fit;  // how well the library fits the takes it was built from
   int64_t library_bytes = 0;
   int64_t shard_bytes = 0;  // all shards
   double import_seconds = 0, library_seconds = 0, encode_seconds = 0, write_seconds = 0;
 };
+
+// One take read for indexing: what the index keeps of it and its features
+// at the canonical rate.
+struct ImportedTake {
+  absl::Status status;  // the file's error, naming it; the rest is empty then
+  MotionInfo info;      // source_path absolute, so a reindex finds the file from anywhere
+  FeatureMatrix features;
+  int64_t bytes = 0;
+};
+
+// Reads `path` (LoadMotion), maps its rig (`rig_maps` first, then the
+// built-in ones) and computes its canonical features for `params`.
+ImportedTake ImportTake(const std::string& path, const std::string& id, const IndexParams& params,
+                        const std::vector<RigMap>& rig_maps, const ImportLimits& limits);
+
+// A library built from takes and each take encoded against it.
+struct EncodedTakes {
+  PatternLibrary library;
+  std::vector<EncodedMotion> motions;  // in the order the takes were given
+  LibraryBuildStats stats;
+  DriftStats fit;  // how well the library fits the takes it was built from
+  double library_seconds = 0, encode_seconds = 0;
+};
+
+// Builds the pattern library from `takes` (all imported without error) and
+// encodes every one against it, reusing the segment cuts the build found.
+// Deterministic: the same takes in the same order give the same bytes.
+absl::StatusOr<EncodedTakes> BuildAndEncode(const std::vector<const ImportedTake*>& takes, const IndexParams& params,
+                                            int threads, const ProgressFn& progress);
+
+// `motions` in `num_shards` shards of library `library_id`, each motion in
+// the shard its id hashes to (ShardOf).
+std::vector<ShardIndex> SplitIntoShards(std::vector<EncodedMotion> motions, int num_shards,
+                                        const std::string& library_id);
 
 // `files`: motion files (see FindMotionFiles). `out_dir` is created; files
 // of an index already there are replaced.

@@ -6,9 +6,11 @@
 #include <set>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "common/import/import.h"
+#include "common/index/index_builder.h"
 #include "common/library/segment_vectors.h"
 #include "common/storage/record_file.h"
 #include "common/util/parallel.h"
@@ -99,7 +101,9 @@ absl::Status ValidateTakeId(const std::string& id) {
 absl::StatusOr<std::unique_ptr<IndexWriter>> IndexWriter::Open(const std::string& dir, WriterOptions options) {
   absl::StatusOr<ExclusiveFileLock> lock = ExclusiveFileLock::Acquire((fs::path(dir) / kWriteLockFileName).string());
   if (!lock.ok()) return lock.status();
-  auto writer = std::unique_ptr<IndexWriter>(new IndexWriter(dir, std::move(options), *std::move(lock)));
+  // Absolute: the sources' paths stored in segments must not depend on the working folder.
+  const std::string absolute = fs::absolute(dir).lexically_normal().string();
+  auto writer = std::unique_ptr<IndexWriter>(new IndexWriter(absolute, std::move(options), *std::move(lock)));
   if (absl::Status st = writer->LoadCurrent(); !st.ok()) return st;
   return writer;
 }
@@ -150,6 +154,11 @@ absl::Status IndexWriter::RebuildLive() {
   return absl::OkStatus();
 }
 
+std::shared_ptr<const PatternLibrary> IndexWriter::library() const {
+  absl::MutexLock lock(&mu_);
+  return library_;
+}
+
 Generation IndexWriter::current() const {
   absl::MutexLock lock(&mu_);
   return current_;
@@ -190,9 +199,10 @@ void IndexWriter::Tombstone(const std::string& id, Generation* g) const {
   }
 }
 
-absl::StatusOr<int64_t> IndexWriter::Commit(Generation next) {
+absl::StatusOr<int64_t> IndexWriter::Commit(Generation next, std::shared_ptr<const PatternLibrary> library) {
   if (absl::Status st = WriteGeneration(dir_, next); !st.ok()) return st;
   absl::MutexLock lock(&mu_);
+  if (library != nullptr) library_ = std::move(library);
   kept_.back().second = SteadySeconds();
   kept_.push_back({next, SteadySeconds()});
   highest_number_ = next.number;
@@ -222,6 +232,10 @@ absl::Status IndexWriter::DeleteUnusedFiles() {
   // segment has the fewest: that one decides for the segment.
   std::map<std::string, std::pair<int, SegmentRef>> segments;
   for (const Generation& g : kept) {
+    // A generation before a reindex: its segments are of the old library,
+    // and its live takes' sources are those of the reindexed takes, less the
+    // ones deleted since (only a reader of that generation would miss them).
+    if (g.library_id != library_->id()) continue;
     for (int s = 0; s < g.num_shards(); ++s) {
       for (const SegmentRef& ref : g.shards[s]) segments.emplace(ref.file, std::pair{s, ref});
     }
@@ -248,9 +262,13 @@ absl::StatusOr<CommitResult> IndexWriter::Add(std::vector<NewTake> takes) {
     if (!ids.insert(t.id).second) errors.push_back(absl::StrCat("take id '", t.id, "' is given twice in the batch"));
   }
   std::vector<EncodedTake> encoded(takes.size());
-  if (errors.empty()) {
+  const auto encode = [&](const PatternLibrary& library) {
     ParallelFor(static_cast<int64_t>(takes.size()), options_.threads,
-                [&](int64_t i) { encoded[i] = EncodeTake(takes[i], *library_, options_); });
+                [&](int64_t i) { encoded[i] = EncodeTake(takes[i], library, options_); });
+  };
+  std::shared_ptr<const PatternLibrary> library = this->library();
+  if (errors.empty()) {
+    encode(*library);
     for (size_t i = 0; i < takes.size(); ++i) {
       if (!encoded[i].status.ok()) errors.push_back(absl::StrCat(takes[i].id, ": ", encoded[i].status.message()));
     }
@@ -262,8 +280,16 @@ absl::StatusOr<CommitResult> IndexWriter::Add(std::vector<NewTake> takes) {
   }
 
   std::lock_guard<std::mutex> commit(commit_mu_);
+  // A reindex committed while the batch was encoded: encode it again
+  // against the new library (the takes imported once already, so they do again).
+  if (library_ != library) {
+    encode(*library_);
+    for (size_t i = 0; i < takes.size(); ++i) {
+      if (!encoded[i].status.ok()) return encoded[i].status;
+    }
+  }
   Generation next = NextGeneration();
-  const fs::path sources = fs::absolute(fs::path(dir_) / kSourcesFolder);
+  const fs::path sources = SourcesFolder(dir_);
   if (absl::Status st = CreateFolderDurably(sources.string()); !st.ok()) return st;
   CommitResult result;
   std::vector<std::vector<EncodedMotion>> per_shard(next.num_shards());
@@ -379,6 +405,138 @@ absl::StatusOr<int> IndexWriter::MergeIfNeeded() {
     ++merges;
   }
   return merges;
+}
+
+absl::StatusOr<std::vector<EncodedMotion>> IndexWriter::LiveMotions(const Generation& g,
+                                                                     const PatternLibrary& library) {
+  std::vector<EncodedMotion> motions;
+  for (int s = 0; s < g.num_shards(); ++s) {
+    absl::StatusOr<ShardIndex> shard = LiveShard(dir_, g, s, library, &cache_);
+    if (!shard.ok()) return shard.status();
+    for (EncodedMotion& m : shard->motions) motions.push_back(std::move(m));
+  }
+  std::sort(motions.begin(), motions.end(),
+            [](const EncodedMotion& a, const EncodedMotion& b) { return a.info.id < b.info.id; });
+  return motions;
+}
+
+namespace {
+
+// Each stored take read again from its source for `params`, keeping what the
+// index knows of it (id, metadata, the source path as stored). An error
+// names the take and its file, and says when the file no longer holds the
+// take that was indexed.
+std::vector<ImportedTake> ImportSources(const std::vector<EncodedMotion>& motions, const IndexParams& params,
+                                        const WriterOptions& options) {
+  std::vector<ImportedTake> imported(motions.size());
+  ParallelFor(static_cast<int64_t>(motions.size()), options.threads, [&](int64_t i) {
+    const MotionInfo& stored = motions[i].info;
+    ImportedTake& take = imported[i];
+    take = ImportTake(stored.source_path, stored.id, params, options.rig_maps, options.limits);
+    if (take.status.ok() && (take.info.num_frames != stored.num_frames || take.info.fps != stored.fps)) {
+      take.status = absl::FailedPreconditionError(
+          absl::StrCat(stored.source_path, ": has ", take.info.num_frames, " frames at ", take.info.fps,
+                       " fps, but the take indexed from it had ", stored.num_frames, " at ", stored.fps));
+    }
+    if (!take.status.ok()) {
+      take.status = absl::FailedPreconditionError(absl::StrCat(stored.id, ": ", take.status.message()));
+    }
+    take.info = stored;
+  });
+  return imported;
+}
+
+absl::Status FirstErrors(const std::vector<ImportedTake>& imported) {
+  std::vector<std::string> errors;
+  for (const ImportedTake& t : imported) {
+    if (!t.status.ok()) errors.push_back(std::string(t.status.message()));
+  }
+  if (errors.empty()) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrCat("reindex reads every live take from its source file; ",
+                                                    errors.size(), " could not be read, so nothing changed:\n  ",
+                                                    absl::StrJoin(errors, "\n  ")));
+}
+
+}  // namespace
+
+absl::StatusOr<ReindexResult> IndexWriter::Reindex(const ProgressFn& progress) {
+  std::unique_lock<std::mutex> one(reindex_mu_, std::try_to_lock);
+  if (!one.owns_lock()) return absl::FailedPreconditionError(absl::StrCat(dir_, ": a reindex is already running"));
+  const auto start = std::chrono::steady_clock::now();
+  ReindexResult result;
+  // The live takes now; adds and removes go on while the library is built
+  // (only reindex_mu_ is held, and no commit changes library_ but this one).
+  const Generation before = current();
+  const std::shared_ptr<const PatternLibrary> old_library = library();
+  result.old_library_id = old_library->id();
+  result.fit_before = before.library_fit;
+  result.fit_before.Add(before.drift);
+  absl::StatusOr<std::vector<EncodedMotion>> stored = LiveMotions(before, *old_library);
+  if (!stored.ok()) return stored.status();
+  if (stored->empty()) return absl::FailedPreconditionError(absl::StrCat(dir_, ": no live take to build a library from"));
+  const IndexParams& params = old_library->params();
+  std::vector<ImportedTake> imported = ImportSources(*stored, params, options_);
+  if (absl::Status st = FirstErrors(imported); !st.ok()) return st;
+  std::vector<const ImportedTake*> takes;
+  for (const ImportedTake& t : imported) takes.push_back(&t);
+  absl::StatusOr<EncodedTakes> built = BuildAndEncode(takes, params, options_.threads, progress);
+  if (!built.ok()) return built.status();
+  auto library = std::make_shared<const PatternLibrary>(std::move(built->library));
+  result.library = built->stats;
+
+  std::lock_guard<std::mutex> commit(commit_mu_);
+  // Catch up: a take live now is the rebuilt one if it is as it was, else
+  // (added or replaced since) it is read and encoded now.
+  absl::StatusOr<std::vector<EncodedMotion>> now = LiveMotions(current(), *old_library);
+  if (!now.ok()) return now.status();
+  std::map<std::string, size_t> rebuilt;
+  for (size_t i = 0; i < stored->size(); ++i) rebuilt[(*stored)[i].info.id] = i;
+  std::vector<EncodedMotion> motions, changed;
+  for (EncodedMotion& m : *now) {
+    const auto it = rebuilt.find(m.info.id);
+    if (it != rebuilt.end() && (*stored)[it->second].info == m.info) {
+      motions.push_back(std::move(built->motions[it->second]));
+    } else {
+      changed.push_back(std::move(m));
+    }
+  }
+  std::vector<ImportedTake> late = ImportSources(changed, params, options_);
+  if (absl::Status st = FirstErrors(late); !st.ok()) return st;
+  Generation next = NextGeneration();
+  next.library_id = library->id();
+  next.library_file = absl::StrFormat("library-%012d.msl", next.number);
+  next.library_fit = built->fit;
+  next.drift = {};
+  for (const ImportedTake& t : late) {
+    DriftStats fit;
+    absl::StatusOr<EncodedMotion> m = EncodeFeatures(t.features, t.info, *library, nullptr, nullptr, &fit);
+    if (!m.ok()) return m.status();
+    fit.takes = 1;
+    next.drift.Add(fit);
+    motions.push_back(*std::move(m));
+  }
+  result.takes = static_cast<int64_t>(motions.size());
+  result.caught_up = static_cast<int64_t>(late.size());
+  result.fit = next.library_fit;
+  result.fit.Add(next.drift);
+
+  if (absl::Status st = library->Save((fs::path(dir_) / next.library_file).string()); !st.ok()) return st;
+  std::vector<ShardIndex> shards = SplitIntoShards(std::move(motions), next.num_shards(), library->id());
+  for (ShardIndex& shard : shards) {
+    const int s = shard.shard;
+    next.shards[s].clear();
+    if (shard.motions.empty()) continue;
+    absl::StatusOr<SegmentRef> ref = WriteSegmentFile(dir_, next.number, std::move(shard));
+    if (!ref.ok()) return ref.status();
+    next.shards[s].push_back(*std::move(ref));
+  }
+  absl::StatusOr<int64_t> number = Commit(std::move(next), library);
+  if (!number.ok()) return number.status();
+  result.generation = *number;
+  result.library_id = library->id();
+  if (absl::Status st = DeleteUnusedFiles(); !st.ok()) return st;
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return result;
 }
 
 }  // namespace motionsearch

@@ -26,6 +26,7 @@
 #include "common/body/rig_map.h"
 #include "common/import/limits.h"
 #include "common/index/generations.h"
+#include "common/library/library_builder.h"
 #include "common/index/motion_metadata.h"
 #include "common/util/files.h"
 
@@ -56,6 +57,18 @@ struct CommitResult {
   int64_t generation = 0;
   std::vector<TakeAdded> added;
   std::vector<std::string> removed;  // ids that were live
+};
+
+// What a reindex did (IndexWriter::Reindex).
+struct ReindexResult {
+  int64_t generation = 0;
+  std::string old_library_id, library_id;
+  int64_t takes = 0;      // live takes, all encoded against the new library
+  int64_t caught_up = 0;  // of them, added or replaced while the library was built
+  DriftStats fit_before;  // the old library's fit: its own takes and those added since
+  DriftStats fit;         // the new library's fit to every live take
+  LibraryBuildStats library;
+  double seconds = 0;
 };
 
 struct WriterOptions {
@@ -97,11 +110,23 @@ class IndexWriter {
   // per merge; returns the commits made. Concurrent adds and removes go on
   // while a merge is written.
   absl::StatusOr<int> MergeIfNeeded();
+  // Builds a new pattern library from every live take, with the current
+  // library's parameters, and commits one generation naming it in which
+  // every shard is one new segment of all its live takes encoded against it
+  // (docs/repository.md, "Reindex"). Each take is read again from its
+  // source file; FailedPrecondition, naming every file that does not read,
+  // and nothing changes, when any cannot. Adds and removes go on while the
+  // library is built and are caught up before the commit; readers keep
+  // serving the old generation until they load the new one. One reindex at
+  // a time: FailedPrecondition while another runs.
+  absl::StatusOr<ReindexResult> Reindex(const ProgressFn& progress = nullptr);
 
   Generation current() const;
   // The ids live in the current generation, sorted.
   std::vector<std::string> LiveIds() const;
-  const PatternLibrary& library() const { return *library_; }
+  // The library of the current generation; a reindex replaces it.
+  std::shared_ptr<const PatternLibrary> library() const;
+  // The folder, absolute.
   const std::string& dir() const { return dir_; }
 
  private:
@@ -112,9 +137,11 @@ class IndexWriter {
   absl::Status RebuildLive();
   // current_, numbered for the next commit.
   Generation NextGeneration() const;
-  // Writes `next` (numbered current + 1) after the files it names, makes it
-  // current and deletes what no kept generation needs. Needs commit_mu_.
-  absl::StatusOr<int64_t> Commit(Generation next);
+  // Writes `next` (numbered current + 1) after the files it names and makes
+  // it current, with `library` when it names a new one. Needs commit_mu_.
+  absl::StatusOr<int64_t> Commit(Generation next, std::shared_ptr<const PatternLibrary> library = nullptr);
+  // The live takes of `g` (of `library`), all shards, in id order.
+  absl::StatusOr<std::vector<EncodedMotion>> LiveMotions(const Generation& g, const PatternLibrary& library);
   // Writes `motions` as a new segment of `shard` for generation `number`.
   absl::StatusOr<SegmentRef> WriteSegment(int64_t number, int shard, std::vector<EncodedMotion> motions);
   // Tombstones `id` (live) in `g`.
@@ -126,9 +153,12 @@ class IndexWriter {
   const std::string dir_;
   const WriterOptions options_;
   ExclusiveFileLock lock_;
-  std::shared_ptr<const PatternLibrary> library_;
   SegmentCache cache_;
+  std::mutex reindex_mu_;  // one reindex at a time; taken before commit_mu_
   std::mutex commit_mu_;  // one commit at a time; taken before mu_
+  // Replaced (by a reindex) under commit_mu_ and mu_, so either one is
+  // enough to read it.
+  std::shared_ptr<const PatternLibrary> library_;
   mutable absl::Mutex mu_;  // guards the fields below
   Generation current_;
   // The highest generation number in the folder, loaded or not: the next

@@ -373,6 +373,108 @@ TEST_F(IngestClusterTest, ReplicasNeverFailOrMixGenerationsWhileAddsStreamAndARe
   EXPECT_EQ(info->num_motions(), live.At(1, info->generation()));
 }
 
+// A reindex while searches run through the writer and a read-only
+// coordinator and adds stream in: no search fails, both coordinators end
+// on the new library, the shards serve it, and the takes added meanwhile are
+// in it.
+TEST_F(IngestClusterTest, AReindexSwitchesTheClusterToANewLibraryWithoutAFailedQuery) {
+  StartCluster(2);
+  std::vector<std::string> args = cluster_->coordinator_args();
+  args.erase(std::find(args.begin(), args.end(), "--writer"));
+  absl::StatusOr<std::unique_ptr<cluster::ServerProcess>> reader =
+      cluster::ServerProcess::Start(MS_COORDINATOR_BINARY, args, dir_.File("servers"), "reader", absl::Seconds(20));
+  ASSERT_TRUE(reader.ok()) << reader.status();
+  stubs_.push_back(v1::MotionSearch::NewStub(rpc::MakeChannel((*reader)->address())));
+  v1::MotionSearch::Stub& follower = *stubs_.back();
+  // Takes of a class the library was not built from: the drift a reindex is for.
+  for (int i = 0; i < 4; ++i) {
+    v1::AddMotionsResponse response;
+    ASSERT_TRUE(Add({Take(absl::StrCat("jump_", 10 + i), TakeBytes("jump", 10 + i))}, &response).ok());
+  }
+  const auto status_of = [&](v1::MotionSearch::Stub& stub) {
+    v1::ClusterStatus status;
+    grpc::ClientContext context;
+    SetDeadline(&context, milliseconds(10000));
+    EXPECT_TRUE(stub.GetClusterStatus(&context, v1::ClusterStatusRequest(), &status).ok());
+    return status;
+  };
+  const std::string old_library = status_of(Writer()).library_id();
+  EXPECT_TRUE(WaitFor([&] { return status_of(Writer()).drift().added().takes() == 4; }));
+
+  const std::string query = TakeBytes("jump", 77);
+  std::atomic<bool> running{true};
+  std::atomic<int> answers_after{0};
+  std::atomic<int64_t> reindexed_generation{0};
+  std::mutex mu;
+  std::vector<std::string> failures;
+  std::vector<std::thread> searchers;
+  for (v1::MotionSearch::Stub* stub : {&Writer(), &follower}) {
+    searchers.emplace_back([&, stub] {
+      while (running.load()) {
+        v1::SearchRequest request;
+        request.mutable_query()->mutable_file()->set_name("query.bvh");
+        request.mutable_query()->mutable_file()->set_content(query);
+        request.set_top_n(10);
+        v1::SearchResponse response;
+        grpc::ClientContext context;
+        SetDeadline(&context, milliseconds(10000));
+        grpc::Status st = stub->Search(&context, request, &response);
+        if (!st.ok() || response.partial()) {
+          std::lock_guard<std::mutex> lock(mu);
+          failures.push_back(absl::StrCat(st.error_message(), " partial ", response.partial()));
+          continue;
+        }
+        const int64_t g = reindexed_generation.load();
+        if (g > 0 && response.shard_generations(0) >= g && response.library_id() != old_library) ++answers_after;
+      }
+    });
+  }
+  std::atomic<int> added_meanwhile{0};
+  std::thread adder([&] {
+    for (int i = 0; running.load() && i < 20; ++i) {
+      v1::AddMotionsResponse response;
+      if (Add({Take(absl::StrCat("during/take_", i), TakeBytes("wave", 500 + i))}, &response).ok()) ++added_meanwhile;
+    }
+  });
+
+  v1::ReindexResponse reindex;
+  grpc::ClientContext context;
+  SetDeadline(&context, milliseconds(120000));
+  grpc::Status st = Writer().Reindex(&context, v1::ReindexRequest(), &reindex);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  reindexed_generation = reindex.generation();
+  EXPECT_EQ(reindex.old_library_id(), old_library);
+  EXPECT_NE(reindex.library_id(), old_library);
+  EXPECT_EQ(reindex.fit().takes(), reindex.takes());
+  // Both coordinators and every replica end on the new library, and searches are answered from it.
+  EXPECT_TRUE(WaitFor([&] {
+    for (int s = 0; s < kShards; ++s) {
+      for (int r = 0; r < 2; ++r) {
+        absl::StatusOr<v1::ShardInfo> info = ReplicaInfo(s, r);
+        if (!info.ok() || info->library_id() != reindex.library_id()) return false;
+      }
+    }
+    return status_of(follower).library_id() == reindex.library_id() &&
+           status_of(Writer()).library_id() == reindex.library_id() && answers_after.load() >= 10;
+  })) << "answers from the new library: " << answers_after.load();
+  running = false;
+  adder.join();
+  for (std::thread& t : searchers) t.join();
+  EXPECT_TRUE(failures.empty()) << failures.size() << " searches failed during the switch, the first: "
+                                << failures.front();
+  // Every live take is in the new library's generations: the initial ones, the jumps and every
+  // add (those after the reindex once the shards have refreshed to them).
+  const int expected = initial_takes_ + 4 + added_meanwhile.load();
+  EXPECT_TRUE(WaitFor([&] { return static_cast<int>(ListedIds().size()) == expected; }))
+      << ListedIds().size() << " takes listed, " << expected << " added";
+  const v1::ClusterStatus after = status_of(Writer());
+  EXPECT_EQ(after.drift().built().takes() + reindex.caught_up(), reindex.takes());
+  std::printf("reindexed %lld takes (%lld caught up) in %.2f s; fit %.2f -> %.2f; %d adds meanwhile\n",
+              static_cast<long long>(reindex.takes()), static_cast<long long>(reindex.caught_up()), reindex.seconds(),
+              reindex.fit_before().mean_fit(), reindex.fit().mean_fit(), added_meanwhile.load());
+  stubs_.pop_back();
+}
+
 TEST_F(IngestClusterTest, OneWriterPerFolderAndReadOnlyCoordinatorsRefuseAdds) {
   StartCluster(1);
   // A second writer on the same folder does not start.

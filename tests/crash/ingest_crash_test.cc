@@ -1,5 +1,6 @@
 // Crash safety of the living index (docs/repository.md, "Failure cases"):
-// a writing process (ms_ingest_driver) streams adds and deletes and is
+// a writing process (ms_ingest_driver) streams adds, deletes and now and
+// then a reindex, and is
 // killed with SIGKILL at random moments, over and over; after each kill the
 // index must load with every checksum verified, hold every acknowledged add
 // (searchable) and none of the acknowledged deletes, and show the one commit
@@ -21,6 +22,7 @@
 #include <sstream>
 #include <thread>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_split.h"
 #include "common/import/import.h"
 #include "common/index/generations.h"
@@ -93,6 +95,7 @@ std::string RunAndKill(const std::string& index, const std::string& takes, int r
 struct Op {
   bool add = true;
   std::vector<std::string> ids;
+  bool reindex = false;
 };
 
 // The acknowledged ops of one run, and the one in flight at the kill, if any.
@@ -102,7 +105,9 @@ void ParseRun(const std::string& output, std::vector<Op>* acked, std::optional<O
     if (absl::StartsWith(line, "BEGIN ")) {
       std::vector<std::string> words = absl::StrSplit(line, ' ');
       if (words.size() != 3) continue;  // cut mid-line: the kill came while printing
-      open = Op{words[1] == "add", absl::StrSplit(words[2], ',')};
+      open = Op{words[1] == "add", {}, words[1] == "reindex"};
+      // A reindex changes no take's liveness: an op of no ids.
+      if (!open->reindex) open->ids = absl::StrSplit(words[2], ',');
     } else if (absl::StartsWith(line, "ACK ") && open) {
       acked->push_back(*open);
       open.reset();
@@ -158,7 +163,7 @@ TEST(IngestCrashTest, KilledWritersLoseNothingAcknowledged) {
   // The acknowledged state before the newest commit: what a torn newest file may take the index back to.
   std::set<std::string> before_last = live;
   std::mt19937_64 rng(17);
-  int acked_total = 0, in_flight_applied = 0, in_flight_lost = 0, torn = 0;
+  int acked_total = 0, in_flight_applied = 0, in_flight_lost = 0, torn = 0, reindexes = 0, reindexes_cut = 0;
   const auto start = std::chrono::steady_clock::now();
   for (int round = 0; round < kKills; ++round) {
     // One kill in four while the writer opens (and cleans up), the rest during the stream.
@@ -171,7 +176,9 @@ TEST(IngestCrashTest, KilledWritersLoseNothingAcknowledged) {
     for (const Op& op : acked) {
       before_last = live;
       Apply(op, &live);
+      reindexes += op.reindex ? 1 : 0;
     }
+    reindexes_cut += in_flight && in_flight->reindex ? 1 : 0;
     acked_total += static_cast<int>(acked.size());
     std::set<std::string> with_in_flight = live;
     if (in_flight) Apply(*in_flight, &with_in_flight);
@@ -203,7 +210,8 @@ TEST(IngestCrashTest, KilledWritersLoseNothingAcknowledged) {
     live = found;
     // Every live take added by a driver is searchable, with its metadata: its own query finds it first.
     for (const std::string& id : found) {
-      if (id[0] != 'r' || rng() % 8 != 0) continue;
+      const bool from_driver = id.size() > 1 && id[0] == 'r' && absl::ascii_isdigit(id[1]);  // "r<round>-..."
+      if (!from_driver || rng() % 8 != 0) continue;
       const EncodedMotion* m = (*loaded)->FindMotion(id);
       ASSERT_NE(m, nullptr) << id;
       EXPECT_EQ(m->info.metadata.description, id);  // its metadata came with it
@@ -220,8 +228,9 @@ TEST(IngestCrashTest, KilledWritersLoseNothingAcknowledged) {
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::printf("%d kills (%d torn) in %.1f s: %d acknowledged commits kept; the commit in flight was whole %d times "
-              "and absent %d times; %zu takes live at the end\n",
-              kKills, torn, seconds, acked_total, in_flight_applied, in_flight_lost, live.size());
+              "and absent %d times; %d of them reindexes, and %d reindexes were cut by a kill; %zu takes live at the end\n",
+              kKills, torn, seconds, acked_total, in_flight_applied, in_flight_lost, reindexes, reindexes_cut,
+              live.size());
   EXPECT_GT(acked_total, kKills / 2);  // the kills came during streams, not only at start-up
 }
 

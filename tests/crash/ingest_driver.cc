@@ -1,7 +1,7 @@
 // The writing process the crash test kills (ingest_crash_test.cc): opens the
 // index's writer and streams adds and deletes until killed, printing a line
 // before each commit and one after it is acknowledged, flushed at once:
-//   BEGIN add id1,id2     BEGIN remove id3
+//   BEGIN add id1,id2     BEGIN remove id3     BEGIN reindex all
 //   ACK <generation>
 // Takes come from the files in TAKES (chosen at random); ids are fresh, from
 // "r<ROUND>-<n>"; deletes pick any live take. Usage: ms_ingest_driver INDEX TAKES ROUND
@@ -46,6 +46,16 @@ int Run(const std::string& index, const std::string& takes_dir, int round) {
   std::printf("READY\n");
   std::fflush(stdout);
   for (int n = 0;; ++n) {
+    // Now and then a reindex: a new library and every shard rewritten in one commit.
+    if (rng() % 20 == 0) {
+      std::printf("BEGIN reindex all\n");
+      std::fflush(stdout);
+      absl::StatusOr<ReindexResult> result = (*writer)->Reindex();
+      if (!result.ok()) return std::fprintf(stderr, "%s\n", std::string(result.status().message()).c_str()), 1;
+      std::printf("ACK %lld\n", static_cast<long long>(result->generation));
+      std::fflush(stdout);
+      continue;
+    }
     // Removes and adds (of 1 to 3 takes each) balance near 30 live takes.
     const bool remove = !live.empty() && rng() % (live.size() > 30 ? 2 : 4) == 0;
     if (remove) {
