@@ -37,7 +37,7 @@ def precision_at_10(index, ids, category):
     total = 0.0
     for take in ids:
         hits = json.loads(run("query", "--index", index, "--motion", take, "--top", "10", "--exclude", take,
-                              "--json"))["hits"]
+                              "--json"))["results"]
         total += sum(category.get(h["motion_id"]) == category[take] for h in hits) / 10
     return total / len(ids)
 
@@ -50,7 +50,10 @@ def main():
     built_from = set(args.build_categories.split(","))
     manifest = os.path.join(args.data, "manifest.tsv")
     with open(manifest) as f:
-        rows = [r for r in csv.DictReader(f, delimiter="\t") if os.path.exists(os.path.join(args.data, r["file"]))]
+        # The BVH takes of the top folder (the ASF/AMC samples repeat some of them).
+        rows = [r for r in csv.DictReader(f, delimiter="\t")
+                if "/" not in r["file"] and r["file"].endswith(".bvh")
+                and os.path.exists(os.path.join(args.data, r["file"]))]
     category = {os.path.splitext(r["file"])[0]: r["category"] for r in rows}
     first = [os.path.join(args.data, r["file"]) for r in rows if r["category"] in built_from]
     later = [os.path.join(args.data, r["file"]) for r in rows if r["category"] not in built_from]

@@ -23,7 +23,7 @@ files), waits (bounded) until the cluster is healthy, then checks through the cl
     one joint_nodes entry per joint naming leaves only, the path for an admin token only (in the
     answer and in a missing source's FAILED_PRECONDITION), NOT_FOUND and INVALID_ARGUMENT; the
     client's `export` verb writes the same file;
-  - add_motions and remove_motions through the coordinator, the index's writer (--index DIR
+  - add_motions, remove_motions and reindex through the coordinator, the index's writer (--index DIR
     --writer, docs/repository.md): an added take is found by a search once the shards (refreshing
     every 100 ms) serve its generation, shard_generations and status name generations, a
     removed one is gone, a file that does not import refuses its batch (INVALID_ARGUMENT) and an
@@ -470,8 +470,21 @@ def run(args, work, f):
             st = admin.status()
             f.check(all(rep.generation >= added.generation for reps in st.shards.values() for rep in reps),
                     f"status after the add: {st}")
+            # A reindex with the added take live: a library that also fits it, searches switched to it.
+            f.check(st.generation >= added.generation and st.drift["added"]["takes"] == 1
+                    and st.drift["built"]["takes"] > 0, f"status drift after the add: {st.generation} {st.drift}")
+            reindex = admin.reindex(timeout=120)
+            f.check(reindex["generation"] > added.generation and reindex["library_id"] != reindex["old_library_id"]
+                    and reindex["takes"] == st.num_motions and reindex["fit"]["takes"] == reindex["takes"],
+                    f"reindex: {reindex}")
+            deadline = time.monotonic() + STARTUP_TIMEOUT
+            while (r := served(reindex["generation"])) is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            f.check(r is not None and r.library_id == reindex["library_id"]
+                    and "shoot2/squat_02" in [h.motion_id for h in r.hits],
+                    f"searches after the reindex: {r}")
             removed = admin.remove_motions(["shoot2/squat_02"])
-            f.check(removed.removed == ["shoot2/squat_02"] and removed.generation > added.generation,
+            f.check(removed.removed == ["shoot2/squat_02"] and removed.generation > reindex["generation"],
                     f"remove_motions: {removed}")
             deadline = time.monotonic() + STARTUP_TIMEOUT
             while (r := served(removed.generation)) is None and time.monotonic() < deadline:
@@ -487,7 +500,7 @@ def run(args, work, f):
             got, details = error_of(lambda: admin.remove_motions(["no_such_take"]))
             f.check(got == "NOT_FOUND" and "no_such_take" in details, f"remove of an unknown id: {got} ({details})")
         print("ok  add_motions/remove_motions: found once served, gone once removed, generations named, "
-              "bad batches refused", flush=True)
+              "bad batches refused; reindex switches the library", flush=True)
     finally:
         for p in cluster.stop():
             f.check(False, p)
