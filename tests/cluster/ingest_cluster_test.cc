@@ -582,6 +582,26 @@ TEST_F(IngestClusterTest, TheCommandAddsAndRemovesThroughTheWriter) {
   EXPECT_THAT(removed.out, HasSubstr("removed shoot/kick_b"));
   // Gone now: removing again fails with the server's NOT_FOUND (its message on stderr).
   EXPECT_EQ(run({"remove", "kick_77"}).exit_code, 1);
+
+  // status shows the drift of the adds (three, the removed ones included); reindex through the
+  // writer; the command's own, embedded, is refused while the coordinator holds the folder.
+  ASSERT_EQ(run({"add", other}).exit_code, 0);
+  EXPECT_TRUE(WaitFor([&] { return ::testing::Value(run({"status"}).out, ::testing::ContainsRegex("added since +3 takes")); }))
+      << run({"status"}).out;
+  cluster::CompletedRun reindexed = run({"reindex"});
+  EXPECT_EQ(reindexed.exit_code, 0) << reindexed.out;
+  EXPECT_THAT(reindexed.out, HasSubstr(absl::StrCat("reindexed ", initial_takes_ + 1, " takes")));
+  EXPECT_THAT(reindexed.out, HasSubstr("committed generation "));
+  absl::StatusOr<cluster::CompletedRun> embedded =
+      cluster::RunToCompletion(MS_CLI_BINARY, {"reindex", "--index", Index()}, dir_.path());
+  ASSERT_TRUE(embedded.ok()) << embedded.status();
+  EXPECT_EQ(embedded->exit_code, 1);  // the folder's write.lock is the coordinator's
+  absl::StatusOr<cluster::CompletedRun> folder =
+      cluster::RunToCompletion(MS_CLI_BINARY, {"status", "--index", Index(), "--json"}, dir_.path());
+  ASSERT_TRUE(folder.ok()) << folder.status();
+  EXPECT_EQ(folder->exit_code, 0) << folder->out;
+  EXPECT_THAT(folder->out, HasSubstr(absl::StrCat("\"num_motions\": ", initial_takes_ + 1)));
+  EXPECT_THAT(folder->out, HasSubstr("\"library_file\": \"library-"));
 }
 
 }  // namespace
