@@ -31,6 +31,7 @@ endif()
 # The gRPC cluster with real server processes on loopback.
 add_subdirectory(cluster)
 add_subdirectory(deploy)
+add_subdirectory(containers)
 
 # Frame-level refinement end to end: re-encoded excerpts and their tempo versions find their source.
 ms_add_test(excerpt_refine_test excerpt_refine_test.cc)
