@@ -183,7 +183,11 @@ run_pod() {
   mapfile -t cmd < <(mf "$workload" "$container" command)
   # The readiness and liveness probes are run by this script (probe_once), not by podman's
   # healthcheck, which needs systemd's timers.
-  podman run -d --name "$ctr" --network "$network" --ip "$ip" "${hosts[@]}" "${opts[@]}" "${extra[@]}" \
+  # A fixed MAC address too: a restarted container would otherwise come back with a new one, and
+  # its peers' ARP caches would send to the old one for up to half a minute.
+  local mac
+  mac="$(printf '02:6d:73:%02x:%02x:%02x' $(echo "$ip" | awk -F. '{print $2, $3, $4}'))"
+  podman run -d --name "$ctr" --network "$network" --ip "$ip" --mac-address "$mac" "${hosts[@]}" "${opts[@]}" "${extra[@]}" \
     --stop-timeout 30 "$image" "${cmd[@]}" >/dev/null
 }
 
