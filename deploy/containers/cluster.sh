@@ -188,7 +188,7 @@ run_pod() {
   local mac
   mac="$(printf '02:6d:73:%02x:%02x:%02x' $(echo "$ip" | awk -F. '{print $2, $3, $4}'))"
   podman run -d --name "$ctr" --network "$network" --ip "$ip" --mac-address "$mac" "${hosts[@]}" "${opts[@]}" "${extra[@]}" \
-    --stop-timeout 30 "$image" "${cmd[@]}" >/dev/null
+    --stop-timeout "$(mf "$workload" "$container" grace)" "$image" "${cmd[@]}" >/dev/null
 }
 
 shard_container() { echo "$name-shard-$1"; }
@@ -338,7 +338,8 @@ case "$verb" in
   down) down; echo "cluster '$name' is down" ;;
   status) status ;;
   stop)
-    podman stop -t 30 "$name-$pod_arg" >/dev/null
-    echo "$name-$pod_arg stopped" ;;
+    # SIGTERM, then SIGKILL after the pod's terminationGracePeriodSeconds (set at podman run).
+    podman stop "$name-$pod_arg" >/dev/null
+    echo "$name-$pod_arg stopped (exit status $(podman inspect --format '{{.State.ExitCode}}' "$name-$pod_arg"))" ;;
   start) start_one "$pod_arg" ;;
 esac

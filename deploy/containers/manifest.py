@@ -15,6 +15,7 @@ usage: manifest.py K8S_DIR WORKLOAD CONTAINER FIELD
                           line, then the exec command, one word a line
              limits       "CPUS MEMORY_BYTES"
              user         "UID:GID" of the pod's securityContext
+             grace        the pod's terminationGracePeriodSeconds (default 30)
 Fails (exit 1, naming the file and what is missing) when the manifest lacks what is asked."""
 import os
 import re
@@ -90,6 +91,8 @@ def main(argv):
         if "runAsUser" not in sc or "runAsGroup" not in sc:
             fail(f"{path}: {name} has no runAsUser and runAsGroup")
         out = [f"{sc['runAsUser']}:{sc['runAsGroup']}"]
+    elif field == "grace":
+        out = [str(spec.get("terminationGracePeriodSeconds", 30))]
     else:
         fail(f"unknown FIELD {field!r}")
     print("\n".join(out))

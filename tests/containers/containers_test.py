@@ -227,15 +227,20 @@ def main():
         finally:
             stop_flag.set()
             loop.join(timeout=60)
+        def exit_status(pod):
+            return run(["podman", "inspect", "--format", "{{.State.ExitCode}}", f"{name}-{pod}"], 60).strip()
+        f.check(exit_status("shard-4") == "0", f"motionsearch-shard-4 exited with {exit_status('shard-4')} on SIGTERM")
         f.check(not errors, f"replica motionsearch-shard-4 stopped: {len(errors)} of {answered[0]} queries failed: "
                             f"{errors[:3]}")
         f.check(answered[0] > 0, "no query answered while the replica stopped")
-        print(f"ok  replica motionsearch-shard-4 stopped during {answered[0]} queries: none failed or was partial",
+        print(f"ok  replica motionsearch-shard-4 stopped (SIGTERM, exit 0) during {answered[0]} queries: none failed or "
+              f"was partial",
               flush=True)
         check_whole("one replica of shard 0 down")
 
         # The whole shard 1 goes: answers are partial and flagged, and hold the other shards' takes.
         run(["bash", cluster, "stop", "shard-1", "--name", name], 120)
+        f.check(exit_status("shard-1") == "0", f"motionsearch-shard-1 exited with {exit_status('shard-1')} on SIGTERM")
         every_take = json.loads(run([ms, "query", "--index", index, "--json", "--motion", "run_03", "--include-self",
                                      "--top", "1000"], 120))
         shard_of = {h["motion_id"]: h["shard"] for h in every_take["results"]}
