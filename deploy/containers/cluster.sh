@@ -274,13 +274,19 @@ up() {
   done
   chmod 644 "$run_dir/topology/topology.txt"
 
-  echo "== $pods shard pods ($shards shards), $image, network $network ($subnet)"
+  echo "== $pods shard pods ($shards shards), $image, network $network ($subnet); set up in $((SECONDS - started)) s"
+  # All at once, as the StatefulSet's podManagementPolicy: Parallel.
+  local -a starting=()
   for ((k = 0; k < pods; ++k)); do
-    run_pod motionsearch-shard shard shard "motionsearch-shard-$k" "$(shard_container "$k")" "$prefix.$((10 + k))"
+    run_pod motionsearch-shard shard shard "motionsearch-shard-$k" "$(shard_container "$k")" "$prefix.$((10 + k))" &
+    starting+=($!)
   done
+  local pid failed=0
+  for pid in "${starting[@]}"; do wait "$pid" || failed=1; done
+  [ "$failed" = 0 ] || die "a shard pod did not start (see above)"
   for ((k = 0; k < pods; ++k)); do
     wait_started "$(shard_container "$k")" motionsearch-shard shard
-    echo "  $(shard_container "$k"): shard $((k % shards)), $prefix.$((10 + k)), started"
+    echo "  $(shard_container "$k"): shard $((k % shards)), $prefix.$((10 + k)), started ($((SECONDS - started)) s)"
   done
 
   # The coordinator, its gRPC port published on 127.0.0.1 (a free port podman picks).
@@ -304,7 +310,7 @@ up() {
     sleep 1
   done
   echo "$address" >"$run_dir/coordinator.address"
-  echo "  $name-coordinator: ready, published on $address"
+  echo "  $name-coordinator: ready, published on $address ($((SECONDS - started)) s)"
 
   if [ "$web" = 1 ]; then
     if podman run --rm "$image" test -f /usr/local/share/motionsearch/static/index.html; then
