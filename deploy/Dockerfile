@@ -38,7 +38,7 @@ RUN apt-get update \
       libgrpc++1.51 libgrpc29 libprotobuf32 libabsl20220623 libc-ares2 libre2-9 libssl3 liblz4-1 libxxhash0 \
       libstdc++6 zlib1g libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libcivetweb1 \
       libassimp5 libcpp-httplib0.11 \
- && rm -rf /var/lib/apt/lists/* \
+ && apt-get clean && rm -rf /var/lib/apt/lists/* \
  && useradd --uid 10001 --user-group --no-create-home --shell /usr/sbin/nologin motionsearch
 
 # The cheap path: programs built on the host (same Debian 12), staged by build-image.sh.

@@ -2,8 +2,8 @@
 # Makes this Debian 12 machine able to build deploy/Dockerfile and run the containerized cluster
 # (docs/containers.md): installs podman, runc and debootstrap, writes /etc/containers/containers.conf
 # (runc and cgroupfs, ulimits at or below the host's), and makes the local base images
-# localhost/debian:12 = docker.io/library/debian:12 = docker.io/library/debian:12-slim with
-# debootstrap, since no image registry is reachable. Idempotent: each step runs only when needed.
+# localhost/debian:12 (tagged docker.io/library/debian:12) and localhost/debian:12-slim (tagged
+# docker.io/library/debian:12-slim) with debootstrap, since no image registry is reachable. Idempotent: each step runs only when needed.
 # Needs root.
 set -euo pipefail
 
@@ -56,22 +56,38 @@ debian_mirror() {
   echo "${uri:-http://deb.debian.org/debian}"
 }
 
-if ! podman image exists localhost/debian:12; then
+# debian:12 is the minbase system without apt's caches; debian:12-slim also without documentation,
+# manual pages and translations, and with dpkg told to leave them out of later installs (as
+# Debian's own slim images), which keeps the runtime image small.
+if ! podman image exists localhost/debian:12 || ! podman image exists localhost/debian:12-slim; then
   mirror=$(debian_mirror)
   root=$(mktemp -d /var/tmp/motionsearch-debootstrap.XXXXXX)
   trap 'rm -rf "$root"' EXIT
   echo "setup: debootstrap --variant=minbase bookworm from $mirror (about a minute)" >&2
   debootstrap --variant=minbase bookworm "$root" "$mirror" >/dev/null
-  # apt inside the containers uses the same mirror (and only the main suite debootstrap wrote).
-  tar -C "$root" -c . | podman import - localhost/debian:12 >/dev/null
+  # apt inside the containers uses the same mirror (debootstrap wrote it to sources.list).
+  rm -rf "$root"/var/cache/apt/archives/*.deb "$root"/var/cache/apt/*.bin "$root"/var/lib/apt/lists/*
+  tar -C "$root" -c . | podman import --quiet - localhost/debian:12 >/dev/null
+  find "$root/usr/share/doc" -mindepth 1 ! -name copyright ! -type d -delete
+  rm -rf "$root"/usr/share/man/* "$root"/usr/share/locale/* "$root"/usr/share/info/*
+  cat >"$root/etc/dpkg/dpkg.cfg.d/motionsearch-slim" <<'CFG'
+# Written by motion-search deploy/containers/setup.sh: no documentation in the slim image.
+path-exclude /usr/share/doc/*
+path-include /usr/share/doc/*/copyright
+path-exclude /usr/share/man/*
+path-exclude /usr/share/info/*
+path-exclude /usr/share/locale/*
+path-include /usr/share/locale/locale.alias
+CFG
+  tar -C "$root" -c . | podman import --quiet - localhost/debian:12-slim >/dev/null
   rm -rf "$root"
   trap - EXIT
-  echo "setup: imported localhost/debian:12" >&2
+  echo "setup: imported localhost/debian:12 and localhost/debian:12-slim" >&2
 fi
-for tag in docker.io/library/debian:12 docker.io/library/debian:12-slim; do
-  if [ "$(podman image inspect --format '{{.Id}}' "$tag" 2>/dev/null || true)" != \
-       "$(podman image inspect --format '{{.Id}}' localhost/debian:12)" ]; then
-    podman tag localhost/debian:12 "$tag"
+for base in 12 12-slim; do
+  if [ "$(podman image inspect --format '{{.Id}}' "docker.io/library/debian:$base" 2>/dev/null || true)" != \
+       "$(podman image inspect --format '{{.Id}}' "localhost/debian:$base")" ]; then
+    podman tag "localhost/debian:$base" "docker.io/library/debian:$base"
   fi
 done
 echo "setup: podman $(podman --version | awk '{print $3}'), base images ready" >&2
