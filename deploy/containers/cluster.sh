@@ -31,7 +31,7 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 k8s="$root/deploy/k8s"
-usage() { sed -n '7,28p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '7,30p' "$0" | sed 's/^# \{0,1\}//'; }
 die() {
   echo "cluster.sh: $*" >&2
   exit 1
@@ -222,6 +222,8 @@ up() {
 
   # The index: the host's, or a copy of the image's demo index.
   if [ -n "$index" ]; then
+    compgen -G "$index/generation-*.msg" >/dev/null ||
+      die "--index $index holds no generation-*.msg: expected a folder made by 'motionsearch index --out DIR --shards $shards'"
     echo "$index" >"$run_dir/index-path"
   else
     mkdir -p "$run_dir/demo-index"
