@@ -31,7 +31,7 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 k8s="$root/deploy/k8s"
-usage() { sed -n '7,30p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '7,29p' "$0" | sed 's/^# \{0,1\}//'; }
 die() {
   echo "cluster.sh: $*" >&2
   exit 1
