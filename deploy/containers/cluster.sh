@@ -93,6 +93,7 @@ down() {
   [ -z "$ids" ] || podman rm -f -t 10 $ids >/dev/null
   ! podman network exists "$network" || podman network rm -f "$network" >/dev/null
   if [ -f "$run_dir/.motionsearch-containers" ]; then rm -rf "$run_dir"; fi
+  rmdir "$state_dir" 2>/dev/null || true
 }
 
 client_flags() { echo "--tls-ca $run_dir/client/ca.crt --token-file $run_dir/client/token"; }

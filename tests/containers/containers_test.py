@@ -102,6 +102,29 @@ def queries(takes):
     ]
 
 
+def remove_leftovers(cluster):
+    """A run killed outright (ctest's timeout sends SIGKILL) cannot clean up after itself: removes
+    what runs of this test whose process is gone left (network mstest-PID-net, its containers,
+    the image tag motionsearch-test-PID, the folder /var/tmp/motionsearch-containers-test.PID.*)."""
+    nets = subprocess.run(["podman", "network", "ls", "--format", "{{.Name}}"], capture_output=True, text=True,
+                          timeout=60).stdout.split()
+    for net in nets:
+        if not (net.startswith("mstest-") and net.endswith("-net")):
+            continue
+        pid = net[len("mstest-"):-len("-net")]
+        if not pid.isdigit() or os.path.exists(f"/proc/{pid}"):
+            continue
+        print(f"removing the leftovers of an earlier run (pid {pid})", flush=True)
+        subprocess.run(["bash", cluster, "down", "--name", f"mstest-{pid}"], capture_output=True, timeout=180)
+        subprocess.run(["podman", "rmi", "-f", f"localhost/motionsearch-test-{pid}:latest"], capture_output=True,
+                       timeout=120)
+    for d in os.listdir("/var/tmp"):
+        parts = d.split(".")
+        if len(parts) == 3 and parts[0] == "motionsearch-containers-test" and parts[1].isdigit() and \
+                not os.path.exists(f"/proc/{parts[1]}"):
+            shutil.rmtree(os.path.join("/var/tmp", d), ignore_errors=True)
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--build-dir", required=True)
@@ -123,11 +146,12 @@ def main():
         print(f"FAIL deploy/containers/setup.sh: {setup.stderr[-3000:]}", flush=True)
         return 1
 
+    cluster = os.path.join(source, "deploy", "containers", "cluster.sh")
+    remove_leftovers(cluster)
     tag = f"localhost/motionsearch-test-{os.getpid()}:latest"
     name = f"mstest-{os.getpid()}"
-    cluster = os.path.join(source, "deploy", "containers", "cluster.sh")
     # /var/tmp and mode 755: the containers' user (10001) reads the index through the mount.
-    work = tempfile.mkdtemp(prefix="motionsearch-containers-test.", dir="/var/tmp")
+    work = tempfile.mkdtemp(prefix=f"motionsearch-containers-test.{os.getpid()}.", dir="/var/tmp")
     os.chmod(work, 0o755)
     f = Failures()
     started = time.monotonic()
