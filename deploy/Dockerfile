@@ -6,7 +6,7 @@
 # Two ways to build it, from the repository root:
 #
 #   podman build -f deploy/Dockerfile --ignorefile deploy/Dockerfile.dockerignore -t motionsearch:latest .
-#       compiles inside (the default, last stage "runtime"; about 13 min on 2 cores, docs/containers.md)
+#       compiles inside (the default, last stage "runtime"; 35 min on 2 busy cores, docs/containers.md)
 #
 #   bash deploy/containers/build-image.sh [--build-dir build]
 #       the cheap path (CI): the stage "host-binaries" takes the programs already built on this
