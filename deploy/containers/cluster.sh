@@ -167,12 +167,11 @@ wait_started() {
 }
 
 # run_pod WORKLOAD CONTAINER ROLE POD_NAME CONTAINER_NAME IP [EXTRA PODMAN OPTIONS...]: the
-# initContainer (index-sync) to completion, then the server, detached, with the readiness probe
-# as its podman healthcheck.
+# initContainer (index-sync) to completion, then the server, detached.
 run_pod() {
   local workload="$1" container="$2" role="$3" pod="$4" ctr="$5" ip="$6"
   shift 6
-  local -a extra=("$@") hosts=() ready
+  local -a extra=("$@") hosts=()
   local h
   while read -r h; do hosts+=(--add-host "$h"); done <"$run_dir/hosts"
   pod_options "$workload" index-sync "$role" "$pod"
@@ -182,14 +181,15 @@ run_pod() {
     die "the initContainer index-sync of $pod failed"
   pod_options "$workload" "$container" "$role" "$pod"
   mapfile -t cmd < <(mf "$workload" "$container" command)
-  # The readiness and liveness probes are run by this script (probe_once), not by podman's
-  # healthcheck, which needs systemd's timers.
+  # The probes are run by this script while it waits (wait_started, probe_once): podman's
+  # healthcheck, which would run them periodically, needs systemd's timers, absent here; so
+  # liveness is not watched.
   # A fixed MAC address too: a restarted container would otherwise come back with a new one, and
   # its peers' ARP caches would send to the old one for up to half a minute.
   local mac
   mac="$(printf '02:6d:73:%02x:%02x:%02x' $(echo "$ip" | awk -F. '{print $2, $3, $4}'))"
-  podman run -d --name "$ctr" --network "$network" --ip "$ip" --mac-address "$mac" "${hosts[@]}" "${opts[@]}" "${extra[@]}" \
-    --stop-timeout "$(mf "$workload" "$container" grace)" "$image" "${cmd[@]}" >/dev/null
+  podman run -d --name "$ctr" --network "$network" --ip "$ip" --mac-address "$mac" "${hosts[@]}" "${opts[@]}" \
+    "${extra[@]}" --stop-timeout "$(mf "$workload" "$container" grace)" "$image" "${cmd[@]}" >/dev/null
 }
 
 shard_container() { echo "$name-shard-$1"; }
