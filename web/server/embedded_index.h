@@ -3,7 +3,10 @@
 // a gRPC server on its own 127.0.0.1:0 port in plaintext (loopback only, as
 // docs/security.md allows), so that the web server reaches it through the
 // same client code as a remote coordinator. Built as motionsearch-shard and
-// motionsearch-coordinator build theirs, with their default limits.
+// motionsearch-coordinator build theirs, with their default limits, and
+// following the folder as they do (docs/repository.md): each shard refreshes
+// to newer generations every second, and the coordinator follows the
+// library a reindex switches to, so takes added while the page runs show up.
 #ifndef MOTIONSEARCH_WEB_SERVER_EMBEDDED_INDEX_H_
 #define MOTIONSEARCH_WEB_SERVER_EMBEDDED_INDEX_H_
 
@@ -13,7 +16,9 @@
 
 #include "absl/status/statusor.h"
 #include "common/library/pattern_library.h"
+#include "common/search/live_index.h"
 #include "coordinator/coordinator_service.h"
+#include "coordinator/index_library.h"
 #include "rpc/serve.h"
 #include "shard/shard_service.h"
 
@@ -33,11 +38,15 @@ class EmbeddedCluster {
  private:
   EmbeddedCluster() = default;
 
+  // Destroyed last to first: the follower, then (after the destructor
+  // stopped the servers) the coordinator, the refreshes, the shards.
+  std::vector<std::unique_ptr<LiveIndex>> shard_indexes_;
   std::vector<std::unique_ptr<shard::ShardService>> shard_services_;
   std::vector<rpc::StartedServer> shard_servers_;
-  std::unique_ptr<PatternLibrary> library_;
+  std::vector<std::unique_ptr<shard::RefreshThread>> refreshes_;
   std::unique_ptr<coordinator::CoordinatorService> coordinator_;
   rpc::StartedServer coordinator_server_;
+  std::unique_ptr<coordinator::LibraryFollower> follower_;
 };
 
 }  // namespace motionsearch::web

@@ -10,6 +10,7 @@
 #include <regex>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "web/server/http.h"
@@ -22,6 +23,7 @@
 #include "common/import/assimp_writer.h"
 #include "common/import/bvh_reader.h"
 #include "common/import/import.h"
+#include "common/index/index_writer.h"
 #include "common/body/rig_map.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -683,6 +685,44 @@ TEST_F(WebApiTest, StoppedClusterIsServiceUnavailable) {
   absl::StatusOr<int> exit = web->Terminate();
   ASSERT_TRUE(exit.ok()) << exit.status();
   EXPECT_EQ(*exit, 0) << "SIGTERM ends it cleanly";
+}
+
+// --index over a living folder: takes added while the page runs are listed
+// and found, and after a reindex (a new library file) searches still answer.
+TEST_F(WebApiTest, AnIndexFolderIsFollowedThroughAddsAndAReindex) {
+  const std::string living = dir_->File("living");
+  synth::SetOptions set;
+  set.out_dir = dir_->File("living-takes");
+  set.per_class = 1;
+  set.seed = 9;
+  set.fps = 60;
+  absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(set, living, kShards);
+  ASSERT_TRUE(files.ok()) << files.status();
+  std::unique_ptr<cluster::ServerProcess> web = StartWeb({"--index", living}, "web-living");
+  ASSERT_NE(web, nullptr);
+  const auto total = [&] { return Get(*web, "/api/motions").body["total"].get<int>(); };
+  EXPECT_EQ(total(), static_cast<int>(files->size()));
+  {
+    absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(living);
+    ASSERT_TRUE(writer.ok()) << writer.status();
+    ASSERT_TRUE((*writer)->Add({{"added/take", "take.bvh", testing::ReadFileForTest(TakeFile(TakeIds()[0])), "", {}}})
+                    .ok());
+    ASSERT_TRUE((*writer)->Reindex().ok());
+  }
+  // The page's list is kept a few seconds, the shards refresh every second.
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (total() != static_cast<int>(files->size()) + 1 && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(total(), static_cast<int>(files->size()) + 1);
+  Answer found;
+  for (int i = 0; i < 100; ++i) {
+    found = PostJson(*web, "/api/search", json({{"query", {{"motion_id", "added/take"}}}, {"top_n", 3}}).dump());
+    if (found.status == 200) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_EQ(found.status, 200) << found.raw;
+  ASSERT_FALSE(found.body["hits"].empty());
 }
 
 }  // namespace
