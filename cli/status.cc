@@ -75,7 +75,13 @@ void PrintDrift(const v1::LibraryDrift& d) {
                  f.mean_fit(), 100 * f.outlier_share(), f.segments());
   };
   absl::PrintF("library drift:\n");
-  line("built from", d.built());
+  if (d.built().takes() == 0) {
+    // Every build has takes: zero means a generation written before the figure was kept.
+    absl::PrintF("  %-22s not recorded (the index was built before motion-search kept it; a reindex does)\n",
+                 "built from");
+  } else {
+    line("built from", d.built());
+  }
   line("added since", d.added());
   if (d.added().takes() > 0 && d.built().mean_fit() > 0) {
     const double ratio = d.added().mean_fit() / d.built().mean_fit();

@@ -452,9 +452,10 @@ absl::Status FirstErrors(const std::vector<ImportedTake>& imported) {
     if (!t.status.ok()) errors.push_back(std::string(t.status.message()));
   }
   if (errors.empty()) return absl::OkStatus();
-  return absl::FailedPreconditionError(absl::StrCat("reindex reads every live take from its source file; ",
-                                                    errors.size(), " could not be read, so nothing changed:\n  ",
-                                                    absl::StrJoin(errors, "\n  ")));
+  return absl::FailedPreconditionError(absl::StrCat(
+      "reindex reads every live take from its source file; ", errors.size(),
+      " could not be read, so nothing changed (restore the files, or remove those takes first):\n  ",
+      absl::StrJoin(errors, "\n  ")));
 }
 
 }  // namespace
