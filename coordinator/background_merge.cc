@@ -1,19 +1,10 @@
 #include "coordinator/background_merge.h"
 
-#include <sys/resource.h>
-#include <sys/syscall.h>
-#include <unistd.h>
-
 #include <cstdio>
 
 #include "absl/strings/str_format.h"
 
 namespace motionsearch::coordinator {
-
-void LowerThreadPriority() {
-  // On Linux a thread id names one thread for setpriority.
-  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
-}
 
 BackgroundMerge::BackgroundMerge(IndexWriter* writer) : writer_(writer), thread_([this] { Run(); }) {}
 

@@ -13,14 +13,9 @@
 #include <thread>
 
 #include "common/index/index_writer.h"
+#include "common/util/parallel.h"  // LowerThreadPriority
 
 namespace motionsearch::coordinator {
-
-// Lowers the calling thread's scheduling priority (nice 10, Linux's
-// per-thread nice; threads it starts inherit it), so that ingestion's CPU
-// work (encoding, merging) yields to searches on a busy machine instead of
-// doubling their latency. Best effort: a failure is ignored.
-void LowerThreadPriority();
 
 class BackgroundMerge {
  public:

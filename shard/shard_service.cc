@@ -9,6 +9,7 @@
 #include "common/index/manifest.h"
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
+#include "common/util/parallel.h"
 #include "common/util/quote.h"
 #include "proto/wire.h"
 
@@ -121,6 +122,9 @@ RefreshThread::~RefreshThread() {
 }
 
 void RefreshThread::Run() {
+  // Loading a generation (reading, checking, merging the shard's takes)
+  // yields to the searches this replica serves.
+  LowerThreadPriority();
   // The generation whose failure was logged last: a damaged commit is named
   // once, not every interval.
   int64_t failed_after = -1;

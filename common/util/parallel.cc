@@ -1,9 +1,18 @@
 #include "common/util/parallel.h"
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 
 namespace motionsearch {
+
+void LowerThreadPriority() {
+  // On Linux a thread id names one thread for setpriority.
+  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+}
 
 TaskRunner::TaskRunner(int threads) {
   for (int i = 1; i < threads; ++i) helpers_.emplace_back([this] { Help(); });

@@ -16,6 +16,13 @@
 
 namespace motionsearch {
 
+// Lowers the calling thread's scheduling priority (nice 10, Linux's
+// per-thread nice; threads it starts inherit it), so that background CPU
+// work (a writer's encoding and merging, a replica's refresh) yields to
+// searches on a busy machine instead of raising their latency. Best effort:
+// a failure is ignored.
+void LowerThreadPriority();
+
 // Runs batches of tasks on the calling thread and `threads - 1` helpers that
 // live as long as the runner. Run returns once every task has run; a helper
 // that wakes late finds nothing left, so the caller never waits on a helper
