@@ -401,6 +401,7 @@ TEST_F(RepositoryTest, AReindexCatchesUpTheAddsAndRemovesMadeWhileItBuilds) {
   ASSERT_TRUE(reindex.ok()) << reindex.status();
   EXPECT_EQ(reindex->caught_up, 2);  // the added take and the replaced one
   EXPECT_EQ(reindex->takes, static_cast<int64_t>(files_->size()));
+  EXPECT_EQ(reindex->fit.takes, reindex->takes);  // the live ones: not the removed take, nor the replaced one twice
   absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index_now = EmbeddedIndex::Load(index);
   ASSERT_TRUE(index_now.ok()) << index_now.status();
   EXPECT_EQ((*index_now)->library().id(), reindex->library_id);

@@ -184,11 +184,12 @@ absl::StatusOr<EncodedTakes> BuildAndEncode(const std::vector<const ImportedTake
   LibraryBuildStats stats;
   absl::StatusOr<PatternLibrary> library = BuildLibrary(features, params, threads, progress_fn, &stats, &cuts);
   if (!library.ok()) return library.status();
-  EncodedTakes out{*std::move(library), {}, stats, {}, Since(start), 0};
+  EncodedTakes out{*std::move(library), {}, stats, {}, {}, Since(start), 0};
 
   start = std::chrono::steady_clock::now();
   std::vector<absl::StatusOr<EncodedMotion>> encoded(takes.size());
-  std::vector<DriftStats> fits(takes.size());
+  std::vector<DriftStats>& fits = out.fits;
+  fits.resize(takes.size());
   std::atomic<int64_t> done{0};
   ParallelFor(static_cast<int64_t>(takes.size()), threads, [&](int64_t k) {
     encoded[k] = EncodeFeatures(takes[k]->features, takes[k]->info, out.library, &cuts[k], nullptr, &fits[k]);

@@ -76,7 +76,8 @@ struct EncodedTakes {
   PatternLibrary library;
   std::vector<EncodedMotion> motions;  // in the order the takes were given
   LibraryBuildStats stats;
-  DriftStats fit;  // how well the library fits the takes it was built from
+  std::vector<DriftStats> fits;  // per motion, how well the library fits it
+  DriftStats fit;                // their sum: the fit to the takes it was built from
   double library_seconds = 0, encode_seconds = 0;
 };
 

@@ -497,6 +497,7 @@ absl::StatusOr<ReindexResult> IndexWriter::Reindex(const ProgressFn& progress) {
     const auto it = rebuilt.find(m.info.id);
     if (it != rebuilt.end() && (*stored)[it->second].info == m.info) {
       motions.push_back(std::move(built->motions[it->second]));
+      result.fit.Add(built->fits[it->second]);
     } else {
       changed.push_back(std::move(m));
     }
@@ -518,7 +519,6 @@ absl::StatusOr<ReindexResult> IndexWriter::Reindex(const ProgressFn& progress) {
   }
   result.takes = static_cast<int64_t>(motions.size());
   result.caught_up = static_cast<int64_t>(late.size());
-  result.fit = next.library_fit;
   result.fit.Add(next.drift);
 
   if (absl::Status st = library->Save((fs::path(dir_) / next.library_file).string()); !st.ok()) return st;
