@@ -12,10 +12,14 @@ target_link_libraries(kmeans_bench PRIVATE motionsearch_common benchmark::benchm
 add_executable(search_bench search_bench.cc)
 target_link_libraries(search_bench PRIVATE motionsearch_common benchmark::benchmark)
 
+# What the cluster benchmarks share: a coordinator client and percentiles.
+add_library(ms_bench_client STATIC bench_client.cc)
+target_link_libraries(ms_bench_client PUBLIC motionsearch_proto)
+
 # The gRPC cluster on loopback: latency and throughput of Search calls.
 #   bench/cluster_bench [--index DIR]
 add_executable(cluster_bench cluster_bench.cc)
-target_link_libraries(cluster_bench PRIVATE motionsearch_proto motionsearch_flags ms_local_cluster ms_synth)
+target_link_libraries(cluster_bench PRIVATE ms_bench_client motionsearch_flags ms_local_cluster ms_synth)
 target_compile_definitions(cluster_bench PRIVATE
   MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
   MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
@@ -42,3 +46,14 @@ target_compile_definitions(ingest_bench PRIVATE
   MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
   MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
 add_dependencies(ingest_bench motionsearch-shard motionsearch-coordinator)
+
+# Horizontal scaling (docs/cluster.md): one repository split into N shards,
+# each shard timed alone, the coordinator's merge and fan-out, the projected
+# latency on N machines beside the real N-shard cluster here.
+#   bench/scaling_bench [--index DIR | --files DIR...] [--shards 1,2,4,8,16,32] [--queries N]
+add_executable(scaling_bench scaling_bench.cc)
+target_link_libraries(scaling_bench PRIVATE ms_bench_client motionsearch_common motionsearch_flags ms_local_cluster ms_synth)
+target_compile_definitions(scaling_bench PRIVATE
+  MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+  MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
+add_dependencies(scaling_bench motionsearch-shard motionsearch-coordinator)

@@ -29,6 +29,7 @@
 #include <grpcpp/support/channel_arguments.h>
 
 #include "absl/strings/numbers.h"
+#include "bench/bench_client.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/util/flags.h"
@@ -88,45 +89,25 @@ absl::StatusOr<std::string> TenSecondWalk() {
   return WriteBvh(*m);
 }
 
-struct Client {
-  std::unique_ptr<v1::MotionSearch::Stub> stub;
-  explicit Client(const std::string& address) {
-    grpc::ChannelArguments args;
-    args.SetMaxReceiveMessageSize(64 << 20);
-    args.SetMaxSendMessageSize(64 << 20);
-    // Its own connection, as separate client processes would have.
-    args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
-    stub = v1::MotionSearch::NewStub(grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args));
-  }
-  bool Search(const v1::SearchRequest& request) const {
-    grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
-    v1::SearchResponse response;
-    const grpc::Status st = stub->Search(&context, request, &response);
-    if (!st.ok()) absl::FPrintF(stderr, "cluster_bench: Search failed: %s\n", st.error_message());
-    return st.ok() && !response.partial();
-  }
-};
-
 // The first 10 s of a stored take, in its frames (all of it if shorter).
 absl::StatusOr<int> TenSecondsOf(const std::string& id, const std::string& address) {
-  Client client(address);
+  bench::BenchClient client(address);
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
   v1::GetMotionRequest request;
   request.set_id(id);
   v1::Motion motion;
-  const grpc::Status st = client.stub->GetMotion(&context, request, &motion);
+  const grpc::Status st = client.stub().GetMotion(&context, request, &motion);
   if (!st.ok()) return absl::NotFoundError(absl::StrCat("motion ", id, ": ", st.error_message()));
   return std::min(motion.info().num_frames(), static_cast<int>(10 * motion.info().fps()));
 }
 
-double Millis(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+using bench::Millis;
 
 // ExportMotion of a whole stored take, `calls` times after a warm-up: one
 // client's latency, and what one answer holds.
 int BenchExport(const std::string& id, const std::string& address, int calls) {
-  Client client(address);
+  bench::BenchClient client(address);
   v1::ExportMotionRequest request;
   request.set_motion_id(id);
   std::vector<double> ms;
@@ -135,7 +116,7 @@ int BenchExport(const std::string& id, const std::string& address, int calls) {
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
     const Clock::time_point t = Clock::now();
-    const grpc::Status st = client.stub->ExportMotion(&context, request, &response);
+    const grpc::Status st = client.stub().ExportMotion(&context, request, &response);
     if (!st.ok()) return Fail(absl::StrCat("ExportMotion ", id, ": ", st.error_message()));
     if (i >= 5) ms.push_back(Millis(Clock::now() - t));
   }
@@ -206,14 +187,14 @@ int Run(const std::vector<std::string>& argv) {
 
   // One client: latency.
   {
-    Client client((*cluster)->coordinator_address());
+    bench::BenchClient client((*cluster)->coordinator_address());
     for (int i = 0; i < 20; ++i) {
-      if (!client.Search(request)) return Fail("warm-up query failed or was partial");
+      if (!client.Search(request, "cluster_bench")) return Fail("warm-up query failed or was partial");
     }
     std::vector<double> ms;
     for (int i = 0; i < queries; ++i) {
       const Clock::time_point t = Clock::now();
-      if (!client.Search(request)) return Fail("query failed or was partial");
+      if (!client.Search(request, "cluster_bench")) return Fail("query failed or was partial");
       ms.push_back(Millis(Clock::now() - t));
     }
     std::sort(ms.begin(), ms.end());
@@ -230,9 +211,9 @@ int Run(const std::vector<std::string>& argv) {
     const Clock::time_point start = Clock::now();
     for (int c = 0; c < clients; ++c) {
       threads.emplace_back([&] {
-        Client client((*cluster)->coordinator_address());
+        bench::BenchClient client((*cluster)->coordinator_address());
         while (Clock::now() < end && !failed) {
-          if (!client.Search(request)) failed = true;
+          if (!client.Search(request, "cluster_bench")) failed = true;
           ++done;
         }
       });
