@@ -4,7 +4,7 @@
 //
 //   build/bench/scaling_bench [--index DIR | --files DIR...] [--per-class N] [--shards 1,2,4,8,16,32]
 //                             [--queries N] [--motion ID] [--rounds R] [--clients C] [--seconds S]
-//                             [--refine]
+//                             [--probes N] [--refine]
 //
 // The repository: an index folder (--index), motion files indexed here into
 // one shard (--files), or by default a synthetic set (--per-class per class
@@ -23,11 +23,15 @@
 //   client's median latency and the throughput of --clients clients.
 // It exits nonzero, before printing figures, if a merged answer differs
 // from the 1-shard answer (ids and scores) or the cluster's differs from it.
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -62,7 +66,7 @@ constexpr int kTopN = 10;
 const flags::VerbSpec kSpec = {
     "motionsearch-scaling-bench",
     "[--index DIR | --files DIR...] [--per-class N] [--shards 1,2,4,8,16,32] [--queries N] [--motion ID] "
-    "[--rounds R] [--clients C] [--seconds S] [--refine]",
+    "[--rounds R] [--clients C] [--seconds S] [--probes N] [--refine]",
     "Splits one repository into N shards for each N and measures each shard alone, the coordinator's merge "
     "and fan-out, the projected latency on N machines, and the real N-shard cluster on this machine.",
     {{"index", "DIR", "an index folder (its takes are re-partitioned with its library)"},
@@ -74,10 +78,11 @@ const flags::VerbSpec kSpec = {
      {"rounds", "R", "times each query is timed per shard and sent to the cluster (default 3)"},
      {"clients", "C", "concurrent clients of the throughput run (default 4)"},
      {"seconds", "S", "length of each throughput run (default 3)"},
+     {"probes", "N", "fan-out probes per shard count (default 300)"},
      {"refine", "", "refine the candidates frame by frame (default: the pattern stage alone)"}}};
 
 struct Settings {
-  int per_class = 40, queries = 20, rounds = 3, clients = 4, seconds = 3;
+  int per_class = 40, queries = 20, rounds = 3, clients = 4, seconds = 3, probes = 300;
   // Frame-level refinement on: each shard refines its own best candidates,
   // so N shards refine more of them than one and the answers may differ
   // from the 1-shard one (counted, not failed).
@@ -89,7 +94,7 @@ absl::StatusOr<Settings> ParseSettings(const flags::Args& args) {
   Settings s;
   for (const auto& [flag, value] :
        {std::pair{"per-class", &s.per_class}, std::pair{"queries", &s.queries}, std::pair{"rounds", &s.rounds},
-        std::pair{"clients", &s.clients}, std::pair{"seconds", &s.seconds}}) {
+        std::pair{"clients", &s.clients}, std::pair{"seconds", &s.seconds}, std::pair{"probes", &s.probes}}) {
     if (std::optional<std::string> v = args.Get(flag); v && (!absl::SimpleAtoi(*v, value) || *value < 1)) {
       return absl::InvalidArgumentError(absl::StrCat("--", flag, " takes a whole number of at least 1, not '", *v, "'"));
     }
@@ -105,6 +110,10 @@ absl::StatusOr<Settings> ParseSettings(const flags::Args& args) {
       s.shard_counts.push_back(n);
     }
   }
+  // The 1-shard cluster first: its fan-out is the base of the projection.
+  s.shard_counts.push_back(1);
+  std::sort(s.shard_counts.begin(), s.shard_counts.end());
+  s.shard_counts.erase(std::unique(s.shard_counts.begin(), s.shard_counts.end()), s.shard_counts.end());
   s.refine = args.Has("refine");
   if (args.Has("index") && args.Has("files")) return absl::InvalidArgumentError("give --index or --files, not both");
   return s;
@@ -267,16 +276,41 @@ v1::SearchRequest RequestFor(const Query& q) {
 
 struct ClusterFigures {
   std::vector<double> latency_ms, fanout_ms;
+  double coordinator_cpu_ms = 0;  // per fan-out probe
+  double shard_cpu_ms = 0;        // per fan-out probe and shard
   double queries_per_second = 0;
 };
 
+// CPU time (user + system) a process has used, in ms; 0 if unreadable.
+double CpuMillis(pid_t pid) {
+  // Read as a stream: /proc files claim a size of 0.
+  std::ifstream in(absl::StrCat("/proc/", pid, "/stat"));
+  std::optional<std::string> stat;
+  if (!std::getline(in, stat.emplace())) return 0;
+  const size_t paren = stat->rfind(')');  // the command name may hold spaces
+  if (paren == std::string::npos) return 0;
+  // After the name: fields 3, 4, ...; utime and stime are fields 14 and 15.
+  std::vector<std::string> fields = absl::StrSplit(stat->substr(paren + 2), ' ');
+  double utime = 0, stime = 0;
+  if (fields.size() < 13 || !absl::SimpleAtod(fields[11], &utime) || !absl::SimpleAtod(fields[12], &stime)) return 0;
+  return (utime + stime) * 1000.0 / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+double ShardsCpuMillis(cluster::LocalCluster& cluster) {
+  double ms = 0;
+  for (int s = 0; s < cluster.num_shards(); ++s) ms += CpuMillis(cluster.replica(s).pid());
+  return ms;
+}
+
 // The real cluster on this machine: one client's latency over the queries
-// (answers checked against `expected`), the fan-out of calls that score
-// nothing, and the throughput of `clients` clients.
-absl::StatusOr<ClusterFigures> MeasureCluster(const std::string& address, const std::vector<Query>& queries,
+// (answers checked against `expected`); the fan-out of calls that score
+// nothing, with the CPU the coordinator and the shards spend on each; and
+// the throughput of `clients` clients.
+absl::StatusOr<ClusterFigures> MeasureCluster(cluster::LocalCluster& cluster, const std::vector<Query>& queries,
                                               const std::vector<std::vector<SearchHit>>& expected,
                                               const Settings& s) {
   ClusterFigures f;
+  const std::string address = cluster.coordinator_address();
   bench::BenchClient client(address);
   std::vector<v1::SearchRequest> requests, probes;
   for (const Query& q : queries) {
@@ -299,11 +333,17 @@ absl::StatusOr<ClusterFigures> MeasureCluster(const std::string& address, const 
       Clock::time_point t = Clock::now();
       if (!client.Search(requests[q], kProgram)) return absl::UnavailableError("a query failed");
       f.latency_ms.push_back(Millis(Clock::now() - t));
-      t = Clock::now();
-      if (!client.Search(probes[q], kProgram)) return absl::UnavailableError("a fan-out probe failed");
-      f.fanout_ms.push_back(Millis(Clock::now() - t));
     }
   }
+  const double coordinator_before = CpuMillis(cluster.coordinator().pid());
+  const double shards_before = ShardsCpuMillis(cluster);
+  for (int i = 0; i < s.probes; ++i) {
+    const Clock::time_point t = Clock::now();
+    if (!client.Search(probes[i % probes.size()], kProgram)) return absl::UnavailableError("a fan-out probe failed");
+    f.fanout_ms.push_back(Millis(Clock::now() - t));
+  }
+  f.coordinator_cpu_ms = (CpuMillis(cluster.coordinator().pid()) - coordinator_before) / s.probes;
+  f.shard_cpu_ms = (ShardsCpuMillis(cluster) - shards_before) / s.probes / cluster.num_shards();
   std::atomic<int64_t> done{0};
   std::atomic<bool> failed{false};
   const Clock::time_point start = Clock::now();
@@ -363,10 +403,12 @@ int Run(const std::vector<std::string>& argv) {
     if (absl::Status st = TimeShards(one, *queries, 1, s.refine, nullptr, &reference).status(); !st.ok()) return Fail(st.message());
   }
 
-  absl::PrintF("%6s %8s | %17s | %9s | %17s | %17s || %s %s\n", "shards", "takes/sh", "slowest shard ms",
-               "merge ms", "fan-out ms", "projected ms", "this machine: 1 client ms, throughput", s.refine ? "| differ" : "");
-  absl::PrintF("%6s %8s | %8s %8s | %9s | %8s %8s | %8s %8s || %8s %8s %s\n", "", "", "median", "p99", "median",
-               "median", "p99", "median", "p99", "median", "p99", "queries/s");
+  absl::PrintF("%6s %8s | %15s | %7s | %15s %6s %6s %7s | %15s || %s %s\n", "shards", "takes/sh",
+               "slowest shard", "merge", "fan-out here", "coord", "shard", "N mach", "projected",
+               "this machine: 1 client, throughput", s.refine ? "| differ" : "");
+  absl::PrintF("%6s %8s | %7s %7s | %7s | %7s %7s %6s %6s %7s | %7s %7s || %7s %7s %9s\n", "", "", "median", "p99",
+               "median", "median", "p99", "cpu", "cpu", "fan-out", "median", "p99", "median", "p99", "queries/s");
+  double base_fanout = 0, base_coordinator_cpu = 0;  // of the 1-shard cluster
   for (int n : s.shard_counts) {
     std::vector<std::unique_ptr<ShardSearcher>> searchers;
     for (ShardIndex& shard : SplitIntoShards(motions, n, (*index)->library().id())) {
@@ -390,18 +432,29 @@ int Run(const std::vector<std::string>& argv) {
     {
       absl::StatusOr<std::unique_ptr<cluster::LocalCluster>> running = cluster::LocalCluster::Start(layout);
       if (!running.ok()) return Fail(running.status().message());
-      real = MeasureCluster((*running)->coordinator_address(), *queries, answers, s);
+      real = MeasureCluster(**running, *queries, answers, s);
     }
     if (!real.ok()) return Fail(real.status().message());
     fs::remove_all(dir);
 
-    const double fanout = Percentile(real->fanout_ms, 50);
+    const double fanout_here = Percentile(real->fanout_ms, 50);
+    if (n == 1) {
+      base_fanout = fanout_here;
+      base_coordinator_cpu = real->coordinator_cpu_ms;
+    }
+    // On N machines the shards answer at once, each as fast as the only one
+    // did: the 1-shard round trip, plus what the coordinator spends more on
+    // N shard calls than on one.
+    const double fanout_machines = base_fanout + std::max(0.0, real->coordinator_cpu_ms - base_coordinator_cpu);
     std::vector<double> projected;
-    for (size_t q = 0; q < queries->size(); ++q) projected.push_back(alone->slowest_ms[q] + alone->merge_ms[q] + fanout);
-    absl::PrintF("%6d %8.1f | %8.2f %8.2f | %9.4f | %8.2f %8.2f | %8.2f %8.2f || %8.2f %8.2f %9.1f%s\n", n,
-                 alone->mean_shard_motions, Percentile(alone->slowest_ms, 50), Percentile(alone->slowest_ms, 99),
-                 Percentile(alone->merge_ms, 50), fanout, Percentile(real->fanout_ms, 99),
-                 Percentile(projected, 50), Percentile(projected, 99), Percentile(real->latency_ms, 50),
+    for (size_t q = 0; q < queries->size(); ++q) {
+      projected.push_back(alone->slowest_ms[q] + alone->merge_ms[q] + fanout_machines);
+    }
+    absl::PrintF("%6d %8.1f | %7.2f %7.2f | %7.4f | %7.2f %7.2f %6.2f %6.2f %7.2f | %7.2f %7.2f || %7.2f %7.2f %9.1f%s\n",
+                 n, alone->mean_shard_motions, Percentile(alone->slowest_ms, 50), Percentile(alone->slowest_ms, 99),
+                 Percentile(alone->merge_ms, 50), fanout_here, Percentile(real->fanout_ms, 99),
+                 real->coordinator_cpu_ms, real->shard_cpu_ms, fanout_machines, Percentile(projected, 50),
+                 Percentile(projected, 99), Percentile(real->latency_ms, 50),
                  Percentile(real->latency_ms, 99), real->queries_per_second,
                  s.refine ? absl::StrFormat(" | %d of %d", alone->differing, queries->size()) : "");
     std::fflush(stdout);
