@@ -57,3 +57,9 @@ target_compile_definitions(scaling_bench PRIVATE
   MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
   MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
 add_dependencies(scaling_bench motionsearch-shard motionsearch-coordinator)
+# Its answer checks on a small set: every split's merged answer equals the
+# 1-shard one, in process and from a real cluster (exit 1 otherwise).
+if(MS_BUILD_TESTS)
+  add_test(NAME scaling_bench_answers
+           COMMAND scaling_bench --per-class 2 --shards 3,5 --queries 4 --rounds 1 --seconds 1 --probes 10)
+endif()
