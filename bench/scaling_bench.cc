@@ -428,6 +428,7 @@ int Run(const std::vector<std::string>& argv) {
     layout.coordinator_binary = MS_COORDINATOR_BINARY;
     layout.index_dir = dir;
     layout.work_dir = dir + "-servers";
+    layout.start_timeout = absl::Seconds(120);  // 32 shards loading at once on 2 busy cores
     absl::StatusOr<ClusterFigures> real;
     {
       absl::StatusOr<std::unique_ptr<cluster::LocalCluster>> running = cluster::LocalCluster::Start(layout);

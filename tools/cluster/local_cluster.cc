@@ -248,7 +248,7 @@ absl::StatusOr<std::unique_ptr<LocalCluster>> LocalCluster::Start(const ClusterL
   for (auto& replicas : cluster->replicas_) {
     std::vector<std::string> addresses;
     for (auto& p : replicas) {
-      if (absl::Status st = p->WaitForPort(absl::Seconds(20)); !st.ok()) return st;
+      if (absl::Status st = p->WaitForPort(layout.start_timeout); !st.ok()) return st;
       addresses.push_back(p->address());
     }
     args.insert(args.end(), {"--shard", absl::StrJoin(addresses, ",")});

@@ -101,6 +101,9 @@ struct ClusterLayout {
   // coordinator's client certificate and identity.
   std::string tls_dir;
   std::string auth_token_file;  // the coordinator's --auth-token-file (with tls_dir); "" for none
+  // How long each shard replica may take to serve after they all start: more
+  // for dozens of shards on a busy 2-core machine (bench/scaling_bench).
+  absl::Duration start_timeout = absl::Seconds(20);
 };
 
 // The security flags `layout` gives a shard and the coordinator.
