@@ -27,6 +27,7 @@ add_library(motionsearch_core STATIC
   motion/resample.cc
   util/files.cc
   util/parallel.cc
+  util/background_thread.cc
   util/scratch_dir.cc
   util/quote.cc
   body/hierarchy.cc

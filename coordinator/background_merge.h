@@ -8,12 +8,8 @@
 #ifndef MOTIONSEARCH_COORDINATOR_BACKGROUND_MERGE_H_
 #define MOTIONSEARCH_COORDINATOR_BACKGROUND_MERGE_H_
 
-#include <condition_variable>
-#include <mutex>
-#include <thread>
-
 #include "common/index/index_writer.h"
-#include "common/util/parallel.h"  // LowerThreadPriority
+#include "common/util/background_thread.h"
 
 namespace motionsearch::coordinator {
 
@@ -21,22 +17,15 @@ class BackgroundMerge {
  public:
   // `writer` must outlive this.
   explicit BackgroundMerge(IndexWriter* writer);
-  // Finishes the merge that runs, if any; starts no other.
-  ~BackgroundMerge();
-  BackgroundMerge(const BackgroundMerge&) = delete;
-  BackgroundMerge& operator=(const BackgroundMerge&) = delete;
 
-  void Wake();
+  void Wake() { thread_.Wake(); }
 
  private:
-  void Run();
+  void MergeOnce();
 
   IndexWriter* const writer_;
-  std::mutex mu_;
-  std::condition_variable wake_;
-  bool pending_ = false;   // guarded by mu_
-  bool stopping_ = false;  // guarded by mu_
-  std::thread thread_;
+  // Last: destroyed first, finishing the merge that runs, if any.
+  BackgroundThread thread_;
 };
 
 }  // namespace motionsearch::coordinator

@@ -17,6 +17,7 @@
 #include "common/search/query_check.h"
 #include "common/search/searcher.h"
 #include "common/search/take_export.h"
+#include "common/util/parallel.h"
 #include "common/util/quote.h"
 #include "coordinator/background_merge.h"
 #include "coordinator/server_paths.h"

@@ -36,39 +36,23 @@ LibraryFollower::LibraryFollower(std::string dir, std::shared_ptr<const PatternL
                                  std::chrono::milliseconds interval,
                                  std::function<void(std::shared_ptr<const PatternLibrary>)> on_switch)
     : dir_(std::move(dir)),
-      current_(std::move(current)),
-      interval_(interval),
       on_switch_(std::move(on_switch)),
-      thread_([this] { Run(); }) {}
+      current_(std::move(current)),
+      thread_(interval, [this] { CheckOnce(); }, /*low_priority=*/false) {}
 
-LibraryFollower::~LibraryFollower() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    stopping_ = true;
-  }
-  wake_.notify_all();
-  thread_.join();
-}
-
-void LibraryFollower::Run() {
-  std::string last_error;
-  std::unique_lock<std::mutex> lock(mu_);
-  while (!wake_.wait_for(lock, interval_, [this] { return stopping_; })) {
-    lock.unlock();
-    absl::StatusOr<IndexLibrary> next = LoadIndexLibrary(dir_, current_);
-    if (!next.ok()) {
-      if (std::string(next.status().message()) != last_error) {
-        last_error = std::string(next.status().message());
-        absl::FPrintF(stderr, "motionsearch-coordinator: library %s keeps serving: %s\n", current_->id(), last_error);
-      }
-    } else if (next->library != current_) {
-      absl::FPrintF(stderr, "motionsearch-coordinator: generation %d switches to library %s\n", next->generation,
-                    next->library->id());
-      current_ = next->library;
-      on_switch_(current_);
-      last_error.clear();
+void LibraryFollower::CheckOnce() {
+  absl::StatusOr<IndexLibrary> next = LoadIndexLibrary(dir_, current_);
+  if (!next.ok()) {
+    if (std::string(next.status().message()) != last_error_) {
+      last_error_ = std::string(next.status().message());
+      absl::FPrintF(stderr, "motionsearch-coordinator: library %s keeps serving: %s\n", current_->id(), last_error_);
     }
-    lock.lock();
+  } else if (next->library != current_) {
+    absl::FPrintF(stderr, "motionsearch-coordinator: generation %d switches to library %s\n", next->generation,
+                  next->library->id());
+    current_ = next->library;
+    on_switch_(current_);
+    last_error_.clear();
   }
 }
 

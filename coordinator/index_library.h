@@ -10,15 +10,13 @@
 #define MOTIONSEARCH_COORDINATOR_INDEX_LIBRARY_H_
 
 #include <chrono>
-#include <condition_variable>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 
 #include "absl/status/statusor.h"
 #include "common/library/pattern_library.h"
+#include "common/util/background_thread.h"
 
 namespace motionsearch::coordinator {
 
@@ -39,21 +37,16 @@ class LibraryFollower {
  public:
   LibraryFollower(std::string dir, std::shared_ptr<const PatternLibrary> current, std::chrono::milliseconds interval,
                   std::function<void(std::shared_ptr<const PatternLibrary>)> on_switch);
-  ~LibraryFollower();
-  LibraryFollower(const LibraryFollower&) = delete;
-  LibraryFollower& operator=(const LibraryFollower&) = delete;
 
  private:
-  void Run();
+  void CheckOnce();
 
   const std::string dir_;
-  std::shared_ptr<const PatternLibrary> current_;  // only the thread touches it after start
-  const std::chrono::milliseconds interval_;
   const std::function<void(std::shared_ptr<const PatternLibrary>)> on_switch_;
-  std::mutex mu_;
-  std::condition_variable wake_;
-  bool stopping_ = false;  // guarded by mu_
-  std::thread thread_;
+  // Only the thread touches these.
+  std::shared_ptr<const PatternLibrary> current_;
+  std::string last_error_;
+  BackgroundThread thread_;  // last: destroyed first
 };
 
 }  // namespace motionsearch::coordinator

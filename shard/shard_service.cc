@@ -9,7 +9,6 @@
 #include "common/index/manifest.h"
 #include "common/index/shard_index.h"
 #include "common/search/query_check.h"
-#include "common/util/parallel.h"
 #include "common/util/quote.h"
 #include "proto/wire.h"
 
@@ -109,43 +108,24 @@ int64_t EstimateShardSearchBytes(const v1::ShardSearchRequest& request, const Pa
   return bytes;
 }
 
+// Loading a generation (reading, checking, merging the shard's takes)
+// yields to the searches this replica serves: a low-priority thread.
 RefreshThread::RefreshThread(LiveIndex* live, std::chrono::milliseconds interval)
-    : live_(live), interval_(interval), thread_([this] { Run(); }) {}
+    : live_(live), thread_(interval, [this] { RefreshOnce(); }, /*low_priority=*/true) {}
 
-RefreshThread::~RefreshThread() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    stopping_ = true;
-  }
-  wake_.notify_all();
-  thread_.join();
-}
-
-void RefreshThread::Run() {
-  // Loading a generation (reading, checking, merging the shard's takes)
-  // yields to the searches this replica serves.
-  LowerThreadPriority();
-  // The generation whose failure was logged last: a damaged commit is named
-  // once, not every interval.
-  int64_t failed_after = -1;
-  std::string failed_message;
-  std::unique_lock<std::mutex> lock(mu_);
-  while (!wake_.wait_for(lock, interval_, [this] { return stopping_; })) {
-    lock.unlock();
-    absl::StatusOr<bool> changed = live_->Refresh();
-    const std::shared_ptr<const EmbeddedIndex> now = live_->current();
-    if (!changed.ok()) {
-      if (now->generation() != failed_after || changed.status().message() != failed_message) {
-        failed_after = now->generation();
-        failed_message = std::string(changed.status().message());
-        absl::FPrintF(stderr, "motionsearch-shard: refresh failed, generation %d keeps serving: %s\n",
-                      now->generation(), changed.status().message());
-      }
-    } else if (*changed) {
-      absl::FPrintF(stderr, "motionsearch-shard: now serving generation %d, %d motions\n", now->generation(),
-                    now->num_motions());
+void RefreshThread::RefreshOnce() {
+  absl::StatusOr<bool> changed = live_->Refresh();
+  const std::shared_ptr<const EmbeddedIndex> now = live_->current();
+  if (!changed.ok()) {
+    if (now->generation() != failed_after_ || changed.status().message() != failed_message_) {
+      failed_after_ = now->generation();
+      failed_message_ = std::string(changed.status().message());
+      absl::FPrintF(stderr, "motionsearch-shard: refresh failed, generation %d keeps serving: %s\n",
+                    now->generation(), changed.status().message());
     }
-    lock.lock();
+  } else if (*changed) {
+    absl::FPrintF(stderr, "motionsearch-shard: now serving generation %d, %d motions\n", now->generation(),
+                  now->num_motions());
   }
 }
 

@@ -22,15 +22,13 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 
 #include "absl/status/statusor.h"
 #include "common/library/pattern_library.h"
 #include "common/search/live_index.h"
+#include "common/util/background_thread.h"
 #include "common/search/searcher.h"
 #include "motionsearch/v1/motionsearch.grpc.pb.h"
 #include "rpc/admission.h"
@@ -77,19 +75,16 @@ struct ShardServiceOptions {
 class RefreshThread {
  public:
   RefreshThread(LiveIndex* live, std::chrono::milliseconds interval);
-  ~RefreshThread();
-  RefreshThread(const RefreshThread&) = delete;
-  RefreshThread& operator=(const RefreshThread&) = delete;
 
  private:
-  void Run();
+  void RefreshOnce();
 
   LiveIndex* const live_;
-  const std::chrono::milliseconds interval_;
-  std::mutex mu_;
-  std::condition_variable wake_;
-  bool stopping_ = false;  // guarded by mu_
-  std::thread thread_;
+  // The generation whose failure was logged last, and its error (only the
+  // thread touches them): a damaged commit is named once, not every interval.
+  int64_t failed_after_ = -1;
+  std::string failed_message_;
+  BackgroundThread thread_;  // last: destroyed first
 };
 
 class ShardService final : public ShardServiceRawBase {
