@@ -122,11 +122,8 @@ CommitResult CommitFromWire(const v1::AddMotionsResponse& response) {
     added.replaced = t.replaced();
     added.frames = t.frames();
     added.seconds = t.seconds();
-    // The fit's sums, from its mean and share (what the wire carries).
+    added.fit = wire::DriftFromWire(t.fit());
     added.fit.takes = 1;
-    added.fit.segments = t.fit().segments();
-    added.fit.sum_fit = t.fit().mean_fit() * t.fit().segments();
-    added.fit.outliers = static_cast<int64_t>(t.fit().outlier_share() * t.fit().segments() + 0.5);
     result.added.push_back(std::move(added));
   }
   return result;
@@ -275,22 +272,14 @@ namespace {
 constexpr flags::Failure FailReindex{"motionsearch reindex"};
 
 ReindexResult ReindexFromWire(const v1::ReindexResponse& r) {
-  const auto fit = [](const v1::LibraryFit& f) {
-    DriftStats d;
-    d.takes = f.takes();
-    d.segments = f.segments();
-    d.sum_fit = f.mean_fit() * f.segments();
-    d.outliers = static_cast<int64_t>(f.outlier_share() * f.segments() + 0.5);
-    return d;
-  };
   ReindexResult result;
   result.generation = r.generation();
   result.old_library_id = r.old_library_id();
   result.library_id = r.library_id();
   result.takes = r.takes();
   result.caught_up = r.caught_up();
-  result.fit_before = fit(r.fit_before());
-  result.fit = fit(r.fit());
+  result.fit_before = wire::DriftFromWire(r.fit_before());
+  result.fit = wire::DriftFromWire(r.fit());
   result.seconds = r.seconds();
   return result;
 }

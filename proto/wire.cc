@@ -456,6 +456,15 @@ void ToWire(const DriftStats& fit, v1::LibraryFit* out) {
   out->set_takes(fit.takes);
 }
 
+DriftStats DriftFromWire(const v1::LibraryFit& fit) {
+  DriftStats d;
+  d.takes = fit.takes();
+  d.segments = fit.segments();
+  d.sum_fit = fit.mean_fit() * fit.segments();
+  d.outliers = static_cast<int64_t>(fit.outlier_share() * fit.segments() + 0.5);
+  return d;
+}
+
 void DriftToWire(const Generation& g, v1::LibraryDrift* out) {
   ToWire(g.library_fit, out->mutable_built());
   ToWire(g.drift, out->mutable_added());

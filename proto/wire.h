@@ -105,6 +105,8 @@ void ToWire(const TakeAdded& added, v1::AddedTakeResult* out);
 void ToWire(const CommitResult& commit, v1::AddMotionsResponse* out);
 void ToWire(const CommitResult& commit, v1::RemoveMotionsResponse* out);
 void ToWire(const DriftStats& fit, v1::LibraryFit* out);
+// The sums back from the mean and share the wire carries.
+DriftStats DriftFromWire(const v1::LibraryFit& fit);
 // The generation's library fit and drift.
 void DriftToWire(const Generation& g, v1::LibraryDrift* out);
 void ToWire(const ReindexResult& reindex, v1::ReindexResponse* out);
