@@ -91,6 +91,19 @@ TEST_F(IndexBuildTest, SameInputGivesByteIdenticalIndexWhateverTheThreads) {
   EXPECT_EQ(Build(dir_->File("one"), 1, 2).library_id, ra.library_id);
 }
 
+// The library is built from the takes in id order, so a reindex (which
+// lists takes by id) of the same takes gives the same library.
+TEST_F(IndexBuildTest, TheFilesOrderDoesNotChangeTheLibrary) {
+  testing::TempDir tmp;
+  const IndexBuildReport forward = Build(tmp.File("forward"), 2, 2);
+  std::vector<std::string> reversed(files_->rbegin(), files_->rend());
+  IndexBuildOptions options;
+  options.num_shards = 2;
+  absl::StatusOr<IndexBuildReport> backward = BuildIndex(reversed, tmp.File("backward"), options);
+  ASSERT_TRUE(backward.ok()) << backward.status();
+  EXPECT_EQ(backward->library_id, forward.library_id);
+}
+
 TEST_F(IndexBuildTest, EncodingANewMotionMatchesItsIndexedLists) {
   const std::string out = dir_->File("enc");
   const IndexBuildReport report = Build(out, 1, 2);

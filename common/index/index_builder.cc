@@ -1,10 +1,12 @@
 #include "common/index/index_builder.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <numeric>
 #include <set>
 
 
@@ -177,10 +179,17 @@ absl::StatusOr<EncodedTakes> BuildAndEncode(const std::vector<const ImportedTake
   if (takes.empty()) return absl::InvalidArgumentError("no takes to build a library from");
   Progress progress(progress_fn);
   auto start = std::chrono::steady_clock::now();
+  // The library is built from the takes in id order, so that the same takes
+  // give the same library however they were listed (a build lists files by
+  // path, a reindex its live takes by id).
+  std::vector<size_t> order(takes.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return takes[a]->info.id < takes[b]->info.id; });
   std::vector<const FeatureMatrix*> features;
   features.reserve(takes.size());
-  for (const ImportedTake* t : takes) features.push_back(&t->features);
-  std::vector<MotionCuts> cuts;
+  for (size_t i : order) features.push_back(&takes[i]->features);
+  std::vector<MotionCuts> cuts;  // in `order`
   LibraryBuildStats stats;
   absl::StatusOr<PatternLibrary> library = BuildLibrary(features, params, threads, progress_fn, &stats, &cuts);
   if (!library.ok()) return library.status();
@@ -192,7 +201,8 @@ absl::StatusOr<EncodedTakes> BuildAndEncode(const std::vector<const ImportedTake
   fits.resize(takes.size());
   std::atomic<int64_t> done{0};
   ParallelFor(static_cast<int64_t>(takes.size()), threads, [&](int64_t k) {
-    encoded[k] = EncodeFeatures(takes[k]->features, takes[k]->info, out.library, &cuts[k], nullptr, &fits[k]);
+    const size_t i = order[k];
+    encoded[i] = EncodeFeatures(takes[i]->features, takes[i]->info, out.library, &cuts[k], nullptr, &fits[i]);
     progress.Report("encode", ++done, static_cast<int64_t>(takes.size()));
   });
   out.motions.reserve(takes.size());

@@ -83,7 +83,8 @@ struct EncodedTakes {
 
 // Builds the pattern library from `takes` (all imported without error) and
 // encodes every one against it, reusing the segment cuts the build found.
-// Deterministic: the same takes in the same order give the same bytes.
+// Deterministic: the same takes give the same library, in whatever order
+// they are given (it is built from them in id order).
 absl::StatusOr<EncodedTakes> BuildAndEncode(const std::vector<const ImportedTake*>& takes, const IndexParams& params,
                                             int threads, const ProgressFn& progress);
 
