@@ -56,8 +56,10 @@ add_library(motionsearch_import STATIC
 pkg_check_modules(assimp REQUIRED IMPORTED_TARGET assimp)
 target_link_libraries(motionsearch_import PUBLIC motionsearch_core PRIVATE PkgConfig::assimp)
 
-add_library(motionsearch_storage STATIC storage/record_file.cc)
-target_link_libraries(motionsearch_storage PUBLIC motionsearch_core PRIVATE PkgConfig::xxhash)
+# zlib compresses shard motions (common/storage/deflate.h, docs/index-format.md).
+find_package(ZLIB REQUIRED)
+add_library(motionsearch_storage STATIC storage/record_file.cc storage/deflate.cc)
+target_link_libraries(motionsearch_storage PUBLIC motionsearch_core PRIVATE PkgConfig::xxhash ZLIB::ZLIB)
 
 add_library(motionsearch_search STATIC
   segment/ppca_segmenter.cc
@@ -139,7 +141,7 @@ ms_add_test(body_test body/hierarchy_test.cc body/rig_map_test.cc body/rig_infer
   body/mirror_test.cc)
 ms_add_test(segment_test segment/ppca_segmenter_test.cc segment/spline_test.cc)
 ms_add_test(stats_test stats/pca_test.cc stats/kmeans_test.cc)
-ms_add_test(storage_test storage/record_file_test.cc)
+ms_add_test(storage_test storage/record_file_test.cc storage/deflate_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc

@@ -186,9 +186,11 @@ TEST_F(IndexBuildTest, ShardFeaturesAreCheckedOnLoading) {
   shard.motions = {m};
   ASSERT_TRUE(ParseShard(SerializeShard(shard), "s.mss", "lib").ok());
 
-  // A record whose 'motions' section is damaged consistently (checksums redone).
+  // A record whose 'motions' section is damaged consistently (checksums
+  // redone), in version 3, whose motions are not deflated: version 4 inflates
+  // to the same bytes and reads them with the same code.
   const auto with_motions = [&](const std::function<void(std::string*)>& damage) {
-    absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");
+    absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShardAsVersion(shard, 3), "s.mss", "shard");
     EXPECT_TRUE(record.ok());
     for (RecordSection& s : record->sections) {
       if (s.name == "motions") damage(&s.bytes);
@@ -206,6 +208,17 @@ TEST_F(IndexBuildTest, ShardFeaturesAreCheckedOnLoading) {
   st = with_motions([](std::string* b) { (*b)[b->size() - 82] = 0; });
   EXPECT_THAT(st.message(), HasSubstr("features of 4 frames with 0 values each"));
 
+  // Version 4's deflated motions, damaged with their checksums redone.
+  absl::StatusOr<RecordFile> deflated = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");
+  ASSERT_TRUE(deflated.ok());
+  EXPECT_EQ(deflated->version, 4u);
+  for (RecordSection& s : deflated->sections) {
+    if (s.name == "motions") s.bytes[s.bytes.size() / 2] ^= 0x5a, s.bytes.pop_back();
+  }
+  st = ParseShard(SerializeRecordFile(*deflated), "s.mss", "lib").status();
+  EXPECT_EQ(st.code(), absl::StatusCode::kDataLoss);
+  EXPECT_THAT(st.message(), HasSubstr("s.mss section 'motions': the compressed data"));
+
   // A version 1 shard has no features: refused, saying what to do.
   absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");
   ASSERT_TRUE(record.ok());
@@ -214,6 +227,22 @@ TEST_F(IndexBuildTest, ShardFeaturesAreCheckedOnLoading) {
   EXPECT_EQ(st.code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(st.message(), HasSubstr("old.mss: format version 1 has no per-frame features"));
   EXPECT_THAT(st.message(), HasSubstr("rebuild the index"));
+}
+
+TEST_F(IndexBuildTest, ShardsOfEveryVersionSinceFeaturesReadAlike) {
+  const std::string out = dir_->File("versions");
+  const IndexBuildReport report = Build(out, 1, 2);
+  absl::StatusOr<ShardIndex> shard = LoadShard(out + "/" + SegmentFileName(1, 0), report.library_id);
+  ASSERT_TRUE(shard.ok()) << shard.status();
+  const std::string v4 = SerializeShard(*shard), v3 = SerializeShardAsVersion(*shard, 3);
+  for (const std::string* bytes : {&v4, &v3}) {
+    absl::StatusOr<ShardIndex> back = ParseShard(*bytes, "s.mss", report.library_id);
+    ASSERT_TRUE(back.ok()) << back.status();
+    EXPECT_EQ(back->motions, shard->motions);
+  }
+  // Deflated, the codes as differences, the file is a good deal smaller
+  // (about half on the CMU data; docs/index-format.md).
+  EXPECT_LT(v4.size() * 4, v3.size() * 3) << v4.size() << " vs " << v3.size();
 }
 
 TEST_F(IndexBuildTest, DamagedOrForeignFilesFailClearly) {

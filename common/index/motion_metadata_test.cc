@@ -49,10 +49,11 @@ TEST(ShardMetadataTest, RoundTripsThroughTheShardFile) {
   EXPECT_EQ(SerializeShard(*back), SerializeShard(shard));
 }
 
-// The motions section of a one-motion shard with its metadata bytes cut out
-// and the file marked version 2: what a version-2 writer wrote.
+// The motions section of a one-motion version-3 shard (not deflated) with its
+// metadata bytes cut out and the file marked version 2: what a version-2
+// writer wrote.
 std::string AsVersionTwo(const ShardIndex& shard) {
-  absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");
+  absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShardAsVersion(shard, 3), "s.mss", "shard");
   EXPECT_TRUE(record.ok());
   const EncodedMotion& m = shard.motions.at(0);
   EXPECT_TRUE(m.info.metadata.empty());
@@ -86,7 +87,8 @@ TEST(ShardMetadataTest, AVersionTwoShardStillLoadsWithEmptyMetadata) {
 TEST(ShardMetadataTest, DamagedMetadataIsDataLoss) {
   const ShardIndex shard = TwoMotionShard();
   const auto with_motions = [&](const std::function<void(std::string*)>& damage) {
-    absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");
+    // Version 3, whose motions are not deflated; version 4 inflates to the same bytes.
+    absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShardAsVersion(shard, 3), "s.mss", "shard");
     EXPECT_TRUE(record.ok());
     for (RecordSection& s : record->sections) {
       if (s.name == "motions") damage(&s.bytes);

@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/storage/deflate.h"
 #include "common/storage/record_file.h"
 
 namespace motionsearch {
@@ -13,10 +14,30 @@ constexpr char kShardKind[] = "shard";
 constexpr uint64_t kMaxMotions = 100'000'000;
 constexpr uint64_t kMaxEntries = 1'000'000'000;
 constexpr size_t kMaxString = 4096;
-// The first version whose motions carry per-frame features, and the first
-// whose motions carry metadata.
+// The first version whose motions carry per-frame features, the first whose
+// motions carry metadata, and the first whose motions section is deflated
+// with each feature code written as its difference from the frame before's.
 constexpr uint32_t kFirstVersionWithFeatures = 2;
 constexpr uint32_t kFirstVersionWithMetadata = 3;
+constexpr uint32_t kFirstVersionDeflated = 4;
+
+// Codes as differences from the row before (mod 256), row 0 as it is: a
+// take's features change slowly, so most differences are near zero and
+// deflate to about half the bytes of the codes themselves.
+std::string DeltaCodes(const FrameFeatures& f) {
+  std::string out(f.codes.size(), '\0');
+  for (size_t i = 0; i < f.codes.size(); ++i) {
+    const uint8_t previous = i >= static_cast<size_t>(f.dims) ? static_cast<uint8_t>(f.codes[i - f.dims]) : 0;
+    out[i] = static_cast<char>(static_cast<uint8_t>(static_cast<uint8_t>(f.codes[i]) - previous));
+  }
+  return out;
+}
+
+void UndoDeltaCodes(FrameFeatures* f) {
+  for (size_t i = f->dims; i < f->codes.size(); ++i) {
+    f->codes[i] = static_cast<int8_t>(static_cast<uint8_t>(f->codes[i]) + static_cast<uint8_t>(f->codes[i - f->dims]));
+  }
+}
 
 // After the frame count: description, category, performer, the tags as a
 // count and strings, the attributes as a count and key/value pairs, by key.
@@ -64,7 +85,7 @@ bool ReadMetadata(ByteReader* r, MotionMetadata* m) {
   return true;
 }
 
-void WriteMotion(const EncodedMotion& m, ByteWriter* w) {
+void WriteMotion(const EncodedMotion& m, uint32_t version, ByteWriter* w) {
   w->String(m.info.id);
   w->String(m.info.source_path);
   w->F64(m.info.fps);
@@ -85,14 +106,19 @@ void WriteMotion(const EncodedMotion& m, ByteWriter* w) {
   w->F64(m.features.fps);
   w->Varint(static_cast<uint64_t>(m.features.dims));
   w->Varint(static_cast<uint64_t>(m.features.num_frames()));
-  w->Bytes(m.features.codes.data(), m.features.codes.size());
+  if (version >= kFirstVersionDeflated) {
+    const std::string deltas = DeltaCodes(m.features);
+    w->Bytes(deltas.data(), deltas.size());
+  } else {
+    w->Bytes(m.features.codes.data(), m.features.codes.size());
+  }
 }
 
 // The features after the lists: their rate, values per frame, frame count,
 // then the codes. Sizes are checked here; the library's layout, rate and the
 // row count the take's frames make at that rate are checked when the shard
 // meets its library (CheckMotionPatterns).
-bool ReadFeatures(ByteReader* r, EncodedMotion* m) {
+bool ReadFeatures(ByteReader* r, uint32_t version, EncodedMotion* m) {
   uint64_t dims = 0, frames = 0;
   if (!r->F64(&m->features.fps, "feature rate") || !r->Varint(&dims, "feature dims") ||
       !r->Varint(&frames, "feature frame count")) {
@@ -107,7 +133,9 @@ bool ReadFeatures(ByteReader* r, EncodedMotion* m) {
   }
   m->features.dims = static_cast<int>(dims);
   m->features.codes.resize(frames * dims);
-  return r->Bytes(m->features.codes.data(), m->features.codes.size(), "feature codes");
+  if (!r->Bytes(m->features.codes.data(), m->features.codes.size(), "feature codes")) return false;
+  if (version >= kFirstVersionDeflated) UndoDeltaCodes(&m->features);
+  return true;
 }
 
 bool ReadMotion(ByteReader* r, uint32_t version, EncodedMotion* m) {
@@ -139,7 +167,7 @@ bool ReadMotion(ByteReader* r, uint32_t version, EncodedMotion* m) {
       previous_end = end;
     }
   }
-  return ReadFeatures(r, m);
+  return ReadFeatures(r, version, m);
 }
 
 }  // namespace
@@ -148,18 +176,31 @@ int ShardOf(absl::string_view motion_id, int num_shards) {
   return static_cast<int>(XXH64(motion_id.data(), motion_id.size(), 0) % static_cast<uint64_t>(num_shards));
 }
 
-std::string SerializeShard(const ShardIndex& shard) {
+std::string SerializeShard(const ShardIndex& shard) { return SerializeShardAsVersion(shard, kIndexFormatVersion); }
+
+std::string SerializeShardAsVersion(const ShardIndex& shard, uint32_t version) {
   ByteWriter meta;
   meta.String(shard.library_id);
   meta.U32(static_cast<uint32_t>(shard.shard));
   meta.U32(static_cast<uint32_t>(shard.num_shards));
   meta.Varint(shard.motions.size());
   ByteWriter motions;
-  for (const EncodedMotion& m : shard.motions) WriteMotion(m, &motions);
+  for (const EncodedMotion& m : shard.motions) WriteMotion(m, version, &motions);
   RecordFile file;
   file.kind = kShardKind;
+  file.version = version;
   file.sections.push_back({"meta", meta.Take()});
-  file.sections.push_back({"motions", motions.Take()});
+  if (version >= kFirstVersionDeflated) {
+    // Its size, then its zlib stream: the size bounds what inflating may allocate.
+    const std::string plain = motions.Take();
+    ByteWriter deflated;
+    deflated.Varint(plain.size());
+    std::string bytes = deflated.Take();
+    bytes += DeflateBytes(plain);
+    file.sections.push_back({"motions", std::move(bytes)});
+  } else {
+    file.sections.push_back({"motions", motions.Take()});
+  }
   return SerializeRecordFile(file);
 }
 
@@ -198,8 +239,21 @@ absl::StatusOr<ShardIndex> ShardFromRecord(const RecordFile& record, const std::
   }
   shard.shard = static_cast<int>(index);
   shard.num_shards = static_cast<int>(count);
-  ByteReader mr(motions->bytes, absl::StrCat(file, " section 'motions'"));
-  shard.motions.reserve(std::min<uint64_t>(num_motions, motions->bytes.size() / 16 + 1));
+  const std::string where = absl::StrCat(file, " section 'motions'");
+  std::string inflated;
+  absl::string_view motion_bytes = motions->bytes;
+  if (record.version >= kFirstVersionDeflated) {
+    ByteReader sr(motions->bytes, where);
+    uint64_t size = 0;
+    if (!sr.Varint(&size, "size before compression")) return sr.status();
+    absl::StatusOr<std::string> plain =
+        InflateBytes(motion_bytes.substr(motions->bytes.size() - sr.remaining()), size, where);
+    if (!plain.ok()) return plain.status();
+    inflated = *std::move(plain);
+    motion_bytes = inflated;
+  }
+  ByteReader mr(motion_bytes, where);
+  shard.motions.reserve(std::min<uint64_t>(num_motions, motion_bytes.size() / 16 + 1));
   for (uint64_t i = 0; i < num_motions; ++i) {
     EncodedMotion m;
     if (!ReadMotion(&mr, record.version, &m)) return mr.status();

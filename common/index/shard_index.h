@@ -27,6 +27,9 @@ struct ShardIndex {
 int ShardOf(absl::string_view motion_id, int num_shards);
 
 std::string SerializeShard(const ShardIndex& shard);
+// The bytes an older writer made (format version 3 or later), so that tests
+// can check that such files still load (docs/index-format.md).
+std::string SerializeShardAsVersion(const ShardIndex& shard, uint32_t version);
 // Writes SerializeShard's bytes to `path` atomically (WriteFileAtomically);
 // returns how many bytes were written.
 absl::StatusOr<int64_t> SaveShard(const ShardIndex& shard, const std::string& path);

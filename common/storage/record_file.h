@@ -26,8 +26,10 @@ namespace motionsearch {
 // sections. Readers accept 1 up to this; a newer file is FailedPrecondition.
 // Version 2: the library stores each pattern's count, and shard motions
 // carry per-frame features (docs/index-format.md). Version 3: shard motions
-// carry their metadata (common/index/motion_metadata.h).
-inline constexpr uint32_t kIndexFormatVersion = 3;
+// carry their metadata (common/index/motion_metadata.h). Version 4: a shard's
+// motions section is deflated, its feature codes written as differences from
+// the frame before (common/storage/deflate.h).
+inline constexpr uint32_t kIndexFormatVersion = 4;
 
 // Limits a reader enforces before allocating anything, so that a corrupted
 // count fails cleanly; WriteRecordFile refuses a RecordFile beyond them.
