@@ -218,6 +218,13 @@ TEST_F(IndexBuildTest, ShardFeaturesAreCheckedOnLoading) {
   st = ParseShard(SerializeRecordFile(*deflated), "s.mss", "lib").status();
   EXPECT_EQ(st.code(), absl::StatusCode::kDataLoss);
   EXPECT_THAT(st.message(), HasSubstr("s.mss section 'motions': the compressed data"));
+  // Without one of its four streams.
+  deflated = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");
+  ASSERT_TRUE(deflated.ok());
+  std::erase_if(deflated->sections, [](const RecordSection& s) { return s.name == "codes"; });
+  st = ParseShard(SerializeRecordFile(*deflated), "s.mss", "lib").status();
+  EXPECT_EQ(st.code(), absl::StatusCode::kDataLoss);
+  EXPECT_THAT(st.message(), HasSubstr("s.mss: missing section 'codes'"));
 
   // A version 1 shard has no features: refused, saying what to do.
   absl::StatusOr<RecordFile> record = ParseRecordFile(SerializeShard(shard), "s.mss", "shard");

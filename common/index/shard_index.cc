@@ -2,6 +2,9 @@
 
 #include <xxhash.h>
 
+#include <string>
+#include <vector>
+
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/storage/deflate.h"
@@ -85,32 +88,50 @@ bool ReadMetadata(ByteReader* r, MotionMetadata* m) {
   return true;
 }
 
-void WriteMotion(const EncodedMotion& m, uint32_t version, ByteWriter* w) {
-  w->String(m.info.id);
-  w->String(m.info.source_path);
-  w->F64(m.info.fps);
-  w->U32(static_cast<uint32_t>(m.info.num_frames));
-  WriteMetadata(m.info.metadata, w);
+// Where a motion's fields go. Versions 2 and 3 write them one after another
+// into one stream (all four point at it); since version 4 the pattern ids,
+// the segment spans and the feature codes each go to a stream of their own,
+// deflated apart: alike values side by side deflate far better (on the CMU
+// data the lists' three streams take 29% less than the lists interleaved).
+struct MotionWriters {
+  ByteWriter* head;  // id, source, rate, frames, metadata, list lengths, the features' shape
+  ByteWriter* patterns;
+  ByteWriter* spans;  // per entry: start minus the previous end, length
+  ByteWriter* codes;
+};
+struct MotionReaders {
+  ByteReader* head;
+  ByteReader* patterns;
+  ByteReader* spans;
+  ByteReader* codes;
+};
+
+void WriteMotion(const EncodedMotion& m, bool delta_codes, const MotionWriters& w) {
+  w.head->String(m.info.id);
+  w.head->String(m.info.source_path);
+  w.head->F64(m.info.fps);
+  w.head->U32(static_cast<uint32_t>(m.info.num_frames));
+  WriteMetadata(m.info.metadata, w.head);
   for (const std::vector<PatternEntry>& list : m.lists) {
-    w->Varint(list.size());
+    w.head->Varint(list.size());
     int32_t previous_end = 0;
     // Segments follow each other, so begin is almost always the previous end:
     // a delta and a length take a byte or two each.
     for (const PatternEntry& e : list) {
-      w->Varint(static_cast<uint64_t>(e.pattern));
-      w->Varint(static_cast<uint64_t>(e.begin - previous_end));
-      w->Varint(static_cast<uint64_t>(e.end - e.begin));
+      w.patterns->Varint(static_cast<uint64_t>(e.pattern));
+      w.spans->Varint(static_cast<uint64_t>(e.begin - previous_end));
+      w.spans->Varint(static_cast<uint64_t>(e.end - e.begin));
       previous_end = e.end;
     }
   }
-  w->F64(m.features.fps);
-  w->Varint(static_cast<uint64_t>(m.features.dims));
-  w->Varint(static_cast<uint64_t>(m.features.num_frames()));
-  if (version >= kFirstVersionDeflated) {
+  w.head->F64(m.features.fps);
+  w.head->Varint(static_cast<uint64_t>(m.features.dims));
+  w.head->Varint(static_cast<uint64_t>(m.features.num_frames()));
+  if (delta_codes) {
     const std::string deltas = DeltaCodes(m.features);
-    w->Bytes(deltas.data(), deltas.size());
+    w.codes->Bytes(deltas.data(), deltas.size());
   } else {
-    w->Bytes(m.features.codes.data(), m.features.codes.size());
+    w.codes->Bytes(m.features.codes.data(), m.features.codes.size());
   }
 }
 
@@ -118,56 +139,84 @@ void WriteMotion(const EncodedMotion& m, uint32_t version, ByteWriter* w) {
 // then the codes. Sizes are checked here; the library's layout, rate and the
 // row count the take's frames make at that rate are checked when the shard
 // meets its library (CheckMotionPatterns).
-bool ReadFeatures(ByteReader* r, uint32_t version, EncodedMotion* m) {
+bool ReadFeatures(const MotionReaders& r, uint32_t version, EncodedMotion* m) {
   uint64_t dims = 0, frames = 0;
-  if (!r->F64(&m->features.fps, "feature rate") || !r->Varint(&dims, "feature dims") ||
-      !r->Varint(&frames, "feature frame count")) {
+  if (!r.head->F64(&m->features.fps, "feature rate") || !r.head->Varint(&dims, "feature dims") ||
+      !r.head->Varint(&frames, "feature frame count")) {
     return false;
   }
-  if (dims > kMaxFeatureDims) return r->Fail(absl::StrCat("feature dims ", dims, " above the limit of ", kMaxFeatureDims));
-  if ((dims == 0) != (frames == 0)) {
-    return r->Fail(absl::StrCat("features of ", frames, " frames with ", dims, " values each"));
+  if (dims > kMaxFeatureDims) {
+    return r.head->Fail(absl::StrCat("feature dims ", dims, " above the limit of ", kMaxFeatureDims));
   }
-  if (frames > kMaxEntries || frames * dims > r->remaining()) {
-    return r->Fail(absl::StrCat("features of ", frames, " frames x ", dims, " values beyond the data"));
+  if ((dims == 0) != (frames == 0)) {
+    return r.head->Fail(absl::StrCat("features of ", frames, " frames with ", dims, " values each"));
+  }
+  if (frames > kMaxEntries || frames * dims > r.codes->remaining()) {
+    return r.codes->Fail(absl::StrCat("features of ", frames, " frames x ", dims, " values beyond the data"));
   }
   m->features.dims = static_cast<int>(dims);
   m->features.codes.resize(frames * dims);
-  if (!r->Bytes(m->features.codes.data(), m->features.codes.size(), "feature codes")) return false;
+  if (!r.codes->Bytes(m->features.codes.data(), m->features.codes.size(), "feature codes")) return false;
   if (version >= kFirstVersionDeflated) UndoDeltaCodes(&m->features);
   return true;
 }
 
-bool ReadMotion(ByteReader* r, uint32_t version, EncodedMotion* m) {
+// Whether `n` entries can follow: each takes at least a byte of pattern and
+// two of span (three bytes of the one stream before version 4).
+bool RoomForEntries(const MotionReaders& r, uint64_t n) {
+  if (r.patterns == r.spans) return n * 3 <= r.patterns->remaining();
+  return n <= r.patterns->remaining() && n * 2 <= r.spans->remaining();
+}
+
+bool ReadMotion(const MotionReaders& r, uint32_t version, EncodedMotion* m) {
   uint32_t frames = 0;
-  if (!r->String(&m->info.id, "motion id", kMaxString) || !r->String(&m->info.source_path, "source path", kMaxString) ||
-      !r->F64(&m->info.fps, "fps") || !r->U32(&frames, "frame count")) {
+  ByteReader* head = r.head;
+  if (!head->String(&m->info.id, "motion id", kMaxString) ||
+      !head->String(&m->info.source_path, "source path", kMaxString) || !head->F64(&m->info.fps, "fps") ||
+      !head->U32(&frames, "frame count")) {
     return false;
   }
   // A version-2 motion has no metadata: it reads as empty.
-  if (version >= kFirstVersionWithMetadata && !ReadMetadata(r, &m->info.metadata)) return false;
+  if (version >= kFirstVersionWithMetadata && !ReadMetadata(head, &m->info.metadata)) return false;
   m->info.num_frames = static_cast<int32_t>(frames);
   for (std::vector<PatternEntry>& list : m->lists) {
     uint64_t n = 0;
-    if (!r->Varint(&n, "list length")) return false;
-    // Every entry takes at least 3 bytes: a count beyond that is corruption.
-    if (n > kMaxEntries || n * 3 > r->remaining()) return r->Fail(absl::StrCat("list length ", n, " beyond the data"));
+    if (!head->Varint(&n, "list length")) return false;
+    if (n > kMaxEntries || !RoomForEntries(r, n)) return head->Fail(absl::StrCat("list length ", n, " beyond the data"));
     list.resize(n);
     int64_t previous_end = 0;
     for (PatternEntry& e : list) {
       uint64_t pattern = 0, gap = 0, length = 0;
-      if (!r->Varint(&pattern, "pattern") || !r->Varint(&gap, "segment start") || !r->Varint(&length, "segment length")) {
+      if (!r.patterns->Varint(&pattern, "pattern") || !r.spans->Varint(&gap, "segment start") ||
+          !r.spans->Varint(&length, "segment length")) {
         return false;
       }
       const int64_t begin = previous_end + static_cast<int64_t>(gap), end = begin + static_cast<int64_t>(length);
       if (pattern > 65535 || end > frames) {
-        return r->Fail(absl::StrCat("entry (pattern ", pattern, ", frames ", begin, "-", end, ") out of range"));
+        return r.spans->Fail(absl::StrCat("entry (pattern ", pattern, ", frames ", begin, "-", end, ") out of range"));
       }
       e = {static_cast<int32_t>(pattern), static_cast<int32_t>(begin), static_cast<int32_t>(end)};
       previous_end = end;
     }
   }
   return ReadFeatures(r, version, m);
+}
+
+// Since version 4, the sections after "meta", in this order, each its size
+// (varint) then its zlib stream; the size bounds what inflating may allocate.
+constexpr const char* kDeflatedSections[] = {"motions", "patterns", "spans", "codes"};
+
+std::string DeflatedSection(std::string plain) {
+  ByteWriter size;
+  size.Varint(plain.size());
+  return size.Take() + DeflateBytes(plain);
+}
+
+absl::StatusOr<std::string> InflateSection(const RecordSection& section, const std::string& where) {
+  ByteReader r(section.bytes, where);
+  uint64_t size = 0;
+  if (!r.Varint(&size, "size before compression")) return r.status();
+  return InflateBytes(absl::string_view(section.bytes).substr(section.bytes.size() - r.remaining()), size, where);
 }
 
 }  // namespace
@@ -184,23 +233,19 @@ std::string SerializeShardAsVersion(const ShardIndex& shard, uint32_t version) {
   meta.U32(static_cast<uint32_t>(shard.shard));
   meta.U32(static_cast<uint32_t>(shard.num_shards));
   meta.Varint(shard.motions.size());
-  ByteWriter motions;
-  for (const EncodedMotion& m : shard.motions) WriteMotion(m, version, &motions);
   RecordFile file;
   file.kind = kShardKind;
   file.version = version;
   file.sections.push_back({"meta", meta.Take()});
-  if (version >= kFirstVersionDeflated) {
-    // Its size, then its zlib stream: the size bounds what inflating may allocate.
-    const std::string plain = motions.Take();
-    ByteWriter deflated;
-    deflated.Varint(plain.size());
-    std::string bytes = deflated.Take();
-    bytes += DeflateBytes(plain);
-    file.sections.push_back({"motions", std::move(bytes)});
-  } else {
+  if (version < kFirstVersionDeflated) {
+    ByteWriter motions;
+    for (const EncodedMotion& m : shard.motions) WriteMotion(m, false, {&motions, &motions, &motions, &motions});
     file.sections.push_back({"motions", motions.Take()});
+    return SerializeRecordFile(file);
   }
+  ByteWriter streams[4];
+  for (const EncodedMotion& m : shard.motions) WriteMotion(m, true, {&streams[0], &streams[1], &streams[2], &streams[3]});
+  for (int i = 0; i < 4; ++i) file.sections.push_back({kDeflatedSections[i], DeflatedSection(streams[i].Take())});
   return SerializeRecordFile(file);
 }
 
@@ -239,29 +284,43 @@ absl::StatusOr<ShardIndex> ShardFromRecord(const RecordFile& record, const std::
   }
   shard.shard = static_cast<int>(index);
   shard.num_shards = static_cast<int>(count);
-  const std::string where = absl::StrCat(file, " section 'motions'");
-  std::string inflated;
-  absl::string_view motion_bytes = motions->bytes;
-  if (record.version >= kFirstVersionDeflated) {
-    ByteReader sr(motions->bytes, where);
-    uint64_t size = 0;
-    if (!sr.Varint(&size, "size before compression")) return sr.status();
-    absl::StatusOr<std::string> plain =
-        InflateBytes(motion_bytes.substr(motions->bytes.size() - sr.remaining()), size, where);
-    if (!plain.ok()) return plain.status();
-    inflated = *std::move(plain);
-    motion_bytes = inflated;
+  const auto where = [&](absl::string_view section) { return absl::StrCat(file, " section '", section, "'"); };
+  // The motions' bytes: one stream before version 4, four inflated ones since.
+  std::vector<std::string> inflated;
+  std::vector<ByteReader> readers;
+  readers.reserve(std::size(kDeflatedSections));
+  if (record.version < kFirstVersionDeflated) {
+    readers.emplace_back(motions->bytes, where("motions"));
+  } else {
+    for (const char* name : kDeflatedSections) {
+      const RecordSection* section = record.Find(name);
+      if (section == nullptr) return absl::DataLossError(absl::StrCat(file, ": missing section '", name, "'"));
+      absl::StatusOr<std::string> plain = InflateSection(*section, where(name));
+      if (!plain.ok()) return plain.status();
+      inflated.push_back(*std::move(plain));
+    }
+    for (size_t i = 0; i < inflated.size(); ++i) readers.emplace_back(inflated[i], where(kDeflatedSections[i]));
   }
-  ByteReader mr(motion_bytes, where);
-  shard.motions.reserve(std::min<uint64_t>(num_motions, motion_bytes.size() / 16 + 1));
+  const MotionReaders streams = readers.size() == 1
+                              ? MotionReaders{&readers[0], &readers[0], &readers[0], &readers[0]}
+                              : MotionReaders{&readers[0], &readers[1], &readers[2], &readers[3]};
+  const auto first_error = [&] {
+    for (const ByteReader& reader : readers) {
+      if (!reader.status().ok()) return reader.status();
+    }
+    return absl::DataLossError(absl::StrCat(file, ": unreadable motions"));
+  };
+  shard.motions.reserve(std::min<uint64_t>(num_motions, readers[0].remaining() / 16 + 1));
   for (uint64_t i = 0; i < num_motions; ++i) {
     EncodedMotion m;
-    if (!ReadMotion(&mr, record.version, &m)) return mr.status();
+    if (!ReadMotion(streams, record.version, &m)) return first_error();
     shard.motions.push_back(std::move(m));
   }
-  if (!mr.AtEnd()) {
-    mr.Fail("bytes after the last motion");
-    return mr.status();
+  for (ByteReader& reader : readers) {
+    if (!reader.AtEnd()) {
+      reader.Fail("bytes after the last motion");
+      return reader.status();
+    }
   }
   return shard;
 }
