@@ -54,8 +54,9 @@ Motion Excerpt(const Motion& motion, FrameRange frames, double tempo) {
 }
 
 // The embedded engine's search with a given blend and K: per shard, the
-// pattern stage's top K refined and re-ranked (what ShardSearcher::Search
-// does with kDefaultScoreBlend and RefineCandidateCount), then merged.
+// pattern stage's top K refined (what ShardSearcher::SearchPart does with
+// kDefaultScoreBlend and RefineCandidateCount), then merged as the engine
+// merges (MergeShardAnswers with the same K).
 struct Setting {
   bool refine = true;
   int k = kRefineCandidates;
@@ -70,18 +71,19 @@ std::vector<SearchHit> SearchWith(const EmbeddedIndex& index, const EncodedQuery
   options.refine = false;
   PreparedQuery prepared = PrepareQuery(index.library(), query, options);
   prepared.refine.similarity_scale = setting.cost_share * prepared.refine.unrelated_cost;
-  std::vector<std::vector<SearchHit>> lists;
+  std::vector<ShardAnswer> parts;
   for (const auto& shard : index.shards()) {
     SearchOptions wide = options;
     wide.top_n = refine ? std::max(options.top_n, k) : options.top_n;
-    std::vector<SearchHit> hits = shard->Search(prepared, wide);
+    ShardAnswer part;
+    part.hits = shard->Search(prepared, wide);
     if (refine) {
-      hits = RefineAndRank(prepared.refine, std::move(hits), options,
-                           [&](const std::string& id) { return shard->FindMotion(id); }, setting.blend);
+      part = RefineCandidates(prepared.refine, std::move(part.hits), options,
+                              [&](const std::string& id) { return shard->FindMotion(id); }, setting.blend);
     }
-    lists.push_back(std::move(hits));
+    parts.push_back(std::move(part));
   }
-  return MergeHits(std::move(lists), options.top_n);
+  return MergeShardAnswers(std::move(parts), options.top_n, refine ? k : options.top_n);
 }
 
 // Every setting compared: the pattern stage alone, then refinement by

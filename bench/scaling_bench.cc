@@ -15,14 +15,16 @@
 // - shard alone: each shard's Search (what a shard process does per call)
 //   timed alone on this thread, one shard after another; per query the
 //   slowest shard's time, which N machines would wait for;
-// - merge: MergeHits of the N shard answers, the coordinator's merge;
+// - merge: MergeShardAnswers of the N shards' parts, the coordinator's merge;
 // - fan-out: the round trip of a call to a real N-shard cluster on loopback
 //   whose filter matches no take, so the shards score nothing;
 // - projected latency on N machines: slowest shard + merge + fan-out, per query;
 // - beside it, the real cluster of N shard processes on this machine: one
 //   client's median latency and the throughput of --clients clients.
 // It exits nonzero, before printing figures, if a merged answer differs
-// from the 1-shard answer (ids and scores) or the cluster's differs from it.
+// from the 1-shard answer (ids and scores) or the cluster's differs from it;
+// with --refine the first is counted instead ("differ"), and is 0 since the
+// merge refines the global candidates (docs/refinement.md, "Across shards").
 #include <unistd.h>
 
 #include <algorithm>
@@ -83,9 +85,9 @@ const flags::VerbSpec kSpec = {
 
 struct Settings {
   int per_class = 40, queries = 20, rounds = 3, clients = 4, seconds = 3, probes = 300;
-  // Frame-level refinement on: each shard refines its own best candidates,
-  // so N shards refine more of them than one and the answers may differ
-  // from the 1-shard one (counted, not failed).
+  // Frame-level refinement on: a merged answer that differs from the
+  // 1-shard one is counted (the "differ" column), not failed, so that a
+  // regression still prints its figures.
   bool refine = false;
   std::vector<int> shard_counts = {1, 2, 4, 8, 16, 32};
 };
@@ -212,13 +214,13 @@ absl::StatusOr<InProcessFigures> TimeShards(const std::vector<std::unique_ptr<Sh
   for (const auto& shard : shards) f.mean_shard_motions += shard->num_motions();
   f.mean_shard_motions /= static_cast<double>(shards.size());
   for (size_t q = 0; q < queries.size(); ++q) {
-    std::vector<std::vector<SearchHit>> lists(shards.size());
+    std::vector<ShardAnswer> parts(shards.size());
     double slowest = 0;
     for (size_t s = 0; s < shards.size(); ++s) {
       std::vector<double> ms;
       for (int r = 0; r < rounds; ++r) {
         const Clock::time_point t = Clock::now();
-        lists[s] = shards[s]->Search(queries[q].encoded, queries[q].options);
+        parts[s] = shards[s]->SearchPart(queries[q].encoded, queries[q].options);
         ms.push_back(Millis(Clock::now() - t));
       }
       slowest = std::max(slowest, Percentile(ms, 50));
@@ -228,7 +230,7 @@ absl::StatusOr<InProcessFigures> TimeShards(const std::vector<std::unique_ptr<Sh
     constexpr int kMerges = 200;
     std::vector<SearchHit> merged;
     const Clock::time_point t = Clock::now();
-    for (int i = 0; i < kMerges; ++i) merged = MergeHits(lists, kTopN);
+    for (int i = 0; i < kMerges; ++i) merged = MergeShardAnswers(parts, kTopN);
     f.merge_ms.push_back(Millis(Clock::now() - t) / kMerges);
     if (reference != nullptr && !SameAnswer(merged, (*reference)[q])) {
       ++f.differing;
@@ -462,8 +464,9 @@ int Run(const std::vector<std::string>& argv) {
   }
   if (s.refine) {
     absl::PrintF("answers: the cluster's equal the in-process merge of the same split; 'differ' counts queries whose "
-                 "refined top %d is not the 1-shard one (each shard refines its own best %d candidates)\n",
-                 kTopN, RefineCandidateCount(kTopN));
+                 "refined top %d is not the 1-shard one (each shard refines its own best %d candidates and the "
+                 "merge keeps the global best %d's)\n",
+                 kTopN, RefineCandidateCount(kTopN), RefineCandidateCount(kTopN));
   } else {
     absl::PrintF("answers: for every shard count the merged top %d (ids and scores) equals the 1-shard answer, "
                  "in process and from the cluster\n", kTopN);

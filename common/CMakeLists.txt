@@ -143,7 +143,7 @@ ms_add_test(storage_test storage/record_file_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc
-  search/refine_test.cc search/mirror_search_test.cc)
+  search/refine_test.cc search/mirror_search_test.cc search/merge_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
 ms_add_test(take_export_test search/take_export_test.cc)
 if(TARGET take_export_test)

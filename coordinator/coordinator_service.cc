@@ -74,37 +74,33 @@ AcceptFn<v1::ShardSearchResponse> FromListedShard(int num_shards) {
   };
 }
 
-absl::Status HitsFromWire(const v1::ShardSearchResponse& response, int shard, std::vector<SearchHit>* hits) {
-  for (const v1::SearchHit& h : response.hits()) {
-    absl::StatusOr<SearchHit> hit = wire::HitFromWire(h);
-    if (!hit.ok()) return absl::InternalError(absl::StrCat("a malformed answer: ", hit.status().message()));
-    hit->shard = shard;
-    hits->push_back(*std::move(hit));
-  }
-  return absl::OkStatus();
+absl::StatusOr<ShardAnswer> PartFromWire(const v1::ShardSearchResponse& response, int shard) {
+  absl::StatusOr<ShardAnswer> part = wire::AnswerFromWire(response);
+  if (!part.ok()) return absl::InternalError(absl::StrCat("a malformed answer: ", part.status().message()));
+  for (SearchHit& hit : part->hits) hit.shard = shard;
+  return part;
 }
 
-// The shards' answers merged into `response` (MergeHits: the embedded
-// engine's order), with one error line per shard that did not answer.
+// The shards' answers merged into `response` (MergeShardAnswers: the
+// embedded engine's answer), with one error line per shard that did not answer.
 void MergeAnswers(const std::vector<CallResult<v1::ShardSearchResponse>>& answers, int top_n,
                   v1::SearchResponse* response) {
-  std::vector<std::vector<SearchHit>> lists;
+  std::vector<ShardAnswer> parts;
   int answered = 0, searched = 0;
   for (int s = 0; s < static_cast<int>(answers.size()); ++s) {
-    std::vector<SearchHit> hits;
-    absl::Status st = answers[s].status;
-    if (st.ok()) st = HitsFromWire(answers[s].response, s, &hits);
-    if (!st.ok()) {
-      response->add_shard_errors(ShardError(s, st));
+    absl::StatusOr<ShardAnswer> part =
+        answers[s].status.ok() ? PartFromWire(answers[s].response, s) : absl::StatusOr<ShardAnswer>(answers[s].status);
+    if (!part.ok()) {
+      response->add_shard_errors(ShardError(s, part.status()));
       response->add_shard_generations(0);
       continue;
     }
     ++answered;
     response->add_shard_generations(answers[s].response.generation());
     searched += answers[s].response.motions_searched();
-    lists.push_back(std::move(hits));
+    parts.push_back(*std::move(part));
   }
-  for (const SearchHit& h : MergeHits(std::move(lists), top_n)) wire::ToWire(h, response->add_hits());
+  for (const SearchHit& h : MergeShardAnswers(std::move(parts), top_n)) wire::ToWire(h, response->add_hits());
   const int total = static_cast<int>(answers.size());
   response->set_shards_total(total);
   response->set_shards_answered(answered);

@@ -11,6 +11,7 @@
 #include "common/import/assimp_reader.h"
 #include "common/import/import.h"
 #include "common/import/import_cost.h"
+#include "common/search/refine.h"
 #include "common/util/quote.h"
 
 namespace motionsearch::coordinator {
@@ -136,7 +137,10 @@ absl::StatusOr<RequestCost> EstimateRequestCost(const v1::SearchRequest& request
     if (absl::Status st = add(request.parts(i).source(), absl::StrCat("parts[", i, "].source")); !st.ok()) return st;
   }
   const int64_t top_n = request.top_n() > 0 ? request.top_n() : 10;
-  cost.bytes += top_n * std::max(1, num_shards) * kHitBytes;
+  // Refined, a shard answers with all its RefineCandidateCount candidates
+  // (docs/refinement.md, "Across shards"), the mirror's besides.
+  const int64_t hits_per_shard = std::max<int64_t>(top_n, kRefineCandidates) * (mirror ? 2 : 1);
+  cost.bytes += hits_per_shard * std::max(1, num_shards) * kHitBytes;
   if (cost.bytes > limits.max_request_bytes) {
     return absl::ResourceExhaustedError(absl::StrFormat(
         "this request (%d part(s), top_n %d, %d shards) would need ~%s; this server allows %s per request "

@@ -2,7 +2,8 @@
 // before any of its work is done: for each query file, what its reader would
 // build (ImportCost: frames x joints, every joint counted), the take
 // resampled to the library's canonical rate and encoded there, and the
-// shards' answers of top_n hits each. DoSearch refuses a request above the
+// shards' answers of max(top_n, 16) hits each (twice with the mirror: the
+// refinement candidates, docs/refinement.md). DoSearch refuses a request above the
 // per-request budget or whose query is longer than the frame cap, with
 // RESOURCE_EXHAUSTED naming the limit, its flag and the figure, and reserves
 // the estimate against the server's in-flight budget (rpc/admission.h).

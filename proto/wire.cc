@@ -128,6 +128,7 @@ void ToWire(const SearchHit& hit, v1::SearchHit* out) {
   out->mutable_query_frames()->set_end(hit.query_frames.end);
   if (hit.frame_similarity) out->set_frame_similarity(*hit.frame_similarity);
   out->set_mirrored(hit.mirrored);
+  if (hit.pattern_score) out->set_pattern_score(*hit.pattern_score);
 }
 
 absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
@@ -151,6 +152,43 @@ absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit) {
     out.frame_similarity = hit.frame_similarity();
   }
   out.mirrored = hit.mirrored();
+  if (hit.has_pattern_score()) {
+    // A NaN would leave the merge's ranking undefined.
+    if (std::isnan(hit.pattern_score())) {
+      return absl::InvalidArgumentError(absl::StrCat("pattern_score of hit ", hit.motion_id(), " is NaN"));
+    }
+    out.pattern_score = hit.pattern_score();
+  }
+  return out;
+}
+
+void ToWire(const ShardAnswer& part, v1::ShardSearchResponse* out) {
+  out->mutable_hits()->Reserve(static_cast<int>(part.hits.size()));
+  for (const SearchHit& h : part.hits) ToWire(h, out->add_hits());
+  out->mutable_cut()->Reserve(static_cast<int>(part.cut.size()));
+  for (const CutCandidate& c : part.cut) {
+    v1::CutCandidate* w = out->add_cut();
+    w->set_motion_id(c.motion_id);
+    w->set_pattern_score(c.pattern_score);
+    w->set_mirrored(c.mirrored);
+  }
+}
+
+absl::StatusOr<ShardAnswer> AnswerFromWire(const v1::ShardSearchResponse& response) {
+  ShardAnswer out;
+  out.hits.reserve(response.hits_size());
+  for (const v1::SearchHit& h : response.hits()) {
+    absl::StatusOr<SearchHit> hit = HitFromWire(h);
+    if (!hit.ok()) return hit.status();
+    out.hits.push_back(*std::move(hit));
+  }
+  out.cut.reserve(response.cut_size());
+  for (const v1::CutCandidate& c : response.cut()) {
+    if (std::isnan(c.pattern_score())) {
+      return absl::InvalidArgumentError(absl::StrCat("pattern_score of cut candidate ", c.motion_id(), " is NaN"));
+    }
+    out.cut.push_back({c.motion_id(), c.pattern_score(), c.mirrored()});
+  }
   return out;
 }
 

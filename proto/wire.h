@@ -46,6 +46,11 @@ absl::StatusOr<std::optional<FrameRange>> FramesFromWire(const v1::ExportMotionR
 
 void ToWire(const SearchHit& hit, v1::SearchHit* out);
 absl::StatusOr<SearchHit> HitFromWire(const v1::SearchHit& hit);
+// A shard's part of an answer (ShardAnswer) in its response: hits and cut
+// candidates; the rest of the response is the shard service's.
+void ToWire(const ShardAnswer& part, v1::ShardSearchResponse* out);
+// InvalidArgument naming the hit or candidate that is malformed.
+absl::StatusOr<ShardAnswer> AnswerFromWire(const v1::ShardSearchResponse& response);
 
 // MotionInfo carries the take's metadata and duration_seconds() along.
 void ToWire(const MotionInfo& info, int shard, v1::MotionInfo* out);

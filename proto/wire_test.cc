@@ -187,6 +187,35 @@ TEST(WireHitTest, FrameSimilarityTravelsWhenSetAndIsChecked) {
   EXPECT_THAT(HitFromWire(w).status().message(), HasSubstr("frame_similarity of hit walk_01 must be from 0 to 1"));
 }
 
+TEST(WireHitTest, AShardsPartCarriesPatternScoresAndCutCandidates) {
+  ShardAnswer part;
+  part.hits.push_back(SampleHit());
+  part.hits.back().pattern_score = 2.0f / 3.0f;
+  part.hits.push_back(SampleHit());
+  part.hits.back().motion_id = "run_02";  // unrefined: no pattern score
+  part.cut.push_back({"kick_03", 0.25f, true});
+  v1::ShardSearchResponse w;
+  ToWire(part, &w);
+  v1::ShardSearchResponse parsed;
+  ASSERT_TRUE(parsed.ParseFromString(w.SerializeAsString()));
+  absl::StatusOr<ShardAnswer> back = AnswerFromWire(parsed);
+  ASSERT_TRUE(back.ok()) << back.status();
+  ASSERT_EQ(back->hits.size(), 2u);
+  ASSERT_TRUE(back->hits[0].pattern_score.has_value());
+  EXPECT_TRUE(SameBits(*back->hits[0].pattern_score, 2.0f / 3.0f));
+  EXPECT_FALSE(back->hits[1].pattern_score.has_value());
+  ASSERT_EQ(back->cut.size(), 1u);
+  EXPECT_EQ(back->cut[0].motion_id, "kick_03");
+  EXPECT_TRUE(SameBits(back->cut[0].pattern_score, 0.25f));
+  EXPECT_TRUE(back->cut[0].mirrored);
+  // A NaN would leave the merge's order undefined: refused, naming the take.
+  parsed.mutable_cut(0)->set_pattern_score(std::numeric_limits<float>::quiet_NaN());
+  EXPECT_THAT(AnswerFromWire(parsed).status().message(), HasSubstr("cut candidate kick_03 is NaN"));
+  parsed.mutable_cut(0)->set_pattern_score(0.25f);
+  parsed.mutable_hits(0)->set_pattern_score(std::numeric_limits<float>::quiet_NaN());
+  EXPECT_THAT(AnswerFromWire(parsed).status().message(), HasSubstr("pattern_score of hit walk_01 is NaN"));
+}
+
 TEST(WireOptionsTest, RefineTravelsToTheShardAndNoRefineSwitchesItOff) {
   SearchOptions o;
   v1::ShardSearchRequest w;

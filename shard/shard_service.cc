@@ -192,10 +192,11 @@ grpc::Status ShardService::DoSearch(grpc::ServerContextBase* context, const v1::
 
   // Scoring stops at the call's deadline or when the coordinator gives up.
   options->stop = StopToken::ForSystemDeadline(context->deadline(), [context] { return context->IsCancelled(); });
-  const std::vector<SearchHit> hits = searcher.Search(*query, *options);
+  // The shard's part of the answer (its refined candidates, cut ones too),
+  // which the coordinator merges as the embedded engine does.
+  const ShardAnswer part = searcher.SearchPart(*query, *options);
   if (options->stop.CheckNow()) return wire::ToGrpcStatus(options->stop.StopStatus("scoring"));
-  response->mutable_hits()->Reserve(static_cast<int>(hits.size()));
-  for (const SearchHit& h : hits) wire::ToWire(h, response->add_hits());
+  wire::ToWire(part, response);
   response->set_shard(shard_number_);
   response->set_num_shards(searcher.shard().num_shards);
   response->set_motions_searched(searcher.num_matching(options->filter));

@@ -39,6 +39,12 @@ if(TARGET excerpt_refine_test)
   target_link_libraries(excerpt_refine_test PRIVATE ms_synth)
 endif()
 
+# The answer does not depend on the shard count: 1, 2, 3 and 7 shards of the same takes, refined (docs/refinement.md).
+ms_add_test(shard_count_test shard_count_test.cc)
+if(TARGET shard_count_test)
+  target_link_libraries(shard_count_test PRIVATE ms_synth)
+endif()
+
 # No folder includes from a layer above it (the order: tools/check-layers.py, docs/layout.md).
 add_test(NAME check_layers
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/check-layers.py ${PROJECT_SOURCE_DIR})

@@ -216,17 +216,17 @@ TEST_F(MetadataFilterTest, FilteredSearchEqualsAnIndexOfOnlyTheMatchingTakes) {
     options.top_n = 1 + static_cast<int>(rng() % 5);
     options.match.mode = round % 4 == 0 ? MatchMode::kWhole : MatchMode::kSubsequence;
     options.exclude_regions = {OwnRegion(query_take->info.id, std::nullopt)};
-    std::vector<std::vector<SearchHit>> want_lists;
+    std::vector<ShardAnswer> want_parts;
     int matching = 0;
     for (const auto& shard : index_->shards()) {
       ShardIndex only = shard->shard();
       std::erase_if(only.motions, [&](const EncodedMotion& m) { return !filter->Matches(m.info); });
       matching += static_cast<int>(only.motions.size());
       const ShardSearcher subset(&index_->library(), std::move(only));
-      want_lists.push_back(subset.Search(*query, options));
+      want_parts.push_back(subset.SearchPart(*query, options));
       EXPECT_EQ(shard->num_matching(*filter), subset.num_motions());
     }
-    const std::vector<SearchHit> want = MergeHits(std::move(want_lists), options.top_n);
+    const std::vector<SearchHit> want = MergeShardAnswers(std::move(want_parts), options.top_n);
     options.filter = *filter;
     ExpectSameHits(index_->Search(*query, options), want,
                    absl::StrCat("query ", query_take->info.id, " where ", absl::StrJoin(where, " ")));

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <queue>
 
 #include <Eigen/Core>
 
@@ -306,12 +308,14 @@ double MaxMeanCostFor(float target, float pattern_score, const RefineQuery& quer
 
 }  // namespace
 
-std::vector<SearchHit> RefineAndRank(const RefineQuery& query, std::vector<SearchHit> candidates,
-                                     const SearchOptions& options,
-                                     const std::function<const EncodedMotion*(const std::string&)>& find,
-                                     ScoreBlend blend) {
+ShardAnswer RefineCandidates(const RefineQuery& query, std::vector<SearchHit> candidates, const SearchOptions& options,
+                             const std::function<const EncodedMotion*(const std::string&)>& find, ScoreBlend blend) {
   const size_t top_n = static_cast<size_t>(std::max(0, options.top_n));
-  std::vector<SearchHit> best;  // a heap whose front is the worst of the best top_n so far
+  ShardAnswer out;
+  // The best top_n blended scores so far, the least of them on top: the bar
+  // a later candidate must reach (its id could win a tie at the bar, so only
+  // a score below it is cut).
+  std::priority_queue<float, std::vector<float>, std::greater<float>> best;
   std::vector<FrameRange> excluded;
   for (SearchHit& hit : candidates) {
     // Each alignment can take a while: checked before every one.
@@ -322,21 +326,33 @@ std::vector<SearchHit> RefineAndRank(const RefineQuery& query, std::vector<Searc
     for (const SearchOptions::ExcludedRegion& r : options.exclude_regions) {
       if (r.motion_id == hit.motion_id) excluded.push_back(r.frames);
     }
-    const double max_cost = best.size() == top_n ? MaxMeanCostFor(best.front().score, hit.score, query, blend)
+    const double max_cost = best.size() == top_n ? MaxMeanCostFor(best.top(), hit.score, query, blend)
                                                  : std::numeric_limits<double>::infinity();
-    if (max_cost < 0) continue;
-    const Refinement r = RefineCandidate(query, *take, hit.frames, excluded, max_cost);
-    if (r.gave_up) continue;  // it could not reach the top
+    const Refinement r = max_cost < 0 ? Refinement{} : RefineCandidate(query, *take, hit.frames, excluded, max_cost);
+    if (max_cost < 0 || r.gave_up) {  // it could not reach the top
+      out.cut.push_back({hit.motion_id, hit.score, hit.mirrored});
+      continue;
+    }
+    hit.pattern_score = hit.score;
     hit.frame_similarity = r.similarity;
     hit.score = BlendScores(hit.score, r.similarity, blend);
     if (r.aligned) {
       hit.frames = r.frames;
       hit.query_frames = query.query_frames;
     }
-    PushTopN(std::move(hit), top_n, &best);
+    best.push(hit.score);
+    if (best.size() > top_n) best.pop();
+    out.hits.push_back(std::move(hit));
   }
-  SortTopN(&best);
-  return best;
+  return out;
+}
+
+std::vector<SearchHit> RefineAndRank(const RefineQuery& query, std::vector<SearchHit> candidates,
+                                     const SearchOptions& options,
+                                     const std::function<const EncodedMotion*(const std::string&)>& find,
+                                     ScoreBlend blend) {
+  ShardAnswer refined = RefineCandidates(query, std::move(candidates), options, find, blend);
+  return MergeHits({std::move(refined.hits)}, options.top_n);
 }
 
 }  // namespace motionsearch

@@ -38,6 +38,7 @@ namespace motionsearch {
 
 struct SearchHit;      // searcher.h, which includes this file
 struct SearchOptions;
+struct ShardAnswer;
 
 // The pattern stage hands refinement its best max(top_n, this) takes; with
 // subsequence regions 16 finds what 64 did on the CMU excerpts.
@@ -140,6 +141,18 @@ double LeastSimilarityFor(float target, float pattern_score, ScoreBlend blend);
 bool ShouldRefine(const RefineQuery& query, const SearchOptions& options);
 // How many pattern-stage candidates a search for `top_n` refines.
 int RefineCandidateCount(int top_n);
+
+// Refines the candidates (a pattern-stage ranking of one shard, best first)
+// in their order, each with its pattern stage's score kept in pattern_score.
+// Once top_n are refined, a candidate's alignment stops as soon as it cannot
+// blend above the top_n-th best of those refined before it, and it is cut:
+// it could not rank in this shard's top top_n, nor (as every candidate before
+// it in this shard ranks before it in any merge) in the merged one. The
+// refined hits are returned unranked, the cut ones as CutCandidates, for
+// MergeShardAnswers (docs/refinement.md, "Across shards").
+ShardAnswer RefineCandidates(const RefineQuery& query, std::vector<SearchHit> candidates, const SearchOptions& options,
+                             const std::function<const EncodedMotion*(const std::string&)>& find,
+                             ScoreBlend blend = kDefaultScoreBlend);
 
 // Refines every candidate (a pattern-stage ranking of one shard), re-ranks
 // them by the blended score (then id, as HitBefore) and keeps the top

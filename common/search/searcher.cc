@@ -128,6 +128,49 @@ std::vector<SearchHit> MergeMirrorHits(std::vector<SearchHit> plain, std::vector
   return MergeHits({std::move(plain)}, n);
 }
 
+namespace {
+
+// A place in the pattern stage's ranking: a refined hit or a cut candidate.
+struct PatternPlace {
+  float pattern_score;
+  const std::string* id;
+  SearchHit* hit;  // null for a cut candidate
+};
+
+bool PatternBefore(const PatternPlace& a, const PatternPlace& b) {
+  if (a.pattern_score != b.pattern_score) return a.pattern_score > b.pattern_score;
+  return *a.id < *b.id;
+}
+
+// The hits among the best `keep` places of `places`, ranked, the top n of them.
+std::vector<SearchHit> BestOfTopPlaces(std::vector<PatternPlace> places, size_t keep, int n) {
+  keep = std::min(keep, places.size());
+  std::partial_sort(places.begin(), places.begin() + keep, places.end(), PatternBefore);
+  std::vector<SearchHit> hits;
+  for (size_t i = 0; i < keep; ++i) {
+    if (places[i].hit != nullptr) hits.push_back(std::move(*places[i].hit));
+  }
+  return MergeHits({std::move(hits)}, n);
+}
+
+}  // namespace
+
+std::vector<SearchHit> MergeShardAnswers(std::vector<ShardAnswer> parts, int top_n, int candidates) {
+  // Unrefined hits hold their pattern score in `score`; ranked by it, the
+  // best max(top_n, candidates) of them hold the top top_n whatever the split.
+  std::array<std::vector<PatternPlace>, 2> places;  // [0] the query's, [1] its mirror's
+  for (ShardAnswer& part : parts) {
+    for (SearchHit& h : part.hits) {
+      places[h.mirrored].push_back({h.pattern_score.value_or(h.score), &h.motion_id, &h});
+    }
+    for (const CutCandidate& c : part.cut) places[c.mirrored].push_back({c.pattern_score, &c.motion_id, nullptr});
+  }
+  const size_t keep = static_cast<size_t>(std::max({0, top_n, candidates}));
+  std::vector<SearchHit> plain = BestOfTopPlaces(std::move(places[0]), keep, top_n);
+  if (places[1].empty()) return plain;
+  return MergeMirrorHits(std::move(plain), BestOfTopPlaces(std::move(places[1]), keep, top_n), top_n);
+}
+
 ShardSearcher::ShardSearcher(const PatternLibrary* library, ShardIndex shard)
     : library_(library), shard_(std::move(shard)) {
   for (int n = 0; n < kNumBodyNodes; ++n) {
@@ -308,23 +351,54 @@ std::vector<SearchHit> ShardSearcher::Search(const EncodedQuery& query, const Se
 }
 
 std::vector<SearchHit> ShardSearcher::Search(const PreparedQuery& query, const SearchOptions& options) const {
-  if (query.mirrored == nullptr) return SearchOne(query, options);
-  // Each of the two lists is that query's own top N, refined with its own
-  // frames; a take in the top N of the better-of-two is in the top N of the
-  // query that gave its better hit, so merging the two loses nothing.
-  return MergeMirrorHits(SearchOne(query, options), SearchOne(*query.mirrored, options), options.top_n);
+  return MergeShardAnswers({SearchPart(query, options)}, options.top_n);
 }
 
-std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, const SearchOptions& options) const {
-  if (ShouldRefine(query.refine, options)) {
-    // The pattern stage's best candidates (this function without
-    // refinement), then aligned frame by frame and re-ranked.
-    SearchOptions candidates = options;
-    candidates.top_n = RefineCandidateCount(options.top_n);
-    candidates.refine = false;
-    return RefineAndRank(query.refine, SearchOne(query, candidates), options,
-                         [this](const std::string& id) { return FindMotion(id); });
+ShardAnswer ShardSearcher::SearchPart(const EncodedQuery& query, const SearchOptions& options) const {
+  return SearchPart(PrepareQuery(*library_, query, options), options);
+}
+
+ShardAnswer ShardSearcher::SearchPart(const PreparedQuery& query, const SearchOptions& options) const {
+  const bool refine = ShouldRefine(query.refine, options);
+  const bool refine_mirror = query.mirrored != nullptr && ShouldRefine(query.mirrored->refine, options);
+  ShardAnswer out;
+  if (!refine && !refine_mirror) {
+    // The pattern stage alone: each of the two lists is that query's own top
+    // N; a take in the top N of the better-of-two is in the top N of the
+    // query that gave its better hit, so merging the two here loses nothing.
+    out.hits = SearchOne(query, options);
+    if (query.mirrored != nullptr) {
+      out.hits = MergeMirrorHits(std::move(out.hits), SearchOne(*query.mirrored, options), options.top_n);
+    }
+    return out;
   }
+  // Refined: the query's and its mirror's candidates apart, for the merge
+  // to choose each set over every shard before it pairs them per take.
+  const auto add = [&](const PreparedQuery& one, bool mirrored) {
+    std::vector<SearchHit> hits;
+    if (ShouldRefine(one.refine, options)) {
+      // The pattern stage's best candidates, then aligned frame by frame.
+      SearchOptions candidates = options;
+      candidates.top_n = RefineCandidateCount(options.top_n);
+      std::vector<SearchHit> best = SearchOne(one, candidates);
+      for (SearchHit& h : best) h.mirrored = mirrored;
+      ShardAnswer refined =
+          RefineCandidates(one.refine, std::move(best), options, [this](const std::string& id) { return FindMotion(id); });
+      hits = std::move(refined.hits);
+      std::move(refined.cut.begin(), refined.cut.end(), std::back_inserter(out.cut));
+    } else {
+      hits = SearchOne(one, options);
+      for (SearchHit& h : hits) h.mirrored = mirrored;
+    }
+    std::move(hits.begin(), hits.end(), std::back_inserter(out.hits));
+  };
+  add(query, false);
+  if (query.mirrored != nullptr) add(*query.mirrored, true);
+  return out;
+}
+
+// The pattern stage (options.refine is SearchPart's business).
+std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, const SearchOptions& options) const {
   if (options.top_n <= 0) return {};
   const size_t top_n = static_cast<size_t>(options.top_n);
   // Excluded regions, by motion: in kWhole a hit is the whole take, so a
@@ -408,9 +482,9 @@ absl::StatusOr<std::unique_ptr<EmbeddedIndex>> EmbeddedIndex::FromGeneration(con
 
 std::vector<SearchHit> EmbeddedIndex::Search(const EncodedQuery& query, const SearchOptions& options) const {
   const PreparedQuery prepared = PrepareQuery(*library_, query, options);
-  std::vector<std::vector<SearchHit>> lists;
-  for (const auto& shard : shards_) lists.push_back(shard->Search(prepared, options));
-  return MergeHits(std::move(lists), options.top_n);
+  std::vector<ShardAnswer> parts;
+  for (const auto& shard : shards_) parts.push_back(shard->SearchPart(prepared, options));
+  return MergeShardAnswers(std::move(parts), options.top_n);
 }
 
 const EncodedMotion* EmbeddedIndex::FindMotion(const std::string& id) const {

@@ -1,9 +1,11 @@
 // Searching encoded motions (the paper's Algorithm 1). One interface,
 // MotionSearcher, with two implementations here: ShardSearcher scores the
 // motions of one shard; EmbeddedIndex holds a whole index folder in one
-// process and merges its shards' top-N lists (the coordinator of the cluster
-// merges the same way, with MergeHits). Ranking: score descending, then
-// motion id ascending, so equal scores rank the same everywhere.
+// process and merges its shards' parts of the answer (ShardAnswer; the
+// coordinator of the cluster merges the same way, with MergeShardAnswers),
+// so the answer does not depend on how many shards hold the takes. Ranking:
+// score descending, then motion id ascending, so equal scores rank the same
+// everywhere.
 //
 // Thread-safety: immutable after construction; Search may run concurrently.
 #ifndef MOTIONSEARCH_COMMON_SEARCH_SEARCHER_H_
@@ -80,6 +82,31 @@ struct SearchHit {
   // The query's mirror image matched here (SearchOptions::mirrored_query):
   // `frames`, `query_frames` and the scores are the mirror's.
   bool mirrored = false;
+  // Set when the hit was refined: the pattern stage's score, which `score`
+  // blends with frame_similarity (unrefined, `score` is the pattern stage's).
+  std::optional<float> pattern_score;
+};
+
+// A refinement candidate whose alignment a shard gave up on (RefineCandidates):
+// it cannot rank in the answer, but it held one of the RefineCandidateCount
+// places of the pattern stage's ranking, which the merge must count.
+struct CutCandidate {
+  std::string motion_id;
+  float pattern_score = 0;
+  bool mirrored = false;  // a candidate of the query's mirror image
+};
+
+// One shard's part of an answer (ShardSearcher::SearchPart), which
+// MergeShardAnswers merges with the other shards' parts into the answer one
+// shard holding every take would give (docs/refinement.md, "Across shards").
+struct ShardAnswer {
+  // Unrefined: the shard's top N, ranked. Refined: every candidate of the
+  // shard's top RefineCandidateCount(N) by pattern score that it refined (its
+  // score the blend, pattern_score set), for the query and, marked mirrored,
+  // for its mirror, in no particular order.
+  std::vector<SearchHit> hits;
+  // Refined: the rest of those candidates, whose alignment was given up.
+  std::vector<CutCandidate> cut;
 };
 
 // Ranks `a` before `b`.
@@ -98,6 +125,15 @@ std::vector<SearchHit> MergeHits(std::vector<std::vector<SearchHit>> lists, int 
 // The top n of one shard's hits for a query and for its mirror (`mirrored`,
 // whose hits it marks mirrored), each take once, with its better hit.
 std::vector<SearchHit> MergeMirrorHits(std::vector<SearchHit> plain, std::vector<SearchHit> mirrored, int n);
+// The answer from the parts of every shard (or of some, for a partial
+// answer): for the query and for its mirror apart, the best max(top_n,
+// candidates) (by default RefineCandidateCount(top_n)) of all parts' hits and cut candidates
+// by pattern score (then id, as HitBefore ranks), the cut ones dropped, the
+// rest ranked by score; then the two merged per take (MergeMirrorHits) and
+// the top `top_n` kept. The one definition of an answer: EmbeddedIndex, the
+// coordinator and ShardSearcher::Search (a one-part merge) all merge with it.
+std::vector<SearchHit> MergeShardAnswers(std::vector<ShardAnswer> parts, int top_n,
+                                         int candidates = kRefineCandidates);
 
 // A query made ready to score against one library: per node its KMP failure
 // links, its dissimilarity table, the gain of a rewarded match at each of
@@ -139,6 +175,10 @@ class ShardSearcher : public MotionSearcher {
   std::vector<SearchHit> Search(const EncodedQuery& query, const SearchOptions& options) const override;
   // The same for a query prepared against this shard's library with the same options.
   std::vector<SearchHit> Search(const PreparedQuery& query, const SearchOptions& options) const;
+  // This shard's part of the answer (ShardAnswer), what a shard server sends:
+  // Search is MergeShardAnswers of it alone.
+  ShardAnswer SearchPart(const EncodedQuery& query, const SearchOptions& options) const;
+  ShardAnswer SearchPart(const PreparedQuery& query, const SearchOptions& options) const;
   const EncodedMotion* FindMotion(const std::string& id) const override;
   int num_motions() const override { return static_cast<int>(shard_.motions.size()); }
   // How many of the shard's takes `filter` matches: what a search with it

@@ -23,6 +23,16 @@ if(TARGET rpc_cluster_test)
   add_dependencies(rpc_cluster_test motionsearch-shard motionsearch-coordinator motionsearch)
 endif()
 
+# A 1- and a 4-shard cluster of the same takes answer as one embedded shard does, refined (docs/refinement.md).
+ms_add_test(shard_count_cluster_test shard_count_cluster_test.cc)
+if(TARGET shard_count_cluster_test)
+  target_link_libraries(shard_count_cluster_test PRIVATE motionsearch_proto motionsearch_rpc ms_local_cluster ms_synth)
+  target_compile_definitions(shard_count_cluster_test PRIVATE
+    MS_SHARD_BINARY="$<TARGET_FILE:motionsearch-shard>"
+    MS_COORDINATOR_BINARY="$<TARGET_FILE:motionsearch-coordinator>")
+  add_dependencies(shard_count_cluster_test motionsearch-shard motionsearch-coordinator)
+endif()
+
 # /metrics of both servers (--metrics-listen), scraped over HTTP.
 ms_add_test(metrics_cluster_test metrics_test.cc)
 if(TARGET metrics_cluster_test)

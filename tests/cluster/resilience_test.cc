@@ -136,9 +136,9 @@ class ResilienceTest : public ::testing::Test {
   }
   // The embedded ranking over `shards` only: what a partial answer must be.
   static std::vector<SearchHit> Expected(std::vector<int> shards) {
-    std::vector<std::vector<SearchHit>> lists;
-    for (int s : shards) lists.push_back(index_->shards()[s]->Search(UploadQuery(), UploadOptions()));
-    return MergeHits(std::move(lists), UploadOptions().top_n);
+    std::vector<ShardAnswer> parts;
+    for (int s : shards) parts.push_back(index_->shards()[s]->SearchPart(UploadQuery(), UploadOptions()));
+    return MergeShardAnswers(std::move(parts), UploadOptions().top_n);
   }
   static void ExpectHits(const v1::SearchResponse& response, const std::vector<SearchHit>& want) {
     ASSERT_EQ(response.hits_size(), static_cast<int>(want.size()));

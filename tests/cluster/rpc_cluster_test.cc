@@ -201,9 +201,9 @@ class ClusterTest : public ::testing::Test {
   }
   // The embedded ranking over some shards only, as a partial cluster answers.
   static std::vector<SearchHit> SearchShards(const EncodedQuery& q, const SearchOptions& o, std::vector<int> shards) {
-    std::vector<std::vector<SearchHit>> lists;
-    for (int s : shards) lists.push_back(index_->shards()[s]->Search(q, o));
-    return MergeHits(std::move(lists), o.top_n);
+    std::vector<ShardAnswer> parts;
+    for (int s : shards) parts.push_back(index_->shards()[s]->SearchPart(q, o));
+    return MergeShardAnswers(std::move(parts), o.top_n);
   }
 
   // A request whose answer needs every shard and no stored take: a file upload.

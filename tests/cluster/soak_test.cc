@@ -361,11 +361,11 @@ TEST_F(SoakTest, EveryAnswerIsCorrectPartialAndExactOrACleanErrorUnderRandomFail
     absl::MutexLock lock(&expected_mu);
     auto it = expected.find({form, mask});
     if (it != expected.end()) return it->second;
-    std::vector<std::vector<SearchHit>> lists;
+    std::vector<ShardAnswer> parts;
     for (int s = 0; s < kShards; ++s) {
-      if (mask & (1 << s)) lists.push_back(index_->shards()[s]->Search(good[form].query, good[form].options));
+      if (mask & (1 << s)) parts.push_back(index_->shards()[s]->SearchPart(good[form].query, good[form].options));
     }
-    return expected[{form, mask}] = MergeHits(std::move(lists), good[form].options.top_n);
+    return expected[{form, mask}] = MergeShardAnswers(std::move(parts), good[form].options.top_n);
   };
 
   Tally tally;
