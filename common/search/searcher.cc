@@ -1,6 +1,7 @@
 #include "common/search/searcher.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -134,25 +135,42 @@ ShardSearcher::ShardSearcher(const PatternLibrary* library, ShardIndex shard)
     NodeLists& l = lists_[n];
     l.offsets.reserve(shard_.motions.size() + 1);
     l.offsets.push_back(0);
-    l.count_offsets.push_back(0);
-    std::vector<int32_t> sorted;
+    int32_t num_patterns = library_ != nullptr ? library_->num_patterns(NodeAt(n)) : 0;
     for (const EncodedMotion& m : shard_.motions) {
-      sorted.clear();
       for (const PatternEntry& e : m.lists[n]) {
         l.patterns.push_back(e.pattern);
-        sorted.push_back(e.pattern);
+        num_patterns = std::max(num_patterns, e.pattern + 1);
       }
       l.offsets.push_back(static_cast<uint32_t>(l.patterns.size()));
+    }
+    // The posting lists, by counting: how many motions hold each pattern,
+    // then each motion's distinct patterns with their counts, motion by
+    // motion, so every list comes out by motion.
+    std::vector<uint32_t> holders(static_cast<size_t>(std::max(num_patterns, 0)) + 1, 0);
+    std::vector<int32_t> sorted;
+    auto for_each_distinct = [&](size_t m, auto&& visit) {
+      sorted.assign(l.patterns.begin() + l.offsets[m], l.patterns.begin() + l.offsets[m + 1]);
       std::sort(sorted.begin(), sorted.end());
-      for (size_t i = 0; i < sorted.size(); ++i) {
-        if (i > 0 && sorted[i] == sorted[i - 1]) {
-          ++l.counts.back();
-        } else {
-          l.distinct.push_back(sorted[i]);
-          l.counts.push_back(1);
-        }
+      for (size_t i = 0; i < sorted.size();) {
+        size_t j = i + 1;
+        while (j < sorted.size() && sorted[j] == sorted[i]) ++j;
+        if (sorted[i] >= 0) visit(sorted[i], static_cast<uint32_t>(j - i));
+        i = j;
       }
-      l.count_offsets.push_back(static_cast<uint32_t>(l.distinct.size()));
+    };
+    for (size_t m = 0; m < shard_.motions.size(); ++m) {
+      for_each_distinct(m, [&](int32_t p, uint32_t) { ++holders[p + 1]; });
+    }
+    for (size_t p = 1; p < holders.size(); ++p) holders[p] += holders[p - 1];
+    l.posting_offsets = holders;
+    l.posting_motions.resize(holders.back());
+    l.posting_counts.resize(holders.back());
+    for (size_t m = 0; m < shard_.motions.size(); ++m) {
+      for_each_distinct(m, [&](int32_t p, uint32_t count) {
+        const uint32_t at = holders[p]++;
+        l.posting_motions[at] = static_cast<uint32_t>(m);
+        l.posting_counts[at] = count;
+      });
     }
   }
 }
@@ -239,39 +257,200 @@ float WholeBodyScore(const std::array<float, kNumBodyNodes>& own, const Prepared
 
 }  // namespace
 
-std::vector<float> ShardSearcher::ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const {
-  const size_t num_motions = shard_.motions.size();
-  // Propagation is monotone in every node's score only for alpha in [0, 1];
-  // outside, no bound: every motion is scored.
-  if (!(options.match.alpha >= 0 && options.match.alpha <= 1)) {
-    return std::vector<float>(num_motions, std::numeric_limits<float>::infinity());
+// What one node's bound needs of a query, built once per search. A motion
+// entry of pattern p adds at most gains[p] (EntryGains) to the node's sum:
+// the loose bound, summed over posting lists. Tighter (TightBounds): an
+// entry earns a reward only at the end of a run of `needed` consecutive
+// quasi-matches, and a run matches consecutive query positions (j, j + 1,
+// ..., and after the last position on from the whole query's border
+// fail[|q|], as the scan goes on). So an entry earns at most the largest
+// reward among the query positions at which some run of `needed` can end
+// there; an entry that matches but earns nothing adds at most 0 (a match
+// without reward adds 0, a failed step subtracts); one whose pattern matches
+// no query position adds at most its gain (0 in kSubsequence, -d(p, q[0])
+// in kWhole).
+struct ShardSearcher::NodeBoundTerms {
+  bool active = false;  // the node scores something for this query
+  bool whole = false;   // kWhole (else kSubsequence)
+  int needed = 0;       // the run a match needs before it earns
+  double margin = 0;
+  double self_gain = 1;
+  const std::vector<double>* gains = nullptr;
+  const std::vector<double>* rewards = nullptr;
+  int query_length = 0;
+  int border = 0;  // fail[|q|]: where a run goes on after the last position
+  // The query positions each pattern quasi-matches, as `words` 64-bit words
+  // from bits[slot[p] * words]; slot[p] < 0 when it matches none.
+  int words = 0;
+  std::vector<int32_t> slot;
+  std::vector<uint64_t> bits;
+  // The node bound of a motion whose list of `length` entries sums at most `sum`.
+  float Bound(double sum, uint32_t length) const {
+    if (length == 0) return 0;
+    // kSubsequence: gains are >= 0, and a node none of whose entries can
+    // gain anything scores exactly 0.
+    if (!whole && sum <= 0) return 0;
+    return whole ? static_cast<float>(sum / length + margin) : static_cast<float>(std::min(1.0, sum / self_gain + margin));
   }
-  std::vector<std::array<float, kNumBodyNodes>> own(num_motions);  // zero: inactive nodes score 0
-  for (int n = 0; n < kNumBodyNodes; ++n) {
-    const std::vector<double>& gains = query.entry_gains[n];
-    if (gains.empty()) continue;  // switched off, or an empty query list: the node scores 0
-    // The exact score sums the same terms in another order; the margin (far
-    // above double rounding, far below any score gap that matters) keeps the
-    // bound above it. The cast to float is monotone, and so is propagation
-    // (below), so the float bound stays above the float score.
-    const double margin = 1e-9 * std::max(1.0f, options.weights[n]);
-    const bool whole = options.match.mode == MatchMode::kWhole;
-    // kSubsequence: a region sums to at most its entries' largest gains
-    // (EntryGains), and the similarity divides that by the query's self-gain.
-    const double self_gain = SelfGain(query.rewards[n], options.match);
-    const NodeLists& l = lists_[n];
-    for (size_t m = 0; m < num_motions; ++m) {
-      const uint32_t length = l.offsets[m + 1] - l.offsets[m];
-      if (length == 0) continue;
-      double sum = 0;
-      for (uint32_t c = l.count_offsets[m]; c < l.count_offsets[m + 1]; ++c) sum += gains[l.distinct[c]] * l.counts[c];
-      own[m][n] = whole ? static_cast<float>(sum / length + margin)
-                        : static_cast<float>(std::min(1.0, sum / self_gain + margin));
+
+  // Fills slot and bits: which query positions of node n each pattern
+  // quasi-matches. Only patterns that match some position get a slot: in
+  // kWhole those that gain the weight (> 0); in kSubsequence those with a
+  // positive gain and, when some position rewards nothing (a salience of 0),
+  // those its row says match there.
+  void FillMatches(const QueryTable& table, float max_tolerance) {
+    words = (query_length + 63) / 64;
+    slot.assign(gains->size(), -1);
+    bool zero_rewards = false;
+    for (int j = 0; j < query_length && !whole; ++j) zero_rewards |= !((*rewards)[j] > 0);
+    int32_t next = 0;
+    for (size_t p = 0; p < gains->size(); ++p) {
+      bool matches = (*gains)[p] > 0;
+      for (int j = 0; j < query_length && zero_rewards && !matches; ++j) {
+        matches = !((*rewards)[j] > 0) && table.at(static_cast<int>(p), j) <= max_tolerance;
+      }
+      if (matches) slot[p] = next++;
+    }
+    bits.assign(static_cast<size_t>(next) * words, 0);
+    for (size_t p = 0; p < gains->size(); ++p) {
+      if (slot[p] < 0) continue;
+      uint64_t* row = &bits[static_cast<size_t>(slot[p]) * words];
+      for (int j = 0; j < query_length; ++j) {
+        if (table.at(static_cast<int>(p), j) <= max_tolerance) row[j / 64] |= uint64_t{1} << (j % 64);
+      }
     }
   }
-  std::vector<float> bounds(num_motions);
-  for (size_t m = 0; m < num_motions; ++m) bounds[m] = WholeBodyScore(own[m], query, options);
-  return bounds;
+
+  // What a list of these patterns sums to at most (see above), by a scan
+  // that keeps, for r = 1 .. needed, the query positions at which a run of
+  // at least r matches can end at the current entry (r = needed: at least
+  // needed). Sets past `chain`, the longest r whose set is not empty, are
+  // empty and neither kept nor read, so an entry outside any run costs one
+  // lookup.
+  double TightSum(absl::Span<const int32_t> list, std::vector<uint64_t>* scratch) const {
+    const size_t w = static_cast<size_t>(words);
+    const size_t stride = static_cast<size_t>(needed + 1) * w;
+    if (scratch->size() < 2 * stride) scratch->resize(2 * stride);
+    uint64_t* now = scratch->data();
+    uint64_t* before = now + stride;
+    const int last = query_length - 1;
+    const uint64_t last_word_mask = query_length % 64 == 0 ? ~uint64_t{0} : (uint64_t{1} << (query_length % 64)) - 1;
+    double sum = 0;
+    int chain = 0;
+    for (int32_t p : list) {
+      if (slot[p] < 0) {
+        chain = 0;
+        sum += (*gains)[p];
+        continue;
+      }
+      std::swap(now, before);
+      const uint64_t* match = &bits[static_cast<size_t>(slot[p]) * w];
+      std::copy(match, match + w, now + w);  // r = 1: wherever p matches
+      const int reach = std::min(chain + 1, needed);
+      int longest = 1;
+      for (int r = 2; r <= reach; ++r) {
+        // The positions after those where a run of r - 1 ended one entry
+        // before (after the last position: the border), where p matches.
+        const uint64_t* prev = before + (r - 1) * w;
+        uint64_t* out = now + r * w;
+        uint64_t carry = 0, any = 0;
+        for (size_t k = 0; k < w; ++k) {
+          out[k] = (prev[k] << 1) | carry;
+          carry = prev[k] >> 63;
+        }
+        out[w - 1] &= last_word_mask;
+        if ((prev[last / 64] >> (last % 64)) & 1) out[border / 64] |= uint64_t{1} << (border % 64);
+        for (size_t k = 0; k < w; ++k) any |= out[k] &= match[k];
+        if (any == 0) break;
+        longest = r;
+      }
+      // A run of at least needed ends here only where one of at least
+      // needed - 1 ended one entry before, so r = needed's set holds every
+      // position a longer run can end at too.
+      chain = longest;
+      if (longest < needed) continue;  // matches, earns nothing: at most 0
+      const uint64_t* earning = now + needed * w;
+      if (whole) {
+        sum += (*gains)[p];  // the weight
+      } else {
+        double most = 0;
+        for (size_t k = 0; k < w; ++k) {
+          for (uint64_t b = earning[k]; b != 0; b &= b - 1) {
+            most = std::max(most, (*rewards)[k * 64 + std::countr_zero(b)]);
+          }
+        }
+        sum += most;
+      }
+    }
+    return sum;
+  }
+};
+
+std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
+    const std::array<NodeBoundTerms, kNumBodyNodes>& terms, std::vector<uint32_t>* touched) const {
+  const size_t num_motions = shard_.motions.size();
+  // Motion m's bounds are bounds[slot[m]], once a posting list touches it.
+  std::vector<int32_t> slot(num_motions, -1);
+  std::vector<std::array<float, kNumBodyNodes>> bounds;
+  std::vector<double> sums(num_motions, 0.0);
+  std::vector<uint32_t> on_node;  // the motions this node's lists touched
+  std::vector<uint8_t> seen(num_motions, 0);
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const NodeBoundTerms& t = terms[n];
+    if (!t.active) continue;  // switched off, or an empty query list: the node scores 0
+    const std::vector<double>& gains = *t.gains;
+    const NodeLists& l = lists_[n];
+    const size_t num_patterns = std::min(gains.size(), l.posting_offsets.size() - 1);
+    // Pattern by pattern in ascending order, so each motion's sum adds the
+    // same terms in the same order as a loop over its own distinct patterns.
+    // A pattern that gains 0 adds nothing: in kSubsequence every pattern
+    // that quasi-matches no query position, most of the library.
+    for (size_t p = 0; p < num_patterns; ++p) {
+      const double gain = gains[p];
+      if (gain == 0) continue;
+      for (uint32_t k = l.posting_offsets[p]; k < l.posting_offsets[p + 1]; ++k) {
+        const uint32_t m = l.posting_motions[k];
+        if (!seen[m]) {
+          seen[m] = 1;
+          on_node.push_back(m);
+        }
+        sums[m] += gain * l.posting_counts[k];
+      }
+    }
+    for (uint32_t m : on_node) {
+      if (slot[m] < 0) {
+        slot[m] = static_cast<int32_t>(bounds.size());
+        bounds.push_back({});  // zero: nodes no list touched score at most 0
+        touched->push_back(m);
+      }
+      bounds[slot[m]][n] = t.Bound(sums[m], l.offsets[m + 1] - l.offsets[m]);
+      sums[m] = 0;
+      seen[m] = 0;
+    }
+    on_node.clear();
+  }
+  // In ascending motion order, as the caller looks them up.
+  std::sort(touched->begin(), touched->end());
+  std::vector<std::array<float, kNumBodyNodes>> out;
+  out.reserve(touched->size());
+  for (uint32_t m : *touched) out.push_back(bounds[slot[m]]);
+  return out;
+}
+
+std::array<float, kNumBodyNodes> ShardSearcher::TightBounds(size_t m,
+                                                            const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                                                            const std::array<float, kNumBodyNodes>& loose,
+                                                            std::vector<uint64_t>* scratch) const {
+  std::array<float, kNumBodyNodes> out = loose;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const NodeBoundTerms& t = terms[n];
+    if (!t.active || loose[n] == 0) continue;  // 0: no entry of the list can gain
+    const NodeLists& l = lists_[n];
+    const uint32_t length = l.offsets[m + 1] - l.offsets[m];
+    const double sum = t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], length), scratch);
+    out[n] = std::min(loose[n], t.Bound(sum, length));
+  }
+  return out;
 }
 
 SearchHit ShardSearcher::Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
@@ -325,6 +504,30 @@ std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, cons
     return RefineAndRank(query.refine, SearchOne(query, candidates), options,
                          [this](const std::string& id) { return FindMotion(id); });
   }
+  return PatternStage(query, options);
+}
+
+namespace {
+
+// A motion waiting to be scored: an upper bound of its score, from its
+// posting lists or (`tight`) from TightBounds as well.
+struct Candidate {
+  float bound;
+  uint32_t motion;
+  bool tight;
+};
+
+// The heap's order: the highest bound first, and among equal bounds the
+// lowest motion index, which is the lowest id (a shard's motions are sorted
+// by id, as FindMotion relies on), so candidates leave the heap in the
+// order their best possible hits would rank.
+bool PopsAfter(const Candidate& a, const Candidate& b) {
+  return a.bound != b.bound ? a.bound < b.bound : a.motion > b.motion;
+}
+
+}  // namespace
+
+std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, const SearchOptions& options) const {
   if (options.top_n <= 0) return {};
   const size_t top_n = static_cast<size_t>(options.top_n);
   // Excluded regions, by motion: in kWhole a hit is the whole take, so a
@@ -349,23 +552,82 @@ std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, cons
       order.push_back(static_cast<uint32_t>(m));
     }
   }
-  // Score the motions in the order of their bounds, best first, and stop at
-  // the first whose bound is below the N-th best exact score: neither it nor
-  // any after it can enter the top N (not even on a tie, which the id breaks).
-  // When every motion makes the top N (a whole ranking), bounds cannot prune.
-  std::vector<float> bounds;
-  if (order.size() > top_n) {
-    bounds = ScoreBounds(query, options);
-    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return bounds[a] > bounds[b]; });
-  }
+  auto score = [&](uint32_t m) {
+    const auto region = excluded.find(m);
+    return Score(m, query, options, region == excluded.end() ? nullptr : &region->second);
+  };
   // A heap whose front is the worst of the best N so far.
   std::vector<SearchHit> best;
   best.reserve(std::min(top_n, order.size()) + 1);
+  // When every motion makes the top N (a whole ranking), bounds cannot
+  // prune; and propagation is monotone in every node's score only for alpha
+  // in [0, 1], so outside it there is no bound: every motion is scored.
+  if (order.size() <= top_n || !(options.match.alpha >= 0 && options.match.alpha <= 1)) {
+    for (uint32_t m : order) {
+      if (options.stop.ShouldStop()) break;  // the caller answers the token's status, not these hits
+      PushTopN(score(m), top_n, &best);
+    }
+    SortTopN(&best);
+    return best;
+  }
+  std::array<NodeBoundTerms, kNumBodyNodes> terms;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    NodeBoundTerms& t = terms[n];
+    t.gains = &query.entry_gains[n];
+    t.active = !t.gains->empty();
+    if (!t.active) continue;
+    t.whole = whole;
+    // The exact score sums the same terms in another order; the margin (far
+    // above double rounding, far below any score gap that matters) keeps the
+    // bound above it. The cast to float is monotone, and so is propagation,
+    // so the float bound stays above the float score.
+    t.margin = 1e-9 * std::max(1.0f, options.weights[n]);
+    // kSubsequence: a region sums to at most its entries' largest gains
+    // (EntryGains), and the similarity divides that by the query's self-gain.
+    t.self_gain = SelfGain(query.rewards[n], options.match);
+    t.rewards = &query.rewards[n];
+    t.query_length = query.tables[n].query_length;
+    t.needed = std::min(options.match.min_con_num, t.query_length);
+    t.border = query.fail[n][t.query_length];
+    t.FillMatches(query.tables[n], options.match.max_tolerance);
+  }
+  std::vector<uint32_t> touched;
+  const std::vector<std::array<float, kNumBodyNodes>> loose = ScoreBounds(terms, &touched);
+  // Every candidate with its loose bound; a motion no posting list touched
+  // has bound 0 on every node, so 0 overall (propagation keeps 0 at 0).
+  std::vector<Candidate> heap;
+  heap.reserve(order.size());
+  size_t next = 0;  // into `touched`, which is ascending as `order` is
   for (uint32_t m : order) {
+    while (next < touched.size() && touched[next] < m) ++next;
+    const bool hit = next < touched.size() && touched[next] == m;
+    heap.push_back({hit ? WholeBodyScore(loose[next], query, options) : 0.0f, m, !hit});
+  }
+  std::make_heap(heap.begin(), heap.end(), PopsAfter);
+  std::vector<uint64_t> scratch;  // TightBounds' run sets
+  // Best bound first; stop at the first candidate whose bound cannot beat
+  // the N-th best exact hit, not even on a tie, which the id breaks: none
+  // after it can either. A candidate first comes up with its loose bound and
+  // goes back with its tight one; only one that comes up tight is scored.
+  while (!heap.empty()) {
     if (options.stop.ShouldStop()) break;  // the caller answers the token's status, not these hits
-    if (!bounds.empty() && best.size() == top_n && bounds[m] < best.front().score) break;
-    const auto region = excluded.find(m);
-    PushTopN(Score(m, query, options, region == excluded.end() ? nullptr : &region->second), top_n, &best);
+    const Candidate c = heap.front();
+    if (best.size() == top_n) {
+      const SearchHit& worst = best.front();
+      const bool can_enter =
+          c.bound > worst.score || (c.bound == worst.score && shard_.motions[c.motion].info.id < worst.motion_id);
+      if (!can_enter) break;
+    }
+    std::pop_heap(heap.begin(), heap.end(), PopsAfter);
+    heap.pop_back();
+    if (c.tight) {
+      PushTopN(score(c.motion), top_n, &best);
+      continue;
+    }
+    const size_t at = std::lower_bound(touched.begin(), touched.end(), c.motion) - touched.begin();
+    const float tight = WholeBodyScore(TightBounds(c.motion, terms, loose[at], &scratch), query, options);
+    heap.push_back({std::min(c.bound, tight), c.motion, true});
+    std::push_heap(heap.begin(), heap.end(), PopsAfter);
   }
   SortTopN(&best);
   return best;

@@ -151,19 +151,35 @@ class ShardSearcher : public MotionSearcher {
   ShardIndex shard_;
   // Per node, every motion's pattern ids back to back: motion m's list is
   // [offsets[m], offsets[m + 1]). Contiguous, so scoring streams through memory.
-  // Beside it, each list's distinct patterns with their counts, in
-  // [count_offsets[m], count_offsets[m + 1]): what the score bound sums over.
+  // Beside it, the posting lists: per pattern p, the motions whose list holds
+  // it and how often, in [posting_offsets[p], posting_offsets[p + 1]), by
+  // motion: what the score bound sums over, one pattern at a time, so that a
+  // query touches only the patterns it can match (docs/scoring.md, "The
+  // candidate stage").
   struct NodeLists {
     std::vector<int32_t> patterns;
     std::vector<uint32_t> offsets;
-    std::vector<int32_t> distinct;
-    std::vector<int32_t> counts;
-    std::vector<uint32_t> count_offsets;
+    std::vector<uint32_t> posting_offsets;
+    std::vector<uint32_t> posting_motions;
+    std::vector<uint32_t> posting_counts;
   };
+  // Per node, what a motion's bound on it is, for one query (searcher.cc).
+  struct NodeBoundTerms;
   // Search for one query, without its mirror.
   std::vector<SearchHit> SearchOne(const PreparedQuery& query, const SearchOptions& options) const;
-  // Upper bounds of every motion's whole_body score for one query.
-  std::vector<float> ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const;
+  // SearchOne's pattern stage: the exact top N of the motions the options
+  // let through, scoring only those whose score bound can still enter it.
+  std::vector<SearchHit> PatternStage(const PreparedQuery& query, const SearchOptions& options) const;
+  // Upper bounds of the node scores of the motions the query's posting lists
+  // touch (`touched`, ascending), one array each; every other motion scores
+  // at most 0 on every node (its bounds are all 0).
+  std::vector<std::array<float, kNumBodyNodes>> ScoreBounds(const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                                                            std::vector<uint32_t>* touched) const;
+  // A tighter bound of motion m's node scores than `loose`, from the runs of
+  // its list that can earn anything (`scratch`: working memory).
+  std::array<float, kNumBodyNodes> TightBounds(size_t m, const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                                               const std::array<float, kNumBodyNodes>& loose,
+                                               std::vector<uint64_t>* scratch) const;
   // Motion m's exact hit; with `excluded` (kSubsequence), its best region
   // outside those frames.
   SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
