@@ -250,11 +250,6 @@ std::array<float, kNumBodyNodes> NodeScores(const std::array<float, kNumBodyNode
   return PropagateSimilarity(own, query.active_weights, options.match.alpha);
 }
 
-float WholeBodyScore(const std::array<float, kNumBodyNodes>& own, const PreparedQuery& query,
-                     const SearchOptions& options) {
-  return NodeScores(own, query, options)[NodeIndex(BodyNode::kWholeBody)];
-}
-
 }  // namespace
 
 // What one node's bound needs of a query, built once per search. A motion
@@ -387,11 +382,10 @@ struct ShardSearcher::NodeBoundTerms {
 };
 
 std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
-    const std::array<NodeBoundTerms, kNumBodyNodes>& terms, std::vector<uint32_t>* touched) const {
+    const std::array<NodeBoundTerms, kNumBodyNodes>& terms, std::vector<uint8_t>* touched) const {
   const size_t num_motions = shard_.motions.size();
-  // Motion m's bounds are bounds[slot[m]], once a posting list touches it.
-  std::vector<int32_t> slot(num_motions, -1);
-  std::vector<std::array<float, kNumBodyNodes>> bounds;
+  std::vector<std::array<float, kNumBodyNodes>> bounds(num_motions);  // zero: nodes no list touched score at most 0
+  touched->assign(num_motions, 0);
   std::vector<double> sums(num_motions, 0.0);
   std::vector<uint32_t> on_node;  // the motions this node's lists touched
   std::vector<uint8_t> seen(num_motions, 0);
@@ -401,40 +395,47 @@ std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
     const std::vector<double>& gains = *t.gains;
     const NodeLists& l = lists_[n];
     const size_t num_patterns = std::min(gains.size(), l.posting_offsets.size() - 1);
+    // A pattern that gains 0 adds nothing: in kSubsequence every pattern
+    // that quasi-matches no query position, most of the library. When the
+    // lists left touch most motions anyway (kWhole: every pattern gains or
+    // loses), keeping track of which they touch costs more than it saves.
+    size_t postings = 0;
+    for (size_t p = 0; p < num_patterns; ++p) {
+      if (gains[p] != 0) postings += l.posting_offsets[p + 1] - l.posting_offsets[p];
+    }
+    const bool dense = postings >= num_motions;
     // Pattern by pattern in ascending order, so each motion's sum adds the
     // same terms in the same order as a loop over its own distinct patterns.
-    // A pattern that gains 0 adds nothing: in kSubsequence every pattern
-    // that quasi-matches no query position, most of the library.
     for (size_t p = 0; p < num_patterns; ++p) {
       const double gain = gains[p];
       if (gain == 0) continue;
+      const uint32_t* motions = l.posting_motions.data();
+      const uint32_t* counts = l.posting_counts.data();
       for (uint32_t k = l.posting_offsets[p]; k < l.posting_offsets[p + 1]; ++k) {
-        const uint32_t m = l.posting_motions[k];
-        if (!seen[m]) {
+        const uint32_t m = motions[k];
+        if (!dense && !seen[m]) {
           seen[m] = 1;
           on_node.push_back(m);
         }
-        sums[m] += gain * l.posting_counts[k];
+        sums[m] += gain * counts[k];
       }
     }
-    for (uint32_t m : on_node) {
-      if (slot[m] < 0) {
-        slot[m] = static_cast<int32_t>(bounds.size());
-        bounds.push_back({});  // zero: nodes no list touched score at most 0
-        touched->push_back(m);
-      }
-      bounds[slot[m]][n] = t.Bound(sums[m], l.offsets[m + 1] - l.offsets[m]);
+    auto finish = [&](uint32_t m) {
+      const uint32_t length = l.offsets[m + 1] - l.offsets[m];
+      if (length == 0) return;
+      bounds[m][n] = t.Bound(sums[m], length);
+      (*touched)[m] |= bounds[m][n] != 0;
       sums[m] = 0;
       seen[m] = 0;
+    };
+    if (dense) {
+      for (uint32_t m = 0; m < num_motions; ++m) finish(m);
+    } else {
+      for (uint32_t m : on_node) finish(m);
     }
     on_node.clear();
   }
-  // In ascending motion order, as the caller looks them up.
-  std::sort(touched->begin(), touched->end());
-  std::vector<std::array<float, kNumBodyNodes>> out;
-  out.reserve(touched->size());
-  for (uint32_t m : *touched) out.push_back(bounds[slot[m]]);
-  return out;
+  return bounds;
 }
 
 std::array<float, kNumBodyNodes> ShardSearcher::TightBounds(size_t m,
@@ -508,6 +509,56 @@ std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, cons
 }
 
 namespace {
+
+// WholeBodyScore for the many bounds of one query: the same float
+// operations in the same order as Propagate and PropagateSimilarity
+// (scoring.cc), so the same results bit for bit and the same monotonicity,
+// with the hierarchy's order and the perfect match's propagation looked up
+// once instead of per motion.
+class WholeBodyPropagation {
+ public:
+  WholeBodyPropagation(const PreparedQuery& query, const SearchOptions& options)
+      : subsequence_(options.match.mode == MatchMode::kSubsequence),
+        alpha_(options.match.alpha),
+        weights_(query.active_weights) {
+    const std::array<BodyNode, kNumBodyNodes>& order = NodesBottomUp();
+    for (int k = 0; k < kNumBodyNodes; ++k) {
+      order_[k] = NodeIndex(order[k]);
+      const std::optional<BodyNode> parent = NodeParent(order[k]);
+      parent_[k] = parent ? NodeIndex(*parent) : -1;
+    }
+    if (subsequence_) perfect_ = Propagate(weights_, alpha_)[kWholeBody];
+  }
+
+  float operator()(const std::array<float, kNumBodyNodes>& own) const {
+    std::array<float, kNumBodyNodes> in = own;
+    if (subsequence_) {
+      for (int n = 0; n < kNumBodyNodes; ++n) in[n] = weights_[n] * own[n];
+    }
+    std::array<float, kNumBodyNodes> out = in;
+    std::array<float, kNumBodyNodes> child_sum{};
+    std::array<int, kNumBodyNodes> child_count{};
+    for (int k = 0; k < kNumBodyNodes; ++k) {
+      const int i = order_[k];
+      if (child_count[i] > 0) out[i] = alpha_ * in[i] + (1 - alpha_) * child_sum[i] / child_count[i];
+      if (parent_[k] >= 0) {
+        child_sum[parent_[k]] += out[i];
+        ++child_count[parent_[k]];
+      }
+    }
+    if (!subsequence_) return out[kWholeBody];
+    return perfect_ > 0 ? std::min(1.0f, out[kWholeBody] / perfect_) : 0.0f;
+  }
+
+ private:
+  static constexpr int kWholeBody = static_cast<int>(BodyNode::kWholeBody);
+  bool subsequence_;
+  float alpha_;
+  std::array<float, kNumBodyNodes> weights_;
+  std::array<int, kNumBodyNodes> order_{};
+  std::array<int, kNumBodyNodes> parent_{};
+  float perfect_ = 0;
+};
 
 // A motion waiting to be scored: an upper bound of its score, from its
 // posting lists or (`tight`) from TightBounds as well.
@@ -589,22 +640,25 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
     t.query_length = query.tables[n].query_length;
     t.needed = std::min(options.match.min_con_num, t.query_length);
     t.border = query.fail[n][t.query_length];
-    t.FillMatches(query.tables[n], options.match.max_tolerance);
+    if (!whole) t.FillMatches(query.tables[n], options.match.max_tolerance);  // kWhole never tightens
   }
-  std::vector<uint32_t> touched;
-  const std::vector<std::array<float, kNumBodyNodes>> loose = ScoreBounds(terms, &touched);
-  // Every candidate with its loose bound; a motion no posting list touched
-  // has bound 0 on every node, so 0 overall (propagation keeps 0 at 0).
   std::vector<Candidate> heap;
   heap.reserve(order.size());
-  size_t next = 0;  // into `touched`, which is ascending as `order` is
+  std::vector<uint64_t> scratch;  // TightBounds' run sets
+  std::vector<uint8_t> touched;
+  // Every candidate with its loose bound; a motion no posting list touched
+  // has bound 0 on every node, so 0 overall (propagation keeps 0 at 0), and
+  // needs no tighter one. In kWhole every entry adds to the bound (a pattern
+  // that matches nothing subtracts), so the tight bound, a pass over the
+  // whole list, costs about what scoring it does: candidates are tight from
+  // the start.
+  const std::vector<std::array<float, kNumBodyNodes>> loose = ScoreBounds(terms, &touched);
+  const WholeBodyPropagation whole_body(query, options);
   for (uint32_t m : order) {
-    while (next < touched.size() && touched[next] < m) ++next;
-    const bool hit = next < touched.size() && touched[next] == m;
-    heap.push_back({hit ? WholeBodyScore(loose[next], query, options) : 0.0f, m, !hit});
+    const bool hit = touched[m];
+    heap.push_back({hit ? whole_body(loose[m]) : 0.0f, m, whole || !hit});
   }
   std::make_heap(heap.begin(), heap.end(), PopsAfter);
-  std::vector<uint64_t> scratch;  // TightBounds' run sets
   // Best bound first; stop at the first candidate whose bound cannot beat
   // the N-th best exact hit, not even on a tie, which the id breaks: none
   // after it can either. A candidate first comes up with its loose bound and
@@ -624,8 +678,7 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
       PushTopN(score(c.motion), top_n, &best);
       continue;
     }
-    const size_t at = std::lower_bound(touched.begin(), touched.end(), c.motion) - touched.begin();
-    const float tight = WholeBodyScore(TightBounds(c.motion, terms, loose[at], &scratch), query, options);
+    const float tight = whole_body(TightBounds(c.motion, terms, loose[c.motion], &scratch));
     heap.push_back({std::min(c.bound, tight), c.motion, true});
     std::push_heap(heap.begin(), heap.end(), PopsAfter);
   }

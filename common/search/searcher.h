@@ -170,11 +170,12 @@ class ShardSearcher : public MotionSearcher {
   // SearchOne's pattern stage: the exact top N of the motions the options
   // let through, scoring only those whose score bound can still enter it.
   std::vector<SearchHit> PatternStage(const PreparedQuery& query, const SearchOptions& options) const;
-  // Upper bounds of the node scores of the motions the query's posting lists
-  // touch (`touched`, ascending), one array each; every other motion scores
-  // at most 0 on every node (its bounds are all 0).
+  // Upper bounds of every motion's node scores for one query, from the
+  // posting lists of the patterns that gain or lose; `touched` says, per
+  // motion, whether any bound is not 0 (a motion none touched scores at most
+  // 0 on every node).
   std::vector<std::array<float, kNumBodyNodes>> ScoreBounds(const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
-                                                            std::vector<uint32_t>* touched) const;
+                                                            std::vector<uint8_t>* touched) const;
   // A tighter bound of motion m's node scores than `loose`, from the runs of
   // its list that can earn anything (`scratch`: working memory).
   std::array<float, kNumBodyNodes> TightBounds(size_t m, const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
