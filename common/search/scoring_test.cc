@@ -10,11 +10,13 @@
 #include <climits>
 #include <cstdint>
 #include <cstdlib>
+#include <memory>
 #include <numeric>
 #include <random>
 #include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/types/span.h"
 #include "common/body/features.h"
@@ -23,11 +25,25 @@
 #include "common/index/shard_index.h"
 #include "common/library/pattern_library.h"
 #include "common/library/salience.h"
+#include "common/search/filter.h"
 #include "common/search/query.h"
 #include "common/search/searcher.h"
 #include "gtest/gtest.h"
 
 namespace motionsearch {
+
+// What the tests read of a ShardSearcher beyond its answers.
+class ShardSearcherPeer {
+ public:
+  // How many motions it has scored exactly, over every search so far.
+  static uint64_t NumScored(const ShardSearcher& s) { return s.num_scored_.load(); }
+  // Every motion's node bounds for a query, loose (posting lists) or tight.
+  static std::vector<std::array<float, kNumBodyNodes>> NodeBounds(const ShardSearcher& s, const PreparedQuery& q,
+                                                                   const SearchOptions& o, bool tight) {
+    return s.NodeBoundsForTests(q, o, tight);
+  }
+};
+
 namespace {
 
 using List = std::vector<int32_t>;
@@ -484,7 +500,9 @@ Pca FakePca(int in, int out) {
 // Per node, 3..8 patterns in 2-D: short chains of points about one
 // quasi-tolerance apart, so neighbours in a chain are often quasi-equal
 // and their ends are not.
-PatternLibrary SyntheticLibrary(std::mt19937& rng) {
+// `min_k` to `max_k` patterns per node: the few of the default make most
+// patterns quasi-match some query position; many make most match none.
+PatternLibrary SyntheticLibrary(std::mt19937& rng, int min_k = 3, int max_k = 8) {
   std::uniform_real_distribution<float> unit(0.f, 1.f);
   std::array<NodeModel, kNumBodyNodes> nodes;
   for (int n = 0; n < kNumBodyNodes; ++n) {
@@ -492,7 +510,7 @@ PatternLibrary SyntheticLibrary(std::mt19937& rng) {
     m.frame_pca = FakePca(NodeColumns(NodeAt(n), IndexParams().features).count, 2);
     m.reference_length = 4;
     m.segment_pca = FakePca(m.reference_length * 2, 2);
-    const int k = Uniform(rng, 3, 8);
+    const int k = Uniform(rng, min_k, max_k);
     m.patterns.resize(k, 2);
     for (int p = 0; p < k;) {
       const float x = unit(rng), y = unit(rng);
@@ -794,25 +812,142 @@ TEST(ShardSearcherTest, MergedShardsGiveTheSameTopNAsOneShard) {
   }
 }
 
-// The score bound prunes motions that cannot enter the top N; the top N must
-// be exactly the full ranking's first N, scores and ranges included. Many
-// takes resemble the query, so bounds are often close to the scores.
+// The candidate stage (posting lists, loose and tight bounds, the heap)
+// prunes motions that cannot enter the top N; the top N must be exactly the
+// full ranking's first N (a whole ranking scores every motion), scores and
+// ranges included, whatever the options: both modes, weights with zeros,
+// filters, excluded ids and regions, alpha inside and outside [0, 1], top N
+// from 1 to beyond the shard, with and without a mirror. Many takes resemble
+// the query, so bounds are often close to the scores; in half the trials the
+// library is large, so most patterns match no query position.
 TEST(ShardSearcherTest, PrunedTopNEqualsTheFullRankingsFirstN) {
   std::mt19937 rng(17);
-  for (int trial = 0; trial < 200; ++trial) {
+  uint64_t scored_pruned = 0, scored_full = 0;
+  for (int trial = 0; trial < 400; ++trial) {
     SCOPED_TRACE(trial);
-    const PatternLibrary lib = SyntheticLibrary(rng);
+    const bool large = trial % 2 == 1;
+    const PatternLibrary lib = large ? SyntheticLibrary(rng, 20, 60) : SyntheticLibrary(rng);
     const std::vector<EncodedMotion> motions = SyntheticMotions(lib, rng);
     const EncodedQuery query = SyntheticQuery(lib, motions, rng);
     SearchOptions options = RandomOptions(motions, rng);
     if (trial % 4 == 0) options.match.min_con_num = 1;  // every match earns its weight: the tightest bounds
+    if (trial % 7 == 3) options.match.alpha = Uniform(rng, 0, 1) ? -0.5f : 1.5f;  // no bound holds: all scored
+    if (trial % 5 == 2) {
+      std::string ids = "id=";  // a random third of the takes
+      for (const EncodedMotion& m : motions) {
+        if (Uniform(rng, 0, 2) == 0) absl::StrAppend(&ids, ids.size() > 3 ? "," : "", m.info.id);
+      }
+      absl::StatusOr<MotionFilter> filter = ParseFilter({ids.size() > 3 ? ids : "id=take-000"});
+      ASSERT_TRUE(filter.ok()) << filter.status();
+      options.filter = *filter;
+    }
+    if (trial % 3 == 1) options.mirrored_query = std::make_shared<const EncodedQuery>(SyntheticQuery(lib, motions, rng));
     const ShardSearcher searcher(&lib, MakeShard(motions, 0, 1));
     options.top_n = 1000;
     std::vector<SearchHit> full = searcher.Search(query, options);
-    options.top_n = Uniform(rng, 1, 12);
+    const uint64_t after_full = ShardSearcherPeer::NumScored(searcher);
+    options.top_n = Uniform(rng, 1, static_cast<int>(motions.size()) + 5);
     full.resize(std::min(full.size(), static_cast<size_t>(options.top_n)));
-    ExpectSameHits(searcher.Search(query, options), full);
+    const std::vector<SearchHit> pruned = searcher.Search(query, options);
+    ExpectSameHits(pruned, full);
+    for (size_t r = 0; r < std::min(pruned.size(), full.size()); ++r) {
+      EXPECT_EQ(pruned[r].mirrored, full[r].mirrored) << "rank " << r;
+    }
+    if (large && options.top_n <= 10 && trial % 7 != 3) {
+      scored_full += after_full;
+      scored_pruned += ShardSearcherPeer::NumScored(searcher) - after_full;
+    }
   }
+  // And it prunes: with a large library, a short top N and a bound, a good
+  // part of the motions are never scored (most synthetic takes hold pieces
+  // of the query, so many can match).
+  EXPECT_LT(scored_pruned * 3, scored_full * 2) << scored_pruned << " of " << scored_full;
+}
+
+// The bounds the candidate stage prunes by, node by node: every motion's
+// exact node score is at most its tight bound, which is at most its loose
+// one; and the tight bound is 0 (not just small) on a node where no run of
+// matches long enough to earn can end.
+TEST(ShardSearcherTest, NodeBoundsHoldTheExactNodeScores) {
+  std::mt19937 rng(29);
+  int tighter = 0, checked = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    SCOPED_TRACE(trial);
+    const PatternLibrary lib = trial % 2 ? SyntheticLibrary(rng, 20, 60) : SyntheticLibrary(rng);
+    const std::vector<EncodedMotion> motions = SyntheticMotions(lib, rng);
+    const EncodedQuery query = SyntheticQuery(lib, motions, rng);
+    SearchOptions options = RandomOptions(motions, rng);
+    const PreparedQuery prepared = PrepareQuery(lib, query, options);
+    const ShardSearcher searcher(&lib, MakeShard(motions, 0, 1));
+    const auto loose = ShardSearcherPeer::NodeBounds(searcher, prepared, options, false);
+    const auto tight = ShardSearcherPeer::NodeBounds(searcher, prepared, options, true);
+    ASSERT_EQ(loose.size(), motions.size());
+    for (size_t m = 0; m < motions.size(); ++m) {
+      for (int n = 0; n < kNumBodyNodes; ++n) {
+        if (prepared.entry_gains[n].empty()) continue;  // the node scores 0, as its bounds say
+        List list;
+        for (const PatternEntry& e : motions[m].lists[n]) list.push_back(e.pattern);
+        const float exact = ScoreListWithTable(list, prepared.tables[n], prepared.rewards[n], prepared.fail[n],
+                                               options.weights[n], options.match).score;
+        EXPECT_LE(exact, tight[m][n]) << motions[m].info.id << " " << NodeName(NodeAt(n));
+        EXPECT_LE(tight[m][n], loose[m][n]) << motions[m].info.id << " " << NodeName(NodeAt(n));
+        ++checked;
+        tighter += tight[m][n] < loose[m][n];
+      }
+    }
+  }
+  // The tight bound is tighter often enough to matter.
+  EXPECT_GT(tighter * 10, checked) << tighter << " of " << checked;
+}
+
+// A take none of whose patterns quasi-matches any query position has bound
+// 0; once the top N holds N hits above 0 it is never scored, yet the answer
+// is the full ranking's.
+TEST(ShardSearcherTest, ATakeThatMatchesNothingIsNeverScored) {
+  std::mt19937 rng(23);
+  const PatternLibrary lib = SyntheticLibrary(rng, 20, 60);
+  const float tolerance = MatchParams{}.max_tolerance;
+  // Per node, the query repeats pattern 0; `far` is a pattern that
+  // quasi-matches it not (-1 when there is none: the node is left out).
+  EncodedQuery query;
+  std::array<int, kNumBodyNodes> far;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    far[n] = -1;
+    for (int p = 1; p < lib.num_patterns(NodeAt(n)) && far[n] < 0; ++p) {
+      if (lib.Dissimilarity(NodeAt(n), 0, p) > tolerance) far[n] = p;
+    }
+    if (far[n] >= 0) query.lists[n] = List(8, 0);
+  }
+  // 44 takes; every eleventh (4 in all) holds the query's pattern, the
+  // others only far ones.
+  std::vector<EncodedMotion> motions(44);
+  int matching = 0;
+  for (int i = 0; i < static_cast<int>(motions.size()); ++i) {
+    EncodedMotion& m = motions[i];
+    m.info.id = absl::StrFormat("take-%03d", i);
+    m.info.source_path = "/data/" + m.info.id + ".bvh";
+    m.info.fps = 30;
+    m.info.num_frames = 200;
+    const bool matches = i % 11 == 5;
+    matching += matches;
+    for (int n = 0; n < kNumBodyNodes; ++n) {
+      if (far[n] < 0) continue;
+      m.lists[n] = Segments(List(Uniform(rng, 10, 30), matches ? 0 : far[n]), m.info.num_frames, rng);
+    }
+  }
+  ASSERT_GT(std::count_if(far.begin(), far.end(), [](int p) { return p >= 0; }), kNumBodyNodes / 2);
+  const ShardSearcher searcher(&lib, MakeShard(motions, 0, 1));
+  SearchOptions options;
+  options.top_n = 1000;
+  std::vector<SearchHit> full = searcher.Search(query, options);
+  ASSERT_EQ(full.size(), motions.size());
+  options.top_n = 3;
+  full.resize(3);
+  for (const SearchHit& h : full) EXPECT_GT(h.score, 0.f) << h.motion_id;
+  const uint64_t before = ShardSearcherPeer::NumScored(searcher);
+  ExpectSameHits(searcher.Search(query, options), full);
+  EXPECT_LE(ShardSearcherPeer::NumScored(searcher) - before, static_cast<uint64_t>(matching))
+      << "only the takes that hold the query's pattern are scored";
 }
 
 TEST(ShardSearcherTest, ExcludedTakesAreLeftOutAndFindMotionFindsTheRest) {

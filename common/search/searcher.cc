@@ -456,6 +456,7 @@ std::array<float, kNumBodyNodes> ShardSearcher::TightBounds(size_t m,
 
 SearchHit ShardSearcher::Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
                                 const FrameRange* excluded) const {
+  num_scored_.fetch_add(1, std::memory_order_relaxed);
   const EncodedMotion& motion = shard_.motions[m];
   std::array<ListScore, kNumBodyNodes> scores;
   std::array<float, kNumBodyNodes> own;
@@ -578,6 +579,45 @@ bool PopsAfter(const Candidate& a, const Candidate& b) {
 
 }  // namespace
 
+std::array<ShardSearcher::NodeBoundTerms, kNumBodyNodes> ShardSearcher::BoundTerms(const PreparedQuery& query,
+                                                                                  const SearchOptions& options) const {
+  const bool whole = options.match.mode == MatchMode::kWhole;
+  std::array<NodeBoundTerms, kNumBodyNodes> terms;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    NodeBoundTerms& t = terms[n];
+    t.gains = &query.entry_gains[n];
+    t.active = !t.gains->empty();
+    if (!t.active) continue;
+    t.whole = whole;
+    // The exact score sums the same terms in another order; the margin (far
+    // above double rounding, far below any score gap that matters) keeps the
+    // bound above it. The cast to float is monotone, and so is propagation,
+    // so the float bound stays above the float score.
+    t.margin = 1e-9 * std::max(1.0f, options.weights[n]);
+    // kSubsequence: a region sums to at most its entries' largest gains
+    // (EntryGains), and the similarity divides that by the query's self-gain.
+    t.self_gain = SelfGain(query.rewards[n], options.match);
+    t.rewards = &query.rewards[n];
+    t.query_length = query.tables[n].query_length;
+    t.needed = std::min(options.match.min_con_num, t.query_length);
+    t.border = query.fail[n][t.query_length];
+    if (!whole) t.FillMatches(query.tables[n], options.match.max_tolerance);  // kWhole never tightens
+  }
+  return terms;
+}
+
+std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::NodeBoundsForTests(const PreparedQuery& query,
+                                                                               const SearchOptions& options,
+                                                                               bool tight) const {
+  std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
+  std::vector<uint8_t> touched;
+  std::vector<std::array<float, kNumBodyNodes>> bounds = ScoreBounds(terms, &touched);
+  if (!tight || options.match.mode == MatchMode::kWhole) return bounds;
+  std::vector<uint64_t> scratch;
+  for (size_t m = 0; m < bounds.size(); ++m) bounds[m] = TightBounds(m, terms, bounds[m], &scratch);
+  return bounds;
+}
+
 std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, const SearchOptions& options) const {
   if (options.top_n <= 0) return {};
   const size_t top_n = static_cast<size_t>(options.top_n);
@@ -621,27 +661,7 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
     SortTopN(&best);
     return best;
   }
-  std::array<NodeBoundTerms, kNumBodyNodes> terms;
-  for (int n = 0; n < kNumBodyNodes; ++n) {
-    NodeBoundTerms& t = terms[n];
-    t.gains = &query.entry_gains[n];
-    t.active = !t.gains->empty();
-    if (!t.active) continue;
-    t.whole = whole;
-    // The exact score sums the same terms in another order; the margin (far
-    // above double rounding, far below any score gap that matters) keeps the
-    // bound above it. The cast to float is monotone, and so is propagation,
-    // so the float bound stays above the float score.
-    t.margin = 1e-9 * std::max(1.0f, options.weights[n]);
-    // kSubsequence: a region sums to at most its entries' largest gains
-    // (EntryGains), and the similarity divides that by the query's self-gain.
-    t.self_gain = SelfGain(query.rewards[n], options.match);
-    t.rewards = &query.rewards[n];
-    t.query_length = query.tables[n].query_length;
-    t.needed = std::min(options.match.min_con_num, t.query_length);
-    t.border = query.fail[n][t.query_length];
-    if (!whole) t.FillMatches(query.tables[n], options.match.max_tolerance);  // kWhole never tightens
-  }
+  const std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
   std::vector<Candidate> heap;
   heap.reserve(order.size());
   std::vector<uint64_t> scratch;  // TightBounds' run sets

@@ -10,6 +10,7 @@
 #define MOTIONSEARCH_COMMON_SEARCH_SEARCHER_H_
 
 #include <array>
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
@@ -170,6 +171,12 @@ class ShardSearcher : public MotionSearcher {
   // SearchOne's pattern stage: the exact top N of the motions the options
   // let through, scoring only those whose score bound can still enter it.
   std::vector<SearchHit> PatternStage(const PreparedQuery& query, const SearchOptions& options) const;
+  // What every node's bound needs of one query.
+  std::array<NodeBoundTerms, kNumBodyNodes> BoundTerms(const PreparedQuery& query, const SearchOptions& options) const;
+  // Every motion's node bounds, loose or (kSubsequence) tight: what the
+  // tests check against exact node scores (ShardSearcherPeer).
+  std::vector<std::array<float, kNumBodyNodes>> NodeBoundsForTests(const PreparedQuery& query,
+                                                                   const SearchOptions& options, bool tight) const;
   // Upper bounds of every motion's node scores for one query, from the
   // posting lists of the patterns that gain or lose; `touched` says, per
   // motion, whether any bound is not 0 (a motion none touched scores at most
@@ -186,6 +193,10 @@ class ShardSearcher : public MotionSearcher {
   SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
                   const FrameRange* excluded) const;
   std::array<NodeLists, kNumBodyNodes> lists_;
+  // How many motions Score has scored, over every search: what the tests
+  // (ShardSearcherPeer, scoring_test.cc) read to see that pruning pruned.
+  mutable std::atomic<uint64_t> num_scored_{0};
+  friend class ShardSearcherPeer;
 };
 
 class EmbeddedIndex : public MotionSearcher {
