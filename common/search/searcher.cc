@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <numeric>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
@@ -438,18 +439,35 @@ std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
   return bounds;
 }
 
+float ShardSearcher::TightNodeBound(size_t m, int n, const NodeBoundTerms& t, float loose,
+                                    std::vector<uint64_t>* scratch) const {
+  if (!t.active || loose == 0) return loose;  // 0: no entry of the list can gain
+  const NodeLists& l = lists_[n];
+  const uint32_t length = l.offsets[m + 1] - l.offsets[m];
+  const double sum = t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], length), scratch);
+  return std::min(loose, t.Bound(sum, length));
+}
+
 std::array<float, kNumBodyNodes> ShardSearcher::TightBounds(size_t m,
                                                             const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
                                                             const std::array<float, kNumBodyNodes>& loose,
                                                             std::vector<uint64_t>* scratch) const {
-  std::array<float, kNumBodyNodes> out = loose;
+  std::array<float, kNumBodyNodes> out;
+  for (int n = 0; n < kNumBodyNodes; ++n) out[n] = TightNodeBound(m, n, terms[n], loose[n], scratch);
+  return out;
+}
+
+std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::TightBounds(
+    absl::Span<const uint32_t> motions, const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+    const std::vector<std::array<float, kNumBodyNodes>>& loose, std::vector<uint64_t>* scratch) const {
+  std::vector<std::array<float, kNumBodyNodes>> out(motions.size());
+  // Node by node, motions ascending: each node's lists are read in memory
+  // order, which the prefetcher follows; motion by motion, every list is a
+  // jump to another array and a cache miss.
   for (int n = 0; n < kNumBodyNodes; ++n) {
-    const NodeBoundTerms& t = terms[n];
-    if (!t.active || loose[n] == 0) continue;  // 0: no entry of the list can gain
-    const NodeLists& l = lists_[n];
-    const uint32_t length = l.offsets[m + 1] - l.offsets[m];
-    const double sum = t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], length), scratch);
-    out[n] = std::min(loose[n], t.Bound(sum, length));
+    for (size_t i = 0; i < motions.size(); ++i) {
+      out[i][n] = TightNodeBound(motions[i], n, terms[n], loose[motions[i]][n], scratch);
+    }
   }
   return out;
 }
@@ -614,8 +632,9 @@ std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::NodeBoundsForTests(
   std::vector<std::array<float, kNumBodyNodes>> bounds = ScoreBounds(terms, &touched);
   if (!tight || options.match.mode == MatchMode::kWhole) return bounds;
   std::vector<uint64_t> scratch;
-  for (size_t m = 0; m < bounds.size(); ++m) bounds[m] = TightBounds(m, terms, bounds[m], &scratch);
-  return bounds;
+  std::vector<uint32_t> all(bounds.size());
+  std::iota(all.begin(), all.end(), 0u);
+  return TightBounds(all, terms, bounds, &scratch);
 }
 
 std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, const SearchOptions& options) const {
@@ -679,25 +698,55 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
     heap.push_back({hit ? whole_body(loose[m]) : 0.0f, m, whole || !hit});
   }
   std::make_heap(heap.begin(), heap.end(), PopsAfter);
+  // Whether motion m's best possible hit, of score `bound`, would rank
+  // before the N-th best hit so far (once there are N).
+  auto can_enter = [&](float bound, uint32_t m) {
+    if (best.size() < top_n) return true;
+    const SearchHit& worst = best.front();
+    return bound > worst.score || (bound == worst.score && shard_.motions[m].info.id < worst.motion_id);
+  };
   // Best bound first; stop at the first candidate whose bound cannot beat
   // the N-th best exact hit, not even on a tie, which the id breaks: none
   // after it can either. A candidate first comes up with its loose bound and
   // goes back with its tight one; only one that comes up tight is scored.
+  // Once N hits are in, or once many have been tightened one by one (most
+  // come back far below their loose bounds, so the first N take a while),
+  // every candidate still loose that can beat the N-th gets its tight bound
+  // at once, in memory order (TightBounds of many).
+  bool all_tight = whole;
+  size_t one_by_one = 0;
   while (!heap.empty()) {
     if (options.stop.ShouldStop()) break;  // the caller answers the token's status, not these hits
-    const Candidate c = heap.front();
-    if (best.size() == top_n) {
-      const SearchHit& worst = best.front();
-      const bool can_enter =
-          c.bound > worst.score || (c.bound == worst.score && shard_.motions[c.motion].info.id < worst.motion_id);
-      if (!can_enter) break;
+    if (!all_tight && (best.size() == top_n || one_by_one >= 2 * top_n + 32)) {
+      all_tight = true;
+      std::vector<uint32_t> loose_ones;
+      size_t kept = 0;
+      for (const Candidate& c : heap) {
+        if (c.tight) {
+          heap[kept++] = c;
+        } else if (can_enter(c.bound, c.motion)) {
+          loose_ones.push_back(c.motion);
+        }
+      }
+      heap.resize(kept);
+      std::sort(loose_ones.begin(), loose_ones.end());
+      const std::vector<std::array<float, kNumBodyNodes>> tight = TightBounds(loose_ones, terms, loose, &scratch);
+      for (size_t i = 0; i < loose_ones.size(); ++i) {
+        const uint32_t m = loose_ones[i];
+        heap.push_back({std::min(whole_body(loose[m]), whole_body(tight[i])), m, true});
+      }
+      std::make_heap(heap.begin(), heap.end(), PopsAfter);
+      continue;
     }
+    const Candidate c = heap.front();
+    if (!can_enter(c.bound, c.motion)) break;
     std::pop_heap(heap.begin(), heap.end(), PopsAfter);
     heap.pop_back();
     if (c.tight) {
       PushTopN(score(c.motion), top_n, &best);
       continue;
     }
+    ++one_by_one;
     const float tight = whole_body(TightBounds(c.motion, terms, loose[c.motion], &scratch));
     heap.push_back({std::min(c.bound, tight), c.motion, true});
     std::push_heap(heap.begin(), heap.end(), PopsAfter);

@@ -188,6 +188,13 @@ class ShardSearcher : public MotionSearcher {
   std::array<float, kNumBodyNodes> TightBounds(size_t m, const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
                                                const std::array<float, kNumBodyNodes>& loose,
                                                std::vector<uint64_t>* scratch) const;
+  // The same for many motions (ascending), node by node, in memory order.
+  std::vector<std::array<float, kNumBodyNodes>> TightBounds(absl::Span<const uint32_t> motions,
+                                                            const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                                                            const std::vector<std::array<float, kNumBodyNodes>>& loose,
+                                                            std::vector<uint64_t>* scratch) const;
+  // One node's tight bound of motion m, at most `loose`.
+  float TightNodeBound(size_t m, int n, const NodeBoundTerms& t, float loose, std::vector<uint64_t>* scratch) const;
   // Motion m's exact hit; with `excluded` (kSubsequence), its best region
   // outside those frames.
   SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
