@@ -265,6 +265,10 @@ std::array<float, kNumBodyNodes> NodeScores(const std::array<float, kNumBodyNode
 // without reward adds 0, a failed step subtracts); one whose pattern matches
 // no query position adds at most its gain (0 in kSubsequence, -d(p, q[0])
 // in kWhole).
+// The most 64-bit words a node's run sets may take (MinConNum times the
+// query's length in words) for the tight bound to be worth its scan.
+constexpr int64_t kMaxRunSetWords = 256;
+
 struct ShardSearcher::NodeBoundTerms {
   bool active = false;  // the node scores something for this query
   bool whole = false;   // kWhole (else kSubsequence)
@@ -275,6 +279,10 @@ struct ShardSearcher::NodeBoundTerms {
   const std::vector<double>* rewards = nullptr;
   int query_length = 0;
   int border = 0;  // fail[|q|]: where a run goes on after the last position
+  // Whether TightSum runs on this node: not in kWhole (see PatternStage),
+  // and not when its sets are so large (a long query and a long MinConNum)
+  // that a scan would cost more than scoring the list.
+  bool tightens = false;
   // The query positions each pattern quasi-matches, as `words` 64-bit words
   // from bits[slot[p] * words]; slot[p] < 0 when it matches none.
   int words = 0;
@@ -441,7 +449,7 @@ std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
 
 float ShardSearcher::TightNodeBound(size_t m, int n, const NodeBoundTerms& t, float loose,
                                     std::vector<uint64_t>* scratch) const {
-  if (!t.active || loose == 0) return loose;  // 0: no entry of the list can gain
+  if (!t.active || !t.tightens || loose == 0) return loose;  // 0: no entry of the list can gain
   const NodeLists& l = lists_[n];
   const uint32_t length = l.offsets[m + 1] - l.offsets[m];
   const double sum = t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], length), scratch);
@@ -619,7 +627,8 @@ std::array<ShardSearcher::NodeBoundTerms, kNumBodyNodes> ShardSearcher::BoundTer
     t.query_length = query.tables[n].query_length;
     t.needed = std::min(options.match.min_con_num, t.query_length);
     t.border = query.fail[n][t.query_length];
-    if (!whole) t.FillMatches(query.tables[n], options.match.max_tolerance);  // kWhole never tightens
+    t.tightens = !whole && static_cast<int64_t>(t.needed) * ((t.query_length + 63) / 64) <= kMaxRunSetWords;
+    if (t.tightens) t.FillMatches(query.tables[n], options.match.max_tolerance);
   }
   return terms;
 }
@@ -681,6 +690,7 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
     return best;
   }
   const std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
+  const bool tightens = std::any_of(terms.begin(), terms.end(), [](const NodeBoundTerms& t) { return t.tightens; });
   std::vector<Candidate> heap;
   heap.reserve(order.size());
   std::vector<uint64_t> scratch;  // TightBounds' run sets
@@ -689,13 +699,13 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
   // has bound 0 on every node, so 0 overall (propagation keeps 0 at 0), and
   // needs no tighter one. In kWhole every entry adds to the bound (a pattern
   // that matches nothing subtracts), so the tight bound, a pass over the
-  // whole list, costs about what scoring it does: candidates are tight from
-  // the start.
+  // whole list, would cost about what scoring it does: when no node
+  // tightens (kWhole, or sets too large), candidates are tight from the start.
   const std::vector<std::array<float, kNumBodyNodes>> loose = ScoreBounds(terms, &touched);
   const WholeBodyPropagation whole_body(query, options);
   for (uint32_t m : order) {
     const bool hit = touched[m];
-    heap.push_back({hit ? whole_body(loose[m]) : 0.0f, m, whole || !hit});
+    heap.push_back({hit ? whole_body(loose[m]) : 0.0f, m, !tightens || !hit});
   }
   std::make_heap(heap.begin(), heap.end(), PopsAfter);
   // Whether motion m's best possible hit, of score `bound`, would rank
@@ -713,7 +723,7 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
   // come back far below their loose bounds, so the first N take a while),
   // every candidate still loose that can beat the N-th gets its tight bound
   // at once, in memory order (TightBounds of many).
-  bool all_tight = whole;
+  bool all_tight = !tightens;
   size_t one_by_one = 0;
   while (!heap.empty()) {
     if (options.stop.ShouldStop()) break;  // the caller answers the token's status, not these hits
