@@ -1,9 +1,11 @@
 #include "common/search/searcher.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <numeric>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
@@ -177,25 +179,42 @@ ShardSearcher::ShardSearcher(const PatternLibrary* library, ShardIndex shard)
     NodeLists& l = lists_[n];
     l.offsets.reserve(shard_.motions.size() + 1);
     l.offsets.push_back(0);
-    l.count_offsets.push_back(0);
-    std::vector<int32_t> sorted;
+    int32_t num_patterns = library_ != nullptr ? library_->num_patterns(NodeAt(n)) : 0;
     for (const EncodedMotion& m : shard_.motions) {
-      sorted.clear();
       for (const PatternEntry& e : m.lists[n]) {
         l.patterns.push_back(e.pattern);
-        sorted.push_back(e.pattern);
+        num_patterns = std::max(num_patterns, e.pattern + 1);
       }
       l.offsets.push_back(static_cast<uint32_t>(l.patterns.size()));
+    }
+    // The posting lists, by counting: how many motions hold each pattern,
+    // then each motion's distinct patterns with their counts, motion by
+    // motion, so every list comes out by motion.
+    std::vector<uint32_t> holders(static_cast<size_t>(std::max(num_patterns, 0)) + 1, 0);
+    std::vector<int32_t> sorted;
+    auto for_each_distinct = [&](size_t m, auto&& visit) {
+      sorted.assign(l.patterns.begin() + l.offsets[m], l.patterns.begin() + l.offsets[m + 1]);
       std::sort(sorted.begin(), sorted.end());
-      for (size_t i = 0; i < sorted.size(); ++i) {
-        if (i > 0 && sorted[i] == sorted[i - 1]) {
-          ++l.counts.back();
-        } else {
-          l.distinct.push_back(sorted[i]);
-          l.counts.push_back(1);
-        }
+      for (size_t i = 0; i < sorted.size();) {
+        size_t j = i + 1;
+        while (j < sorted.size() && sorted[j] == sorted[i]) ++j;
+        if (sorted[i] >= 0) visit(sorted[i], static_cast<uint32_t>(j - i));
+        i = j;
       }
-      l.count_offsets.push_back(static_cast<uint32_t>(l.distinct.size()));
+    };
+    for (size_t m = 0; m < shard_.motions.size(); ++m) {
+      for_each_distinct(m, [&](int32_t p, uint32_t) { ++holders[p + 1]; });
+    }
+    for (size_t p = 1; p < holders.size(); ++p) holders[p] += holders[p - 1];
+    l.posting_offsets = holders;
+    l.posting_motions.resize(holders.back());
+    l.posting_counts.resize(holders.back());
+    for (size_t m = 0; m < shard_.motions.size(); ++m) {
+      for_each_distinct(m, [&](int32_t p, uint32_t count) {
+        const uint32_t at = holders[p]++;
+        l.posting_motions[at] = static_cast<uint32_t>(m);
+        l.posting_counts[at] = count;
+      });
     }
   }
 }
@@ -275,50 +294,238 @@ std::array<float, kNumBodyNodes> NodeScores(const std::array<float, kNumBodyNode
   return PropagateSimilarity(own, query.active_weights, options.match.alpha);
 }
 
-float WholeBodyScore(const std::array<float, kNumBodyNodes>& own, const PreparedQuery& query,
-                     const SearchOptions& options) {
-  return NodeScores(own, query, options)[NodeIndex(BodyNode::kWholeBody)];
-}
-
 }  // namespace
 
-std::vector<float> ShardSearcher::ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const {
-  const size_t num_motions = shard_.motions.size();
-  // Propagation is monotone in every node's score only for alpha in [0, 1];
-  // outside, no bound: every motion is scored.
-  if (!(options.match.alpha >= 0 && options.match.alpha <= 1)) {
-    return std::vector<float>(num_motions, std::numeric_limits<float>::infinity());
+// What one node's bound needs of a query, built once per search. A motion
+// entry of pattern p adds at most gains[p] (EntryGains) to the node's sum:
+// the loose bound, summed over posting lists. Tighter (TightBounds): an
+// entry earns a reward only at the end of a run of `needed` consecutive
+// quasi-matches, and a run matches consecutive query positions (j, j + 1,
+// ..., and after the last position on from the whole query's border
+// fail[|q|], as the scan goes on). So an entry earns at most the largest
+// reward among the query positions at which some run of `needed` can end
+// there; an entry that matches but earns nothing adds at most 0 (a match
+// without reward adds 0, a failed step subtracts); one whose pattern matches
+// no query position adds at most its gain (0 in kSubsequence, -d(p, q[0])
+// in kWhole).
+// The most 64-bit words a node's run sets may take (MinConNum times the
+// query's length in words) for the tight bound to be worth its scan.
+constexpr int64_t kMaxRunSetWords = 256;
+
+struct ShardSearcher::NodeBoundTerms {
+  bool active = false;  // the node scores something for this query
+  bool whole = false;   // kWhole (else kSubsequence)
+  int needed = 0;       // the run a match needs before it earns
+  double margin = 0;
+  double self_gain = 1;
+  const std::vector<double>* gains = nullptr;
+  const std::vector<double>* rewards = nullptr;
+  int query_length = 0;
+  int border = 0;  // fail[|q|]: where a run goes on after the last position
+  // Whether TightSum runs on this node: not in kWhole (see PatternStage),
+  // and not when its sets are so large (a long query and a long MinConNum)
+  // that a scan would cost more than scoring the list.
+  bool tightens = false;
+  // The query positions each pattern quasi-matches, as `words` 64-bit words
+  // from bits[slot[p] * words]; slot[p] < 0 when it matches none.
+  int words = 0;
+  std::vector<int32_t> slot;
+  std::vector<uint64_t> bits;
+  // The node bound of a motion whose list of `length` entries sums at most `sum`.
+  float Bound(double sum, uint32_t length) const {
+    if (length == 0) return 0;
+    // kSubsequence: gains are >= 0, and a node none of whose entries can
+    // gain anything scores exactly 0.
+    if (!whole && sum <= 0) return 0;
+    return whole ? static_cast<float>(sum / length + margin) : static_cast<float>(std::min(1.0, sum / self_gain + margin));
   }
-  std::vector<std::array<float, kNumBodyNodes>> own(num_motions);  // zero: inactive nodes score 0
-  for (int n = 0; n < kNumBodyNodes; ++n) {
-    const std::vector<double>& gains = query.entry_gains[n];
-    if (gains.empty()) continue;  // switched off, or an empty query list: the node scores 0
-    // The exact score sums the same terms in another order; the margin (far
-    // above double rounding, far below any score gap that matters) keeps the
-    // bound above it. The cast to float is monotone, and so is propagation
-    // (below), so the float bound stays above the float score.
-    const double margin = 1e-9 * std::max(1.0f, options.weights[n]);
-    const bool whole = options.match.mode == MatchMode::kWhole;
-    // kSubsequence: a region sums to at most its entries' largest gains
-    // (EntryGains), and the similarity divides that by the query's self-gain.
-    const double self_gain = SelfGain(query.rewards[n], options.match);
-    const NodeLists& l = lists_[n];
-    for (size_t m = 0; m < num_motions; ++m) {
-      const uint32_t length = l.offsets[m + 1] - l.offsets[m];
-      if (length == 0) continue;
-      double sum = 0;
-      for (uint32_t c = l.count_offsets[m]; c < l.count_offsets[m + 1]; ++c) sum += gains[l.distinct[c]] * l.counts[c];
-      own[m][n] = whole ? static_cast<float>(sum / length + margin)
-                        : static_cast<float>(std::min(1.0, sum / self_gain + margin));
+
+  // Fills slot and bits: which query positions of node n each pattern
+  // quasi-matches. Only patterns that match some position get a slot: in
+  // kWhole those that gain the weight (> 0); in kSubsequence those with a
+  // positive gain and, when some position rewards nothing (a salience of 0),
+  // those its row says match there.
+  void FillMatches(const QueryTable& table, float max_tolerance) {
+    words = (query_length + 63) / 64;
+    slot.assign(gains->size(), -1);
+    bool zero_rewards = false;
+    for (int j = 0; j < query_length && !whole; ++j) zero_rewards |= !((*rewards)[j] > 0);
+    int32_t next = 0;
+    for (size_t p = 0; p < gains->size(); ++p) {
+      bool matches = (*gains)[p] > 0;
+      for (int j = 0; j < query_length && zero_rewards && !matches; ++j) {
+        matches = !((*rewards)[j] > 0) && table.at(static_cast<int>(p), j) <= max_tolerance;
+      }
+      if (matches) slot[p] = next++;
+    }
+    bits.assign(static_cast<size_t>(next) * words, 0);
+    for (size_t p = 0; p < gains->size(); ++p) {
+      if (slot[p] < 0) continue;
+      uint64_t* row = &bits[static_cast<size_t>(slot[p]) * words];
+      for (int j = 0; j < query_length; ++j) {
+        if (table.at(static_cast<int>(p), j) <= max_tolerance) row[j / 64] |= uint64_t{1} << (j % 64);
+      }
     }
   }
-  std::vector<float> bounds(num_motions);
-  for (size_t m = 0; m < num_motions; ++m) bounds[m] = WholeBodyScore(own[m], query, options);
+
+  // What a list of these patterns sums to at most (see above), by a scan
+  // that keeps, for r = 1 .. needed, the query positions at which a run of
+  // at least r matches can end at the current entry (r = needed: at least
+  // needed). Sets past `chain`, the longest r whose set is not empty, are
+  // empty and neither kept nor read, so an entry outside any run costs one
+  // lookup.
+  double TightSum(absl::Span<const int32_t> list, std::vector<uint64_t>* scratch) const {
+    const size_t w = static_cast<size_t>(words);
+    const size_t stride = static_cast<size_t>(needed + 1) * w;
+    if (scratch->size() < 2 * stride) scratch->resize(2 * stride);
+    uint64_t* now = scratch->data();
+    uint64_t* before = now + stride;
+    const int last = query_length - 1;
+    const uint64_t last_word_mask = query_length % 64 == 0 ? ~uint64_t{0} : (uint64_t{1} << (query_length % 64)) - 1;
+    double sum = 0;
+    int chain = 0;
+    for (int32_t p : list) {
+      if (slot[p] < 0) {
+        chain = 0;
+        sum += (*gains)[p];
+        continue;
+      }
+      std::swap(now, before);
+      const uint64_t* match = &bits[static_cast<size_t>(slot[p]) * w];
+      std::copy(match, match + w, now + w);  // r = 1: wherever p matches
+      const int reach = std::min(chain + 1, needed);
+      int longest = 1;
+      for (int r = 2; r <= reach; ++r) {
+        // The positions after those where a run of r - 1 ended one entry
+        // before (after the last position: the border), where p matches.
+        const uint64_t* prev = before + (r - 1) * w;
+        uint64_t* out = now + r * w;
+        uint64_t carry = 0, any = 0;
+        for (size_t k = 0; k < w; ++k) {
+          out[k] = (prev[k] << 1) | carry;
+          carry = prev[k] >> 63;
+        }
+        out[w - 1] &= last_word_mask;
+        if ((prev[last / 64] >> (last % 64)) & 1) out[border / 64] |= uint64_t{1} << (border % 64);
+        for (size_t k = 0; k < w; ++k) any |= out[k] &= match[k];
+        if (any == 0) break;
+        longest = r;
+      }
+      // A run of at least needed ends here only where one of at least
+      // needed - 1 ended one entry before, so r = needed's set holds every
+      // position a longer run can end at too.
+      chain = longest;
+      if (longest < needed) continue;  // matches, earns nothing: at most 0
+      const uint64_t* earning = now + needed * w;
+      if (whole) {
+        sum += (*gains)[p];  // the weight
+      } else {
+        double most = 0;
+        for (size_t k = 0; k < w; ++k) {
+          for (uint64_t b = earning[k]; b != 0; b &= b - 1) {
+            most = std::max(most, (*rewards)[k * 64 + std::countr_zero(b)]);
+          }
+        }
+        sum += most;
+      }
+    }
+    return sum;
+  }
+};
+
+std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
+    const std::array<NodeBoundTerms, kNumBodyNodes>& terms, std::vector<uint8_t>* touched) const {
+  const size_t num_motions = shard_.motions.size();
+  std::vector<std::array<float, kNumBodyNodes>> bounds(num_motions);  // zero: nodes no list touched score at most 0
+  touched->assign(num_motions, 0);
+  std::vector<double> sums(num_motions, 0.0);
+  std::vector<uint32_t> on_node;  // the motions this node's lists touched
+  std::vector<uint8_t> seen(num_motions, 0);
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const NodeBoundTerms& t = terms[n];
+    if (!t.active) continue;  // switched off, or an empty query list: the node scores 0
+    const std::vector<double>& gains = *t.gains;
+    const NodeLists& l = lists_[n];
+    const size_t num_patterns = std::min(gains.size(), l.posting_offsets.size() - 1);
+    // A pattern that gains 0 adds nothing: in kSubsequence every pattern
+    // that quasi-matches no query position, most of the library. When the
+    // lists left touch most motions anyway (kWhole: every pattern gains or
+    // loses), keeping track of which they touch costs more than it saves.
+    size_t postings = 0;
+    for (size_t p = 0; p < num_patterns; ++p) {
+      if (gains[p] != 0) postings += l.posting_offsets[p + 1] - l.posting_offsets[p];
+    }
+    const bool dense = postings >= num_motions;
+    // Pattern by pattern in ascending order, so each motion's sum adds the
+    // same terms in the same order as a loop over its own distinct patterns.
+    for (size_t p = 0; p < num_patterns; ++p) {
+      const double gain = gains[p];
+      if (gain == 0) continue;
+      const uint32_t* motions = l.posting_motions.data();
+      const uint32_t* counts = l.posting_counts.data();
+      for (uint32_t k = l.posting_offsets[p]; k < l.posting_offsets[p + 1]; ++k) {
+        const uint32_t m = motions[k];
+        if (!dense && !seen[m]) {
+          seen[m] = 1;
+          on_node.push_back(m);
+        }
+        sums[m] += gain * counts[k];
+      }
+    }
+    auto finish = [&](uint32_t m) {
+      const uint32_t length = l.offsets[m + 1] - l.offsets[m];
+      if (length == 0) return;
+      bounds[m][n] = t.Bound(sums[m], length);
+      (*touched)[m] |= bounds[m][n] != 0;
+      sums[m] = 0;
+      seen[m] = 0;
+    };
+    if (dense) {
+      for (uint32_t m = 0; m < num_motions; ++m) finish(m);
+    } else {
+      for (uint32_t m : on_node) finish(m);
+    }
+    on_node.clear();
+  }
   return bounds;
+}
+
+float ShardSearcher::TightNodeBound(size_t m, int n, const NodeBoundTerms& t, float loose,
+                                    std::vector<uint64_t>* scratch) const {
+  if (!t.active || !t.tightens || loose == 0) return loose;  // 0: no entry of the list can gain
+  const NodeLists& l = lists_[n];
+  const uint32_t length = l.offsets[m + 1] - l.offsets[m];
+  const double sum = t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], length), scratch);
+  return std::min(loose, t.Bound(sum, length));
+}
+
+std::array<float, kNumBodyNodes> ShardSearcher::TightBounds(size_t m,
+                                                            const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                                                            const std::array<float, kNumBodyNodes>& loose,
+                                                            std::vector<uint64_t>* scratch) const {
+  std::array<float, kNumBodyNodes> out;
+  for (int n = 0; n < kNumBodyNodes; ++n) out[n] = TightNodeBound(m, n, terms[n], loose[n], scratch);
+  return out;
+}
+
+std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::TightBounds(
+    absl::Span<const uint32_t> motions, const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+    const std::vector<std::array<float, kNumBodyNodes>>& loose, std::vector<uint64_t>* scratch) const {
+  std::vector<std::array<float, kNumBodyNodes>> out(motions.size());
+  // Node by node, motions ascending: each node's lists are read in memory
+  // order, which the prefetcher follows; motion by motion, every list is a
+  // jump to another array and a cache miss.
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    for (size_t i = 0; i < motions.size(); ++i) {
+      out[i][n] = TightNodeBound(motions[i], n, terms[n], loose[motions[i]][n], scratch);
+    }
+  }
+  return out;
 }
 
 SearchHit ShardSearcher::Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
                                 const FrameRange* excluded) const {
+  num_scored_.fetch_add(1, std::memory_order_relaxed);
   const EncodedMotion& motion = shard_.motions[m];
   std::array<ListScore, kNumBodyNodes> scores;
   std::array<float, kNumBodyNodes> own;
@@ -366,9 +573,9 @@ ShardAnswer ShardSearcher::SearchPart(const PreparedQuery& query, const SearchOp
     // The pattern stage alone: each of the two lists is that query's own top
     // N; a take in the top N of the better-of-two is in the top N of the
     // query that gave its better hit, so merging the two here loses nothing.
-    out.hits = SearchOne(query, options);
+    out.hits = PatternStage(query, options);
     if (query.mirrored != nullptr) {
-      out.hits = MergeMirrorHits(std::move(out.hits), SearchOne(*query.mirrored, options), options.top_n);
+      out.hits = MergeMirrorHits(std::move(out.hits), PatternStage(*query.mirrored, options), options.top_n);
     }
     return out;
   }
@@ -380,14 +587,14 @@ ShardAnswer ShardSearcher::SearchPart(const PreparedQuery& query, const SearchOp
       // The pattern stage's best candidates, then aligned frame by frame.
       SearchOptions candidates = options;
       candidates.top_n = RefineCandidateCount(options.top_n);
-      std::vector<SearchHit> best = SearchOne(one, candidates);
+      std::vector<SearchHit> best = PatternStage(one, candidates);
       for (SearchHit& h : best) h.mirrored = mirrored;
       ShardAnswer refined =
           RefineCandidates(one.refine, std::move(best), options, [this](const std::string& id) { return FindMotion(id); });
       hits = std::move(refined.hits);
       std::move(refined.cut.begin(), refined.cut.end(), std::back_inserter(out.cut));
     } else {
-      hits = SearchOne(one, options);
+      hits = PatternStage(one, options);
       for (SearchHit& h : hits) h.mirrored = mirrored;
     }
     std::move(hits.begin(), hits.end(), std::back_inserter(out.hits));
@@ -397,8 +604,118 @@ ShardAnswer ShardSearcher::SearchPart(const PreparedQuery& query, const SearchOp
   return out;
 }
 
-// The pattern stage (options.refine is SearchPart's business).
-std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, const SearchOptions& options) const {
+namespace {
+
+// WholeBodyScore for the many bounds of one query: the same float
+// operations in the same order as Propagate and PropagateSimilarity
+// (scoring.cc), so the same results bit for bit and the same monotonicity,
+// with the hierarchy's order and the perfect match's propagation looked up
+// once instead of per motion.
+class WholeBodyPropagation {
+ public:
+  WholeBodyPropagation(const PreparedQuery& query, const SearchOptions& options)
+      : subsequence_(options.match.mode == MatchMode::kSubsequence),
+        alpha_(options.match.alpha),
+        weights_(query.active_weights) {
+    const std::array<BodyNode, kNumBodyNodes>& order = NodesBottomUp();
+    for (int k = 0; k < kNumBodyNodes; ++k) {
+      order_[k] = NodeIndex(order[k]);
+      const std::optional<BodyNode> parent = NodeParent(order[k]);
+      parent_[k] = parent ? NodeIndex(*parent) : -1;
+    }
+    if (subsequence_) perfect_ = Propagate(weights_, alpha_)[kWholeBody];
+  }
+
+  float operator()(const std::array<float, kNumBodyNodes>& own) const {
+    std::array<float, kNumBodyNodes> in = own;
+    if (subsequence_) {
+      for (int n = 0; n < kNumBodyNodes; ++n) in[n] = weights_[n] * own[n];
+    }
+    std::array<float, kNumBodyNodes> out = in;
+    std::array<float, kNumBodyNodes> child_sum{};
+    std::array<int, kNumBodyNodes> child_count{};
+    for (int k = 0; k < kNumBodyNodes; ++k) {
+      const int i = order_[k];
+      if (child_count[i] > 0) out[i] = alpha_ * in[i] + (1 - alpha_) * child_sum[i] / child_count[i];
+      if (parent_[k] >= 0) {
+        child_sum[parent_[k]] += out[i];
+        ++child_count[parent_[k]];
+      }
+    }
+    if (!subsequence_) return out[kWholeBody];
+    return perfect_ > 0 ? std::min(1.0f, out[kWholeBody] / perfect_) : 0.0f;
+  }
+
+ private:
+  static constexpr int kWholeBody = static_cast<int>(BodyNode::kWholeBody);
+  bool subsequence_;
+  float alpha_;
+  std::array<float, kNumBodyNodes> weights_;
+  std::array<int, kNumBodyNodes> order_{};
+  std::array<int, kNumBodyNodes> parent_{};
+  float perfect_ = 0;
+};
+
+// A motion waiting to be scored: an upper bound of its score, from its
+// posting lists or (`tight`) from TightBounds as well.
+struct Candidate {
+  float bound;
+  uint32_t motion;
+  bool tight;
+};
+
+// The heap's order: the highest bound first, and among equal bounds the
+// lowest motion index, which is the lowest id (a shard's motions are sorted
+// by id, as FindMotion relies on), so candidates leave the heap in the
+// order their best possible hits would rank.
+bool PopsAfter(const Candidate& a, const Candidate& b) {
+  return a.bound != b.bound ? a.bound < b.bound : a.motion > b.motion;
+}
+
+}  // namespace
+
+std::array<ShardSearcher::NodeBoundTerms, kNumBodyNodes> ShardSearcher::BoundTerms(const PreparedQuery& query,
+                                                                                  const SearchOptions& options) const {
+  const bool whole = options.match.mode == MatchMode::kWhole;
+  std::array<NodeBoundTerms, kNumBodyNodes> terms;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    NodeBoundTerms& t = terms[n];
+    t.gains = &query.entry_gains[n];
+    t.active = !t.gains->empty();
+    if (!t.active) continue;
+    t.whole = whole;
+    // The exact score sums the same terms in another order; the margin (far
+    // above double rounding, far below any score gap that matters) keeps the
+    // bound above it. The cast to float is monotone, and so is propagation,
+    // so the float bound stays above the float score.
+    t.margin = 1e-9 * std::max(1.0f, options.weights[n]);
+    // kSubsequence: a region sums to at most its entries' largest gains
+    // (EntryGains), and the similarity divides that by the query's self-gain.
+    t.self_gain = SelfGain(query.rewards[n], options.match);
+    t.rewards = &query.rewards[n];
+    t.query_length = query.tables[n].query_length;
+    t.needed = std::min(options.match.min_con_num, t.query_length);
+    t.border = query.fail[n][t.query_length];
+    t.tightens = !whole && static_cast<int64_t>(t.needed) * ((t.query_length + 63) / 64) <= kMaxRunSetWords;
+    if (t.tightens) t.FillMatches(query.tables[n], options.match.max_tolerance);
+  }
+  return terms;
+}
+
+std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::NodeBoundsForTests(const PreparedQuery& query,
+                                                                               const SearchOptions& options,
+                                                                               bool tight) const {
+  std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
+  std::vector<uint8_t> touched;
+  std::vector<std::array<float, kNumBodyNodes>> bounds = ScoreBounds(terms, &touched);
+  if (!tight || options.match.mode == MatchMode::kWhole) return bounds;
+  std::vector<uint64_t> scratch;
+  std::vector<uint32_t> all(bounds.size());
+  std::iota(all.begin(), all.end(), 0u);
+  return TightBounds(all, terms, bounds, &scratch);
+}
+
+std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, const SearchOptions& options) const {
   if (options.top_n <= 0) return {};
   const size_t top_n = static_cast<size_t>(options.top_n);
   // Excluded regions, by motion: in kWhole a hit is the whole take, so a
@@ -423,23 +740,95 @@ std::vector<SearchHit> ShardSearcher::SearchOne(const PreparedQuery& query, cons
       order.push_back(static_cast<uint32_t>(m));
     }
   }
-  // Score the motions in the order of their bounds, best first, and stop at
-  // the first whose bound is below the N-th best exact score: neither it nor
-  // any after it can enter the top N (not even on a tie, which the id breaks).
-  // When every motion makes the top N (a whole ranking), bounds cannot prune.
-  std::vector<float> bounds;
-  if (order.size() > top_n) {
-    bounds = ScoreBounds(query, options);
-    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return bounds[a] > bounds[b]; });
-  }
+  auto score = [&](uint32_t m) {
+    const auto region = excluded.find(m);
+    return Score(m, query, options, region == excluded.end() ? nullptr : &region->second);
+  };
   // A heap whose front is the worst of the best N so far.
   std::vector<SearchHit> best;
   best.reserve(std::min(top_n, order.size()) + 1);
+  // When every motion makes the top N (a whole ranking), bounds cannot
+  // prune; and propagation is monotone in every node's score only for alpha
+  // in [0, 1], so outside it there is no bound: every motion is scored.
+  if (order.size() <= top_n || !(options.match.alpha >= 0 && options.match.alpha <= 1)) {
+    for (uint32_t m : order) {
+      if (options.stop.ShouldStop()) break;  // the caller answers the token's status, not these hits
+      PushTopN(score(m), top_n, &best);
+    }
+    SortTopN(&best);
+    return best;
+  }
+  const std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
+  const bool tightens = std::any_of(terms.begin(), terms.end(), [](const NodeBoundTerms& t) { return t.tightens; });
+  std::vector<Candidate> heap;
+  heap.reserve(order.size());
+  std::vector<uint64_t> scratch;  // TightBounds' run sets
+  std::vector<uint8_t> touched;
+  // Every candidate with its loose bound; a motion no posting list touched
+  // has bound 0 on every node, so 0 overall (propagation keeps 0 at 0), and
+  // needs no tighter one. In kWhole every entry adds to the bound (a pattern
+  // that matches nothing subtracts), so the tight bound, a pass over the
+  // whole list, would cost about what scoring it does: when no node
+  // tightens (kWhole, or sets too large), candidates are tight from the start.
+  const std::vector<std::array<float, kNumBodyNodes>> loose = ScoreBounds(terms, &touched);
+  const WholeBodyPropagation whole_body(query, options);
   for (uint32_t m : order) {
+    const bool hit = touched[m];
+    heap.push_back({hit ? whole_body(loose[m]) : 0.0f, m, !tightens || !hit});
+  }
+  std::make_heap(heap.begin(), heap.end(), PopsAfter);
+  // Whether motion m's best possible hit, of score `bound`, would rank
+  // before the N-th best hit so far (once there are N).
+  auto can_enter = [&](float bound, uint32_t m) {
+    if (best.size() < top_n) return true;
+    const SearchHit& worst = best.front();
+    return bound > worst.score || (bound == worst.score && shard_.motions[m].info.id < worst.motion_id);
+  };
+  // Best bound first; stop at the first candidate whose bound cannot beat
+  // the N-th best exact hit, not even on a tie, which the id breaks: none
+  // after it can either. A candidate first comes up with its loose bound and
+  // goes back with its tight one; only one that comes up tight is scored.
+  // Once N hits are in, or once many have been tightened one by one (most
+  // come back far below their loose bounds, so the first N take a while),
+  // every candidate still loose that can beat the N-th gets its tight bound
+  // at once, in memory order (TightBounds of many).
+  bool all_tight = !tightens;
+  size_t one_by_one = 0;
+  while (!heap.empty()) {
     if (options.stop.ShouldStop()) break;  // the caller answers the token's status, not these hits
-    if (!bounds.empty() && best.size() == top_n && bounds[m] < best.front().score) break;
-    const auto region = excluded.find(m);
-    PushTopN(Score(m, query, options, region == excluded.end() ? nullptr : &region->second), top_n, &best);
+    if (!all_tight && (best.size() == top_n || one_by_one >= 2 * top_n + 32)) {
+      all_tight = true;
+      std::vector<uint32_t> loose_ones;
+      size_t kept = 0;
+      for (const Candidate& c : heap) {
+        if (c.tight) {
+          heap[kept++] = c;
+        } else if (can_enter(c.bound, c.motion)) {
+          loose_ones.push_back(c.motion);
+        }
+      }
+      heap.resize(kept);
+      std::sort(loose_ones.begin(), loose_ones.end());
+      const std::vector<std::array<float, kNumBodyNodes>> tight = TightBounds(loose_ones, terms, loose, &scratch);
+      for (size_t i = 0; i < loose_ones.size(); ++i) {
+        const uint32_t m = loose_ones[i];
+        heap.push_back({std::min(whole_body(loose[m]), whole_body(tight[i])), m, true});
+      }
+      std::make_heap(heap.begin(), heap.end(), PopsAfter);
+      continue;
+    }
+    const Candidate c = heap.front();
+    if (!can_enter(c.bound, c.motion)) break;
+    std::pop_heap(heap.begin(), heap.end(), PopsAfter);
+    heap.pop_back();
+    if (c.tight) {
+      PushTopN(score(c.motion), top_n, &best);
+      continue;
+    }
+    ++one_by_one;
+    const float tight = whole_body(TightBounds(c.motion, terms, loose[c.motion], &scratch));
+    heap.push_back({std::min(c.bound, tight), c.motion, true});
+    std::push_heap(heap.begin(), heap.end(), PopsAfter);
   }
   SortTopN(&best);
   return best;

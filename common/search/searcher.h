@@ -12,6 +12,7 @@
 #define MOTIONSEARCH_COMMON_SEARCH_SEARCHER_H_
 
 #include <array>
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
@@ -191,24 +192,57 @@ class ShardSearcher : public MotionSearcher {
   ShardIndex shard_;
   // Per node, every motion's pattern ids back to back: motion m's list is
   // [offsets[m], offsets[m + 1]). Contiguous, so scoring streams through memory.
-  // Beside it, each list's distinct patterns with their counts, in
-  // [count_offsets[m], count_offsets[m + 1]): what the score bound sums over.
+  // Beside it, the posting lists: per pattern p, the motions whose list holds
+  // it and how often, in [posting_offsets[p], posting_offsets[p + 1]), by
+  // motion: what the score bound sums over, one pattern at a time, so that a
+  // query touches only the patterns it can match (docs/scoring.md, "The
+  // candidate stage").
   struct NodeLists {
     std::vector<int32_t> patterns;
     std::vector<uint32_t> offsets;
-    std::vector<int32_t> distinct;
-    std::vector<int32_t> counts;
-    std::vector<uint32_t> count_offsets;
+    std::vector<uint32_t> posting_offsets;
+    std::vector<uint32_t> posting_motions;
+    std::vector<uint32_t> posting_counts;
   };
-  // Search for one query, without its mirror.
-  std::vector<SearchHit> SearchOne(const PreparedQuery& query, const SearchOptions& options) const;
-  // Upper bounds of every motion's whole_body score for one query.
-  std::vector<float> ScoreBounds(const PreparedQuery& query, const SearchOptions& options) const;
+  // Per node, what a motion's bound on it is, for one query (searcher.cc).
+  struct NodeBoundTerms;
+  // The pattern stage for one query, without its mirror (refinement is
+  // SearchPart's): the exact top N of the motions the options let through,
+  // scoring only those whose score bound can still enter it.
+  std::vector<SearchHit> PatternStage(const PreparedQuery& query, const SearchOptions& options) const;
+  // What every node's bound needs of one query.
+  std::array<NodeBoundTerms, kNumBodyNodes> BoundTerms(const PreparedQuery& query, const SearchOptions& options) const;
+  // Every motion's node bounds, loose or (kSubsequence) tight: what the
+  // tests check against exact node scores (ShardSearcherPeer).
+  std::vector<std::array<float, kNumBodyNodes>> NodeBoundsForTests(const PreparedQuery& query,
+                                                                   const SearchOptions& options, bool tight) const;
+  // Upper bounds of every motion's node scores for one query, from the
+  // posting lists of the patterns that gain or lose; `touched` says, per
+  // motion, whether any bound is not 0 (a motion none touched scores at most
+  // 0 on every node).
+  std::vector<std::array<float, kNumBodyNodes>> ScoreBounds(const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                                                            std::vector<uint8_t>* touched) const;
+  // A tighter bound of motion m's node scores than `loose`, from the runs of
+  // its list that can earn anything (`scratch`: working memory).
+  std::array<float, kNumBodyNodes> TightBounds(size_t m, const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                                               const std::array<float, kNumBodyNodes>& loose,
+                                               std::vector<uint64_t>* scratch) const;
+  // The same for many motions (ascending), node by node, in memory order.
+  std::vector<std::array<float, kNumBodyNodes>> TightBounds(absl::Span<const uint32_t> motions,
+                                                            const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                                                            const std::vector<std::array<float, kNumBodyNodes>>& loose,
+                                                            std::vector<uint64_t>* scratch) const;
+  // One node's tight bound of motion m, at most `loose`.
+  float TightNodeBound(size_t m, int n, const NodeBoundTerms& t, float loose, std::vector<uint64_t>* scratch) const;
   // Motion m's exact hit; with `excluded` (kSubsequence), its best region
   // outside those frames.
   SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
                   const FrameRange* excluded) const;
   std::array<NodeLists, kNumBodyNodes> lists_;
+  // How many motions Score has scored, over every search: what the tests
+  // (ShardSearcherPeer, scoring_test.cc) read to see that pruning pruned.
+  mutable std::atomic<uint64_t> num_scored_{0};
+  friend class ShardSearcherPeer;
 };
 
 class EmbeddedIndex : public MotionSearcher {
