@@ -63,3 +63,10 @@ if(MS_BUILD_TESTS)
   add_test(NAME scaling_bench_answers
            COMMAND scaling_bench --per-class 2 --shards 3,5 --queries 4 --rounds 1 --seconds 1 --probes 10)
 endif()
+
+# The cost curve of docs/scale.md: a grown set generated in memory (no BVH
+# written), streamed into the builder; build time, peak memory, index size
+# and one-core query latency.
+#   bench/scale_bench --frames 17700000 --data ../shared/data/cmu --out DIR
+add_executable(scale_bench scale_bench.cc)
+target_link_libraries(scale_bench PRIVATE motionsearch_common motionsearch_flags ms_grow)

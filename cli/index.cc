@@ -22,7 +22,8 @@ namespace {
 
 const flags::VerbSpec kSpec = {
     "index",
-    "--out DIR [--shards N] [--params FILE] [--features KIND] [--rig-map MAP]... [--metadata FILE] [--threads T]\n"
+    "--out DIR [--shards N] [--params FILE] [--features KIND] [--library-sample-frames N] [--rig-map MAP]... "
+    "[--metadata FILE] [--threads T]\n"
     "  [--skip-bad] [--json] INPUT...",
     "Builds the pattern library and N disjoint shard indexes from motion files and folders\n"
     "(recursively: *.bvh, *.amc with their .asf, *.fbx, *.glb, *.gltf). Files that fail to read or map stop the\n"
@@ -34,6 +35,8 @@ const flags::VerbSpec kSpec = {
      {"shards", "N", "number of shard indexes (default 1)"},
      {"params", "FILE", "index parameters as JSON (docs/calibration.md); defaults otherwise"},
      {"features", "KIND", "joint_angles or bone_directions (docs/features.md); overrides --params"},
+     {"library-sample-frames", "N",
+      "fit the library on a sample of takes of about N canonical frames (docs/scale.md); overrides --params"},
      {"rig-map", "MAP", "a rig map file, complete or partial; most rigs need none (docs/rig-map.md); repeatable"},
      {"metadata", "FILE", "per-take metadata: a TSV or JSON sidecar (docs/metadata.md)"},
      {"threads", "T", "worker threads (default: all cores)"},
@@ -72,6 +75,8 @@ void PrintSummary(const IndexBuildReport& r, const IndexBuildOptions& options, c
                options.num_shards);
   for (int n : r.shard_motions) absl::PrintF(" %d", n);
   absl::PrintF(" motions\n");
+  absl::PrintF("library fitted on %d of %d takes (%d of %d canonical frames; budget %d, docs/scale.md)\n",
+               r.sample_takes, r.motions, r.sample_frames, r.canonical_frames, options.params.library_sample_frames);
   absl::PrintF("time: import %.1f s, library %.1f s, encode %.1f s, write %.1f s; total %.1f s on %d threads\n",
                r.import_seconds, r.library_seconds, r.encode_seconds, r.write_seconds, total, options.threads);
   for (const std::string& s : r.skipped) absl::PrintF("skipped: %s\n", s);
@@ -137,6 +142,8 @@ nlohmann::json SummaryJson(const IndexBuildReport& r, const IndexBuildOptions& o
           {"source_frames", r.source_frames},
           {"canonical_frames", r.canonical_frames},
           {"source_bytes", r.source_bytes},
+          {"library_sample", {{"takes", r.sample_takes}, {"canonical_frames", r.sample_frames},
+                              {"budget", options.params.library_sample_frames}}},
           {"shards", r.shard_motions},
           {"skipped", r.skipped},
           {"renamed", r.renamed},
@@ -181,6 +188,12 @@ int RunIndex(const std::vector<std::string>& argv) {
     std::optional<FeatureKind> kind = FeatureKindFromName(*v);
     if (!kind) return Fail(absl::StrCat("--features takes joint_angles or bone_directions (found '", *v, "')"), 2);
     options.params.features = *kind;
+  }
+  if (std::optional<std::string> v = args->Get("library-sample-frames")) {
+    if (!absl::SimpleAtoi(*v, &options.params.library_sample_frames)) {
+      return Fail(absl::StrCat("--library-sample-frames takes a whole number (found '", *v, "')"), 2);
+    }
+    if (absl::Status st = ValidateIndexParams(options.params); !st.ok()) return Fail(st.message(), 2);
   }
   absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
   if (!rig_maps.ok()) return Fail(rig_maps.status().message());

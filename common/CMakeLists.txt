@@ -102,6 +102,8 @@ add_library(motionsearch_build STATIC
   stats/kmeans.cc
   library/library_builder.cc
   index/index_builder.cc
+  index/take_source.cc
+  index/library_sample.cc
 )
 target_link_libraries(motionsearch_build PUBLIC motionsearch_search motionsearch_import
   PRIVATE nlohmann_json::nlohmann_json)

@@ -14,7 +14,7 @@ if(TARGET synth_test)
 endif()
 
 # Benchmark sets grown from real takes by time warp, mirror and small noise.
-add_library(ms_grow STATIC grow/variation.cc grow/grow_set.cc)
+add_library(ms_grow STATIC grow/variation.cc grow/grow_set.cc grow/grown_take_source.cc)
 target_include_directories(ms_grow PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ms_grow PUBLIC motionsearch_common)
 

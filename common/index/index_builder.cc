@@ -7,6 +7,7 @@
 #include <map>
 #include <mutex>
 #include <numeric>
+#include <optional>
 #include <set>
 
 
@@ -15,6 +16,7 @@
 #include "common/util/files.h"
 #include "common/index/encoded_motion.h"
 #include "common/index/generations.h"
+#include "common/index/library_sample.h"
 #include "common/storage/record_file.h"
 #include "common/index/shard_index.h"
 #include "common/library/segment_vectors.h"
@@ -29,35 +31,47 @@ double Since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// What the import stage keeps of a file, with its sidecar row.
-struct Imported {
-  ImportedTake take;
+// One take's outcome in a build: what the report counts and, once encoded,
+// what the index keeps of it.
+struct TakeResult {
+  absl::Status status;  // the take's import error; the rest is empty then
   const MetadataTable::Row* metadata_row = nullptr;  // the sidecar's row for the take
+  MotionInfo info;
+  int64_t canonical_frames = 0;
+  int64_t bytes = 0;
+  std::optional<EncodedMotion> encoded;
+  DriftStats fit;
 };
 
-// The sidecar row's metadata for the take.
-void ApplyMetadata(const MetadataTable& table, Imported* out) {
-  out->metadata_row = table.Find(out->take.info.id, out->take.info.source_path);
-  if (out->metadata_row != nullptr) out->take.info.metadata = out->metadata_row->metadata;
+// Notes what the build keeps of an imported take, with its sidecar row's
+// metadata (set on the take too, so that its encoding carries it).
+void Record(const MetadataTable& table, ImportedTake* take, TakeResult* out) {
+  out->status = take->status;
+  if (!take->status.ok()) return;
+  out->metadata_row = table.Find(take->info.id, take->info.source_path);
+  if (out->metadata_row != nullptr) take->info.metadata = out->metadata_row->metadata;
+  out->info = take->info;
+  out->canonical_frames = take->features.rows();
+  out->bytes = take->bytes;
 }
 
 // Disagreements of the sidecar's frames and fps columns with the takes (a
 // warning: the take's own values win), and rows naming no take.
-std::vector<std::string> MetadataWarnings(const MetadataTable& table, const std::vector<Imported>& imported) {
+std::vector<std::string> MetadataWarnings(const MetadataTable& table, const std::vector<TakeResult>& takes) {
   std::vector<std::string> warnings;
   std::set<const MetadataTable::Row*> used;
-  for (const Imported& in : imported) {
+  for (const TakeResult& in : takes) {
     const MetadataTable::Row* row = in.metadata_row;
-    if (!in.take.status.ok() || row == nullptr) continue;
+    if (!in.status.ok() || row == nullptr) continue;
     used.insert(row);
     const std::string where = absl::StrCat(table.path, ":", row->line, ": ");
-    if (row->frames && *row->frames != in.take.info.num_frames) {
-      warnings.push_back(absl::StrCat(where, "frames ", *row->frames, ", but take '", in.take.info.id, "' has ",
-                                      in.take.info.num_frames, " (the take's count is kept)"));
+    if (row->frames && *row->frames != in.info.num_frames) {
+      warnings.push_back(absl::StrCat(where, "frames ", *row->frames, ", but take '", in.info.id, "' has ",
+                                      in.info.num_frames, " (the take's count is kept)"));
     }
     // A sidecar gives the rate rounded (CMU's 120 for a frame time of 0.0083333 s, 120.0005 fps).
-    if (row->fps && std::abs(*row->fps - in.take.info.fps) > 1e-3 * in.take.info.fps) {
-      warnings.push_back(absl::StrCat(where, "fps ", *row->fps, ", but take '", in.take.info.id, "' is at ", in.take.info.fps,
+    if (row->fps && std::abs(*row->fps - in.info.fps) > 1e-3 * in.info.fps) {
+      warnings.push_back(absl::StrCat(where, "fps ", *row->fps, ", but take '", in.info.id, "' is at ", in.info.fps,
                                       " fps (the take's rate is kept)"));
     }
   }
@@ -120,60 +134,6 @@ absl::Status WriteBuiltIndex(const PatternLibrary& library, std::vector<ShardInd
 
 }  // namespace
 
-std::vector<std::string> MotionIds(const std::vector<std::string>& files) {
-  std::map<std::string, int> stem_count;
-  for (const std::string& f : files) ++stem_count[fs::path(f).stem().string()];
-  fs::path common;
-  for (const std::string& f : files) {
-    const fs::path parent = fs::path(f).parent_path();
-    if (common.empty()) {
-      common = parent;
-      continue;
-    }
-    fs::path shared;
-    for (auto a = common.begin(), b = parent.begin(); a != common.end() && b != parent.end() && *a == *b; ++a, ++b) {
-      shared /= *a;
-    }
-    common = shared;
-  }
-  std::vector<std::string> ids;
-  for (const std::string& f : files) {
-    const fs::path p(f);
-    if (stem_count[p.stem().string()] == 1) {
-      ids.push_back(p.stem().string());
-    } else {
-      ids.push_back((p.parent_path().lexically_relative(common) / p.stem()).lexically_normal().generic_string());
-    }
-  }
-  return ids;
-}
-
-ImportedTake ImportTake(const std::string& path, const std::string& id, const IndexParams& params,
-                        const std::vector<RigMap>& rig_maps, const ImportLimits& limits) {
-  ImportedTake out;
-  absl::StatusOr<Motion> motion = LoadMotion(path, limits);
-  if (!motion.ok()) {
-    out.status = motion.status();
-    return out;
-  }
-  motion->id = id;
-  motion->source_path = fs::absolute(path).lexically_normal().string();
-  absl::StatusOr<ResolvedRig> rig = ResolveRigFor(motion->skeleton, rig_maps);
-  if (!rig.ok()) {
-    out.status = absl::InvalidArgumentError(absl::StrCat(path, ": ", rig.status().message()));
-    return out;
-  }
-  out.info = MotionInfo::Of(*motion);
-  out.features = CanonicalFeatures(*motion, *rig, params);
-  if (out.features.rows() < 2) {
-    out.status = absl::InvalidArgumentError(absl::StrCat(path, ": too short to index (", motion->num_frames,
-                                                         " frames at ", motion->fps, " fps)"));
-  }
-  std::error_code ec;
-  out.bytes = static_cast<int64_t>(fs::file_size(path, ec));
-  return out;
-}
-
 absl::StatusOr<EncodedTakes> BuildAndEncode(const std::vector<const ImportedTake*>& takes, const IndexParams& params,
                                             int threads, const ProgressFn& progress_fn) {
   if (takes.empty()) return absl::InvalidArgumentError("no takes to build a library from");
@@ -230,61 +190,156 @@ std::vector<ShardIndex> SplitIntoShards(std::vector<EncodedMotion> motions, int 
 
 absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& files, const std::string& out_dir,
                                             const IndexBuildOptions& options) {
+  if (files.empty()) return absl::InvalidArgumentError("no motion files to index");
+  return BuildIndex(FileTakeSource(files, options.rig_maps, options.limits), out_dir, options);
+}
+
+namespace {
+
+// Pass 1: reads takes in LibrarySampleOrder, a batch at a time in parallel,
+// until the sample holds `params.library_sample_frames` canonical frames
+// (the take that reaches the budget is in; a take read past it is dropped
+// and read again in pass 2). Fills `results` for every take it read and
+// keeps: returns the sampled takes with their indices, in sample order.
+std::vector<std::pair<int64_t, ImportedTake>> ReadSample(const TakeSource& takes, const IndexBuildOptions& options,
+                                                         std::vector<TakeResult>* results,
+                                                         std::vector<bool>* read) {
+  const int64_t n = takes.size();
+  std::vector<std::string> ids(n);
+  for (int64_t i = 0; i < n; ++i) ids[i] = takes.id(i);
+  const std::vector<int64_t> order = LibrarySampleOrder(ids, options.params.seed);
+  const int64_t budget = options.params.library_sample_frames;
+  const int64_t batch_size = std::max(16, 4 * options.threads);
+  std::vector<std::pair<int64_t, ImportedTake>> sample;
+  int64_t frames = 0;
+  for (int64_t next = 0; next < n && frames < budget; next += batch_size) {
+    const int64_t count = std::min(batch_size, n - next);
+    std::vector<ImportedTake> batch(count);
+    ParallelFor(count, options.threads, [&](int64_t j) { batch[j] = takes.Import(order[next + j], options.params); });
+    for (int64_t j = 0; j < count && frames < budget; ++j) {
+      const int64_t i = order[next + j];
+      (*read)[i] = true;
+      Record(options.metadata, &batch[j], &(*results)[i]);
+      if (!batch[j].status.ok()) continue;
+      frames += batch[j].features.rows();
+      sample.emplace_back(i, std::move(batch[j]));
+    }
+    if (options.progress) options.progress("sample", std::min(frames, budget), budget);
+  }
+  return sample;
+}
+
+}  // namespace
+
+absl::StatusOr<IndexBuildReport> BuildIndex(const TakeSource& takes, const std::string& out_dir,
+                                            const IndexBuildOptions& options) {
   if (absl::Status st = ValidateIndexParams(options.params); !st.ok()) return st;
   if (options.num_shards < 1 || options.num_shards > 4096) {
     return absl::InvalidArgumentError("the shard count must be from 1 to 4096");
   }
-  if (files.empty()) return absl::InvalidArgumentError("no motion files to index");
+  const int64_t n = takes.size();
+  if (n == 0) return absl::InvalidArgumentError("no motion files to index");
   IndexBuildReport report;
   Progress progress(options.progress);
-  const std::vector<std::string> ids = MotionIds(files);
 
   auto start = std::chrono::steady_clock::now();
-  std::vector<Imported> imported(files.size());
-  std::atomic<int64_t> loaded{0};
-  ParallelFor(static_cast<int64_t>(files.size()), options.threads, [&](int64_t i) {
-    imported[i].take = ImportTake(files[i], ids[i], options.params, options.rig_maps, options.limits);
-    if (imported[i].take.status.ok()) ApplyMetadata(options.metadata, &imported[i]);
-    progress.Report("import", ++loaded, static_cast<int64_t>(files.size()));
+  std::vector<TakeResult> results(n);
+  std::vector<bool> read(n, false);
+  std::vector<std::pair<int64_t, ImportedTake>> sample = ReadSample(takes, options, &results, &read);
+  report.import_seconds = Since(start);
+
+  // The library, from the sample; the sample's takes encoded with the cuts
+  // the library's build found.
+  // A sample of every take is the library every take gives, whatever the
+  // budget was: its parameters then name no budget (the default's bytes).
+  IndexParams library_params = options.params;
+  if (std::all_of(read.begin(), read.end(), [](bool r) { return r; })) {
+    library_params.library_sample_frames = IndexParams::kDefaultLibrarySampleFrames;
+  }
+  std::optional<PatternLibrary> library;
+  if (!sample.empty()) {
+    std::vector<const ImportedTake*> sampled;
+    for (const auto& [i, take] : sample) sampled.push_back(&take);
+    absl::StatusOr<EncodedTakes> built = BuildAndEncode(sampled, library_params, options.threads, options.progress);
+    if (!built.ok()) return built.status();
+    for (size_t k = 0; k < sample.size(); ++k) {
+      TakeResult& r = results[sample[k].first];
+      r.encoded = std::move(built->motions[k]);
+      r.fit = built->fits[k];
+      report.sample_frames += r.canonical_frames;
+    }
+    report.sample_takes = static_cast<int>(sample.size());
+    report.library = built->stats;
+    report.library_seconds = built->library_seconds;
+    report.encode_seconds = built->encode_seconds;
+    library = std::move(built->library);
+  }
+  sample.clear();
+  sample.shrink_to_fit();
+
+  // Pass 2: every other take through import and encoding, one take per
+  // thread in flight; only its encoding is kept.
+  start = std::chrono::steady_clock::now();
+  std::vector<int64_t> rest;
+  for (int64_t i = 0; i < n; ++i) {
+    if (!read[i]) rest.push_back(i);
+  }
+  std::vector<absl::Status> encode_errors(rest.size());
+  std::atomic<int64_t> streamed{0};
+  ParallelFor(static_cast<int64_t>(rest.size()), options.threads, [&](int64_t j) {
+    TakeResult& r = results[rest[j]];
+    ImportedTake take = takes.Import(rest[j], options.params);
+    Record(options.metadata, &take, &r);
+    if (take.status.ok() && library.has_value()) {
+      absl::StatusOr<EncodedMotion> encoded = EncodeFeatures(take.features, take.info, *library, nullptr, nullptr, &r.fit);
+      if (encoded.ok()) {
+        r.encoded = *std::move(encoded);
+        r.fit.takes = 1;
+      } else {
+        encode_errors[j] = encoded.status();
+      }
+    }
+    progress.Report("stream", ++streamed, static_cast<int64_t>(rest.size()));
   });
-  std::vector<const ImportedTake*> kept;
-  for (size_t i = 0; i < files.size(); ++i) {
-    const ImportedTake& take = imported[i].take;
-    if (!take.status.ok()) {
-      report.skipped.push_back(std::string(take.status.message()));
+  report.encode_seconds += Since(start);
+
+  std::vector<EncodedMotion> motions;
+  for (int64_t i = 0; i < n; ++i) {
+    TakeResult& r = results[i];
+    if (!r.status.ok()) {
+      report.skipped.push_back(std::string(r.status.message()));
       continue;
     }
-    if (ids[i] != fs::path(files[i]).stem().string()) report.renamed.push_back(absl::StrCat(files[i], ": ", ids[i]));
-    kept.push_back(&take);
-    report.source_frames += take.info.num_frames;
-    report.canonical_frames += take.features.rows();
-    report.source_bytes += take.bytes;
-    if (imported[i].metadata_row != nullptr) ++report.with_metadata;
+    if (std::string note = takes.RenameNote(i); !note.empty()) report.renamed.push_back(std::move(note));
+    report.source_frames += r.info.num_frames;
+    report.canonical_frames += r.canonical_frames;
+    report.source_bytes += r.bytes;
+    if (r.metadata_row != nullptr) ++report.with_metadata;
   }
-  report.metadata_warnings = MetadataWarnings(options.metadata, imported);
+  report.metadata_warnings = MetadataWarnings(options.metadata, results);
   if (!report.skipped.empty() && !options.skip_bad_files) {
-    std::string message = absl::StrCat(report.skipped.size(), " of ", files.size(),
+    std::string message = absl::StrCat(report.skipped.size(), " of ", n,
                                        " files could not be indexed (pass --skip-bad to leave them out):");
     for (const std::string& s : report.skipped) absl::StrAppend(&message, "\n  ", s);
     return absl::InvalidArgumentError(message);
   }
-  if (kept.empty()) return absl::InvalidArgumentError("none of the files could be indexed");
-  report.import_seconds = Since(start);
-
-  absl::StatusOr<EncodedTakes> encoded = BuildAndEncode(kept, options.params, options.threads, options.progress);
-  if (!encoded.ok()) return encoded.status();
-  report.library_id = encoded->library.id();
-  report.library = encoded->stats;
-  report.library_fit = encoded->fit;
-  report.library_seconds = encoded->library_seconds;
-  report.encode_seconds = encoded->encode_seconds;
+  if (!library.has_value()) return absl::InvalidArgumentError("none of the files could be indexed");
+  for (const absl::Status& st : encode_errors) {
+    if (!st.ok()) return st;
+  }
+  motions.reserve(n - report.skipped.size());
+  for (TakeResult& r : results) {
+    if (!r.encoded.has_value()) continue;
+    report.library_fit.Add(r.fit);
+    motions.push_back(*std::move(r.encoded));
+    r.encoded.reset();
+  }
+  results.clear();
+  report.library_id = library->id();
 
   start = std::chrono::steady_clock::now();
-  std::vector<ShardIndex> shards =
-      SplitIntoShards(std::move(encoded->motions), options.num_shards, encoded->library.id());
-  if (absl::Status st = WriteBuiltIndex(encoded->library, std::move(shards), out_dir, options, &report); !st.ok()) {
-    return st;
-  }
+  std::vector<ShardIndex> shards = SplitIntoShards(std::move(motions), options.num_shards, library->id());
+  if (absl::Status st = WriteBuiltIndex(*library, std::move(shards), out_dir, options, &report); !st.ok()) return st;
   report.write_seconds = Since(start);
   return report;
 }

@@ -1,9 +1,12 @@
-// Builds an index folder from motion files: loads and checks every file,
-// builds the shared pattern library from all of them, encodes every motion,
-// and writes the library plus `num_shards` disjoint shard files and a
-// manifest (written last, so a folder with a manifest is a complete index).
-// Layout: docs/index-format.md. Parallel over files and nodes; the bytes
-// written do not depend on the thread count.
+// Builds an index folder from motion files or any TakeSource: fits the
+// shared pattern library on a bounded sample of the takes (all of them when
+// they fit IndexParams::library_sample_frames), then streams every take
+// through import and encoding, keeping only what the index stores, and
+// writes the library plus `num_shards` disjoint shard files and a manifest
+// (written last, so a folder with a manifest is a complete index). Layout:
+// docs/index-format.md; the sample and the memory bound: docs/scale.md.
+// Parallel over takes and nodes; the bytes written do not depend on the
+// thread count.
 #ifndef MOTIONSEARCH_COMMON_INDEX_INDEX_BUILDER_H_
 #define MOTIONSEARCH_COMMON_INDEX_INDEX_BUILDER_H_
 
@@ -16,6 +19,7 @@
 #include "common/index/encoded_motion.h"
 #include "common/index/manifest.h"  // kLibraryFileName, kManifestFileName
 #include "common/index/shard_index.h"
+#include "common/index/take_source.h"  // ImportedTake, ImportTake, MotionIds
 #include "common/index/motion_metadata.h"
 #include "common/library/library_builder.h"
 #include "common/library/params.h"
@@ -26,6 +30,7 @@ struct IndexBuildOptions {
   IndexParams params;
   int num_shards = 1;
   int threads = 2;
+  // For the files overload of BuildIndex (a TakeSource brings its own).
   std::vector<RigMap> rig_maps;  // tried before the built-in maps
   ImportLimits limits;
   // Files that fail to read or map are reported; by default they fail the
@@ -51,25 +56,19 @@ struct IndexBuildReport {
   int with_metadata = 0;  // takes a sidecar row described
   std::vector<int> shard_motions;
   LibraryBuildStats library;
-  DriftStats library_fit;  // how well the library fits the takes it was built from
+  // How well the library fits the takes it was built from: every take
+  // indexed (the sample and the takes streamed past it).
+  DriftStats library_fit;
   int64_t library_bytes = 0;
   int64_t shard_bytes = 0;  // all shards
+  // The library's sample (docs/scale.md): its takes and canonical frames;
+  // all the takes when they fit the budget.
+  int sample_takes = 0;
+  int64_t sample_frames = 0;
+  // import: reading the sample; library: fitting it; encode: encoding the
+  // sample and streaming every other take through import and encoding.
   double import_seconds = 0, library_seconds = 0, encode_seconds = 0, write_seconds = 0;
 };
-
-// One take read for indexing: what the index keeps of it and its features
-// at the canonical rate.
-struct ImportedTake {
-  absl::Status status;  // the file's error, naming it; the rest is empty then
-  MotionInfo info;      // source_path absolute, so a reindex finds the file from anywhere
-  FeatureMatrix features;
-  int64_t bytes = 0;
-};
-
-// Reads `path` (LoadMotion), maps its rig (`rig_maps` first, then the
-// built-in ones) and computes its canonical features for `params`.
-ImportedTake ImportTake(const std::string& path, const std::string& id, const IndexParams& params,
-                        const std::vector<RigMap>& rig_maps, const ImportLimits& limits);
 
 // A library built from takes and each take encoded against it.
 struct EncodedTakes {
@@ -98,9 +97,11 @@ std::vector<ShardIndex> SplitIntoShards(std::vector<EncodedMotion> motions, int 
 absl::StatusOr<IndexBuildReport> BuildIndex(const std::vector<std::string>& files, const std::string& out_dir,
                                             const IndexBuildOptions& options);
 
-// Motion ids for `files`: the file stem, or, where stems collide, the path
-// without extension relative to the deepest folder common to all files.
-std::vector<std::string> MotionIds(const std::vector<std::string>& files);
+// The same from any source of takes (the files overload is this with a
+// FileTakeSource). Holds at once the library's sample, the encoded index
+// and one take per thread in flight, not the repository.
+absl::StatusOr<IndexBuildReport> BuildIndex(const TakeSource& takes, const std::string& out_dir,
+                                            const IndexBuildOptions& options);
 
 }  // namespace motionsearch
 

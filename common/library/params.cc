@@ -25,6 +25,10 @@ class JsonFields {
       Fail(absl::StrCat("'", key, "' has the wrong type (found ", in_.at(key).dump(), ")"));
     }
   }
+  template <typename T>
+  void FieldUnlessDefault(const char* key, T* value, T /*default_value*/) {
+    Field(key, value);
+  }
   void Levels(const char* key, std::array<double, 5>* value) {
     std::array<double, 4> levels = {(*value)[1], (*value)[2], (*value)[3], (*value)[4]};
     Field(key, &levels);
@@ -96,6 +100,7 @@ void VisitTop(Visitor& v, IndexParams* p) {
   v.Levels("cluster_max_error", &p->cluster_max_error);
   v.Field("max_library_segments", &p->max_library_segments);
   v.Field("seed", &p->seed);
+  v.FieldUnlessDefault("library_sample_frames", &p->library_sample_frames, IndexParams::kDefaultLibrarySampleFrames);
 }
 
 // Writes the same fields VisitTop and friends read.
@@ -104,6 +109,12 @@ struct JsonWriter {
   template <typename T>
   void Field(const char* key, T* value) {
     (*out)[key] = *value;
+  }
+  // A key added after libraries were first written: left out at its default,
+  // so those libraries' bytes do not change.
+  template <typename T>
+  void FieldUnlessDefault(const char* key, T* value, T default_value) {
+    if (*value != default_value) (*out)[key] = *value;
   }
   void Kind(const char* key, FeatureKind* value) { (*out)[key] = std::string(FeatureKindName(*value)); }
   void Levels(const char* key, std::array<double, 5>* value) {
@@ -137,6 +148,8 @@ absl::Status ValidateIndexParams(const IndexParams& p) {
            Check(k.growth > 1 && k.growth <= 10, "kmeans growth must be in (1, 10]"),
            Check(k.max_iterations >= 1, "kmeans max_iterations must be at least 1"),
            Check(p.max_library_segments >= 1, "max_library_segments must be at least 1"),
+           Check(p.library_sample_frames >= 100 && p.library_sample_frames <= int64_t{1} << 40,
+                 "library_sample_frames must be from 100 to 2^40 canonical frames"),
        }) {
     if (!st.ok()) return st;
   }

@@ -58,6 +58,17 @@ struct IndexParams {
   int max_library_segments = 60000;
   uint64_t seed = 1;
 
+  // The library (frame PCA, segmentation statistics, clustering) is fitted on
+  // a deterministic stratified sample of whole takes holding at most about
+  // this many canonical frames; every take is then encoded against it
+  // (docs/scale.md). A repository within the budget is sampled whole, which
+  // gives the library a build from every take gives. Stored in the library's
+  // parameters only when it bounded the sample and is not the default, so a
+  // library of every take keeps the bytes (and id) it had before the key
+  // existed.
+  int64_t library_sample_frames = kDefaultLibrarySampleFrames;
+  static constexpr int64_t kDefaultLibrarySampleFrames = 1'000'000;
+
   double SegmentThreshold(BodyNode n) const { return segment_threshold[NodeLevel(n)]; }
   double ClusterMaxError(BodyNode n) const { return cluster_max_error[NodeLevel(n)]; }
 };

@@ -29,23 +29,6 @@ namespace fs = std::filesystem;
 constexpr int64_t kMaxManifestBytes = int64_t{64} << 20;
 constexpr char kListName[] = "variants.tsv";
 
-struct SourceTake {
-  std::string id;
-  std::string path;
-  std::string category;
-  int frames = 0;
-  double fps = 0;
-  bool can_mirror = false;
-};
-
-struct PlannedVariant {
-  int source = 0;  // index into the takes
-  int number = 0;  // per take, from 0
-  VariantSpec spec;
-  int frames = 0;
-  std::string file;  // name inside the out folder
-};
-
 // --- Inputs ---
 
 using Manifest = absl::flat_hash_map<std::string, std::string>;  // file -> category
@@ -309,17 +292,37 @@ absl::Status CheckOptions(const GrowOptions& o) {
 
 }  // namespace
 
+absl::StatusOr<GrowPlan> PlanGrowSet(const std::vector<std::string>& inputs, int64_t target_frames, uint64_t seed,
+                                     int threads) {
+  if (inputs.empty()) return absl::InvalidArgumentError("no inputs: name BVH files or folders");
+  if (target_frames < 1 || target_frames > kMaxTargetFrames) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame budget must be 1 to ", kMaxTargetFrames, ", got ", target_frames));
+  }
+  if (threads < 1 || threads > kMaxThreads) {
+    return absl::InvalidArgumentError(absl::StrCat("threads must be 1 to ", kMaxThreads, ", got ", threads));
+  }
+  GrowPlan plan;
+  absl::StatusOr<std::vector<SourceTake>> takes = CollectTakes(inputs, &plan.notes);
+  if (!takes.ok()) return takes.status();
+  if (absl::Status s = ScanTakes(threads, &*takes, &plan.notes); !s.ok()) return s;
+  plan.variants = PlanVariants(*takes, target_frames, seed);
+  for (const PlannedVariant& v : plan.variants) plan.frames += v.frames;
+  plan.takes = *std::move(takes);
+  return plan;
+}
+
 absl::StatusOr<GrowSummary> GrowSet(const GrowOptions& options,
                                     const std::function<void(const GrowProgress&)>& progress) {
   if (absl::Status s = CheckOptions(options); !s.ok()) return s;
   if (absl::Status s = CheckOutputDir(options.out_dir, options.force); !s.ok()) return s;
+  absl::StatusOr<GrowPlan> planned = PlanGrowSet(options.inputs, options.target_frames, options.seed, options.threads);
+  if (!planned.ok()) return planned.status();
   GrowSummary summary;
-  absl::StatusOr<std::vector<SourceTake>> takes = CollectTakes(options.inputs, &summary.notes);
-  if (!takes.ok()) return takes.status();
-  if (absl::Status s = ScanTakes(options.threads, &*takes, &summary.notes); !s.ok()) return s;
-
-  const std::vector<PlannedVariant> plan = PlanVariants(*takes, options.target_frames, options.seed);
-  for (const PlannedVariant& v : plan) summary.frames += v.frames;
+  summary.notes = planned->notes;
+  const std::vector<SourceTake>* takes = &planned->takes;
+  const std::vector<PlannedVariant>& plan = planned->variants;
+  summary.frames = planned->frames;
   // One unit of work per take: its variants, contiguous in the plan.
   std::vector<absl::Span<const PlannedVariant>> units;
   for (size_t begin = 0, end; begin < plan.size(); begin = end) {

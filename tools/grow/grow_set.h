@@ -24,11 +24,46 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "tools/grow/variation.h"
 
 namespace motionsearch::grow {
 
 inline constexpr int64_t kMaxTargetFrames = 1'000'000'000;
 inline constexpr int kMaxThreads = 256;
+
+// A take grown from, as planning read it.
+struct SourceTake {
+  std::string id;  // see above
+  std::string path;
+  std::string category;
+  int frames = 0;
+  double fps = 0;
+  bool can_mirror = false;
+};
+
+// One variant of the set.
+struct PlannedVariant {
+  int source = 0;  // index into GrowPlan::takes
+  int number = 0;  // per take, from 0
+  VariantSpec spec;
+  int frames = 0;
+  std::string file;  // name inside the out folder: <source id>__v<NNN>.bvh
+};
+
+// What a set grown from `inputs` holds: variant r of every take in turn,
+// r = 0, 1, ..., until `target_frames` is met (the one definition GrowSet
+// writes and GrownTakeSource generates).
+struct GrowPlan {
+  std::vector<SourceTake> takes;        // sorted by id
+  std::vector<PlannedVariant> variants;  // grouped by take, in variant order
+  std::vector<std::string> notes;        // as GrowSummary::notes
+  int64_t frames = 0;
+};
+
+// Reads every input take once (length, rate, symmetry) and plans the set.
+// Errors as GrowSet's for the inputs and budget.
+absl::StatusOr<GrowPlan> PlanGrowSet(const std::vector<std::string>& inputs, int64_t target_frames, uint64_t seed,
+                                     int threads);
 
 struct GrowOptions {
   std::vector<std::string> inputs;  // BVH files and folders (searched recursively)
