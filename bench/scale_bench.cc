@@ -5,7 +5,7 @@
 //
 //   build/bench/scale_bench --frames 17700000 --data ../shared/data/cmu --out DIR
 //       [--seed S] [--threads T] [--shards N] [--queries N] [--rounds R]
-//       [--library-sample-frames N] [--bvh-round-trip]
+//       [--library-sample-frames N] [--rig-map MAP]... [--bvh-round-trip]
 //
 // It prints the set (frames, takes), the build's stages in seconds (sample
 // import, library, encode incl. streaming every other take, write), the
@@ -26,6 +26,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/body/rig_map.h"
 #include "common/index/index_builder.h"
 #include "common/search/searcher.h"
 #include "common/util/flags.h"
@@ -44,7 +45,7 @@ constexpr int kTopN = 10;
 const flags::VerbSpec kSpec = {
     "scale_bench",
     "--frames N --data DIR... --out DIR [--seed S] [--threads T] [--shards N] [--queries N] [--rounds R] "
-    "[--library-sample-frames N] [--bvh-round-trip]",
+    "[--library-sample-frames N] [--rig-map MAP]... [--bvh-round-trip]",
     "Grows a benchmark set of N frames from the BVH takes under --data in memory (the takes motionsearch-grow "
     "would write with the same seed), builds an index of it in --out with nothing else written, and prints the "
     "build's time per stage, its peak memory, the index's size and the query latency on one core "
@@ -58,6 +59,7 @@ const flags::VerbSpec kSpec = {
      {"queries", "N", "queries to time (default 50)"},
      {"rounds", "R", "times each query is run; its median counts (default 3)"},
      {"library-sample-frames", "N", "the library's sample budget in canonical frames (IndexParams default)"},
+     {"rig-map", "MAP", "a rig map file for takes no built-in map fits (docs/rig-map.md); repeatable"},
      {"bvh-round-trip", "", "read each variant back from BVH text, as from the files grow writes"}}};
 
 double Seconds(Clock::time_point since) { return std::chrono::duration<double>(Clock::now() - since).count(); }
@@ -152,6 +154,8 @@ int Run(const std::vector<std::string>& argv) {
     if (!v->ok()) return Fail(v->status().message(), 2);
   }
   const std::string out = *args->Get("out");
+  absl::StatusOr<std::vector<RigMap>> rig_maps = ReadRigMapFiles(args->GetAll("rig-map"));
+  if (!rig_maps.ok()) return Fail(rig_maps.status().message(), 2);
 
   auto start = Clock::now();
   absl::StatusOr<grow::GrowPlan> plan =
@@ -174,6 +178,7 @@ int Run(const std::vector<std::string>& argv) {
     grow::GrownSourceOptions source_options;
     source_options.virtual_dir = (fs::path(out) / "grown").string();
     source_options.bvh_round_trip = args->Has("bvh-round-trip");
+    source_options.rig_maps = *std::move(rig_maps);
     const grow::GrownTakeSource takes(*std::move(plan), source_options);
     IndexBuildOptions options;
     options.params.library_sample_frames = *sample;
