@@ -67,7 +67,7 @@ struct IndexParams {
   // library of every take keeps the bytes (and id) it had before the key
   // existed.
   int64_t library_sample_frames = kDefaultLibrarySampleFrames;
-  static constexpr int64_t kDefaultLibrarySampleFrames = 1'000'000;
+  static constexpr int64_t kDefaultLibrarySampleFrames = 600'000;
 
   double SegmentThreshold(BodyNode n) const { return segment_threshold[NodeLevel(n)]; }
   double ClusterMaxError(BodyNode n) const { return cluster_max_error[NodeLevel(n)]; }

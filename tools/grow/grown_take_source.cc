@@ -20,30 +20,47 @@ GrownTakeSource::GrownTakeSource(GrowPlan plan, GrownSourceOptions options)
   std::stable_sort(plan_.variants.begin(), plan_.variants.end(),
                    [](const PlannedVariant& a, const PlannedVariant& b) { return a.file < b.file; });
   dir_ = fs::absolute(options_.virtual_dir).lexically_normal().string();
-  for (size_t i = 0; i < plan_.takes.size(); ++i) sources_.push_back(std::make_unique<Source>());
 }
 
 std::string GrownTakeSource::id(int64_t i) const {
   return fs::path(plan_.variants[i].file).stem().string();
 }
 
-const Motion* GrownTakeSource::SourceMotion(int source, absl::Status* error) const {
-  Source& s = *sources_[source];
-  std::call_once(s.once, [&] { s.motion = ReadBvhFile(plan_.takes[source].path); });
-  if (!s.motion.ok()) {
-    *error = s.motion.status();
-    return nullptr;
+absl::StatusOr<std::shared_ptr<const Motion>> GrownTakeSource::SourceMotion(int source) const {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (Cached& c : cache_) {
+      if (c.source == source) {
+        c.last_use = ++uses_;
+        return c.motion;
+      }
+    }
   }
-  return &*s.motion;
+  // Read outside the lock; two threads may read one source at once, to the same result.
+  absl::StatusOr<Motion> read = ReadBvhFile(plan_.takes[source].path);
+  if (!read.ok()) return read.status();
+  auto motion = std::make_shared<const Motion>(*std::move(read));
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (static_cast<int>(cache_.size()) < kCachedSources) {
+    cache_.push_back({source, ++uses_, motion});
+  } else {
+    auto oldest = std::min_element(cache_.begin(), cache_.end(),
+                                   [](const Cached& a, const Cached& b) { return a.last_use < b.last_use; });
+    *oldest = {source, ++uses_, motion};
+  }
+  return motion;
 }
 
 ImportedTake GrownTakeSource::Import(int64_t i, const IndexParams& params) const {
   const PlannedVariant& v = plan_.variants[i];
   const std::string path = (fs::path(dir_) / v.file).string();
   ImportedTake failed;
-  const Motion* source = SourceMotion(v.source, &failed.status);
-  if (source == nullptr) return failed;
-  absl::StatusOr<Motion> variant = MakeVariant(*source, v.spec);
+  absl::StatusOr<std::shared_ptr<const Motion>> source = SourceMotion(v.source);
+  if (!source.ok()) {
+    failed.status = source.status();
+    return failed;
+  }
+  absl::StatusOr<Motion> variant = MakeVariant(**source, v.spec);
   if (variant.ok() && options_.bvh_round_trip) variant = ParseBvh(WriteBvh(*variant), path);
   if (!variant.ok()) {
     failed.status = absl::Status(variant.status().code(), absl::StrCat(path, ": ", variant.status().message()));

@@ -28,10 +28,13 @@ struct GrownSourceOptions {
 };
 
 // Takes in the order of their file names (as FindMotionFiles lists the
-// grown folder), ids the file stems. Each source take is read on first use
-// and kept (about 1.7 KB per source frame for a 31-joint skeleton).
+// grown folder), ids the file stems. Source takes are read as needed and the
+// last few kept (an LRU of kCachedSources): pass 2 of a build goes through
+// the takes in order, a source's variants one after another, so each source
+// is read about once there; the library's sample reads one per sampled take.
 class GrownTakeSource : public TakeSource {
  public:
+  static constexpr int kCachedSources = 8;
   GrownTakeSource(GrowPlan plan, GrownSourceOptions options);
   int64_t size() const override { return static_cast<int64_t>(plan_.variants.size()); }
   std::string id(int64_t i) const override;
@@ -39,16 +42,19 @@ class GrownTakeSource : public TakeSource {
   const GrowPlan& plan() const { return plan_; }
 
  private:
-  struct Source {
-    std::once_flag once;
-    absl::StatusOr<Motion> motion = absl::UnknownError("not read");
+  struct Cached {
+    int source = -1;
+    int64_t last_use = 0;
+    std::shared_ptr<const Motion> motion;
   };
-  const Motion* SourceMotion(int source, absl::Status* error) const;
+  absl::StatusOr<std::shared_ptr<const Motion>> SourceMotion(int source) const;
 
   GrowPlan plan_;
   GrownSourceOptions options_;
   std::string dir_;  // options_.virtual_dir made absolute
-  mutable std::vector<std::unique_ptr<Source>> sources_;
+  mutable std::mutex mutex_;
+  mutable std::vector<Cached> cache_;  // guarded by mutex_
+  mutable int64_t uses_ = 0;           // guarded by mutex_
 };
 
 }  // namespace motionsearch::grow
