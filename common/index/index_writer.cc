@@ -126,12 +126,15 @@ absl::Status IndexWriter::LoadCurrent() {
     highest_number_ = std::max(current_.number, numbers.ok() ? numbers->front() : 0);
     // The newest few older generations, which a reader may still be
     // loading, are kept as if superseded now (when they were died with the
-    // last writer).
+    // last writer), of whatever library: after a reindex, the generations
+    // before it are what a reader falls back on if the newest is damaged,
+    // as they are in the writer that made the reindex (ingest_crash_test
+    // tore the one generation a restart had left).
     std::vector<std::pair<Generation, double>> older;
     for (size_t i = 0; numbers.ok() && i < numbers->size() && older.size() + 1 < static_cast<size_t>(options_.keep_generations); ++i) {
       if ((*numbers)[i] >= current_.number) continue;
       absl::StatusOr<Generation> g = ReadGeneration((fs::path(dir_) / GenerationFileName((*numbers)[i])).string());
-      if (g.ok() && g->library_id == current_.library_id) older.push_back({*std::move(g), 0.0});
+      if (g.ok()) older.push_back({*std::move(g), 0.0});
     }
     kept_.assign(older.rbegin(), older.rend());
     kept_.push_back({current_, SteadySeconds()});

@@ -81,8 +81,8 @@ TEST(RecordFileTest, LayoutMatchesTheDocument) {
   const std::string payload_checksum = U64Bytes(XXH3_64bits("abc", 3));
   // 8 + 4 + 2 + 4 + (2 + 24) = 44 bytes, then the 8-byte checksum, then
   // padding to 56, where the payload starts.
-  // Version 3: shard motions carry metadata (docs/index-format.md).
-  std::string expected = absl::StrCat(absl::string_view("MSEARCH\0", 8), absl::string_view("\x03\0\0\0", 4), "\x01k",
+  // Version 4: shard motions in deflated streams (docs/index-format.md).
+  std::string expected = absl::StrCat(absl::string_view("MSEARCH\0", 8), absl::string_view("\x04\0\0\0", 4), "\x01k",
                                       absl::string_view("\x01\0\0\0", 4), "\x01s", U64Bytes(56), U64Bytes(3),
                                       payload_checksum);
   ASSERT_EQ(expected.size(), 44u);
