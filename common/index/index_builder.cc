@@ -31,16 +31,13 @@ double Since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// One take's outcome in a build: what the report counts and, once encoded,
-// what the index keeps of it.
+// One take's outcome in a build: what the report counts of it.
 struct TakeResult {
   absl::Status status;  // the take's import error; the rest is empty then
   const MetadataTable::Row* metadata_row = nullptr;  // the sidecar's row for the take
   MotionInfo info;
   int64_t canonical_frames = 0;
   int64_t bytes = 0;
-  std::optional<EncodedMotion> encoded;
-  DriftStats fit;
 };
 
 // Notes what the build keeps of an imported take, with its sidecar row's
@@ -199,80 +196,73 @@ namespace {
 // Pass 1: reads takes in LibrarySampleOrder, a batch at a time in parallel,
 // until the sample holds `params.library_sample_frames` canonical frames
 // (the take that reaches the budget is in; a take read past it is dropped
-// and read again in pass 2). Fills `results` for every take it read and
-// keeps: returns the sampled takes with their indices, in sample order.
-std::vector<std::pair<int64_t, ImportedTake>> ReadSample(const TakeSource& takes, const IndexBuildOptions& options,
-                                                         std::vector<TakeResult>* results,
-                                                         std::vector<bool>* read) {
+// and read again in pass 2). Marks in `read` every take it read and kept:
+// returns the sampled takes with their indices, in sample order.
+std::vector<std::pair<int64_t, ImportedTake>> ReadSample(const TakeSource& takes, const IndexParams& params,
+                                                         int threads, const ProgressFn& progress,
+                                                         const ImportHook& on_import, std::vector<bool>* read) {
   const int64_t n = takes.size();
   std::vector<std::string> ids(n);
   for (int64_t i = 0; i < n; ++i) ids[i] = takes.id(i);
-  const std::vector<int64_t> order = LibrarySampleOrder(ids, options.params.seed);
-  const int64_t budget = options.params.library_sample_frames;
-  const int64_t batch_size = std::max(16, 4 * options.threads);
+  const std::vector<int64_t> order = LibrarySampleOrder(ids, params.seed);
+  const int64_t budget = params.library_sample_frames;
+  const int64_t batch_size = std::max(16, 4 * threads);
   std::vector<std::pair<int64_t, ImportedTake>> sample;
   int64_t frames = 0;
   for (int64_t next = 0; next < n && frames < budget; next += batch_size) {
     const int64_t count = std::min(batch_size, n - next);
     std::vector<ImportedTake> batch(count);
-    ParallelFor(count, options.threads, [&](int64_t j) { batch[j] = takes.Import(order[next + j], options.params); });
+    ParallelFor(count, threads, [&](int64_t j) { batch[j] = takes.Import(order[next + j], params); });
     for (int64_t j = 0; j < count && frames < budget; ++j) {
       const int64_t i = order[next + j];
       (*read)[i] = true;
-      Record(options.metadata, &batch[j], &(*results)[i]);
+      if (on_import) on_import(i, &batch[j]);
       if (!batch[j].status.ok()) continue;
       frames += batch[j].features.rows();
       sample.emplace_back(i, std::move(batch[j]));
     }
-    if (options.progress) options.progress("sample", std::min(frames, budget), budget);
+    if (progress) progress("sample", std::min(frames, budget), budget);
   }
   return sample;
 }
 
 }  // namespace
 
-absl::StatusOr<IndexBuildReport> BuildIndex(const TakeSource& takes, const std::string& out_dir,
-                                            const IndexBuildOptions& options) {
-  if (absl::Status st = ValidateIndexParams(options.params); !st.ok()) return st;
-  if (options.num_shards < 1 || options.num_shards > 4096) {
-    return absl::InvalidArgumentError("the shard count must be from 1 to 4096");
-  }
+absl::StatusOr<SourceEncoding> FitSampleAndEncode(const TakeSource& takes, const IndexParams& params, int threads,
+                                                  const ProgressFn& progress_fn, const ImportHook& on_import) {
   const int64_t n = takes.size();
-  if (n == 0) return absl::InvalidArgumentError("no motion files to index");
-  IndexBuildReport report;
-  Progress progress(options.progress);
-
+  SourceEncoding out;
+  out.motions.resize(n);
+  out.fits.resize(n);
   auto start = std::chrono::steady_clock::now();
-  std::vector<TakeResult> results(n);
   std::vector<bool> read(n, false);
-  std::vector<std::pair<int64_t, ImportedTake>> sample = ReadSample(takes, options, &results, &read);
-  report.import_seconds = Since(start);
+  std::vector<std::pair<int64_t, ImportedTake>> sample =
+      ReadSample(takes, params, threads, progress_fn, on_import, &read);
+  out.import_seconds = Since(start);
 
   // The library, from the sample; the sample's takes encoded with the cuts
   // the library's build found.
   // A sample of every take is the library every take gives, whatever the
   // budget was: its parameters then name no budget (the default's bytes).
-  IndexParams library_params = options.params;
-  if (std::all_of(read.begin(), read.end(), [](bool r) { return r; })) {
-    library_params.library_sample_frames = IndexParams::kDefaultLibrarySampleFrames;
-  }
-  std::optional<PatternLibrary> library;
+  IndexParams library_params = params;
+  out.sampled_every_take = std::all_of(read.begin(), read.end(), [](bool r) { return r; });
+  if (out.sampled_every_take) library_params.library_sample_frames = IndexParams::kDefaultLibrarySampleFrames;
   if (!sample.empty()) {
     std::vector<const ImportedTake*> sampled;
     for (const auto& [i, take] : sample) sampled.push_back(&take);
-    absl::StatusOr<EncodedTakes> built = BuildAndEncode(sampled, library_params, options.threads, options.progress);
+    absl::StatusOr<EncodedTakes> built = BuildAndEncode(sampled, library_params, threads, progress_fn);
     if (!built.ok()) return built.status();
     for (size_t k = 0; k < sample.size(); ++k) {
-      TakeResult& r = results[sample[k].first];
-      r.encoded = std::move(built->motions[k]);
-      r.fit = built->fits[k];
-      report.sample_frames += r.canonical_frames;
+      const int64_t i = sample[k].first;
+      out.motions[i] = std::move(built->motions[k]);
+      out.fits[i] = built->fits[k];
+      out.sample_frames += sample[k].second.features.rows();
     }
-    report.sample_takes = static_cast<int>(sample.size());
-    report.library = built->stats;
-    report.library_seconds = built->library_seconds;
-    report.encode_seconds = built->encode_seconds;
-    library = std::move(built->library);
+    out.sample_takes = static_cast<int>(sample.size());
+    out.stats = built->stats;
+    out.library_seconds = built->library_seconds;
+    out.encode_seconds = built->encode_seconds;
+    out.library = std::move(built->library);
   }
   sample.clear();
   sample.shrink_to_fit();
@@ -286,22 +276,50 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const TakeSource& takes, const std::
   }
   std::vector<absl::Status> encode_errors(rest.size());
   std::atomic<int64_t> streamed{0};
-  ParallelFor(static_cast<int64_t>(rest.size()), options.threads, [&](int64_t j) {
-    TakeResult& r = results[rest[j]];
-    ImportedTake take = takes.Import(rest[j], options.params);
-    Record(options.metadata, &take, &r);
-    if (take.status.ok() && library.has_value()) {
-      absl::StatusOr<EncodedMotion> encoded = EncodeFeatures(take.features, take.info, *library, nullptr, nullptr, &r.fit);
+  Progress progress(progress_fn);
+  ParallelFor(static_cast<int64_t>(rest.size()), threads, [&](int64_t j) {
+    const int64_t i = rest[j];
+    ImportedTake take = takes.Import(i, params);
+    if (on_import) on_import(i, &take);
+    if (take.status.ok() && out.library.has_value()) {
+      absl::StatusOr<EncodedMotion> encoded =
+          EncodeFeatures(take.features, take.info, *out.library, nullptr, nullptr, &out.fits[i]);
       if (encoded.ok()) {
-        r.encoded = *std::move(encoded);
-        r.fit.takes = 1;
+        out.motions[i] = *std::move(encoded);
+        out.fits[i].takes = 1;
       } else {
         encode_errors[j] = encoded.status();
       }
     }
     progress.Report("stream", ++streamed, static_cast<int64_t>(rest.size()));
   });
-  report.encode_seconds += Since(start);
+  out.encode_seconds += Since(start);
+  for (const absl::Status& st : encode_errors) {
+    if (!st.ok()) return st;
+  }
+  return out;
+}
+
+absl::StatusOr<IndexBuildReport> BuildIndex(const TakeSource& takes, const std::string& out_dir,
+                                            const IndexBuildOptions& options) {
+  if (absl::Status st = ValidateIndexParams(options.params); !st.ok()) return st;
+  if (options.num_shards < 1 || options.num_shards > 4096) {
+    return absl::InvalidArgumentError("the shard count must be from 1 to 4096");
+  }
+  const int64_t n = takes.size();
+  if (n == 0) return absl::InvalidArgumentError("no motion files to index");
+  IndexBuildReport report;
+  std::vector<TakeResult> results(n);
+  absl::StatusOr<SourceEncoding> encoded =
+      FitSampleAndEncode(takes, options.params, options.threads, options.progress,
+                         [&](int64_t i, ImportedTake* take) { Record(options.metadata, take, &results[i]); });
+  if (!encoded.ok()) return encoded.status();
+  report.sample_takes = encoded->sample_takes;
+  report.sample_frames = encoded->sample_frames;
+  report.library = encoded->stats;
+  report.import_seconds = encoded->import_seconds;
+  report.library_seconds = encoded->library_seconds;
+  report.encode_seconds = encoded->encode_seconds;
 
   std::vector<EncodedMotion> motions;
   for (int64_t i = 0; i < n; ++i) {
@@ -323,23 +341,21 @@ absl::StatusOr<IndexBuildReport> BuildIndex(const TakeSource& takes, const std::
     for (const std::string& s : report.skipped) absl::StrAppend(&message, "\n  ", s);
     return absl::InvalidArgumentError(message);
   }
-  if (!library.has_value()) return absl::InvalidArgumentError("none of the files could be indexed");
-  for (const absl::Status& st : encode_errors) {
-    if (!st.ok()) return st;
-  }
-  motions.reserve(n - report.skipped.size());
-  for (TakeResult& r : results) {
-    if (!r.encoded.has_value()) continue;
-    report.library_fit.Add(r.fit);
-    motions.push_back(*std::move(r.encoded));
-    r.encoded.reset();
-  }
+  if (!encoded->library.has_value()) return absl::InvalidArgumentError("none of the files could be indexed");
   results.clear();
-  report.library_id = library->id();
+  motions.reserve(n - report.skipped.size());
+  for (int64_t i = 0; i < n; ++i) {
+    if (!encoded->motions[i].has_value()) continue;
+    report.library_fit.Add(encoded->fits[i]);
+    motions.push_back(*std::move(encoded->motions[i]));
+    encoded->motions[i].reset();
+  }
+  const PatternLibrary& library = *encoded->library;
+  report.library_id = library.id();
 
-  start = std::chrono::steady_clock::now();
-  std::vector<ShardIndex> shards = SplitIntoShards(std::move(motions), options.num_shards, library->id());
-  if (absl::Status st = WriteBuiltIndex(*library, std::move(shards), out_dir, options, &report); !st.ok()) return st;
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<ShardIndex> shards = SplitIntoShards(std::move(motions), options.num_shards, library.id());
+  if (absl::Status st = WriteBuiltIndex(library, std::move(shards), out_dir, options, &report); !st.ok()) return st;
   report.write_seconds = Since(start);
   return report;
 }

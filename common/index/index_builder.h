@@ -10,6 +10,8 @@
 #ifndef MOTIONSEARCH_COMMON_INDEX_INDEX_BUILDER_H_
 #define MOTIONSEARCH_COMMON_INDEX_INDEX_BUILDER_H_
 
+#include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -86,6 +88,36 @@ struct EncodedTakes {
 // they are given (it is built from them in id order).
 absl::StatusOr<EncodedTakes> BuildAndEncode(const std::vector<const ImportedTake*>& takes, const IndexParams& params,
                                             int threads, const ProgressFn& progress);
+
+// A library fitted on a bounded sample of a source's takes and every take
+// encoded against it (docs/scale.md): what a build and a reindex both do.
+struct SourceEncoding {
+  std::optional<PatternLibrary> library;  // none when no take imported
+  // Per take of the source, in its order: its encoding, none when it did
+  // not import (the on_import hook saw its error).
+  std::vector<std::optional<EncodedMotion>> motions;
+  std::vector<DriftStats> fits;
+  LibraryBuildStats stats;
+  bool sampled_every_take = false;
+  int sample_takes = 0;
+  int64_t sample_frames = 0;  // canonical
+  double import_seconds = 0, library_seconds = 0, encode_seconds = 0;
+};
+
+// Called once for every take imported and kept (from several threads, never
+// twice at once for one take), before it is sampled or encoded: it may note
+// the take's error or change its info (a sidecar's metadata).
+using ImportHook = std::function<void(int64_t take, ImportedTake* imported)>;
+
+// Pass 1 reads takes in LibrarySampleOrder until their canonical frames
+// reach params.library_sample_frames and fits the library on them
+// (BuildAndEncode); pass 2 streams every other take through import and
+// encoding, one per thread in flight. Holds the sample, the encodings and one
+// take per thread, not the source. A sample of every take fits the library
+// of every take, whose parameters then name no budget. An encoding's error
+// fails the whole; an import's goes to `on_import` and the take is left out.
+absl::StatusOr<SourceEncoding> FitSampleAndEncode(const TakeSource& takes, const IndexParams& params, int threads,
+                                                  const ProgressFn& progress, const ImportHook& on_import);
 
 // `motions` in `num_shards` shards of library `library_id`, each motion in
 // the shard its id hashes to (ShardOf).

@@ -425,17 +425,19 @@ absl::StatusOr<std::vector<EncodedMotion>> IndexWriter::LiveMotions(const Genera
 
 namespace {
 
-// Each stored take read again from its source for `params`, keeping what the
-// index knows of it (id, metadata, the source path as stored). An error
+// The stored takes read again from their source files, each keeping what
+// the index knows of it (id, metadata, the source path as stored). An error
 // names the take and its file, and says when the file no longer holds the
 // take that was indexed.
-std::vector<ImportedTake> ImportSources(const std::vector<EncodedMotion>& motions, const IndexParams& params,
-                                        const WriterOptions& options) {
-  std::vector<ImportedTake> imported(motions.size());
-  ParallelFor(static_cast<int64_t>(motions.size()), options.threads, [&](int64_t i) {
-    const MotionInfo& stored = motions[i].info;
-    ImportedTake& take = imported[i];
-    take = ImportTake(stored.source_path, stored.id, params, options.rig_maps, options.limits);
+class StoredTakeSource : public TakeSource {
+ public:
+  StoredTakeSource(const std::vector<EncodedMotion>& motions, const WriterOptions& options)
+      : motions_(motions), options_(options) {}
+  int64_t size() const override { return static_cast<int64_t>(motions_.size()); }
+  std::string id(int64_t i) const override { return motions_[i].info.id; }
+  ImportedTake Import(int64_t i, const IndexParams& params) const override {
+    const MotionInfo& stored = motions_[i].info;
+    ImportedTake take = ImportTake(stored.source_path, stored.id, params, options_.rig_maps, options_.limits);
     if (take.status.ok() && (take.info.num_frames != stored.num_frames || take.info.fps != stored.fps)) {
       take.status = absl::FailedPreconditionError(
           absl::StrCat(stored.source_path, ": has ", take.info.num_frames, " frames at ", take.info.fps,
@@ -445,20 +447,36 @@ std::vector<ImportedTake> ImportSources(const std::vector<EncodedMotion>& motion
       take.status = absl::FailedPreconditionError(absl::StrCat(stored.id, ": ", take.status.message()));
     }
     take.info = stored;
-  });
-  return imported;
-}
+    return take;
+  }
 
-absl::Status FirstErrors(const std::vector<ImportedTake>& imported) {
+ private:
+  const std::vector<EncodedMotion>& motions_;
+  const WriterOptions& options_;
+};
+
+absl::Status FirstErrors(const std::vector<absl::Status>& statuses) {
   std::vector<std::string> errors;
-  for (const ImportedTake& t : imported) {
-    if (!t.status.ok()) errors.push_back(std::string(t.status.message()));
+  for (const absl::Status& st : statuses) {
+    if (!st.ok()) errors.push_back(std::string(st.message()));
   }
   if (errors.empty()) return absl::OkStatus();
   return absl::FailedPreconditionError(absl::StrCat(
       "reindex reads every live take from its source file; ", errors.size(),
       " could not be read, so nothing changed (restore the files, or remove those takes first):\n  ",
       absl::StrJoin(errors, "\n  ")));
+}
+
+// Before the library's fit, which takes a while: every source file is there.
+absl::Status SourcesExist(const std::vector<EncodedMotion>& motions) {
+  std::vector<absl::Status> missing;
+  for (const EncodedMotion& m : motions) {
+    std::error_code ec;
+    if (!fs::is_regular_file(m.info.source_path, ec)) {
+      missing.push_back(absl::NotFoundError(absl::StrCat(m.info.id, ": ", m.info.source_path, ": no such file")));
+    }
+  }
+  return FirstErrors(missing);
 }
 
 }  // namespace
@@ -479,13 +497,16 @@ absl::StatusOr<ReindexResult> IndexWriter::Reindex(const ProgressFn& progress) {
   if (!stored.ok()) return stored.status();
   if (stored->empty()) return absl::FailedPreconditionError(absl::StrCat(dir_, ": no live take to build a library from"));
   const IndexParams& params = old_library->params();
-  std::vector<ImportedTake> imported = ImportSources(*stored, params, options_);
-  if (absl::Status st = FirstErrors(imported); !st.ok()) return st;
-  std::vector<const ImportedTake*> takes;
-  for (const ImportedTake& t : imported) takes.push_back(&t);
-  absl::StatusOr<EncodedTakes> built = BuildAndEncode(takes, params, options_.threads, progress);
+  if (absl::Status st = SourcesExist(*stored); !st.ok()) return st;
+  // Fitted on a bounded sample of the live takes, as a build is, the rest
+  // streamed past it: the memory of the sample, not of the repository.
+  std::vector<absl::Status> import_errors(stored->size());
+  absl::StatusOr<SourceEncoding> built =
+      FitSampleAndEncode(StoredTakeSource(*stored, options_), params, options_.threads, progress,
+                         [&](int64_t i, ImportedTake* take) { import_errors[i] = take->status; });
   if (!built.ok()) return built.status();
-  auto library = std::make_shared<const PatternLibrary>(std::move(built->library));
+  if (absl::Status st = FirstErrors(import_errors); !st.ok()) return st;
+  auto library = std::make_shared<const PatternLibrary>(*std::move(built->library));
   result.library = built->stats;
 
   std::lock_guard<std::mutex> commit(commit_mu_);
@@ -499,18 +520,24 @@ absl::StatusOr<ReindexResult> IndexWriter::Reindex(const ProgressFn& progress) {
   for (EncodedMotion& m : *now) {
     const auto it = rebuilt.find(m.info.id);
     if (it != rebuilt.end() && (*stored)[it->second].info == m.info) {
-      motions.push_back(std::move(built->motions[it->second]));
+      motions.push_back(*std::move(built->motions[it->second]));
       result.fit.Add(built->fits[it->second]);
     } else {
       changed.push_back(std::move(m));
     }
   }
-  std::vector<ImportedTake> late = ImportSources(changed, params, options_);
-  if (absl::Status st = FirstErrors(late); !st.ok()) return st;
+  const StoredTakeSource late_source(changed, options_);
+  std::vector<ImportedTake> late(changed.size());
+  ParallelFor(late_source.size(), options_.threads, [&](int64_t i) { late[i] = late_source.Import(i, params); });
+  std::vector<absl::Status> late_errors;
+  for (const ImportedTake& t : late) late_errors.push_back(t.status);
+  if (absl::Status st = FirstErrors(late_errors); !st.ok()) return st;
   Generation next = NextGeneration();
   next.library_id = library->id();
   next.library_file = absl::StrFormat("library-%012d.msl", next.number);
-  next.library_fit = built->fit;
+  // How well the library fits the takes it was fitted and streamed on: every take live when it began.
+  next.library_fit = {};
+  for (const DriftStats& fit : built->fits) next.library_fit.Add(fit);
   next.drift = {};
   for (const ImportedTake& t : late) {
     DriftStats fit;
