@@ -382,6 +382,44 @@ TEST_F(RepositoryTest, AReindexAnswersAsTheIndexBuiltInOneGoFromTheLiveTakes) {
   EXPECT_EQ((*writer)->current().library_id, reindex->library_id);
 }
 
+TEST_F(RepositoryTest, AReindexPastTheSampleBudgetFitsTheSampleABuildFits) {
+  // A budget of about a third of the takes' canonical frames: the library is
+  // fitted on some of them, the others streamed past it (docs/scale.md).
+  IndexBuildOptions options;
+  int64_t canonical = 0;
+  {
+    const std::string probe = tmp_.File("probe");
+    absl::StatusOr<IndexBuildReport> all = BuildIndex(*files_, probe, {});
+    ASSERT_TRUE(all.ok()) << all.status();
+    canonical = all->canonical_frames;
+  }
+  options.params.library_sample_frames = canonical / 3;
+  std::vector<std::string> first, later;
+  for (size_t i = 0; i < files_->size(); ++i) (i % 2 == 0 ? first : later).push_back((*files_)[i]);
+  const std::string index = tmp_.File("sampled");
+  ASSERT_TRUE(BuildIndex(first, index, options).ok());
+  absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
+  ASSERT_TRUE(writer.ok()) << writer.status();
+  std::vector<NewTake> takes;
+  for (const std::string& f : later) takes.push_back(TakeOf(f, IdOf(f)));
+  ASSERT_TRUE((*writer)->Add(std::move(takes)).ok());
+  absl::StatusOr<ReindexResult> reindex = (*writer)->Reindex();
+  ASSERT_TRUE(reindex.ok()) << reindex.status();
+  EXPECT_EQ(reindex->takes, static_cast<int64_t>(files_->size()));
+  EXPECT_EQ(reindex->fit.takes, reindex->takes);  // the sample's and the streamed ones
+  EXPECT_EQ((*writer)->current().library_fit.takes, reindex->takes);
+
+  const std::string built = tmp_.File("sampled_built");
+  absl::StatusOr<IndexBuildReport> report = BuildIndex(*files_, built, options);
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_GT(report->sample_takes, 0);
+  ASSERT_LT(report->sample_takes, static_cast<int>(files_->size()));  // the budget samples: not every take
+  EXPECT_EQ(reindex->library_id, report->library_id);
+  absl::StatusOr<std::unique_ptr<EmbeddedIndex>> a = EmbeddedIndex::Load(built), b = EmbeddedIndex::Load(index);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ExpectSameAnswers(**a, **b);
+}
+
 TEST_F(RepositoryTest, AReindexCatchesUpTheAddsAndRemovesMadeWhileItBuilds) {
   const std::string index = Build("catch_up");
   absl::StatusOr<std::unique_ptr<IndexWriter>> writer = IndexWriter::Open(index);
