@@ -1,7 +1,8 @@
 // Query latency of the embedded engine on one core: a 10-second query (the
 // first 10 s of a stored take) against every motion of an index folder, with
 // frame-level refinement (argument 1, the default) and without (0), and the
-// memory the refinement's per-frame features take.
+// memory the refinement's per-frame features take; and what preparing the
+// query costs, which every shard pays once per call.
 //   MS_BENCH_INDEX=DIR build/bench/search_bench
 // DIR is an index built by `motionsearch index` (of data/cmu, say, or of the
 // 1.77M-frame set that motionsearch-grow makes).
@@ -104,6 +105,22 @@ BENCHMARK(BM_Search10sQuery)
     ->Args({1, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// What every shard does once per call before it scores anything: the query
+// made ready against the library (PrepareQuery), whatever the shard's size.
+void BM_PrepareQuery(benchmark::State& state) {
+  const Fixture& f = Load();
+  if (!f.error.empty()) {
+    state.SkipWithError(f.error.c_str());
+    return;
+  }
+  SearchOptions options;
+  options.top_n = 20;
+  options.match.salience = BuiltInMatchDefaults().salience;
+  for (auto _ : state) benchmark::DoNotOptimize(PrepareQuery(f.index->library(), f.query, options));
+  state.SetLabel("subsequence, query " + f.query_id + " frames 0:10s");
+}
+BENCHMARK(BM_PrepareQuery)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace motionsearch

@@ -83,12 +83,19 @@ double NumberOf(const std::string& text) { return ParseNumber(text).value_or(kNo
 }  // namespace
 
 bool MotionFilter::Holds(const Condition& c, const MotionInfo& info) {
+  // A search tests every take, so it neither parses nor formats a value it
+  // does not read. A numeric field's condition values are all numbers
+  // (ParseFilter refuses others), so its text is never read. A text field's
+  // number is read by an ordering, and by an equality with some value that
+  // parses; `~` reads the text alone.
+  const bool equality = c.op == Op::kEqual || c.op == Op::kNotEqual;
+  const bool reads_number =
+      c.op != Op::kContains &&
+      (!equality || std::any_of(c.numbers.begin(), c.numbers.end(), [](double v) { return !std::isnan(v); }));
   const auto text = [&](const std::string& value) {
-    return Compare(value, NumberOf(value), c.op, c.values, c.numbers, c.lowered);
+    return Compare(value, reads_number ? NumberOf(value) : kNotANumber, c.op, c.values, c.numbers, c.lowered);
   };
-  const auto number = [&](double value) {
-    return Compare(absl::StrCat(value), value, c.op, c.values, c.numbers, c.lowered);
-  };
+  const auto number = [&](double value) { return Compare({}, value, c.op, c.values, c.numbers, c.lowered); };
   const MotionMetadata& m = info.metadata;
   switch (c.field) {
     case Field::kId: return text(info.id);
@@ -103,7 +110,7 @@ bool MotionFilter::Holds(const Condition& c, const MotionInfo& info) {
       // != holds when no tag equals any value; every other operator when some tag satisfies it.
       if (c.op == Op::kNotEqual) {
         return std::none_of(m.tags.begin(), m.tags.end(), [&](const std::string& tag) {
-          return !Compare(tag, NumberOf(tag), c.op, c.values, c.numbers, c.lowered);
+          return !Compare(tag, reads_number ? NumberOf(tag) : kNotANumber, c.op, c.values, c.numbers, c.lowered);
         });
       }
       return std::any_of(m.tags.begin(), m.tags.end(), text);

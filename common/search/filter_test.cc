@@ -56,6 +56,10 @@ TEST(FilterTest, EqualityAndSets) {
   EXPECT_FALSE(Match({"fps!=120"}));
   EXPECT_TRUE(Match({"frames=480"}));
   EXPECT_TRUE(Match({"duration=4"}));
+  // Sets mixing numbers and text: each value compares the way it parses.
+  EXPECT_TRUE(Match({"category=5,kick"}));
+  EXPECT_TRUE(Match({"performer=kick,135.0"}));
+  EXPECT_FALSE(Match({"performer!=kick,135.0"}));
 }
 
 TEST(FilterTest, NumericComparisons) {
