@@ -182,11 +182,8 @@ QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMa
   QueryTable t;
   t.query_length = static_cast<int>(query.size());
   t.num_patterns = map.size;
-  t.values.reserve(static_cast<size_t>(map.size) * query.size());
-  for (int j = 0; j < t.query_length; ++j) {
-    const float* row = map.values + static_cast<size_t>(query[j]) * map.size;
-    t.values.insert(t.values.end(), row, row + map.size);
-  }
+  t.rows.reserve(query.size());
+  for (int j = 0; j < t.query_length; ++j) t.rows.push_back(map.values + static_cast<size_t>(query[j]) * map.size);
   return t;
 }
 

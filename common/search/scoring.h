@@ -120,13 +120,15 @@ ListScore ScoreList(absl::Span<const int32_t> motion, absl::Span<const int32_t> 
 // The dissimilarities of every library pattern to every query position, as
 // |q| rows of K (row j is the map's row q[j], by symmetry): what ScoreList
 // looks up. Most lookups are at query position 0 (after a mismatch), whose
-// row stays in the nearest cache. Built once per query and node.
+// row stays in the nearest cache. Built once per query and node. The rows
+// are the map's own, not copies (a copy was a fifth of preparing a query
+// against a large library): valid while the map is.
 struct QueryTable {
-  std::vector<float> values;
+  std::vector<const float*> rows;
   int query_length = 0;
   int num_patterns = 0;
-  float at(int pattern, int j) const { return values[static_cast<size_t>(j) * num_patterns + pattern]; }
-  const float* row(int j) const { return values.data() + static_cast<size_t>(j) * num_patterns; }
+  float at(int pattern, int j) const { return rows[j][pattern]; }
+  const float* row(int j) const { return rows[j]; }
 };
 QueryTable MakeQueryTable(absl::Span<const int32_t> query, const DissimilarityMap& map);
 

@@ -253,8 +253,11 @@ std::vector<double> EntryGains(const QueryTable& table, absl::Span<const double>
   std::vector<double> gains(table.num_patterns, 0.0);
   for (int j = 0; j < table.query_length; ++j) {
     const float* row = table.row(j);
+    const double reward = rewards[j];
+    // Without a branch (which patterns match is unpredictable): a pattern
+    // that does not match takes the max with 0, and gains are never below 0.
     for (int p = 0; p < table.num_patterns; ++p) {
-      if (row[p] <= params.max_tolerance) gains[p] = std::max(gains[p], rewards[j]);
+      gains[p] = std::max(gains[p], row[p] <= params.max_tolerance ? reward : 0.0);
     }
   }
   return gains;
