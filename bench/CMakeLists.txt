@@ -70,3 +70,8 @@ endif()
 #   bench/scale_bench --frames 17700000 --data ../shared/data/cmu --out DIR
 add_executable(scale_bench scale_bench.cc)
 target_link_libraries(scale_bench PRIVATE motionsearch_common motionsearch_flags ms_grow)
+
+# One refinement candidate's frame alignment, generic and fast
+# (docs/refinement.md, "What it costs"): bench/align_bench
+add_executable(align_bench align_bench.cc)
+target_link_libraries(align_bench PRIVATE motionsearch_common benchmark::benchmark)

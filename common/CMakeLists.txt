@@ -80,11 +80,16 @@ add_library(motionsearch_search STATIC
   search/filter.cc
   search/searcher.cc
   search/refine.cc
+  search/half_frame_align.cc
   search/weights.cc
   search/query_check.cc
   search/match_defaults.cc
   search/live_index.cc
 )
+# The alignment's kernels (docs/refinement.md, "What it costs"): -O3 for the
+# vectorizer, and no fused multiply-adds, so that their AVX2 and baseline
+# clones compute the same bits (no -march: the binaries run on any x86-64).
+set_source_files_properties(search/half_frame_align.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
 target_link_libraries(motionsearch_search PUBLIC motionsearch_core motionsearch_storage
   PRIVATE nlohmann_json::nlohmann_json PkgConfig::xxhash PkgConfig::lz4)
 # FLANN's kd-tree is header-only; its headers need liblz4 at link time.
@@ -147,7 +152,7 @@ ms_add_test(storage_test storage/record_file_test.cc storage/deflate_test.cc)
 ms_add_test(library_test library/salience_test.cc library/pattern_library_test.cc)
 ms_add_test(util_test util/files_test.cc util/quote_test.cc)
 ms_add_test(search_test search/scoring_test.cc search/query_test.cc search/match_defaults_test.cc
-  search/refine_test.cc search/mirror_search_test.cc search/merge_test.cc)
+  search/refine_test.cc search/half_frame_align_test.cc search/mirror_search_test.cc search/merge_test.cc)
 ms_add_test(weights_test search/weights_test.cc)
 ms_add_test(take_export_test search/take_export_test.cc)
 if(TARGET take_export_test)

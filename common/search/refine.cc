@@ -236,8 +236,7 @@ Refinement RefineCandidate(const RefineQuery& query, const EncodedMotion& take, 
   }
   const int query_rows_count = static_cast<int>(query_rows.size()) / dims;
   // Half-frame rows: 1 to 4 of them per query frame is 0.5x to 2x tempo.
-  const FrameAlignment match =
-      AlignSubsequence(query_rows, HalfFrameRows(values, dims), dims, 4, max_mean_cost * query_rows_count);
+  const FrameAlignment match = AlignOnHalfFrames(query_rows, values, dims, max_mean_cost * query_rows_count);
   out.gave_up = match.gave_up;
   if (!match.found) return out;
   out.aligned = true;

@@ -105,6 +105,16 @@ struct FrameAlignment {
 // than `give_up_above`: costs only grow along a path, so none could end below it.
 FrameAlignment AlignSubsequence(absl::Span<const float> query, absl::Span<const float> take, int dims, int max_step,
                                 double give_up_above = std::numeric_limits<double>::infinity());
+// AlignSubsequence(query, HalfFrameRows(rows, dims), dims, 4, give_up_above)
+// up to float rounding, several times faster: what RefineCandidate runs
+// (half_frame_align.cc; docs/refinement.md, "What it costs"). Costs are
+// computed from dot products and the program in floats, so a cost can
+// differ from AlignSubsequence's by rounding (about 1e-6 of it, plus about
+// 1e-7 of the rows' squared norms about the query's mean per query frame),
+// and where two paths cost that close, either may be chosen. The same bits
+// on every x86-64 machine, with or without AVX2.
+FrameAlignment AlignOnHalfFrames(absl::Span<const float> query, absl::Span<const float> rows, int dims,
+                                 double give_up_above = std::numeric_limits<double>::infinity());
 // What RefineCandidate aligns with: the take's rows at twice their rate
 // (`rows` x dims in, 2 rows - 1 out), each inserted row the mean of its neighbours.
 std::vector<float> HalfFrameRows(absl::Span<const float> rows, int dims);
