@@ -78,24 +78,10 @@ int BestEnd(const ReferenceRow& row) {
   return best;
 }
 
-// Mean over rows of the squared norm about the query's mean frame: the
-// scale of the dot-product form's rounding (half_frame_align.cc).
-double MeanCentredSquaredNorm(const std::vector<float>& query, const std::vector<float>& rows, int dims) {
-  const int n = static_cast<int>(query.size()) / dims;
-  std::vector<double> mean(dims, 0.0);
-  for (int i = 0; i < n; ++i) {
-    for (int d = 0; d < dims; ++d) mean[d] += query[static_cast<size_t>(i) * dims + d] / n;
-  }
-  double sum = 0;
-  for (size_t v = 0; v < rows.size(); ++v) sum += std::pow(rows[v] - mean[v % dims], 2);
-  for (size_t v = 0; v < query.size(); ++v) sum += std::pow(query[v] - mean[v % dims], 2);
-  return sum / static_cast<double>((rows.size() + query.size()) / dims);
-}
-
 // The fast alignment ends where the reference's best path does, or where
 // another path ends whose reference cost is within rounding of the best
 // (and then starts where that path does); its cost is the reference's
-// within 1e-5 of it, or of the rows' squared norms per query frame.
+// within 1e-5 of it.
 void ExpectMatchesReference(const std::vector<float>& query, const std::vector<float>& rows, int dims) {
   const int n = static_cast<int>(query.size()) / dims;
   const ReferenceRow reference = ReferenceAlign(query, rows, dims);
@@ -104,7 +90,7 @@ void ExpectMatchesReference(const std::vector<float>& query, const std::vector<f
   ASSERT_EQ(fast.found, end >= 0);
   if (!fast.found) return;
   const double best = reference.cost[end];
-  const double tolerance = 1e-5 * best + 1e-6 * n * MeanCentredSquaredNorm(query, rows, dims);
+  const double tolerance = 1e-5 * best + 1e-12;
   EXPECT_NEAR(fast.cost, best, tolerance) << "n " << n << ", rows " << rows.size() / dims;
   ASSERT_GE(fast.last, 0);
   ASSERT_LT(fast.last, static_cast<int>(reference.cost.size()));
@@ -160,7 +146,8 @@ TEST(AlignOnHalfFramesTest, MatchesTheReferenceOnRandomRows) {
 TEST(AlignOnHalfFramesTest, MatchesTheReferenceOnExcerptsOfSmoothMotion) {
   // The case refinement exists for: an excerpt of the take itself, at
   // another tempo and off the take's frame grid, whose costs are near zero
-  // (where rounding relative to the norms would matter most).
+  // (where rounding relative to the rows' norms, as a cost from dot
+  // products would have, would exceed 1e-5 of the cost).
   std::mt19937 random(1715);
   constexpr int kDims = 20;
   for (int trial = 0; trial < 8; ++trial) {

@@ -107,12 +107,12 @@ FrameAlignment AlignSubsequence(absl::Span<const float> query, absl::Span<const 
                                 double give_up_above = std::numeric_limits<double>::infinity());
 // AlignSubsequence(query, HalfFrameRows(rows, dims), dims, 4, give_up_above)
 // up to float rounding, several times faster: what RefineCandidate runs
-// (half_frame_align.cc; docs/refinement.md, "What it costs"). Costs are
-// computed from dot products and the program in floats, so a cost can
-// differ from AlignSubsequence's by rounding (about 1e-6 of it, plus about
-// 1e-7 of the rows' squared norms about the query's mean per query frame),
-// and where two paths cost that close, either may be chosen. The same bits
-// on every x86-64 machine, with or without AVX2.
+// (half_frame_align.cc; docs/refinement.md, "What it costs"). The
+// half-frames' costs come from their neighbours' distances and the program
+// runs in floats, so a cost can differ from AlignSubsequence's by rounding
+// (within 1e-5 of it, half_frame_align_test), and where two paths cost that
+// close, either may be chosen. The same bits on every x86-64 machine, with
+// or without AVX2.
 FrameAlignment AlignOnHalfFrames(absl::Span<const float> query, absl::Span<const float> rows, int dims,
                                  double give_up_above = std::numeric_limits<double>::infinity());
 // What RefineCandidate aligns with: the take's rows at twice their rate
