@@ -115,8 +115,10 @@ FrameAlignment AlignSubsequence(absl::Span<const float> query, absl::Span<const 
 // or without AVX2.
 FrameAlignment AlignOnHalfFrames(absl::Span<const float> query, absl::Span<const float> rows, int dims,
                                  double give_up_above = std::numeric_limits<double>::infinity());
-// What RefineCandidate aligns with: the take's rows at twice their rate
-// (`rows` x dims in, 2 rows - 1 out), each inserted row the mean of its neighbours.
+// The take's rows at twice their rate (`rows` x dims in, 2 rows - 1 out),
+// each inserted row the mean of its neighbours: what RefineCandidate aligns
+// with (AlignOnHalfFrames inserts them implicitly; AlignSubsequence over
+// them is its reference).
 std::vector<float> HalfFrameRows(absl::Span<const float> rows, int dims);
 
 // The stretch of the take to align in: `region` (in the take's frames)
