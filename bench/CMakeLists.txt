@@ -12,6 +12,11 @@ target_link_libraries(kmeans_bench PRIVATE motionsearch_common benchmark::benchm
 add_executable(search_bench search_bench.cc)
 target_link_libraries(search_bench PRIVATE motionsearch_common benchmark::benchmark)
 
+# The pattern stage's pruned top N against the full ranking on a real index:
+#   bench/prune_check DIR [QUERIES=20]
+add_executable(prune_check prune_check.cc)
+target_link_libraries(prune_check PRIVATE motionsearch_common)
+
 # What the cluster benchmarks share: a coordinator client and percentiles.
 add_library(ms_bench_client STATIC bench_client.cc)
 target_link_libraries(ms_bench_client PUBLIC motionsearch_proto)

@@ -375,6 +375,7 @@ struct ShardSearcher::NodeBoundTerms {
   // empty and neither kept nor read, so an entry outside any run costs one
   // lookup.
   double TightSum(absl::Span<const int32_t> list, std::vector<uint64_t>* scratch) const {
+    if (words == 1 && needed >= 1 && !whole) return OneWordTightSum(list);
     const size_t w = static_cast<size_t>(words);
     const size_t stride = static_cast<size_t>(needed + 1) * w;
     if (scratch->size() < 2 * stride) scratch->resize(2 * stride);
@@ -428,6 +429,48 @@ struct ShardSearcher::NodeBoundTerms {
         }
         sum += most;
       }
+    }
+    return sum;
+  }
+
+  // TightSum for a query of at most 64 positions in kSubsequence, the usual
+  // case: each run set is one word, updated in place in a stack array (r =
+  // 1 .. needed, needed <= kMaxRunSetWords), with no copies and no loops
+  // over words. The same sets, terms and order of additions as TightSum, so
+  // the same sum bit for bit; an entry without a slot gains 0 in
+  // kSubsequence, and adding 0.0 to a sum that started at +0 changes nothing.
+  double OneWordTightSum(absl::Span<const int32_t> list) const {
+    uint64_t sets[kMaxRunSetWords + 1];
+    std::fill(sets, sets + needed + 1, uint64_t{0});  // only [1, chain + 1] are read, but never unset
+    const int last = query_length - 1;
+    const uint64_t mask = query_length == 64 ? ~uint64_t{0} : (uint64_t{1} << query_length) - 1;
+    const uint64_t border_bit = uint64_t{1} << border;
+    double sum = 0;
+    int chain = 0;
+    for (int32_t p : list) {
+      const int32_t s = slot[p];
+      if (s < 0) {
+        chain = 0;
+        continue;
+      }
+      const uint64_t match = bits[s];
+      uint64_t prev = sets[1];  // r - 1's set one entry before, for r = 2
+      sets[1] = match;
+      const int reach = std::min(chain + 1, needed);
+      int longest = 1;
+      for (int r = 2; r <= reach; ++r) {
+        const uint64_t next_prev = sets[r];
+        const uint64_t out = (((prev << 1) & mask) | (((prev >> last) & 1) != 0 ? border_bit : 0)) & match;
+        sets[r] = out;
+        if (out == 0) break;
+        longest = r;
+        prev = next_prev;
+      }
+      chain = longest;
+      if (longest < needed) continue;
+      double most = 0;
+      for (uint64_t b = sets[needed]; b != 0; b &= b - 1) most = std::max(most, (*rewards)[std::countr_zero(b)]);
+      sum += most;
     }
     return sum;
   }
