@@ -7,6 +7,7 @@
 //   bench/prune_check DIR [QUERIES=20]
 // Queries: the first 10 s of every k-th stored take of 10 s or more, each in
 // subsequence mode (with the built-in salience) and in whole mode, top 10 and 20.
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -29,6 +30,21 @@ int Run(const std::string& dir, int num_queries) {
     std::fprintf(stderr, "prune_check: %s\n", std::string(index.status().message()).c_str());
     return 2;
   }
+  // What the searcher's constructor costs (the lists and posting lists it
+  // builds), timed on a copy of each shard; and how many list entries it holds.
+  double construct_seconds = 0;
+  size_t entries = 0;
+  for (const auto& shard : (*index)->shards()) {
+    ShardIndex copy = shard->shard();
+    const auto start = std::chrono::steady_clock::now();
+    const ShardSearcher again(&(*index)->library(), std::move(copy));
+    construct_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    for (const EncodedMotion& m : again.shard().motions) {
+      for (const auto& list : m.lists) entries += list.size();
+    }
+  }
+  std::printf("%d takes, %zu list entries over the nodes; searcher constructors %.3f s\n", (*index)->num_motions(),
+              entries, construct_seconds);
   std::vector<const EncodedMotion*> long_takes;
   for (const auto& shard : (*index)->shards()) {
     for (const EncodedMotion& m : shard->shard().motions) {

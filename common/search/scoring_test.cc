@@ -42,6 +42,13 @@ class ShardSearcherPeer {
                                                                    const SearchOptions& o, bool tight) {
     return s.NodeBoundsForTests(q, o, tight);
   }
+  // Every motion's tight sum on each node that tightens (0 elsewhere), by
+  // the reference scan of each list or by the batch pass over the node's
+  // marked entries.
+  static std::vector<std::array<double, kNumBodyNodes>> TightSums(const ShardSearcher& s, const PreparedQuery& q,
+                                                                  const SearchOptions& o, bool batch) {
+    return s.TightSumsForTests(q, o, batch);
+  }
 };
 
 namespace {
@@ -898,6 +905,49 @@ TEST(ShardSearcherTest, NodeBoundsHoldTheExactNodeScores) {
   }
   // The tight bound is tighter often enough to matter.
   EXPECT_GT(tighter * 10, checked) << tighter << " of " << checked;
+}
+
+// The batch pass of the tight bound (the entries the positional posting
+// lists mark, run sets of one word for a query of at most 64 positions)
+// adds the same terms in the same order as the reference scan of each whole
+// list, so every sum is the same bit for bit: queries short and long (past
+// 64 and 128 positions, where the sets take several words), with and
+// without salience, MinConNum from 1 to 7.
+TEST(ShardSearcherTest, BatchTightSumsEqualTheListScansBitForBit) {
+  std::mt19937 rng(31);
+  int compared = 0, earning = 0, long_nodes = 0;
+  for (int trial = 0; trial < 150; ++trial) {
+    SCOPED_TRACE(trial);
+    const PatternLibrary lib = trial % 2 ? SyntheticLibrary(rng, 20, 60) : SyntheticLibrary(rng);
+    const std::vector<EncodedMotion> motions = SyntheticMotions(lib, rng);
+    EncodedQuery query = SyntheticQuery(lib, motions, rng);
+    if (trial % 3 == 0) {
+      for (int n = 0; n < kNumBodyNodes; ++n) {
+        query.lists[n] = RandomQuery(lib.num_patterns(NodeAt(n)), 200, rng);
+        query.frames[n].clear();  // no frames: the bounds do not read them
+        long_nodes += query.lists[n].size() > 64;
+      }
+    }
+    SearchOptions options = RandomOptions(motions, rng);
+    options.match = RandomParams(rng, MatchMode::kSubsequence);
+    options.match.salience = Uniform(rng, 0, 1) == 1;
+    const PreparedQuery prepared = PrepareQuery(lib, query, options);
+    const ShardSearcher searcher(&lib, MakeShard(motions, 0, 1));
+    const auto scans = ShardSearcherPeer::TightSums(searcher, prepared, options, false);
+    const auto batch = ShardSearcherPeer::TightSums(searcher, prepared, options, true);
+    ASSERT_EQ(scans.size(), motions.size());
+    ASSERT_EQ(batch.size(), motions.size());
+    for (size_t m = 0; m < motions.size(); ++m) {
+      for (int n = 0; n < kNumBodyNodes; ++n) {
+        EXPECT_EQ(scans[m][n], batch[m][n]) << motions[m].info.id << " " << NodeName(NodeAt(n));
+        ++compared;
+        earning += scans[m][n] > 0;
+      }
+    }
+  }
+  // Many sums are not 0, and many nodes had long queries.
+  EXPECT_GT(earning * 4, compared) << earning << " of " << compared;
+  EXPECT_GT(long_nodes, 200);
 }
 
 // A take none of whose patterns quasi-matches any query position has bound

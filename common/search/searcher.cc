@@ -216,6 +216,18 @@ ShardSearcher::ShardSearcher(const PatternLibrary* library, ShardIndex shard)
         l.posting_counts[at] = count;
       });
     }
+    // The positional posting lists, by counting too: each pattern's entries
+    // in the order of `patterns`, so every list comes out ascending.
+    std::vector<uint32_t> starts(holders.size(), 0);
+    for (int32_t p : l.patterns) {
+      if (p >= 0) ++starts[p + 1];
+    }
+    for (size_t p = 1; p < starts.size(); ++p) starts[p] += starts[p - 1];
+    l.entry_offsets = starts;
+    l.entries.resize(starts.back());
+    for (size_t e = 0; e < l.patterns.size(); ++e) {
+      if (l.patterns[e] >= 0) l.entries[starts[l.patterns[e]]++] = static_cast<uint32_t>(e);
+    }
   }
 }
 
@@ -298,7 +310,7 @@ std::array<float, kNumBodyNodes> NodeScores(const std::array<float, kNumBodyNode
 
 // What one node's bound needs of a query, built once per search. A motion
 // entry of pattern p adds at most gains[p] (EntryGains) to the node's sum:
-// the loose bound, summed over posting lists. Tighter (TightBounds): an
+// the loose bound, summed over posting lists. Tighter (TightSum, TightenAll): an
 // entry earns a reward only at the end of a run of `needed` consecutive
 // quasi-matches, and a run matches consecutive query positions (j, j + 1,
 // ..., and after the last position on from the whole query's border
@@ -375,7 +387,6 @@ struct ShardSearcher::NodeBoundTerms {
   // empty and neither kept nor read, so an entry outside any run costs one
   // lookup.
   double TightSum(absl::Span<const int32_t> list, std::vector<uint64_t>* scratch) const {
-    if (words == 1 && needed >= 1 && !whole) return OneWordTightSum(list);
     const size_t w = static_cast<size_t>(words);
     const size_t stride = static_cast<size_t>(needed + 1) * w;
     if (scratch->size() < 2 * stride) scratch->resize(2 * stride);
@@ -432,52 +443,163 @@ struct ShardSearcher::NodeBoundTerms {
     }
     return sum;
   }
-
-  // TightSum for a query of at most 64 positions in kSubsequence, the usual
-  // case: each run set is one word, updated in place in a stack array (r =
-  // 1 .. needed, needed <= kMaxRunSetWords), with no copies and no loops
-  // over words. The same sets, terms and order of additions as TightSum, so
-  // the same sum bit for bit; an entry without a slot gains 0 in
-  // kSubsequence, and adding 0.0 to a sum that started at +0 changes nothing.
-  double OneWordTightSum(absl::Span<const int32_t> list) const {
-    uint64_t sets[kMaxRunSetWords + 1];
-    std::fill(sets, sets + needed + 1, uint64_t{0});  // only [1, chain + 1] are read, but never unset
-    const int last = query_length - 1;
-    const uint64_t mask = query_length == 64 ? ~uint64_t{0} : (uint64_t{1} << query_length) - 1;
-    const uint64_t border_bit = uint64_t{1} << border;
-    double sum = 0;
-    int chain = 0;
-    for (int32_t p : list) {
-      const int32_t s = slot[p];
-      if (s < 0) {
-        chain = 0;
-        continue;
-      }
-      const uint64_t match = bits[s];
-      uint64_t prev = sets[1];  // r - 1's set one entry before, for r = 2
-      sets[1] = match;
-      const int reach = std::min(chain + 1, needed);
-      int longest = 1;
-      for (int r = 2; r <= reach; ++r) {
-        const uint64_t next_prev = sets[r];
-        const uint64_t out = (((prev << 1) & mask) | (((prev >> last) & 1) != 0 ? border_bit : 0)) & match;
-        sets[r] = out;
-        if (out == 0) break;
-        longest = r;
-        prev = next_prev;
-      }
-      chain = longest;
-      if (longest < needed) continue;
-      double most = 0;
-      for (uint64_t b = sets[needed]; b != 0; b &= b - 1) most = std::max(most, (*rewards)[std::countr_zero(b)]);
-      sum += most;
-    }
-    return sum;
-  }
 };
 
+namespace {
+
+// The run sets of the batch tight pass (ShardSearcher::NodeTightSums) for a
+// query of at most 64 positions, the usual case: the sets of
+// NodeBoundTerms::TightSum (for r = 1 .. needed, the query positions at
+// which a run of at least r matches can end at the current entry), one word
+// each, updated in place in an array on the stack: no copies, no loops over
+// words. Each step is TightSum's, so what an entry earns is the same bit for bit.
+class OneWordRuns {
+ public:
+  OneWordRuns(const uint64_t* bits, int needed, int query_length, int border, const double* rewards)
+      : bits_(bits),
+        needed_(needed),
+        last_(query_length - 1),
+        mask_(query_length == 64 ? ~uint64_t{0} : (uint64_t{1} << query_length) - 1),
+        border_bit_(uint64_t{1} << border),
+        rewards_(rewards) {
+    std::fill(sets_, sets_ + needed_ + 1, uint64_t{0});  // only [1, chain + 1] are read, but none unset
+  }
+  // An entry whose pattern matches no query position: every run ends.
+  void Break() { chain_ = 0; }
+  // An entry whose pattern has match slot `slot`: the largest reward at a
+  // position where a run of `needed` can end there, or -1 where none can.
+  double Match(int32_t slot) {
+    const uint64_t match = bits_[slot];
+    uint64_t prev = sets_[1];  // r - 1's set one entry before, for r = 2
+    sets_[1] = match;
+    const int reach = std::min(chain_ + 1, needed_);
+    int longest = 1;
+    for (int r = 2; r <= reach; ++r) {
+      const uint64_t next_prev = sets_[r];
+      const uint64_t carried = ((prev >> last_) & 1) != 0 ? border_bit_ : 0;
+      const uint64_t out = (((prev << 1) & mask_) | carried) & match;
+      sets_[r] = out;
+      if (out == 0) break;
+      longest = r;
+      prev = next_prev;
+    }
+    chain_ = longest;
+    if (longest < needed_) return -1;
+    double most = 0;
+    for (uint64_t b = sets_[needed_]; b != 0; b &= b - 1) most = std::max(most, rewards_[std::countr_zero(b)]);
+    return most;
+  }
+
+ private:
+  const uint64_t* bits_;
+  int needed_;
+  int last_;
+  uint64_t mask_;
+  uint64_t border_bit_;
+  const double* rewards_;
+  int chain_ = 0;
+  uint64_t sets_[kMaxRunSetWords + 1];
+};
+
+// The same for a longer query: TightSum's steps word by word, with its two
+// arrays of sets (this entry's and the one before's) in `scratch`.
+class ManyWordRuns {
+ public:
+  ManyWordRuns(const uint64_t* bits, int words, int needed, int query_length, int border, const double* rewards,
+               std::vector<uint64_t>* scratch)
+      : bits_(bits),
+        w_(static_cast<size_t>(words)),
+        needed_(needed),
+        last_(query_length - 1),
+        border_(border),
+        last_word_mask_(query_length % 64 == 0 ? ~uint64_t{0} : (uint64_t{1} << (query_length % 64)) - 1),
+        rewards_(rewards) {
+    const size_t stride = static_cast<size_t>(needed + 1) * w_;
+    if (scratch->size() < 2 * stride) scratch->resize(2 * stride);
+    now_ = scratch->data();
+    before_ = now_ + stride;
+  }
+  void Break() { chain_ = 0; }
+  double Match(int32_t slot) {
+    std::swap(now_, before_);
+    const uint64_t* match = bits_ + static_cast<size_t>(slot) * w_;
+    std::copy(match, match + w_, now_ + w_);  // r = 1: wherever the pattern matches
+    const int reach = std::min(chain_ + 1, needed_);
+    int longest = 1;
+    for (int r = 2; r <= reach; ++r) {
+      const uint64_t* prev = before_ + (r - 1) * w_;
+      uint64_t* out = now_ + r * w_;
+      uint64_t carry = 0, any = 0;
+      for (size_t k = 0; k < w_; ++k) {
+        out[k] = (prev[k] << 1) | carry;
+        carry = prev[k] >> 63;
+      }
+      out[w_ - 1] &= last_word_mask_;
+      if ((prev[last_ / 64] >> (last_ % 64)) & 1) out[border_ / 64] |= uint64_t{1} << (border_ % 64);
+      for (size_t k = 0; k < w_; ++k) any |= out[k] &= match[k];
+      if (any == 0) break;
+      longest = r;
+    }
+    chain_ = longest;
+    if (longest < needed_) return -1;
+    const uint64_t* earning = now_ + needed_ * w_;
+    double most = 0;
+    for (size_t k = 0; k < w_; ++k) {
+      for (uint64_t b = earning[k]; b != 0; b &= b - 1) most = std::max(most, rewards_[k * 64 + std::countr_zero(b)]);
+    }
+    return most;
+  }
+
+ private:
+  const uint64_t* bits_;
+  size_t w_;
+  int needed_;
+  int last_;
+  int border_;
+  uint64_t last_word_mask_;
+  const double* rewards_;
+  int chain_ = 0;
+  uint64_t* now_;
+  uint64_t* before_;
+};
+
+// The tight sums of every motion of one node (ShardSearcher::NodeTightSums)
+// from `marks`, a bit per entry of the node's lists set where the entry's
+// pattern has a match slot: the marked entries in order, a run broken
+// wherever an entry is not marked (its pattern matches no query position,
+// gains 0 and ends every run in TightSum) and at every motion's start. The
+// same terms added in the same order as TightSum over each motion's list, so
+// the same sums bit for bit. sums[m] must start at 0.
+template <class Runs>
+void SumMarked(absl::Span<const uint64_t> marks, absl::Span<const uint32_t> offsets, absl::Span<const int32_t> patterns,
+               absl::Span<const int32_t> slot, Runs& runs, std::vector<double>* sums) {
+  if (offsets.size() < 2) return;
+  size_t m = 0;                                          // the motion whose list holds entry e
+  uint64_t next = std::numeric_limits<uint64_t>::max();  // the entry that goes on with the runs
+  double sum = 0;
+  for (size_t k = 0; k < marks.size(); ++k) {
+    for (uint64_t b = marks[k]; b != 0; b &= b - 1) {
+      const uint32_t e = static_cast<uint32_t>(k * 64 + std::countr_zero(b));
+      if (e >= offsets[m + 1]) {
+        (*sums)[m] = sum;
+        sum = 0;
+        // The last motion whose list starts at or before e (empty ones share its start).
+        m = static_cast<size_t>(std::upper_bound(offsets.begin() + m + 1, offsets.end(), e) - offsets.begin()) - 1;
+        next = std::numeric_limits<uint64_t>::max();
+      }
+      if (e != next) runs.Break();
+      const double most = runs.Match(slot[patterns[e]]);
+      if (most >= 0) sum += most;
+      next = uint64_t{e} + 1;
+    }
+  }
+  (*sums)[m] = sum;
+}
+
+}  // namespace
+
 std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
-    const std::array<NodeBoundTerms, kNumBodyNodes>& terms, std::vector<uint8_t>* touched) const {
+    const std::array<NodeBoundTerms, kNumBodyNodes>& terms, std::vector<uint8_t>* touched, bool skip_tightening) const {
   const size_t num_motions = shard_.motions.size();
   std::vector<std::array<float, kNumBodyNodes>> bounds(num_motions);  // zero: nodes no list touched score at most 0
   touched->assign(num_motions, 0);
@@ -487,6 +609,7 @@ std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
   for (int n = 0; n < kNumBodyNodes; ++n) {
     const NodeBoundTerms& t = terms[n];
     if (!t.active) continue;  // switched off, or an empty query list: the node scores 0
+    if (skip_tightening && t.tightens) continue;  // TightenAll's
     const std::vector<double>& gains = *t.gains;
     const NodeLists& l = lists_[n];
     const size_t num_patterns = std::min(gains.size(), l.posting_offsets.size() - 1);
@@ -533,37 +656,47 @@ std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
   return bounds;
 }
 
-float ShardSearcher::TightNodeBound(size_t m, int n, const NodeBoundTerms& t, float loose,
-                                    std::vector<uint64_t>* scratch) const {
-  if (!t.active || !t.tightens || loose == 0) return loose;  // 0: no entry of the list can gain
+void ShardSearcher::NodeTightSums(int n, const NodeBoundTerms& t, std::vector<uint64_t>* marks,
+                                  std::vector<uint64_t>* scratch, std::vector<double>* sums) const {
   const NodeLists& l = lists_[n];
-  const uint32_t length = l.offsets[m + 1] - l.offsets[m];
-  const double sum = t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], length), scratch);
-  return std::min(loose, t.Bound(sum, length));
-}
-
-std::array<float, kNumBodyNodes> ShardSearcher::TightBounds(size_t m,
-                                                            const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
-                                                            const std::array<float, kNumBodyNodes>& loose,
-                                                            std::vector<uint64_t>* scratch) const {
-  std::array<float, kNumBodyNodes> out;
-  for (int n = 0; n < kNumBodyNodes; ++n) out[n] = TightNodeBound(m, n, terms[n], loose[n], scratch);
-  return out;
-}
-
-std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::TightBounds(
-    absl::Span<const uint32_t> motions, const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
-    const std::vector<std::array<float, kNumBodyNodes>>& loose, std::vector<uint64_t>* scratch) const {
-  std::vector<std::array<float, kNumBodyNodes>> out(motions.size());
-  // Node by node, motions ascending: each node's lists are read in memory
-  // order, which the prefetcher follows; motion by motion, every list is a
-  // jump to another array and a cache miss.
-  for (int n = 0; n < kNumBodyNodes; ++n) {
-    for (size_t i = 0; i < motions.size(); ++i) {
-      out[i][n] = TightNodeBound(motions[i], n, terms[n], loose[motions[i]][n], scratch);
+  sums->assign(l.offsets.size() - 1, 0.0);
+  // Mark the entries whose pattern has a slot, from those patterns'
+  // positional lists: what this costs is the matching entries, not the list.
+  marks->assign((l.patterns.size() + 63) / 64, 0);
+  uint64_t* bitmap = marks->data();
+  const size_t num_patterns = std::min(t.slot.size(), l.entry_offsets.size() - 1);
+  for (size_t p = 0; p < num_patterns; ++p) {
+    if (t.slot[p] < 0) continue;
+    for (uint32_t k = l.entry_offsets[p]; k < l.entry_offsets[p + 1]; ++k) {
+      const uint32_t e = l.entries[k];
+      bitmap[e / 64] |= uint64_t{1} << (e % 64);
     }
   }
-  return out;
+  if (t.words == 1) {
+    OneWordRuns runs(t.bits.data(), t.needed, t.query_length, t.border, t.rewards->data());
+    SumMarked(*marks, l.offsets, l.patterns, t.slot, runs, sums);
+  } else {
+    ManyWordRuns runs(t.bits.data(), t.words, t.needed, t.query_length, t.border, t.rewards->data(), scratch);
+    SumMarked(*marks, l.offsets, l.patterns, t.slot, runs, sums);
+  }
+}
+
+void ShardSearcher::TightenAll(const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                               std::vector<std::array<float, kNumBodyNodes>>* bounds,
+                               std::vector<uint8_t>* touched) const {
+  std::vector<uint64_t> marks, scratch;
+  std::vector<double> sums;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const NodeBoundTerms& t = terms[n];
+    if (!t.active || !t.tightens) continue;
+    NodeTightSums(n, t, &marks, &scratch, &sums);
+    const NodeLists& l = lists_[n];
+    for (size_t m = 0; m < sums.size(); ++m) {
+      const float bound = t.Bound(sums[m], l.offsets[m + 1] - l.offsets[m]);
+      (*bounds)[m][n] = bound;
+      (*touched)[m] |= bound != 0;
+    }
+  }
 }
 
 SearchHit ShardSearcher::Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
@@ -699,12 +832,10 @@ class WholeBodyPropagation {
   float perfect_ = 0;
 };
 
-// A motion waiting to be scored: an upper bound of its score, from its
-// posting lists or (`tight`) from TightBounds as well.
+// A motion waiting to be scored: an upper bound of its score.
 struct Candidate {
   float bound;
   uint32_t motion;
-  bool tight;
 };
 
 // The heap's order: the highest bound first, and among equal bounds the
@@ -750,12 +881,36 @@ std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::NodeBoundsForTests(
                                                                                bool tight) const {
   std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
   std::vector<uint8_t> touched;
-  std::vector<std::array<float, kNumBodyNodes>> bounds = ScoreBounds(terms, &touched);
-  if (!tight || options.match.mode == MatchMode::kWhole) return bounds;
-  std::vector<uint64_t> scratch;
-  std::vector<uint32_t> all(bounds.size());
-  std::iota(all.begin(), all.end(), 0u);
-  return TightBounds(all, terms, bounds, &scratch);
+  const std::vector<std::array<float, kNumBodyNodes>> loose = ScoreBounds(terms, &touched, false);
+  if (!tight || options.match.mode == MatchMode::kWhole) return loose;
+  // The tight bounds the search ranks by, each at most the loose one (either bounds the score).
+  std::vector<std::array<float, kNumBodyNodes>> bounds = loose;
+  TightenAll(terms, &bounds, &touched);
+  for (size_t m = 0; m < bounds.size(); ++m) {
+    for (int n = 0; n < kNumBodyNodes; ++n) bounds[m][n] = std::min(bounds[m][n], loose[m][n]);
+  }
+  return bounds;
+}
+
+std::vector<std::array<double, kNumBodyNodes>> ShardSearcher::TightSumsForTests(const PreparedQuery& query,
+                                                                                const SearchOptions& options,
+                                                                                bool batch) const {
+  std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
+  std::vector<std::array<double, kNumBodyNodes>> out(shard_.motions.size());
+  std::vector<uint64_t> marks, scratch;
+  std::vector<double> sums;
+  for (int n = 0; n < kNumBodyNodes; ++n) {
+    const NodeBoundTerms& t = terms[n];
+    if (!t.active || !t.tightens) continue;
+    const NodeLists& l = lists_[n];
+    if (batch) NodeTightSums(n, t, &marks, &scratch, &sums);
+    for (size_t m = 0; m < out.size(); ++m) {
+      out[m][n] = batch ? sums[m]
+                        : t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], l.offsets[m + 1] - l.offsets[m]),
+                                     &scratch);
+    }
+  }
+  return out;
 }
 
 std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, const SearchOptions& options) const {
@@ -802,23 +957,20 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
     return best;
   }
   const std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
-  const bool tightens = std::any_of(terms.begin(), terms.end(), [](const NodeBoundTerms& t) { return t.tightens; });
+  // Every candidate with its bound: on a node that tightens (kSubsequence)
+  // the tight one, from one pass over the node's matching entries
+  // (TightenAll), elsewhere the loose one from the posting lists. A motion
+  // whose every node bound is 0 has bound 0 overall (propagation keeps 0 at
+  // 0). In kWhole every entry adds to the bound (a pattern that matches
+  // nothing subtracts), so a tight bound, a pass over the whole list, would
+  // cost about what scoring it does: no node tightens there.
+  std::vector<uint8_t> touched;
+  std::vector<std::array<float, kNumBodyNodes>> bounds = ScoreBounds(terms, &touched, true);
+  TightenAll(terms, &bounds, &touched);
+  const WholeBodyPropagation whole_body(query, options);
   std::vector<Candidate> heap;
   heap.reserve(order.size());
-  std::vector<uint64_t> scratch;  // TightBounds' run sets
-  std::vector<uint8_t> touched;
-  // Every candidate with its loose bound; a motion no posting list touched
-  // has bound 0 on every node, so 0 overall (propagation keeps 0 at 0), and
-  // needs no tighter one. In kWhole every entry adds to the bound (a pattern
-  // that matches nothing subtracts), so the tight bound, a pass over the
-  // whole list, would cost about what scoring it does: when no node
-  // tightens (kWhole, or sets too large), candidates are tight from the start.
-  const std::vector<std::array<float, kNumBodyNodes>> loose = ScoreBounds(terms, &touched);
-  const WholeBodyPropagation whole_body(query, options);
-  for (uint32_t m : order) {
-    const bool hit = touched[m];
-    heap.push_back({hit ? whole_body(loose[m]) : 0.0f, m, !tightens || !hit});
-  }
+  for (uint32_t m : order) heap.push_back({touched[m] ? whole_body(bounds[m]) : 0.0f, m});
   std::make_heap(heap.begin(), heap.end(), PopsAfter);
   // Whether motion m's best possible hit, of score `bound`, would rank
   // before the N-th best hit so far (once there are N).
@@ -829,49 +981,14 @@ std::vector<SearchHit> ShardSearcher::PatternStage(const PreparedQuery& query, c
   };
   // Best bound first; stop at the first candidate whose bound cannot beat
   // the N-th best exact hit, not even on a tie, which the id breaks: none
-  // after it can either. A candidate first comes up with its loose bound and
-  // goes back with its tight one; only one that comes up tight is scored.
-  // Once N hits are in, or once many have been tightened one by one (most
-  // come back far below their loose bounds, so the first N take a while),
-  // every candidate still loose that can beat the N-th gets its tight bound
-  // at once, in memory order (TightBounds of many).
-  bool all_tight = !tightens;
-  size_t one_by_one = 0;
+  // after it can either.
   while (!heap.empty()) {
     if (options.stop.ShouldStop()) break;  // the caller answers the token's status, not these hits
-    if (!all_tight && (best.size() == top_n || one_by_one >= 2 * top_n + 32)) {
-      all_tight = true;
-      std::vector<uint32_t> loose_ones;
-      size_t kept = 0;
-      for (const Candidate& c : heap) {
-        if (c.tight) {
-          heap[kept++] = c;
-        } else if (can_enter(c.bound, c.motion)) {
-          loose_ones.push_back(c.motion);
-        }
-      }
-      heap.resize(kept);
-      std::sort(loose_ones.begin(), loose_ones.end());
-      const std::vector<std::array<float, kNumBodyNodes>> tight = TightBounds(loose_ones, terms, loose, &scratch);
-      for (size_t i = 0; i < loose_ones.size(); ++i) {
-        const uint32_t m = loose_ones[i];
-        heap.push_back({std::min(whole_body(loose[m]), whole_body(tight[i])), m, true});
-      }
-      std::make_heap(heap.begin(), heap.end(), PopsAfter);
-      continue;
-    }
     const Candidate c = heap.front();
     if (!can_enter(c.bound, c.motion)) break;
     std::pop_heap(heap.begin(), heap.end(), PopsAfter);
     heap.pop_back();
-    if (c.tight) {
-      PushTopN(score(c.motion), top_n, &best);
-      continue;
-    }
-    ++one_by_one;
-    const float tight = whole_body(TightBounds(c.motion, terms, loose[c.motion], &scratch));
-    heap.push_back({std::min(c.bound, tight), c.motion, true});
-    std::push_heap(heap.begin(), heap.end(), PopsAfter);
+    PushTopN(score(c.motion), top_n, &best);
   }
   SortTopN(&best);
   return best;

@@ -196,13 +196,18 @@ class ShardSearcher : public MotionSearcher {
   // it and how often, in [posting_offsets[p], posting_offsets[p + 1]), by
   // motion: what the score bound sums over, one pattern at a time, so that a
   // query touches only the patterns it can match (docs/scoring.md, "The
-  // candidate stage").
+  // candidate stage"). And the positional posting lists: per pattern p,
+  // where its entries lie in `patterns`, ascending, in [entry_offsets[p],
+  // entry_offsets[p + 1]) of `entries`: what the tight bound reads, so that
+  // it visits only the entries that can match.
   struct NodeLists {
     std::vector<int32_t> patterns;
     std::vector<uint32_t> offsets;
     std::vector<uint32_t> posting_offsets;
     std::vector<uint32_t> posting_motions;
     std::vector<uint32_t> posting_counts;
+    std::vector<uint32_t> entry_offsets;
+    std::vector<uint32_t> entries;
   };
   // Per node, what a motion's bound on it is, for one query (searcher.cc).
   struct NodeBoundTerms;
@@ -216,24 +221,29 @@ class ShardSearcher : public MotionSearcher {
   // tests check against exact node scores (ShardSearcherPeer).
   std::vector<std::array<float, kNumBodyNodes>> NodeBoundsForTests(const PreparedQuery& query,
                                                                    const SearchOptions& options, bool tight) const;
+  // Every motion's tight sum on each node that tightens, by NodeTightSums
+  // (`batch`) or by the reference scan of each list (NodeBoundTerms::TightSum):
+  // the tests check that the two agree bit for bit.
+  std::vector<std::array<double, kNumBodyNodes>> TightSumsForTests(const PreparedQuery& query,
+                                                                   const SearchOptions& options, bool batch) const;
   // Upper bounds of every motion's node scores for one query, from the
-  // posting lists of the patterns that gain or lose; `touched` says, per
-  // motion, whether any bound is not 0 (a motion none touched scores at most
-  // 0 on every node).
+  // posting lists of the patterns that gain or lose (with
+  // `skip_tightening`, only on the nodes that do not tighten; the others
+  // are left 0); `touched` says, per motion, whether any bound is not 0 (a
+  // motion none touched scores at most 0 on every node).
   std::vector<std::array<float, kNumBodyNodes>> ScoreBounds(const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
-                                                            std::vector<uint8_t>* touched) const;
-  // A tighter bound of motion m's node scores than `loose`, from the runs of
-  // its list that can earn anything (`scratch`: working memory).
-  std::array<float, kNumBodyNodes> TightBounds(size_t m, const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
-                                               const std::array<float, kNumBodyNodes>& loose,
-                                               std::vector<uint64_t>* scratch) const;
-  // The same for many motions (ascending), node by node, in memory order.
-  std::vector<std::array<float, kNumBodyNodes>> TightBounds(absl::Span<const uint32_t> motions,
-                                                            const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
-                                                            const std::vector<std::array<float, kNumBodyNodes>>& loose,
-                                                            std::vector<uint64_t>* scratch) const;
-  // One node's tight bound of motion m, at most `loose`.
-  float TightNodeBound(size_t m, int n, const NodeBoundTerms& t, float loose, std::vector<uint64_t>* scratch) const;
+                                                            std::vector<uint8_t>* touched, bool skip_tightening) const;
+  // kSubsequence: every motion's tight bound on each node that tightens,
+  // into `bounds`, and `touched` set where one is not 0.
+  void TightenAll(const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
+                  std::vector<std::array<float, kNumBodyNodes>>* bounds, std::vector<uint8_t>* touched) const;
+  // What every motion's list of node n sums to at most by the runs that can
+  // earn (NodeBoundTerms::TightSum's sums, bit for bit), into `sums`, from
+  // one pass over the entries the positional lists of the query's matching
+  // patterns mark in `marks` (a bit per entry): it costs the matching
+  // entries and a word per 64 entries, not a visit to every entry.
+  void NodeTightSums(int n, const NodeBoundTerms& t, std::vector<uint64_t>* marks, std::vector<uint64_t>* scratch,
+                     std::vector<double>* sums) const;
   // Motion m's exact hit; with `excluded` (kSubsequence), its best region
   // outside those frames.
   SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
