@@ -912,7 +912,7 @@ TEST(ShardSearcherTest, NodeBoundsHoldTheExactNodeScores) {
 // adds the same terms in the same order as the reference scan of each whole
 // list, so every sum is the same bit for bit: queries short and long (past
 // 64 and 128 positions, where the sets take several words), with and
-// without salience, MinConNum from 1 to 7.
+// without salience, MinConNum from 1 to 14.
 TEST(ShardSearcherTest, BatchTightSumsEqualTheListScansBitForBit) {
   std::mt19937 rng(31);
   int compared = 0, earning = 0, long_nodes = 0;
@@ -930,6 +930,7 @@ TEST(ShardSearcherTest, BatchTightSumsEqualTheListScansBitForBit) {
     }
     SearchOptions options = RandomOptions(motions, rng);
     options.match = RandomParams(rng, MatchMode::kSubsequence);
+    if (trial % 4 == 1) options.match.min_con_num = Uniform(rng, 9, 14);  // long runs, whose sets often empty
     options.match.salience = Uniform(rng, 0, 1) == 1;
     const PreparedQuery prepared = PrepareQuery(lib, query, options);
     const ShardSearcher searcher(&lib, MakeShard(motions, 0, 1));

@@ -464,11 +464,12 @@ class OneWordRuns {
         rewards_(rewards) {
     std::fill(sets_, sets_ + needed_ + 1, uint64_t{0});  // only [1, chain + 1] are read, but none unset
   }
-  // An entry whose pattern matches no query position: every run ends.
-  void Break() { chain_ = 0; }
-  // An entry whose pattern has match slot `slot`: the largest reward at a
-  // position where a run of `needed` can end there, or -1 where none can.
-  double Match(int32_t slot) {
+  // An entry whose pattern has match slot `slot`, right after the last
+  // (`continues`) or after entries whose patterns match no query position,
+  // which end every run: the largest reward at a position where a run of
+  // `needed` can end there, or -1 where none can.
+  double Match(int32_t slot, bool continues) {
+    if (!continues) chain_ = 0;
     const uint64_t match = bits_[slot];
     uint64_t prev = sets_[1];  // r - 1's set one entry before, for r = 2
     sets_[1] = match;
@@ -519,8 +520,8 @@ class ManyWordRuns {
     now_ = scratch->data();
     before_ = now_ + stride;
   }
-  void Break() { chain_ = 0; }
-  double Match(int32_t slot) {
+  double Match(int32_t slot, bool continues) {
+    if (!continues) chain_ = 0;
     std::swap(now_, before_);
     const uint64_t* match = bits_ + static_cast<size_t>(slot) * w_;
     std::copy(match, match + w_, now_ + w_);  // r = 1: wherever the pattern matches
@@ -563,37 +564,41 @@ class ManyWordRuns {
   uint64_t* before_;
 };
 
-// The tight sums of every motion of one node (ShardSearcher::NodeTightSums)
-// from `marks`, a bit per entry of the node's lists set where the entry's
-// pattern has a match slot: the marked entries in order, a run broken
-// wherever an entry is not marked (its pattern matches no query position,
-// gains 0 and ends every run in TightSum) and at every motion's start. The
-// same terms added in the same order as TightSum over each motion's list, so
-// the same sums bit for bit. sums[m] must start at 0.
+// The tight sums of the motions of one node (ShardSearcher::NodeTightSums)
+// that hold a marked entry: `marks` has a bit per entry of the node's lists,
+// set where the entry's pattern has a match slot, and `slots` those slots,
+// one per marked entry in entry order. The marked entries are visited in
+// order, a run broken wherever an entry is not marked (its pattern matches
+// no query position, gains 0 and ends every run in TightSum) and at every
+// motion's start: the same terms added in the same order as TightSum over
+// each motion's list, so the same sums bit for bit. Appends (motion, sum),
+// motions ascending.
 template <class Runs>
-void SumMarked(absl::Span<const uint64_t> marks, absl::Span<const uint32_t> offsets, absl::Span<const int32_t> patterns,
-               absl::Span<const int32_t> slot, Runs& runs, std::vector<double>* sums) {
-  if (offsets.size() < 2) return;
-  size_t m = 0;                                          // the motion whose list holds entry e
+void SumMarked(absl::Span<const uint64_t> marks, absl::Span<const int32_t> slots, absl::Span<const uint32_t> offsets,
+               Runs& runs, std::vector<std::pair<uint32_t, double>>* sums) {
+  const uint32_t* ends = offsets.data() + 1;             // motion m's list ends at ends[m]
+  uint32_t m = 0;                                        // the motion whose list holds entry e
+  bool open = false;                                     // whether motion m holds a marked entry
   uint64_t next = std::numeric_limits<uint64_t>::max();  // the entry that goes on with the runs
   double sum = 0;
+  const int32_t* slot = slots.data();
   for (size_t k = 0; k < marks.size(); ++k) {
     for (uint64_t b = marks[k]; b != 0; b &= b - 1) {
       const uint32_t e = static_cast<uint32_t>(k * 64 + std::countr_zero(b));
-      if (e >= offsets[m + 1]) {
-        (*sums)[m] = sum;
+      if (e >= ends[m]) {
+        if (open) sums->push_back({m, sum});
+        open = false;
         sum = 0;
-        // The last motion whose list starts at or before e (empty ones share its start).
-        m = static_cast<size_t>(std::upper_bound(offsets.begin() + m + 1, offsets.end(), e) - offsets.begin()) - 1;
-        next = std::numeric_limits<uint64_t>::max();
+        while (e >= ends[m]) ++m;
+        next = std::numeric_limits<uint64_t>::max();  // a run never goes on into the next motion's list
       }
-      if (e != next) runs.Break();
-      const double most = runs.Match(slot[patterns[e]]);
+      open = true;
+      const double most = runs.Match(*slot++, e == next);
       if (most >= 0) sum += most;
       next = uint64_t{e} + 1;
     }
   }
-  (*sums)[m] = sum;
+  if (open) sums->push_back({m, sum});
 }
 
 }  // namespace
@@ -656,43 +661,90 @@ std::vector<std::array<float, kNumBodyNodes>> ShardSearcher::ScoreBounds(
   return bounds;
 }
 
-void ShardSearcher::NodeTightSums(int n, const NodeBoundTerms& t, std::vector<uint64_t>* marks,
-                                  std::vector<uint64_t>* scratch, std::vector<double>* sums) const {
+namespace {
+
+// std::popcount, which without a popcount instruction in the target
+// (x86-64's baseline has none) is a call into the compiler's runtime.
+inline uint32_t CountBits(uint64_t x) {
+#if defined(__POPCNT__) || !defined(__x86_64__)
+  return static_cast<uint32_t>(std::popcount(x));
+#else
+  x = x - ((x >> 1) & 0x5555555555555555ULL);
+  x = (x & 0x3333333333333333ULL) + ((x >> 2) & 0x3333333333333333ULL);
+  x = (x + (x >> 4)) & 0x0F0F0F0F0F0F0F0FULL;
+  return static_cast<uint32_t>((x * 0x0101010101010101ULL) >> 56);
+#endif
+}
+
+}  // namespace
+
+struct ShardSearcher::TightScratch {
+  std::vector<uint64_t> marks;   // a bit per entry of the node's lists
+  std::vector<uint32_t> before;  // per word of marks, how many bits the words before it hold
+  std::vector<int32_t> slots;    // per marked entry, in entry order, its pattern's slot
+  std::vector<uint64_t> runs;    // ManyWordRuns' sets
+};
+
+void ShardSearcher::NodeTightSums(int n, const NodeBoundTerms& t, TightScratch* scratch,
+                                  std::vector<std::pair<uint32_t, double>>* sums) const {
   const NodeLists& l = lists_[n];
-  sums->assign(l.offsets.size() - 1, 0.0);
+  sums->clear();
   // Mark the entries whose pattern has a slot, from those patterns'
-  // positional lists: what this costs is the matching entries, not the list.
-  marks->assign((l.patterns.size() + 63) / 64, 0);
-  uint64_t* bitmap = marks->data();
+  // positional lists; then, from the same lists, put each one's slot at its
+  // rank among the marked entries, so that the pass in entry order reads the
+  // slots in order and never the node's whole list of patterns: what this
+  // costs is the matching entries and a word per 64 entries.
+  std::vector<uint64_t>& marks = scratch->marks;
+  marks.assign((l.patterns.size() + 63) / 64, 0);
   const size_t num_patterns = std::min(t.slot.size(), l.entry_offsets.size() - 1);
   for (size_t p = 0; p < num_patterns; ++p) {
     if (t.slot[p] < 0) continue;
     for (uint32_t k = l.entry_offsets[p]; k < l.entry_offsets[p + 1]; ++k) {
       const uint32_t e = l.entries[k];
-      bitmap[e / 64] |= uint64_t{1} << (e % 64);
+      marks[e / 64] |= uint64_t{1} << (e % 64);
+    }
+  }
+  std::vector<uint32_t>& before = scratch->before;
+  before.resize(marks.size());
+  uint32_t marked = 0;
+  for (size_t k = 0; k < marks.size(); ++k) {
+    before[k] = marked;
+    marked += CountBits(marks[k]);
+  }
+  std::vector<int32_t>& slots = scratch->slots;
+  slots.resize(marked);
+  for (size_t p = 0; p < num_patterns; ++p) {
+    const int32_t s = t.slot[p];
+    if (s < 0) continue;
+    for (uint32_t k = l.entry_offsets[p]; k < l.entry_offsets[p + 1]; ++k) {
+      const uint32_t e = l.entries[k];
+      const uint64_t lower = marks[e / 64] & ((uint64_t{1} << (e % 64)) - 1);
+      slots[before[e / 64] + CountBits(lower)] = s;
     }
   }
   if (t.words == 1) {
     OneWordRuns runs(t.bits.data(), t.needed, t.query_length, t.border, t.rewards->data());
-    SumMarked(*marks, l.offsets, l.patterns, t.slot, runs, sums);
+    SumMarked(marks, slots, l.offsets, runs, sums);
   } else {
-    ManyWordRuns runs(t.bits.data(), t.words, t.needed, t.query_length, t.border, t.rewards->data(), scratch);
-    SumMarked(*marks, l.offsets, l.patterns, t.slot, runs, sums);
+    ManyWordRuns runs(t.bits.data(), t.words, t.needed, t.query_length, t.border, t.rewards->data(), &scratch->runs);
+    SumMarked(marks, slots, l.offsets, runs, sums);
   }
 }
 
 void ShardSearcher::TightenAll(const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
                                std::vector<std::array<float, kNumBodyNodes>>* bounds,
                                std::vector<uint8_t>* touched) const {
-  std::vector<uint64_t> marks, scratch;
-  std::vector<double> sums;
+  TightScratch scratch;
+  std::vector<std::pair<uint32_t, double>> sums;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     const NodeBoundTerms& t = terms[n];
     if (!t.active || !t.tightens) continue;
-    NodeTightSums(n, t, &marks, &scratch, &sums);
+    NodeTightSums(n, t, &scratch, &sums);
+    // The motions left out hold no marked entry: their sum is 0, and so is
+    // their bound, as ScoreBounds left it.
     const NodeLists& l = lists_[n];
-    for (size_t m = 0; m < sums.size(); ++m) {
-      const float bound = t.Bound(sums[m], l.offsets[m + 1] - l.offsets[m]);
+    for (const auto& [m, sum] : sums) {
+      const float bound = t.Bound(sum, l.offsets[m + 1] - l.offsets[m]);
       (*bounds)[m][n] = bound;
       (*touched)[m] |= bound != 0;
     }
@@ -897,17 +949,20 @@ std::vector<std::array<double, kNumBodyNodes>> ShardSearcher::TightSumsForTests(
                                                                                 bool batch) const {
   std::array<NodeBoundTerms, kNumBodyNodes> terms = BoundTerms(query, options);
   std::vector<std::array<double, kNumBodyNodes>> out(shard_.motions.size());
-  std::vector<uint64_t> marks, scratch;
-  std::vector<double> sums;
+  TightScratch scratch;
+  std::vector<std::pair<uint32_t, double>> sums;
   for (int n = 0; n < kNumBodyNodes; ++n) {
     const NodeBoundTerms& t = terms[n];
     if (!t.active || !t.tightens) continue;
     const NodeLists& l = lists_[n];
-    if (batch) NodeTightSums(n, t, &marks, &scratch, &sums);
+    if (batch) {
+      NodeTightSums(n, t, &scratch, &sums);
+      for (const auto& [m, sum] : sums) out[m][n] = sum;
+      continue;
+    }
     for (size_t m = 0; m < out.size(); ++m) {
-      out[m][n] = batch ? sums[m]
-                        : t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], l.offsets[m + 1] - l.offsets[m]),
-                                     &scratch);
+      out[m][n] = t.TightSum(absl::MakeConstSpan(l.patterns.data() + l.offsets[m], l.offsets[m + 1] - l.offsets[m]),
+                             &scratch.runs);
     }
   }
   return out;

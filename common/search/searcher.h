@@ -16,6 +16,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -237,13 +238,16 @@ class ShardSearcher : public MotionSearcher {
   // into `bounds`, and `touched` set where one is not 0.
   void TightenAll(const std::array<NodeBoundTerms, kNumBodyNodes>& terms,
                   std::vector<std::array<float, kNumBodyNodes>>* bounds, std::vector<uint8_t>* touched) const;
-  // What every motion's list of node n sums to at most by the runs that can
-  // earn (NodeBoundTerms::TightSum's sums, bit for bit), into `sums`, from
-  // one pass over the entries the positional lists of the query's matching
-  // patterns mark in `marks` (a bit per entry): it costs the matching
-  // entries and a word per 64 entries, not a visit to every entry.
-  void NodeTightSums(int n, const NodeBoundTerms& t, std::vector<uint64_t>* marks, std::vector<uint64_t>* scratch,
-                     std::vector<double>* sums) const;
+  // Working memory of NodeTightSums (searcher.cc).
+  struct TightScratch;
+  // What the lists of node n sum to at most by the runs that can earn
+  // (NodeBoundTerms::TightSum's sums, bit for bit), as (motion, sum) for
+  // every motion that holds an entry the query can match (the others sum to
+  // 0), ascending: one pass over the entries the positional lists of the
+  // query's matching patterns mark, which costs those entries and a word per
+  // 64 entries, not a visit to every entry.
+  void NodeTightSums(int n, const NodeBoundTerms& t, TightScratch* scratch,
+                     std::vector<std::pair<uint32_t, double>>* sums) const;
   // Motion m's exact hit; with `excluded` (kSubsequence), its best region
   // outside those frames.
   SearchHit Score(size_t m, const PreparedQuery& query, const SearchOptions& options,
