@@ -78,12 +78,18 @@ FeatureMemory MeasureFeatures(const EmbeddedIndex& index) {
   return m;
 }
 
-void BM_Search10sQuery(benchmark::State& state) {
+// The loaded fixture, or null once the benchmark is skipped with its error.
+const Fixture* LoadOrSkip(benchmark::State& state) {
   const Fixture& f = Load();
-  if (!f.error.empty()) {
-    state.SkipWithError(f.error.c_str());
-    return;
-  }
+  if (f.error.empty()) return &f;
+  state.SkipWithError(f.error.c_str());
+  return nullptr;
+}
+
+void BM_Search10sQuery(benchmark::State& state) {
+  const Fixture* loaded = LoadOrSkip(state);
+  if (loaded == nullptr) return;
+  const Fixture& f = *loaded;
   SearchOptions options;
   options.top_n = 20;
   options.match.mode = state.range(0) == 0 ? MatchMode::kSubsequence : MatchMode::kWhole;
@@ -109,11 +115,9 @@ BENCHMARK(BM_Search10sQuery)
 // What every shard does once per call before it scores anything: the query
 // made ready against the library (PrepareQuery), whatever the shard's size.
 void BM_PrepareQuery(benchmark::State& state) {
-  const Fixture& f = Load();
-  if (!f.error.empty()) {
-    state.SkipWithError(f.error.c_str());
-    return;
-  }
+  const Fixture* loaded = LoadOrSkip(state);
+  if (loaded == nullptr) return;
+  const Fixture& f = *loaded;
   SearchOptions options;
   options.top_n = 20;
   options.match.salience = BuiltInMatchDefaults().salience;

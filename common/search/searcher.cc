@@ -389,63 +389,7 @@ struct ShardSearcher::NodeBoundTerms {
   // needed). Sets past `chain`, the longest r whose set is not empty, are
   // empty and neither kept nor read, so an entry outside any run costs one
   // lookup.
-  double TightSum(absl::Span<const int32_t> list, std::vector<uint64_t>* scratch) const {
-    const size_t w = static_cast<size_t>(words);
-    const size_t stride = static_cast<size_t>(needed + 1) * w;
-    if (scratch->size() < 2 * stride) scratch->resize(2 * stride);
-    uint64_t* now = scratch->data();
-    uint64_t* before = now + stride;
-    const int last = query_length - 1;
-    const uint64_t last_word_mask = query_length % 64 == 0 ? ~uint64_t{0} : (uint64_t{1} << (query_length % 64)) - 1;
-    double sum = 0;
-    int chain = 0;
-    for (int32_t p : list) {
-      if (slot[p] < 0) {
-        chain = 0;
-        sum += (*gains)[p];
-        continue;
-      }
-      std::swap(now, before);
-      const uint64_t* match = &bits[static_cast<size_t>(slot[p]) * w];
-      std::copy(match, match + w, now + w);  // r = 1: wherever p matches
-      const int reach = std::min(chain + 1, needed);
-      int longest = 1;
-      for (int r = 2; r <= reach; ++r) {
-        // The positions after those where a run of r - 1 ended one entry
-        // before (after the last position: the border), where p matches.
-        const uint64_t* prev = before + (r - 1) * w;
-        uint64_t* out = now + r * w;
-        uint64_t carry = 0, any = 0;
-        for (size_t k = 0; k < w; ++k) {
-          out[k] = (prev[k] << 1) | carry;
-          carry = prev[k] >> 63;
-        }
-        out[w - 1] &= last_word_mask;
-        if ((prev[last / 64] >> (last % 64)) & 1) out[border / 64] |= uint64_t{1} << (border % 64);
-        for (size_t k = 0; k < w; ++k) any |= out[k] &= match[k];
-        if (any == 0) break;
-        longest = r;
-      }
-      // A run of at least needed ends here only where one of at least
-      // needed - 1 ended one entry before, so r = needed's set holds every
-      // position a longer run can end at too.
-      chain = longest;
-      if (longest < needed) continue;  // matches, earns nothing: at most 0
-      const uint64_t* earning = now + needed * w;
-      if (whole) {
-        sum += (*gains)[p];  // the weight
-      } else {
-        double most = 0;
-        for (size_t k = 0; k < w; ++k) {
-          for (uint64_t b = earning[k]; b != 0; b &= b - 1) {
-            most = std::max(most, (*rewards)[k * 64 + std::countr_zero(b)]);
-          }
-        }
-        sum += most;
-      }
-    }
-    return sum;
-  }
+  double TightSum(absl::Span<const int32_t> list, std::vector<uint64_t>* scratch) const;
 };
 
 namespace {
@@ -455,7 +399,8 @@ namespace {
 // NodeBoundTerms::TightSum (for r = 1 .. needed, the query positions at
 // which a run of at least r matches can end at the current entry), one word
 // each, updated in place in an array on the stack: no copies, no loops over
-// words. Each step is TightSum's, so what an entry earns is the same bit for bit.
+// words. Each step is ManyWordRuns' for one word, so what an entry earns is
+// the same bit for bit.
 class OneWordRuns {
  public:
   OneWordRuns(const uint64_t* bits, int needed, int query_length, int border, const double* rewards)
@@ -505,8 +450,9 @@ class OneWordRuns {
   uint64_t sets_[kMaxRunSetWords + 1];
 };
 
-// The same for a longer query: TightSum's steps word by word, with its two
-// arrays of sets (this entry's and the one before's) in `scratch`.
+// The same for a query of any length, word by word, with two arrays of sets
+// (this entry's and the one before's) in `scratch`: the steps of TightSum,
+// and of the batch pass for a query longer than 64 positions.
 class ManyWordRuns {
  public:
   ManyWordRuns(const uint64_t* bits, int words, int needed, int query_length, int border, const double* rewards,
@@ -566,6 +512,31 @@ class ManyWordRuns {
   uint64_t* now_;
   uint64_t* before_;
 };
+
+}  // namespace
+
+// The reference scan, one list at a time (the tests hold the batch pass to
+// it): each entry's step is ManyWordRuns', an entry whose pattern matches no
+// query position adds its gain and ends every run.
+double ShardSearcher::NodeBoundTerms::TightSum(absl::Span<const int32_t> list, std::vector<uint64_t>* scratch) const {
+  ManyWordRuns runs(bits.data(), words, needed, query_length, border, rewards->data(), scratch);
+  double sum = 0;
+  bool continues = false;
+  for (int32_t p : list) {
+    if (slot[p] < 0) {
+      continues = false;
+      sum += (*gains)[p];
+      continue;
+    }
+    const double most = runs.Match(slot[p], continues);
+    continues = true;
+    if (most < 0) continue;  // matches, earns nothing: at most 0
+    sum += whole ? (*gains)[p] : most;  // kWhole: the weight
+  }
+  return sum;
+}
+
+namespace {
 
 // The tight sums of the motions of one node (ShardSearcher::NodeTightSums)
 // that hold a marked entry: `marks` has a bit per entry of the node's lists,
