@@ -146,6 +146,7 @@ nlohmann::json HitJson(int rank, const SearchHit& h) {
                       {"mirrored", h.mirrored},
                       {"node_scores", nodes}};
   if (h.frame_similarity) j["frame_similarity"] = *h.frame_similarity;
+  if (h.pattern_score) j["pattern_score"] = *h.pattern_score;
   return j;
 }
 
@@ -171,13 +172,18 @@ void PrintHits(const std::vector<SearchHit>& hits, int searched, const MatchPara
       "%d results of %d takes (match %s, max-tolerance %g, min-con-num %d, alpha %g, salience %s, mirror %s)\n",
       hits.size(), searched, MatchModeName(match.mode), match.max_tolerance, match.min_con_num, match.alpha,
       match.salience ? "on" : "off", match.mirror ? "on" : "off");
-  absl::PrintF("%4s  %-22s %7s %13s %13s %6s %6s %5s %6s  %s\n", "rank", "motion", "score", "frames", "query frames",
-               "upper", "lower", "shard", "mirror", "source");
+  // A refined hit's score blends its pattern stage's score with its frame
+  // similarity (docs/refinement.md): both are shown ("pattern", "similar"),
+  // "-" when the hit was not refined.
+  absl::PrintF("%4s  %-22s %7s %7s %7s %13s %13s %6s %6s %5s %6s  %s\n", "rank", "motion", "score", "pattern",
+               "similar", "frames", "query frames", "upper", "lower", "shard", "mirror", "source");
+  const auto part = [](const std::optional<float>& v) { return v ? absl::StrFormat("%.4f", *v) : std::string("-"); };
   for (size_t i = 0; i < hits.size(); ++i) {
     const SearchHit& h = hits[i];
-    absl::PrintF("%4d  %-22s %7.4f %13s %13s %6.3f %6.3f %5d %6s  %s\n", i + 1, h.motion_id, h.score,
-                 RangeText(h.frames), RangeText(h.query_frames), h.node_scores[NodeIndex(BodyNode::kUpperBody)],
-                 h.node_scores[NodeIndex(BodyNode::kLowerBody)], h.shard, h.mirrored ? "yes" : "no", h.source_path);
+    absl::PrintF("%4d  %-22s %7.4f %7s %7s %13s %13s %6.3f %6.3f %5d %6s  %s\n", i + 1, h.motion_id, h.score,
+                 part(h.pattern_score), part(h.frame_similarity), RangeText(h.frames), RangeText(h.query_frames),
+                 h.node_scores[NodeIndex(BodyNode::kUpperBody)], h.node_scores[NodeIndex(BodyNode::kLowerBody)],
+                 h.shard, h.mirrored ? "yes" : "no", h.source_path);
   }
 }
 
