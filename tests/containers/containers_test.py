@@ -316,9 +316,17 @@ def main():
                 break
             time.sleep(0.5)
         check_whole("shard 1 and the replica restarted")
-        status = run([ms, "status", *remote[:6], "--deadline-ms", "5000"], 60)
-        serving = status.count(" serving")
-        f.check(serving == 5, f"status after the restarts: {serving} of 5 replicas serving:\n{status}")
+        # Answers are whole as soon as shard 1 is back; shard 0's restarted
+        # replica may still be starting, or the coordinator's channel to it
+        # waiting out gRPC's reconnect backoff: every replica serves within 60 s.
+        deadline = time.monotonic() + 60
+        while True:
+            status = run([ms, "status", *remote[:6], "--deadline-ms", "5000"], 60)
+            serving = status.count(" serving")
+            if serving == 5 or time.monotonic() > deadline:
+                break
+            time.sleep(0.5)
+        f.check(serving == 5, f"status after the restarts: {serving} of 5 replicas serving after 60 s:\n{status}")
         print(status, end="", flush=True)
     except Exception as e:  # noqa: BLE001 - reported as a failure, after which everything is cleaned
         f.check(False, f"{type(e).__name__}: {e}")
