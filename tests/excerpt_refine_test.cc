@@ -32,17 +32,9 @@ class ExcerptRefineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new testing::TempDir();
-    synth::SetOptions set;
-    set.out_dir = dir_->File("takes");
-    set.per_class = 4;
-    set.seed = 5;
-    set.fps = 60;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
-    ASSERT_TRUE(files.ok());
-    IndexBuildOptions options;
-    options.num_shards = 2;
-    ASSERT_TRUE(BuildIndex(*files, dir_->File("index"), options).ok());
+    absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(
+        {.out_dir = dir_->File("takes"), .per_class = 4, .seed = 5, .fps = 60}, dir_->File("index"), 2);
+    ASSERT_TRUE(files.ok()) << files.status();
     absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(dir_->File("index"));
     ASSERT_TRUE(index.ok()) << index.status();
     index_ = index->release();

@@ -28,13 +28,10 @@ class IndexBuildTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new testing::TempDir();
-    synth::SetOptions set;
-    set.out_dir = dir_->File("takes");
-    set.per_class = 3;
-    set.seed = 11;
-    set.fps = 60;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    files_ = new std::vector<std::string>(*FindMotionFiles({set.out_dir}));
+    absl::StatusOr<std::vector<std::string>> files =
+        synth::WriteSyntheticFiles({.out_dir = dir_->File("takes"), .per_class = 3, .seed = 11, .fps = 60});
+    ASSERT_TRUE(files.ok()) << files.status();
+    files_ = new std::vector<std::string>(*std::move(files));
   }
   static void TearDownTestSuite() {
     delete files_;

@@ -32,13 +32,10 @@ class RepositoryTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new testing::TempDir();
-    synth::SetOptions set;
-    set.out_dir = dir_->File("takes");
-    set.per_class = 3;
-    set.seed = 5;
-    set.fps = 30;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    files_ = new std::vector<std::string>(*FindMotionFiles({set.out_dir}));
+    absl::StatusOr<std::vector<std::string>> files =
+        synth::WriteSyntheticFiles({.out_dir = dir_->File("takes"), .per_class = 3, .seed = 5, .fps = 30});
+    ASSERT_TRUE(files.ok()) << files.status();
+    files_ = new std::vector<std::string>(*std::move(files));
   }
   static void TearDownTestSuite() {
     delete files_;

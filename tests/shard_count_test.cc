@@ -60,17 +60,9 @@ class ShardCountTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new testing::TempDir();
-    synth::SetOptions set;
-    set.out_dir = dir_->File("takes");
-    set.per_class = 6;
-    set.seed = 23;
-    set.fps = 60;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
+    absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(
+        {.out_dir = dir_->File("takes"), .per_class = 6, .seed = 23, .fps = 60}, dir_->File("index"), 1);
     ASSERT_TRUE(files.ok()) << files.status();
-    IndexBuildOptions options;
-    options.num_shards = 1;
-    ASSERT_TRUE(BuildIndex(*files, dir_->File("index"), options).ok());
     absl::StatusOr<std::unique_ptr<EmbeddedIndex>> one = EmbeddedIndex::Load(dir_->File("index"));
     ASSERT_TRUE(one.ok()) << one.status();
     indexes_ = new std::vector<std::unique_ptr<EmbeddedIndex>>();

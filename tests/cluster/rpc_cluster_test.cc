@@ -95,17 +95,10 @@ class ClusterTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new testing::TempDir();
-    synth::SetOptions set;
-    set.out_dir = dir_->File("takes");
-    set.per_class = 3;
-    set.seed = 11;
-    set.fps = 60;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    files_ = new std::vector<std::string>(*FindMotionFiles({set.out_dir}));
-    IndexBuildOptions options;
-    options.num_shards = kShards;
-    absl::StatusOr<IndexBuildReport> report = BuildIndex(*files_, IndexDir(), options);
-    ASSERT_TRUE(report.ok()) << report.status();
+    absl::StatusOr<std::vector<std::string>> files = synth::WriteAndIndexSyntheticSet(
+        {.out_dir = dir_->File("takes"), .per_class = 3, .seed = 11, .fps = 60}, IndexDir(), kShards);
+    ASSERT_TRUE(files.ok()) << files.status();
+    files_ = new std::vector<std::string>(*std::move(files));
     absl::StatusOr<std::unique_ptr<EmbeddedIndex>> index = EmbeddedIndex::Load(IndexDir());
     ASSERT_TRUE(index.ok()) << index.status();
     index_ = index->release();

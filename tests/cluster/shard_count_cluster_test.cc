@@ -72,13 +72,8 @@ class ShardCountClusterTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new testing::TempDir();
-    synth::SetOptions set;
-    set.out_dir = dir_->File("takes");
-    set.per_class = 5;
-    set.seed = 29;
-    set.fps = 60;
-    ASSERT_TRUE(synth::WriteSyntheticSet(set).ok());
-    absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({set.out_dir});
+    absl::StatusOr<std::vector<std::string>> files =
+        synth::WriteSyntheticFiles({.out_dir = dir_->File("takes"), .per_class = 5, .seed = 29, .fps = 60});
     ASSERT_TRUE(files.ok()) << files.status();
     for (const int n : {1, 4}) {
       IndexBuildOptions options;

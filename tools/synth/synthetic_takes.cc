@@ -798,12 +798,16 @@ absl::StatusOr<std::vector<WrittenTake>> WriteSyntheticSet(const SetOptions& opt
   return written;
 }
 
-absl::StatusOr<std::vector<std::string>> WriteAndIndexSyntheticSet(const SetOptions& options,
-                                                                   const std::string& index_dir, int num_shards) {
+absl::StatusOr<std::vector<std::string>> WriteSyntheticFiles(const SetOptions& options) {
   if (absl::StatusOr<std::vector<WrittenTake>> written = WriteSyntheticSet(options); !written.ok()) {
     return written.status();
   }
-  absl::StatusOr<std::vector<std::string>> files = FindMotionFiles({options.out_dir});
+  return FindMotionFiles({options.out_dir});
+}
+
+absl::StatusOr<std::vector<std::string>> WriteAndIndexSyntheticSet(const SetOptions& options,
+                                                                   const std::string& index_dir, int num_shards) {
+  absl::StatusOr<std::vector<std::string>> files = WriteSyntheticFiles(options);
   if (!files.ok()) return files.status();
   IndexBuildOptions build;
   build.num_shards = num_shards;

@@ -87,7 +87,11 @@ struct WrittenTake {
 // the order written.
 absl::StatusOr<std::vector<WrittenTake>> WriteSyntheticSet(const SetOptions& options);
 
-// WriteSyntheticSet, then an index of the takes in `index_dir` with
+// WriteSyntheticSet, returning the takes' paths in the order
+// FindMotionFiles gives them: what a build of the folder reads.
+absl::StatusOr<std::vector<std::string>> WriteSyntheticFiles(const SetOptions& options);
+
+// WriteSyntheticFiles, then an index of the takes in `index_dir` with
 // `num_shards` shards (default build options): the fixture of the cluster
 // tests. The takes' paths, in the order FindMotionFiles gives them.
 absl::StatusOr<std::vector<std::string>> WriteAndIndexSyntheticSet(const SetOptions& options,
