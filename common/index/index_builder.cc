@@ -245,8 +245,9 @@ absl::StatusOr<SourceEncoding> FitSampleAndEncode(const TakeSource& takes, const
   // A sample of every take is the library every take gives, whatever the
   // budget was: its parameters then name no budget (the default's bytes).
   IndexParams library_params = params;
-  out.sampled_every_take = std::all_of(read.begin(), read.end(), [](bool r) { return r; });
-  if (out.sampled_every_take) library_params.library_sample_frames = IndexParams::kDefaultLibrarySampleFrames;
+  if (std::all_of(read.begin(), read.end(), [](bool r) { return r; })) {
+    library_params.library_sample_frames = IndexParams::kDefaultLibrarySampleFrames;
+  }
   if (!sample.empty()) {
     std::vector<const ImportedTake*> sampled;
     for (const auto& [i, take] : sample) sampled.push_back(&take);

@@ -98,7 +98,6 @@ struct SourceEncoding {
   std::vector<std::optional<EncodedMotion>> motions;
   std::vector<DriftStats> fits;
   LibraryBuildStats stats;
-  bool sampled_every_take = false;
   int sample_takes = 0;
   int64_t sample_frames = 0;  // canonical
   double import_seconds = 0, library_seconds = 0, encode_seconds = 0;
